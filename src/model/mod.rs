@@ -1,0 +1,85 @@
+//! The physics of the towed system, independent of FMI.
+//!
+//! - [`params`]: parameters with units, defaults and validation;
+//! - [`frame`]: the local frame (e_x, e_y, e_z) of the line;
+//! - [`hydro`]: hydrodynamic loading of cable and body;
+//! - [`steady`]: the steady towing equilibrium (initial condition);
+//! - [`stepper`]: the method-of-characteristics substep;
+//! - [`sim`]: [`Simulation`], the facade that owns parameters, state and stepper;
+//! - [`snapshot`]: copies of the dynamic state, and their versioned byte form.
+
+pub mod error;
+pub mod frame;
+pub mod hydro;
+pub mod params;
+pub mod sim;
+pub mod snapshot;
+pub mod state;
+pub mod steady;
+pub mod stepper;
+
+pub use error::{FailureKind, InitError, StepError};
+pub use params::{BodyParams, CableParams, ParamError, Params, Scheme, SolverParams, WaterParams};
+pub use sim::{Outputs, Simulation, StepReport, STATIONS};
+pub use snapshot::{Snapshot, SnapshotError};
+pub use state::State;
+
+/// Largest |θ| accepted [rad] (85°): near ±90° the angle φ is undefined and the
+/// characteristic relations become singular (`EQUATIONS.md` §8).
+pub const THETA_LIMIT: f64 = 85.0 * std::f64::consts::PI / 180.0;
+
+/// Values derived once from the parameters for the hot loop.
+#[derive(Clone, Debug)]
+pub struct Derived {
+    /// Segments N.
+    pub n: usize,
+    /// Mesh size δh [m].
+    pub h: f64,
+    /// μ [kg/m]
+    pub mu: f64,
+    /// 1/μ
+    pub inv_mu: f64,
+    /// W_t [N/m]
+    pub wt: f64,
+    /// W_B [N]
+    pub wb: f64,
+    /// M_B + m_a [kg]
+    pub m_body: f64,
+    /// Cable loading.
+    pub cable: hydro::CableLoad,
+    /// Body loading.
+    pub body: hydro::BodyLoad,
+    /// Current (X, Y, Z) [m/s].
+    pub current: [f64; 3],
+    /// Scheme.
+    pub scheme: Scheme,
+    /// T_min [N].
+    pub min_tension: f64,
+    /// Force scale of the body residual [N].
+    pub f_ref: f64,
+}
+
+impl Derived {
+    /// Derives the hot-loop constants from validated parameters.
+    pub fn new(p: &Params) -> Derived {
+        Derived {
+            n: p.cable.segments,
+            h: p.ds(),
+            mu: p.cable.mass_per_length,
+            inv_mu: 1.0 / p.cable.mass_per_length,
+            wt: p.cable.weight_per_length,
+            wb: p.body.weight_in_water,
+            m_body: p.body_inertia(),
+            cable: hydro::CableLoad {
+                rn: p.normal_drag_factor(),
+                rl: p.normal_lift_factor(),
+                rt: p.tangential_drag_factor(),
+            },
+            body: hydro::BodyLoad { kd: p.body_drag_factor(), kl: p.body_lift_factor() },
+            current: p.water.current,
+            scheme: p.solver.scheme,
+            min_tension: p.solver.min_tension,
+            f_ref: p.body.weight_in_water.max(p.body_inertia() * 9.80665).max(1.0),
+        }
+    }
+}

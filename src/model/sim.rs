@@ -1,0 +1,348 @@
+//! [`Simulation`]: parameters, state and stepper together, the API the FMI layer adapts.
+
+use super::error::{FailureKind, InitError, StepError};
+use super::frame::Trig;
+use super::params::Params;
+use super::state::State;
+use super::steady::steady_line;
+use super::stepper::Stepper;
+use super::Derived;
+
+/// Number of output stations along the line: s = k·L/10, k = 0 (body) … 10 (tow point).
+pub const STATIONS: usize = 11;
+
+/// Most substeps one step may take; a longer step is refused (it would block the caller for
+/// minutes): at the default substep of about 0.012 s this is a step of about 3 hours.
+pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
+
+/// Times a step is retried with twice as many substeps when a tension peak breaks the
+/// Courant condition inside it.
+const COURANT_RETRIES: u32 = 4;
+
+/// What one successful step did.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepReport {
+    /// Substeps taken.
+    pub substeps: u32,
+    /// Corrector passes summed over the substeps (0 for the Paper scheme).
+    pub corrector_passes: u32,
+    /// Smallest tension on the line at the end of the step [N].
+    pub min_tension: f64,
+}
+
+/// Everything the FMU outputs, in SI units, earth frame (X towing direction, Y up, Z lateral).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outputs {
+    /// Simulated time [s].
+    pub time: f64,
+    /// Tension at the tow point T_L [N].
+    pub tow_tension: f64,
+    /// Force of the towline on the ship at the tow point, −T_L e_y(L) [N].
+    pub tow_force: [f64; 3],
+    /// Tow-point position [m].
+    pub tow_position: [f64; 3],
+    /// φ at the tow point [rad] (elevation of the tangent above the horizontal, toward the ship).
+    pub tow_elevation_angle: f64,
+    /// θ at the tow point [rad] (out-of-plane angle of the tangent).
+    pub tow_lateral_angle: f64,
+    /// Body position [m].
+    pub body_position: [f64; 3],
+    /// Body velocity [m/s].
+    pub body_velocity: [f64; 3],
+    /// Depth of the body below the tow point [m] (positive down).
+    pub body_depth: f64,
+    /// Horizontal distance from the tow point to the body [m].
+    pub body_layback: f64,
+    /// Tension at the body T_0 [N].
+    pub body_tension: f64,
+    /// Positions of the stations s = k·L/10 [m].
+    pub stations: [[f64; 3]; STATIONS],
+    /// Substeps of the last step.
+    pub substeps: u32,
+    /// Smallest tension on the line [N].
+    pub min_tension: f64,
+}
+
+/// A towed system: parameters, the dynamic state and the stepper's scratch memory.
+#[derive(Clone, Debug)]
+pub struct Simulation {
+    params: Params,
+    derived: Derived,
+    state: State,
+    work: State,
+    stepper: Stepper,
+}
+
+impl Simulation {
+    /// Validates `params`, computes the steady towing equilibrium for the constant tow-point
+    /// velocity `tow_velocity` [m/s] and starts at t = 0 with the tow point at the origin.
+    pub fn new(params: Params, tow_velocity: [f64; 3]) -> Result<Simulation, InitError> {
+        Simulation::with_start(params, tow_velocity, [0.0; 3], 0.0)
+    }
+
+    /// As [`Simulation::new`], with the tow point at `tow_position` [m] at time `time` [s].
+    pub fn with_start(params: Params, tow_velocity: [f64; 3], tow_position: [f64; 3], time: f64) -> Result<Simulation, InitError> {
+        params.validate()?;
+        let fin = |a: [f64; 3]| a.iter().all(|x| x.is_finite());
+        if !fin(tow_velocity) || !fin(tow_position) || !time.is_finite() {
+            return Err(InitError::Steady(StepError {
+                kind: FailureKind::InvalidInput { reason: "tow-point velocity, position and start time must be finite".into() },
+                node: None,
+                time,
+            }));
+        }
+        let line = steady_line(&params, tow_velocity).map_err(|mut e| {
+            e.time = time;
+            InitError::Steady(e)
+        })?;
+        let nodes = params.cable.segments + 1;
+        let mut state = State::zeros(nodes);
+        state.time = time;
+        state.tow_position = tow_position;
+        state.tow_velocity = tow_velocity;
+        for i in 0..nodes {
+            let tr = Trig::new(line.phi[i], line.theta[i]);
+            let [u, v, w] = tr.to_local(tow_velocity);
+            state.u[i] = u;
+            state.v[i] = v;
+            state.w[i] = w;
+            state.phi[i] = line.phi[i];
+            state.theta[i] = line.theta[i];
+            state.tension[i] = line.tension[i];
+            state.prev_velocity[i] = tow_velocity;
+        }
+        state.min_tension = line.tension.iter().cloned().fold(f64::INFINITY, f64::min);
+        let derived = Derived::new(&params);
+        Ok(Simulation { work: state.clone(), stepper: Stepper::new(nodes), params, derived, state })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The dynamic state.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// Simulated time [s].
+    pub fn time(&self) -> f64 {
+        self.state.time
+    }
+
+    /// Mesh size δh [m].
+    pub fn ds(&self) -> f64 {
+        self.derived.h
+    }
+
+    /// Largest wave speed √(T/μ) on the line now [m/s].
+    pub fn max_wave_speed(&self) -> f64 {
+        let tmax = self.state.tension.iter().cloned().fold(0.0, f64::max);
+        (tmax * self.derived.inv_mu).sqrt()
+    }
+
+    /// The substep the next step aims at: δK = min(max substep, ν·δh / max √(T/μ)) [s].
+    pub fn target_substep(&self) -> f64 {
+        let s = &self.params.solver;
+        let c = self.max_wave_speed();
+        if c > 0.0 {
+            s.max_substep.min(s.courant_number * self.derived.h / c)
+        } else {
+            s.max_substep
+        }
+    }
+
+    /// Advances by `h` [s] (any positive length) in n = ceil(h/δK) equal substeps, the
+    /// tow-point velocity varying linearly from `v_start` to `v_end` [m/s] over the step.
+    /// Atomic: on error the state is exactly what it was before the call.
+    pub fn step(&mut self, h: f64, v_start: [f64; 3], v_end: [f64; 3]) -> Result<StepReport, StepError> {
+        let t0 = self.state.time;
+        let invalid = |reason: String| StepError { kind: FailureKind::InvalidInput { reason }, node: None, time: t0 };
+        if !(h.is_finite() && h > 0.0) {
+            return Err(invalid(format!("step size {h} s must be positive and finite")));
+        }
+        if !v_start.iter().chain(v_end.iter()).all(|x| x.is_finite()) {
+            return Err(invalid("tow-point velocity is not finite".into()));
+        }
+        let wanted = (h / self.target_substep()).ceil().max(1.0);
+        if wanted > MAX_SUBSTEPS_PER_STEP as f64 {
+            return Err(invalid(format!(
+                "step size {h} s needs {wanted:.0} substeps, more than the {MAX_SUBSTEPS_PER_STEP} one step may take"
+            )));
+        }
+        let mut n = wanted as u64;
+        let mut tries = 0;
+        loop {
+            match self.try_step(h, n, v_start, v_end) {
+                Ok(report) => {
+                    std::mem::swap(&mut self.state, &mut self.work);
+                    return Ok(report);
+                }
+                Err(e) if matches!(e.kind, FailureKind::Courant { .. }) && tries < COURANT_RETRIES && 2 * n <= MAX_SUBSTEPS_PER_STEP => {
+                    tries += 1;
+                    n *= 2;
+                }
+                Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Runs `n` substeps on the work copy.
+    fn try_step(&mut self, h: f64, n: u64, v0: [f64; 3], v1: [f64; 3]) -> Result<StepReport, StepError> {
+        self.work.clone_from(&self.state);
+        let t0 = self.state.time;
+        let dt = h / n as f64;
+        let mut passes = 0u32;
+        for k in 1..=n {
+            let f = k as f64 / n as f64;
+            let vel = [v0[0] + f * (v1[0] - v0[0]), v0[1] + f * (v1[1] - v0[1]), v0[2] + f * (v1[2] - v0[2])];
+            if k == 1 {
+                // The input may jump at the start of the step: the tow point's own motion over
+                // the first substep then starts from v_start.
+                self.work.tow_velocity = v0;
+            }
+            let info = self.stepper.substep(&self.derived, &mut self.work, dt, vel)?;
+            passes = passes.saturating_add(info.passes);
+        }
+        self.work.time = t0 + h;
+        let min_t = self.work.tension.iter().cloned().fold(f64::INFINITY, f64::min);
+        self.work.min_tension = min_t;
+        self.work.last_substeps = n as u32;
+        self.work.last_corrector_passes = passes;
+        Ok(StepReport { substeps: n as u32, corrector_passes: passes, min_tension: min_t })
+    }
+
+    /// Positions of all mesh nodes [m], reconstructed from the angles downward from the tow
+    /// point (inextensibility: ∂r/∂s = e_y), two-point Gauss on each cell with the angles
+    /// interpolated linearly. Reconstruction (rather than integrating each node's velocity in
+    /// time) keeps the line exactly inextensible and free of drift.
+    pub fn node_positions(&self) -> Vec<[f64; 3]> {
+        let s = &self.state;
+        let n = self.derived.n;
+        let mut r = vec![[0.0; 3]; n + 1];
+        r[n] = s.tow_position;
+        for i in (0..n).rev() {
+            let d = self.cell_chord(i, 1.0);
+            for k in 0..3 {
+                r[i][k] = r[i + 1][k] - d[k];
+            }
+        }
+        r
+    }
+
+    /// ∫ e_y ds from node i to s_i + frac·δh (two-point Gauss, angles linear in s).
+    fn cell_chord(&self, i: usize, frac: f64) -> [f64; 3] {
+        let s = &self.state;
+        let len = frac * self.derived.h;
+        let g = 0.5 / 3f64.sqrt();
+        let mut out = [0.0; 3];
+        for x in [0.5 - g, 0.5 + g] {
+            let a = x * frac; // fraction of the cell
+            let phi = s.phi[i] + a * (s.phi[i + 1] - s.phi[i]);
+            let theta = s.theta[i] + a * (s.theta[i + 1] - s.theta[i]);
+            let e = Trig::new(phi, theta).ey();
+            for k in 0..3 {
+                out[k] += 0.5 * len * e[k];
+            }
+        }
+        out
+    }
+
+    /// Position [m] of the point at arc length `s` (clamped to [0, L]) from the body.
+    pub fn position_at(&self, s: f64, nodes: &[[f64; 3]]) -> [f64; 3] {
+        let n = self.derived.n;
+        let x = (s / self.derived.h).clamp(0.0, n as f64);
+        let i = (x.floor() as usize).min(n - 1);
+        let frac = x - i as f64;
+        if frac <= 0.0 {
+            return nodes[i];
+        }
+        let d = self.cell_chord(i, frac);
+        [nodes[i][0] + d[0], nodes[i][1] + d[1], nodes[i][2] + d[2]]
+    }
+
+    /// Global velocity of node i [m/s].
+    pub fn node_velocity(&self, i: usize) -> [f64; 3] {
+        let s = &self.state;
+        Trig::new(s.phi[i], s.theta[i]).to_global([s.u[i], s.v[i], s.w[i]])
+    }
+
+    /// Kinetic and potential energy of cable and body [J] (potential of the weights in water,
+    /// zero at Y = 0), trapezoid over the mesh.
+    pub fn energy(&self) -> (f64, f64) {
+        let n = self.derived.n;
+        let pos = self.node_positions();
+        let h = self.derived.h;
+        let (mut kin, mut pot) = (0.0, 0.0);
+        for i in 0..=n {
+            let w = if i == 0 || i == n { 0.5 * h } else { h };
+            let v = self.node_velocity(i);
+            kin += w * 0.5 * self.derived.mu * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            pot += w * self.derived.wt * pos[i][1];
+        }
+        let vb = self.node_velocity(0);
+        kin += 0.5 * self.derived.m_body * (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]);
+        pot += self.derived.wb * pos[0][1];
+        (kin, pot)
+    }
+
+    /// All outputs at the current time.
+    pub fn outputs(&self) -> Outputs {
+        let s = &self.state;
+        let n = self.derived.n;
+        let nodes = self.node_positions();
+        let top = Trig::new(s.phi[n], s.theta[n]).ey();
+        let tl = s.tension[n];
+        let body = nodes[0];
+        let tp = s.tow_position;
+        let mut stations = [[0.0; 3]; STATIONS];
+        for (k, st) in stations.iter_mut().enumerate() {
+            *st = if k == STATIONS - 1 {
+                tp
+            } else {
+                self.position_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64, &nodes)
+            };
+        }
+        Outputs {
+            time: s.time,
+            tow_tension: tl,
+            tow_force: [-tl * top[0], -tl * top[1], -tl * top[2]],
+            tow_position: tp,
+            tow_elevation_angle: s.phi[n],
+            tow_lateral_angle: s.theta[n],
+            body_position: body,
+            body_velocity: self.node_velocity(0),
+            body_depth: tp[1] - body[1],
+            body_layback: (tp[0] - body[0]).hypot(tp[2] - body[2]),
+            body_tension: s.tension[0],
+            stations,
+            substeps: s.last_substeps,
+            min_tension: s.min_tension,
+        }
+    }
+
+    /// A copy of the complete dynamic state (with the parameters it belongs to).
+    pub fn snapshot(&self) -> super::Snapshot {
+        super::Snapshot { params: self.params.clone(), state: self.state.clone() }
+    }
+
+    /// Builds a simulation that continues from `snap` bit for bit.
+    pub fn from_snapshot(snap: &super::Snapshot) -> Result<Simulation, super::SnapshotError> {
+        snap.check()?;
+        let nodes = snap.state.nodes();
+        Ok(Simulation {
+            derived: Derived::new(&snap.params),
+            params: snap.params.clone(),
+            state: snap.state.clone(),
+            work: snap.state.clone(),
+            stepper: Stepper::new(nodes),
+        })
+    }
+
+    /// Replaces parameters and state by those of `snap`.
+    pub fn restore(&mut self, snap: &super::Snapshot) -> Result<(), super::SnapshotError> {
+        *self = Simulation::from_snapshot(snap)?;
+        Ok(())
+    }
+}

@@ -1,0 +1,258 @@
+//! Snapshots of the dynamic state and their byte form.
+//!
+//! The byte form is versioned and holds no pointers: magic `TOWSYS`, a format version, the
+//! parameters, the state, and an FNV-1a 64 checksum of everything before it. Any truncated,
+//! bit-flipped, foreign or wrong-version blob is refused with a [`SnapshotError`].
+
+use std::fmt;
+
+use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, WaterParams};
+use super::state::State;
+
+const MAGIC: &[u8; 6] = b"TOWSYS";
+/// Version of the byte form written by [`Snapshot::to_bytes`].
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Parameters and dynamic state: everything a run needs to continue bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Snapshot {
+    /// The parameters the state belongs to.
+    pub params: Params,
+    /// The dynamic state.
+    pub state: State,
+}
+
+/// Why a snapshot was refused.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SnapshotError(pub String);
+
+impl fmt::Display for SnapshotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "invalid state snapshot: {}", self.0)
+    }
+}
+
+impl std::error::Error for SnapshotError {}
+
+fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+struct Writer(Vec<u8>);
+
+impl Writer {
+    fn f(&mut self, x: f64) {
+        self.0.extend_from_slice(&x.to_bits().to_le_bytes());
+    }
+    fn u(&mut self, x: u64) {
+        self.0.extend_from_slice(&x.to_le_bytes());
+    }
+    fn fs(&mut self, xs: &[f64]) {
+        for &x in xs {
+            self.f(x);
+        }
+    }
+}
+
+struct Reader<'a> {
+    b: &'a [u8],
+    pos: usize,
+}
+
+impl Reader<'_> {
+    fn take(&mut self, n: usize) -> Result<&[u8], SnapshotError> {
+        let end = self.pos.checked_add(n).filter(|&e| e <= self.b.len()).ok_or_else(|| SnapshotError("truncated".into()))?;
+        let s = &self.b[self.pos..end];
+        self.pos = end;
+        Ok(s)
+    }
+    fn u(&mut self) -> Result<u64, SnapshotError> {
+        let mut a = [0u8; 8];
+        a.copy_from_slice(self.take(8)?);
+        Ok(u64::from_le_bytes(a))
+    }
+    fn f(&mut self) -> Result<f64, SnapshotError> {
+        Ok(f64::from_bits(self.u()?))
+    }
+    fn fs(&mut self, n: usize) -> Result<Vec<f64>, SnapshotError> {
+        (0..n).map(|_| self.f()).collect()
+    }
+}
+
+impl Snapshot {
+    /// The versioned byte form.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * 9 * 8 + 256));
+        w.0.extend_from_slice(MAGIC);
+        w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        let p = &self.params;
+        let c = &p.cable;
+        w.u(c.segments as u64);
+        w.fs(&[
+            c.length,
+            c.mass_per_length,
+            c.weight_per_length,
+            c.normal_drag_width,
+            c.normal_drag_coefficient,
+            c.normal_lift_coefficient,
+            c.tangential_drag_perimeter,
+            c.tangential_drag_coefficient,
+        ]);
+        let b = &p.body;
+        w.fs(&[b.mass, b.added_mass, b.weight_in_water, b.reference_area, b.drag_coefficient, b.lift_coefficient]);
+        w.f(p.water.density);
+        w.fs(&p.water.current);
+        let s = &p.solver;
+        w.u(s.scheme.code() as u64);
+        w.fs(&[s.max_substep, s.courant_number, s.min_tension]);
+        let st = &self.state;
+        w.u(st.nodes() as u64);
+        w.f(st.time);
+        for a in [&st.u, &st.v, &st.w, &st.phi, &st.theta, &st.tension] {
+            w.fs(a);
+        }
+        for v in &st.prev_velocity {
+            w.fs(v);
+        }
+        w.f(st.prev_dt);
+        w.fs(&st.tow_position);
+        w.fs(&st.tow_velocity);
+        w.u(st.last_substeps as u64);
+        w.u(st.last_corrector_passes as u64);
+        w.f(st.min_tension);
+        let sum = fnv1a(&w.0);
+        w.u(sum);
+        w.0
+    }
+
+    /// Parses and checks a byte form written by [`Snapshot::to_bytes`].
+    pub fn from_bytes(bytes: &[u8]) -> Result<Snapshot, SnapshotError> {
+        if bytes.len() < MAGIC.len() + 4 + 8 || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(SnapshotError("not a TowedSystem state (bad magic)".into()));
+        }
+        let mut v = [0u8; 4];
+        v.copy_from_slice(&bytes[6..10]);
+        let version = u32::from_le_bytes(v);
+        if version != FORMAT_VERSION {
+            return Err(SnapshotError(format!("format version {version}, this build reads version {FORMAT_VERSION}")));
+        }
+        let (body, tail) = bytes.split_at(bytes.len() - 8);
+        let mut t = [0u8; 8];
+        t.copy_from_slice(tail);
+        if fnv1a(body) != u64::from_le_bytes(t) {
+            return Err(SnapshotError("checksum mismatch (corrupted or truncated)".into()));
+        }
+        let mut r = Reader { b: body, pos: 10 };
+        let segments = r.u()? as usize;
+        let cf = r.fs(8)?;
+        let bf = r.fs(6)?;
+        let density = r.f()?;
+        let current = [r.f()?, r.f()?, r.f()?];
+        let scheme_code = r.u()?;
+        let scheme = i32::try_from(scheme_code)
+            .ok()
+            .and_then(Scheme::from_code)
+            .ok_or_else(|| SnapshotError(format!("unknown scheme code {scheme_code}")))?;
+        let sf = r.fs(3)?;
+        let params = Params {
+            cable: CableParams {
+                length: cf[0],
+                segments,
+                mass_per_length: cf[1],
+                weight_per_length: cf[2],
+                normal_drag_width: cf[3],
+                normal_drag_coefficient: cf[4],
+                normal_lift_coefficient: cf[5],
+                tangential_drag_perimeter: cf[6],
+                tangential_drag_coefficient: cf[7],
+            },
+            body: BodyParams {
+                mass: bf[0],
+                added_mass: bf[1],
+                weight_in_water: bf[2],
+                reference_area: bf[3],
+                drag_coefficient: bf[4],
+                lift_coefficient: bf[5],
+            },
+            water: WaterParams { density, current },
+            solver: SolverParams { scheme, max_substep: sf[0], courant_number: sf[1], min_tension: sf[2] },
+        };
+        params.validate().map_err(|e| SnapshotError(e.to_string()))?;
+        let nodes = r.u()? as usize;
+        if nodes != segments + 1 {
+            return Err(SnapshotError(format!("{nodes} nodes for {segments} segments")));
+        }
+        let need = nodes.checked_mul(9 * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        if body.len().saturating_sub(r.pos) < need {
+            return Err(SnapshotError("truncated".into()));
+        }
+        let time = r.f()?;
+        let mut arrays = Vec::with_capacity(6);
+        for _ in 0..6 {
+            arrays.push(r.fs(nodes)?);
+        }
+        let mut prev_velocity = Vec::with_capacity(nodes);
+        for _ in 0..nodes {
+            prev_velocity.push([r.f()?, r.f()?, r.f()?]);
+        }
+        let prev_dt = r.f()?;
+        let tow_position = [r.f()?, r.f()?, r.f()?];
+        let tow_velocity = [r.f()?, r.f()?, r.f()?];
+        let last_substeps = u32::try_from(r.u()?).map_err(|_| SnapshotError("substep count".into()))?;
+        let last_corrector_passes = u32::try_from(r.u()?).map_err(|_| SnapshotError("pass count".into()))?;
+        let min_tension = r.f()?;
+        if r.pos != body.len() {
+            return Err(SnapshotError("trailing bytes".into()));
+        }
+        let mut it = arrays.into_iter();
+        let mut next = || it.next().unwrap_or_default();
+        let state = State {
+            time,
+            u: next(),
+            v: next(),
+            w: next(),
+            phi: next(),
+            theta: next(),
+            tension: next(),
+            prev_velocity,
+            prev_dt,
+            tow_position,
+            tow_velocity,
+            last_substeps,
+            last_corrector_passes,
+            min_tension,
+        };
+        let snap = Snapshot { params, state };
+        snap.check()?;
+        Ok(snap)
+    }
+
+    /// Checks that parameters are valid and the state is consistent and finite.
+    pub fn check(&self) -> Result<(), SnapshotError> {
+        self.params.validate().map_err(|e| SnapshotError(e.to_string()))?;
+        let s = &self.state;
+        let nodes = self.params.cable.segments + 1;
+        let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
+        if lens.iter().any(|&l| l != nodes) {
+            return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
+        }
+        let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
+            && s.prev_velocity.iter().all(|v| v.iter().all(|x| x.is_finite()))
+            && s.tow_position.iter().chain(s.tow_velocity.iter()).all(|x| x.is_finite())
+            && s.time.is_finite()
+            && s.prev_dt.is_finite()
+            && s.prev_dt >= 0.0;
+        if !finite {
+            return Err(SnapshotError("non-finite values".into()));
+        }
+        if s.tension.iter().any(|&t| !(t > 0.0)) {
+            return Err(SnapshotError("non-positive tension".into()));
+        }
+        Ok(())
+    }
+}

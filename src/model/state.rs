@@ -1,0 +1,62 @@
+//! The dynamic state of the towed system: structure of arrays over the mesh nodes.
+
+/// The complete dynamic state. Node i sits at arc length s_i = i·δh, i = 0 the body,
+/// i = N the tow point. Everything needed to continue a run bit for bit is in here.
+#[derive(Clone, Debug, PartialEq)]
+pub struct State {
+    /// Simulated time [s].
+    pub time: f64,
+    /// U: velocity along the in-plane normal e_x [m/s], relative to the earth.
+    pub u: Vec<f64>,
+    /// V: velocity along the tangent e_y (toward the ship) [m/s].
+    pub v: Vec<f64>,
+    /// W: velocity along the out-of-plane normal e_z [m/s].
+    pub w: Vec<f64>,
+    /// φ: in-plane angle of the tangent above the horizontal [rad].
+    pub phi: Vec<f64>,
+    /// θ: out-of-plane angle of the tangent [rad].
+    pub theta: Vec<f64>,
+    /// T: tension [N].
+    pub tension: Vec<f64>,
+    /// Global velocity (X, Y, Z) of each node at the previous time level [m/s] (BDF2 history).
+    pub prev_velocity: Vec<[f64; 3]>,
+    /// Length of the previous substep [s]; 0 when there is no history yet (backward Euler next).
+    pub prev_dt: f64,
+    /// Position of the tow point (X, Y, Z) [m].
+    pub tow_position: [f64; 3],
+    /// Velocity of the tow point (X, Y, Z) at `time` [m/s].
+    pub tow_velocity: [f64; 3],
+    /// Substeps taken by the last step.
+    pub last_substeps: u32,
+    /// Corrector passes summed over the last step's substeps (0 for the Paper scheme).
+    pub last_corrector_passes: u32,
+    /// Smallest tension on the line at the end of the last step [N].
+    pub min_tension: f64,
+}
+
+impl State {
+    /// An all-zero state with `nodes` nodes.
+    pub fn zeros(nodes: usize) -> State {
+        State {
+            time: 0.0,
+            u: vec![0.0; nodes],
+            v: vec![0.0; nodes],
+            w: vec![0.0; nodes],
+            phi: vec![0.0; nodes],
+            theta: vec![0.0; nodes],
+            tension: vec![0.0; nodes],
+            prev_velocity: vec![[0.0; 3]; nodes],
+            prev_dt: 0.0,
+            tow_position: [0.0; 3],
+            tow_velocity: [0.0; 3],
+            last_substeps: 0,
+            last_corrector_passes: 0,
+            min_tension: 0.0,
+        }
+    }
+
+    /// Number of mesh nodes (segments + 1).
+    pub fn nodes(&self) -> usize {
+        self.u.len()
+    }
+}

@@ -1,0 +1,873 @@
+//! The method-of-characteristics stepper (`EQUATIONS.md` §4–5).
+//!
+//! One substep takes the state from t^n to t^{n+1} = t^n + Δt:
+//! 1. interior nodes from the α (ds/dt = +c, from the foot p below) and β (ds/dt = −c, from
+//!    the foot q above) characteristic relations: a 2×2 linear solve for (U, φ), then (W, θ);
+//! 2. the tow point from the prescribed tow-point velocity plus the α relations (scalar
+//!    Newton solves for φ_N, then θ_N);
+//! 3. V from the top down (tangential compatibility K_y, trapezoid);
+//! 4. the body from the β relations, K_y on the first cell and the body's equations of
+//!    motion (6×6 Newton, nalgebra);
+//! 5. T from the body up (tangential equation of motion E_y, trapezoid).
+//!
+//! `Scheme::Paper` does that once with the coefficients frozen at the old point below the
+//! new one and linear foot interpolation. `Scheme::SecondOrder` does it once as a predictor
+//! (coefficients at the feet) and then repeats it as a corrector, with coefficients averaged
+//! between the foot and the new point, second-order foot locations, quadratic interpolation
+//! and BDF2 time derivatives, until the passes agree to [`CORRECTOR_TOL`].
+//!
+//! The stepper owns only scratch memory, sized once: no allocation per substep.
+
+use nalgebra::{Matrix6, Vector3, Vector6};
+
+use super::error::{FailureKind, StepError};
+use super::frame::Trig;
+use super::params::Scheme;
+use super::state::State;
+use super::{Derived, THETA_LIMIT};
+
+/// The corrector stops when max(|ΔT|/T_max, |Δφ|, |Δθ|) between passes is below this.
+pub const CORRECTOR_TOL: f64 = 1e-10;
+/// Most corrector passes per substep.
+pub const MAX_CORRECTOR_PASSES: u32 = 30;
+/// A corrector that has not reached [`CORRECTOR_TOL`] after the last pass is still accepted
+/// when its last change is below this; otherwise the step fails.
+const CORRECTOR_ACCEPT: f64 = 1e-7;
+/// Newton iterations at most, at either boundary.
+const MAX_NEWTON: usize = 40;
+
+/// Characteristic coefficients at every node of one time level (`EQUATIONS.md` §3.2).
+#[derive(Clone, Debug, Default)]
+struct Coefs {
+    c: Vec<f64>,
+    ga: Vec<f64>,
+    gb: Vec<f64>,
+    ja: Vec<f64>,
+    jb: Vec<f64>,
+    k: Vec<f64>,
+    hh: Vec<f64>,
+    ll: Vec<f64>,
+}
+
+impl Coefs {
+    fn new(n: usize) -> Coefs {
+        let z = vec![0.0; n];
+        Coefs {
+            c: z.clone(),
+            ga: z.clone(),
+            gb: z.clone(),
+            ja: z.clone(),
+            jb: z.clone(),
+            k: z.clone(),
+            hh: z.clone(),
+            ll: z,
+        }
+    }
+}
+
+/// Trigonometric values at every node of one time level.
+#[derive(Clone, Debug, Default)]
+struct TrigArr {
+    sp: Vec<f64>,
+    cp: Vec<f64>,
+    st: Vec<f64>,
+    ct: Vec<f64>,
+}
+
+impl TrigArr {
+    fn new(n: usize) -> TrigArr {
+        TrigArr { sp: vec![0.0; n], cp: vec![0.0; n], st: vec![0.0; n], ct: vec![0.0; n] }
+    }
+    #[inline]
+    fn set(&mut self, i: usize, phi: f64, theta: f64) {
+        let t = Trig::new(phi, theta);
+        self.sp[i] = t.sp;
+        self.cp[i] = t.cp;
+        self.st[i] = t.st;
+        self.ct[i] = t.ct;
+    }
+    #[inline]
+    fn get(&self, i: usize) -> Trig {
+        Trig { sp: self.sp[i], cp: self.cp[i], st: self.st[i], ct: self.ct[i] }
+    }
+}
+
+/// The state at one time level (the new one, being solved for).
+#[derive(Clone, Debug, Default)]
+struct Level {
+    u: Vec<f64>,
+    v: Vec<f64>,
+    w: Vec<f64>,
+    phi: Vec<f64>,
+    theta: Vec<f64>,
+    t: Vec<f64>,
+}
+
+impl Level {
+    fn new(n: usize) -> Level {
+        let z = vec![0.0; n];
+        Level { u: z.clone(), v: z.clone(), w: z.clone(), phi: z.clone(), theta: z.clone(), t: z }
+    }
+}
+
+/// Interpolation weights for a foot point: node `j0` and the two above it.
+#[derive(Clone, Copy, Debug)]
+struct Foot {
+    j0: usize,
+    w: [f64; 3],
+}
+
+impl Foot {
+    /// `xi` is the foot's distance above node `j0` in cells, in [0, 2].
+    #[inline]
+    fn new(j0: usize, xi: f64, quadratic: bool) -> Foot {
+        let w = if quadratic {
+            [0.5 * (xi - 1.0) * (xi - 2.0), -xi * (xi - 2.0), 0.5 * xi * (xi - 1.0)]
+        } else if xi <= 1.0 {
+            [1.0 - xi, xi, 0.0]
+        } else {
+            [0.0, 2.0 - xi, xi - 1.0]
+        };
+        Foot { j0, w }
+    }
+    #[inline]
+    fn at(&self, a: &[f64]) -> f64 {
+        let j = self.j0;
+        self.w[0] * a[j] + self.w[1] * a[j + 1] + self.w[2] * a[j + 2]
+    }
+}
+
+/// Values carried along one characteristic to the new point: the foot state and the
+/// coefficients to use (frozen, at the foot, or averaged).
+#[derive(Clone, Copy, Debug, Default)]
+struct Char {
+    u: f64,
+    w: f64,
+    phi: f64,
+    theta: f64,
+    g: f64,
+    j: f64,
+    k: f64,
+    hh: f64,
+    ll: f64,
+}
+
+/// Where the coefficients of a pass are taken.
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Pass {
+    /// The old point below the new one (Paper scheme).
+    Frozen,
+    /// The foot of the characteristic (second-order predictor).
+    Feet,
+    /// The mean of foot and new point (second-order corrector).
+    Averaged,
+}
+
+/// BDF2 (or backward Euler) weights: D y = a0 y^{n+1} + a1 y^n + a2 y^{n-1}.
+#[derive(Clone, Copy, Debug)]
+struct Bdf {
+    a0: f64,
+    a1: f64,
+    a2: f64,
+}
+
+impl Bdf {
+    fn new(dt: f64, prev_dt: f64, second_order: bool) -> Bdf {
+        if second_order && prev_dt > 0.0 {
+            let om = dt / prev_dt;
+            // Variable-step BDF2 is zero-stable for ω < 1 + √2; keep a margin.
+            if om <= 2.0 {
+                return Bdf {
+                    a0: (1.0 + 2.0 * om) / ((1.0 + om) * dt),
+                    a1: -(1.0 + om) / dt,
+                    a2: om * om / ((1.0 + om) * dt),
+                };
+            }
+        }
+        Bdf { a0: 1.0 / dt, a1: -1.0 / dt, a2: 0.0 }
+    }
+}
+
+/// Scratch memory of the stepper, sized for one mesh.
+#[derive(Clone, Debug, Default)]
+pub struct Stepper {
+    old_trig: TrigArr,
+    old: Coefs,
+    /// a1 u^n + a2 u^{n-1} per node (global X, Y, Z): the history part of D_t u.
+    hist: Vec<[f64; 3]>,
+    /// Global velocity at level n per node.
+    old_vel: Vec<[f64; 3]>,
+    new: Level,
+    new_trig: TrigArr,
+    new_coef: Coefs,
+    prev_pass: Level,
+    alpha: Vec<Char>,
+    beta: Vec<Char>,
+    /// Tension used for the wave speed in the current pass (the iterate x).
+    t_in: Vec<f64>,
+    /// Previous pass output G(x) and residual G(x) − x (Anderson mixing).
+    g_prev: Vec<f64>,
+    f_prev: Vec<f64>,
+    /// Newton iterations spent at the body in the last substep (diagnostics).
+    pub body_newton_iterations: u32,
+}
+
+/// Outcome of one successful substep.
+#[derive(Clone, Copy, Debug)]
+pub struct SubstepInfo {
+    /// Corrector passes (0 for the Paper scheme).
+    pub passes: u32,
+}
+
+impl Stepper {
+    /// Scratch for a mesh of `nodes` nodes.
+    pub fn new(nodes: usize) -> Stepper {
+        Stepper {
+            old_trig: TrigArr::new(nodes),
+            old: Coefs::new(nodes),
+            hist: vec![[0.0; 3]; nodes],
+            old_vel: vec![[0.0; 3]; nodes],
+            new: Level::new(nodes),
+            new_trig: TrigArr::new(nodes),
+            new_coef: Coefs::new(nodes),
+            prev_pass: Level::new(nodes),
+            alpha: vec![Char::default(); nodes],
+            beta: vec![Char::default(); nodes],
+            t_in: vec![0.0; nodes],
+            g_prev: vec![0.0; nodes],
+            f_prev: vec![0.0; nodes],
+            body_newton_iterations: 0,
+        }
+    }
+
+    /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
+    /// new time level. On error `s` may be partly updated: the caller works on a copy.
+    pub fn substep(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) -> Result<SubstepInfo, StepError> {
+        let t_new = s.time + dt;
+        let second = d.scheme == Scheme::SecondOrder;
+        let bdf = Bdf::new(dt, s.prev_dt, second);
+        self.prepare_old_level(d, s, bdf);
+        // Start every unknown from the old level.
+        copy_level(&mut self.new, s);
+        // Pass 0 takes the wave speed from the old tension; later passes from the latest
+        // iterate, so that the tension — the constraint force of the inextensible line — is
+        // implicit. The iteration T → pass → T has one dominant, negative eigenvalue (about
+        // −8 for the default 4082-kg body: the body's inertia reacting to the normal
+        // accelerations that T·∂φ/∂s drives along the whole line), so plain repetition
+        // diverges; Anderson mixing of depth 1 on T removes that mode.
+        self.t_in.copy_from_slice(&s.tension);
+        self.new_coef.c.copy_from_slice(&self.old.c);
+        let (first, later) = if second { (Pass::Feet, Pass::Averaged) } else { (Pass::Frozen, Pass::Frozen) };
+        self.pass(d, s, dt, tow_vel, bdf, first, t_new)?;
+        let mut passes = 0;
+        loop {
+            // f = G(x) − x for the tension; angles compared with the previous pass.
+            let tmax = self.new.t.iter().fold(0.0f64, |m, &x| m.max(x.abs())).max(1e-300);
+            let mut res = 0.0f64;
+            let mut num = 0.0;
+            let mut den = 0.0;
+            for i in 0..=d.n {
+                let f = self.new.t[i] - self.t_in[i];
+                res = res.max(f.abs());
+                let df = f - self.f_prev[i];
+                num += f * df;
+                den += df * df;
+                self.f_prev[i] = f;
+            }
+            let mut change = res / tmax;
+            if passes > 0 {
+                change = change.max(angle_change(&self.prev_pass, &self.new));
+            }
+            if !change.is_finite() {
+                return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));
+            }
+            if change < CORRECTOR_TOL {
+                break;
+            }
+            if passes >= MAX_CORRECTOR_PASSES {
+                if change < CORRECTOR_ACCEPT {
+                    break;
+                }
+                return Err(err(FailureKind::CorrectorDiverged { change }, None, t_new));
+            }
+            let gamma = if passes > 0 && den > 0.0 { num / den } else { 0.0 };
+            for i in 0..=d.n {
+                let g = self.new.t[i];
+                let x = g - gamma * (g - self.g_prev[i]);
+                self.g_prev[i] = g;
+                self.t_in[i] = x;
+                self.new.t[i] = x;
+            }
+            save_level(&mut self.prev_pass, &self.new);
+            self.pass(d, s, dt, tow_vel, bdf, later, t_new)?;
+            passes += 1;
+        }
+        self.check_new_level(d, t_new)?;
+        // Commit: history, state, tow point (trapezoid: exact for linear velocity).
+        for i in 0..s.nodes() {
+            s.prev_velocity[i] = self.old_vel[i];
+        }
+        s.prev_dt = dt;
+        s.u.copy_from_slice(&self.new.u);
+        s.v.copy_from_slice(&self.new.v);
+        s.w.copy_from_slice(&self.new.w);
+        s.phi.copy_from_slice(&self.new.phi);
+        s.theta.copy_from_slice(&self.new.theta);
+        s.tension.copy_from_slice(&self.new.t);
+        for k in 0..3 {
+            s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
+        }
+        s.tow_velocity = tow_vel;
+        s.time = t_new;
+        Ok(SubstepInfo { passes })
+    }
+
+    /// Coefficients, trigonometry and velocities of the old level, and the BDF history terms.
+    fn prepare_old_level(&mut self, d: &Derived, s: &State, bdf: Bdf) {
+        let n = s.nodes();
+        for i in 0..n {
+            self.old_trig.set(i, s.phi[i], s.theta[i]);
+            let tr = self.old_trig.get(i);
+            coefs_at(d, &mut self.old, i, &tr, s.u[i], s.v[i], s.w[i], s.tension[i]);
+            let g = tr.to_global([s.u[i], s.v[i], s.w[i]]);
+            self.old_vel[i] = g;
+            let p = if bdf.a2 != 0.0 { s.prev_velocity[i] } else { [0.0; 3] };
+            self.hist[i] = [
+                bdf.a1 * g[0] + bdf.a2 * p[0],
+                bdf.a1 * g[1] + bdf.a2 * p[1],
+                bdf.a1 * g[2] + bdf.a2 * p[2],
+            ];
+        }
+    }
+
+    /// One pass of §4.7 steps 1–5 with the coefficients taken as `mode` says.
+    fn pass(&mut self, d: &Derived, s: &State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, mode: Pass, t_new: f64) -> Result<(), StepError> {
+        let n = d.n;
+        if mode == Pass::Frozen {
+            for i in 0..=n {
+                self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
+            }
+        } else if mode == Pass::Averaged {
+            for i in 0..=n {
+                let tr = self.new_trig.get(i);
+                let (u, v, w, t) = (self.new.u[i], self.new.v[i], self.new.w[i], self.new.t[i]);
+                coefs_at(d, &mut self.new_coef, i, &tr, u, v, w, t);
+            }
+        }
+        self.feet(d, s, dt, mode, t_new)?;
+        // 1. interior nodes
+        for i in 1..n {
+            let a = &self.alpha[i];
+            let b = &self.beta[i];
+            let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) / (a.g - b.g);
+            let u = a.u - a.g * (phi - a.phi) - a.hh * dt;
+            let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi)
+                - (a.ll - b.ll) * dt)
+                / (a.j - b.j);
+            let w = a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt;
+            self.new.phi[i] = phi;
+            self.new.u[i] = u;
+            self.new.theta[i] = theta;
+            self.new.w[i] = w;
+        }
+        // 2. tow point
+        self.top(d, dt, tow_vel, t_new)?;
+        for i in 1..=n {
+            self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
+        }
+        // 3. V from the top down
+        for i in (1..n).rev() {
+            let nw = &mut self.new;
+            let cmean = 0.5 * (self.new_trig.ct[i] + self.new_trig.ct[i + 1]);
+            nw.v[i] = nw.v[i + 1] - 0.5 * (nw.w[i] + nw.w[i + 1]) * (nw.theta[i + 1] - nw.theta[i])
+                + 0.5 * (nw.u[i] + nw.u[i + 1]) * cmean * (nw.phi[i + 1] - nw.phi[i]);
+        }
+        // 4. body
+        self.body(d, s, dt, bdf, mode, t_new)?;
+        self.new_trig.set(0, self.new.phi[0], self.new.theta[0]);
+        // 5. T from the body up
+        let mut g_prev = self.tangential_load(d, 0, bdf);
+        for i in 0..n {
+            let g = self.tangential_load(d, i + 1, bdf);
+            self.new.t[i + 1] = self.new.t[i] + 0.5 * d.h * (g_prev + g);
+            g_prev = g;
+        }
+        Ok(())
+    }
+
+    /// g = μ a_y + W_t cos θ sin φ − f_y at node i of the new level (∂_s T = g).
+    #[inline]
+    fn tangential_load(&self, d: &Derived, i: usize, bdf: Bdf) -> f64 {
+        let tr = self.new_trig.get(i);
+        let nw = &self.new;
+        let vel = tr.to_global([nw.u[i], nw.v[i], nw.w[i]]);
+        let h = &self.hist[i];
+        let acc = [bdf.a0 * vel[0] + h[0], bdf.a0 * vel[1] + h[1], bdf.a0 * vel[2] + h[2]];
+        let ay = tr.ct * (tr.cp * acc[0] + tr.sp * acc[1]) + tr.st * acc[2];
+        let vr = nw.v[i] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2]);
+        let fy = -d.cable.rt * vr.abs() * vr;
+        d.mu * ay + d.wt * tr.ct * tr.sp - fy
+    }
+
+    /// Foot points and the values carried along the α and β characteristics to each node.
+    fn feet(&mut self, d: &Derived, s: &State, dt: f64, mode: Pass, t_new: f64) -> Result<(), StepError> {
+        let n = d.n;
+        let quadratic = mode != Pass::Frozen;
+        let inv_h = 1.0 / d.h;
+        for i in 0..=n {
+            let ca = self.old.c[i];
+            // α foot below node i (none at the body), β foot above (none at the tow point).
+            for dir in [-1.0f64, 1.0] {
+                if (dir < 0.0 && i == 0) || (dir > 0.0 && i == n) {
+                    continue;
+                }
+                let cr = self.new_coef.c[i];
+                let mut x = dir * if mode == Pass::Frozen { cr } else { ca } * dt * inv_h; // foot offset, cells
+                if mode == Pass::Averaged {
+                    for _ in 0..2 {
+                        let cp = lerp_at(&self.old.c, i, x);
+                        x = dir * 0.5 * dt * (cp + cr) * inv_h;
+                    }
+                }
+                if !(x.abs() <= 1.0) {
+                    return Err(err(FailureKind::Courant { courant: x.abs() }, Some(i), t_new));
+                }
+                let ch = match mode {
+                    Pass::Frozen => {
+                        // State linearly interpolated at the foot, coefficients at the old node i.
+                        // (the wave speed from the latest tension iterate).
+                        let f = foot_weights(n, i, x, false);
+                        let o = &self.old;
+                        let dc = cr - ca;
+                        let ct = self.old_trig.ct[i];
+                        Char {
+                            u: f.at(&s.u),
+                            w: f.at(&s.w),
+                            phi: f.at(&s.phi),
+                            theta: f.at(&s.theta),
+                            g: if dir < 0.0 { o.ga[i] + dc * ct } else { o.gb[i] - dc * ct },
+                            j: if dir < 0.0 { o.ja[i] - dc } else { o.jb[i] + dc },
+                            k: o.k[i],
+                            hh: o.hh[i],
+                            ll: o.ll[i],
+                        }
+                    }
+                    Pass::Feet | Pass::Averaged => {
+                        let f = foot_weights(n, i, x, quadratic);
+                        let o = &self.old;
+                        let (gs, js) = if dir < 0.0 { (&o.ga, &o.ja) } else { (&o.gb, &o.jb) };
+                        let mut ch = Char {
+                            u: f.at(&s.u),
+                            w: f.at(&s.w),
+                            phi: f.at(&s.phi),
+                            theta: f.at(&s.theta),
+                            g: f.at(gs),
+                            j: f.at(js),
+                            k: f.at(&o.k),
+                            hh: f.at(&o.hh),
+                            ll: f.at(&o.ll),
+                        };
+                        if mode == Pass::Averaged {
+                            let r = &self.new_coef;
+                            let (gr, jr) = if dir < 0.0 { (r.ga[i], r.ja[i]) } else { (r.gb[i], r.jb[i]) };
+                            ch.g = 0.5 * (ch.g + gr);
+                            ch.j = 0.5 * (ch.j + jr);
+                            ch.k = 0.5 * (ch.k + r.k[i]);
+                            ch.hh = 0.5 * (ch.hh + r.hh[i]);
+                            ch.ll = 0.5 * (ch.ll + r.ll[i]);
+                        }
+                        ch
+                    }
+                };
+                if dir < 0.0 {
+                    self.alpha[i] = ch;
+                } else {
+                    self.beta[i] = ch;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The tow point: φ_N from the α (U, φ) relation, then θ_N from the α (W, θ) relation,
+    /// with the tow-point velocity prescribed (`EQUATIONS.md` §4.3).
+    fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], t_new: f64) -> Result<(), StepError> {
+        let n = d.n;
+        let a = self.alpha[n];
+        let nw = &mut self.new;
+        // F1(φ) = U_N(φ) − U_p + G_α(φ − φ_p) + H_α Δt, U_N = u_x sin φ − u_y cos φ.
+        let mut phi = nw.phi[n];
+        let mut converged = false;
+        for _ in 0..MAX_NEWTON {
+            let (sp, cp) = phi.sin_cos();
+            let f = us[0] * sp - us[1] * cp - a.u + a.g * (phi - a.phi) + a.hh * dt;
+            let df = us[0] * cp + us[1] * sp + a.g;
+            let step = f / df;
+            phi -= step;
+            if !phi.is_finite() {
+                break;
+            }
+            if step.abs() <= 1e-14 * (1.0 + phi.abs()) {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return Err(err(FailureKind::NewtonDiverged { boundary: "tow point", residual: f64::NAN }, Some(n), t_new));
+        }
+        // F2(θ) = W_N(φ_N, θ) − W_p + J_α(θ − θ_p) + K_α(φ_N − φ_p) + L_α Δt.
+        let (sp, cp) = phi.sin_cos();
+        let h = us[0] * cp + us[1] * sp;
+        let mut theta = nw.theta[n];
+        converged = false;
+        for _ in 0..MAX_NEWTON {
+            let (st, ct) = theta.sin_cos();
+            let wn = -st * h + ct * us[2];
+            let f = wn - a.w + a.j * (theta - a.theta) + a.k * (phi - a.phi) + a.ll * dt;
+            let df = -(ct * h + st * us[2]) + a.j;
+            let step = f / df;
+            theta -= step;
+            if !theta.is_finite() {
+                break;
+            }
+            if step.abs() <= 1e-14 * (1.0 + theta.abs()) {
+                converged = true;
+                break;
+            }
+        }
+        if !converged {
+            return Err(err(FailureKind::NewtonDiverged { boundary: "tow point", residual: f64::NAN }, Some(n), t_new));
+        }
+        let tr = Trig::new(phi, theta);
+        let [u, v, w] = tr.to_local(us);
+        nw.phi[n] = phi;
+        nw.theta[n] = theta;
+        nw.u[n] = u;
+        nw.v[n] = v;
+        nw.w[n] = w;
+        Ok(())
+    }
+
+    /// The β characteristic arriving at the body, with the wave speed at the body taken
+    /// from the unknown new tension `t0` (foot location and the c part of G_β, J_β).
+    ///
+    /// Taking c at the body from the old tension, as the paper does, closes an explicit loop
+    /// T₀ⁿ → c → φ₀ⁿ⁺¹ → T₀ⁿ⁺¹ (through μ-free body inertia: M U ∂_tφ in the tangential
+    /// equation) whose gain grows with the body mass: −8 per substep for the default
+    /// 4082-kg body at 20 kn, so the published scheme diverges in a few substeps. With c
+    /// implicit at the body the loop is solved inside the body Newton.
+    fn beta_at_body(&self, d: &Derived, s: &State, dt: f64, mode: Pass, t0: f64) -> Char {
+        let c0 = (t0.max(0.0) * d.inv_mu).sqrt();
+        let o = &self.old;
+        let inv_h = 1.0 / d.h;
+        match mode {
+            Pass::Frozen => {
+                let x = (c0 * dt * inv_h).min(2.0);
+                let f = Foot::new(0, x, false);
+                let ct = self.old_trig.ct[0];
+                Char {
+                    u: f.at(&s.u),
+                    w: f.at(&s.w),
+                    phi: f.at(&s.phi),
+                    theta: f.at(&s.theta),
+                    g: o.gb[0] + (o.c[0] - c0) * ct,
+                    j: o.jb[0] - o.c[0] + c0,
+                    k: o.k[0],
+                    hh: o.hh[0],
+                    ll: o.ll[0],
+                }
+            }
+            Pass::Feet | Pass::Averaged => {
+                let mut x = c0 * dt * inv_h;
+                for _ in 0..2 {
+                    let cq = lerp_at(&o.c, 0, x.clamp(0.0, 1.0));
+                    x = 0.5 * dt * (cq + c0) * inv_h;
+                }
+                let f = Foot::new(0, x.min(2.0), true);
+                let mut ch = Char {
+                    u: f.at(&s.u),
+                    w: f.at(&s.w),
+                    phi: f.at(&s.phi),
+                    theta: f.at(&s.theta),
+                    g: f.at(&o.gb),
+                    j: f.at(&o.jb),
+                    k: f.at(&o.k),
+                    hh: f.at(&o.hh),
+                    ll: f.at(&o.ll),
+                };
+                if mode == Pass::Averaged {
+                    let r = &self.new_coef;
+                    let ct = self.new_trig.ct[0];
+                    ch.g = 0.5 * (ch.g + r.gb[0] + (r.c[0] - c0) * ct);
+                    ch.j = 0.5 * (ch.j + r.jb[0] - r.c[0] + c0);
+                    ch.k = 0.5 * (ch.k + r.k[0]);
+                    ch.hh = 0.5 * (ch.hh + r.hh[0]);
+                    ch.ll = 0.5 * (ch.ll + r.ll[0]);
+                }
+                ch
+            }
+        }
+    }
+
+    /// The body end: the β relations, K_y on the first cell and the body's equations of
+    /// motion, a 6×6 Newton solve for z = (U₀, V₀, W₀, φ₀, θ₀, T₀) (`EQUATIONS.md` §4.5).
+    #[allow(clippy::too_many_arguments)]
+    fn body(&mut self, d: &Derived, s: &State, dt: f64, bdf: Bdf, mode: Pass, t_new: f64) -> Result<(), StepError> {
+        let nw = &self.new;
+        let one = [nw.u[1], nw.v[1], nw.w[1], nw.phi[1], nw.theta[1]];
+        let hist = Vector3::from(self.hist[0]);
+        let cur = Vector3::from(d.current);
+        let mut z = Vector6::new(nw.u[0], nw.v[0], nw.w[0], nw.phi[0], nw.theta[0], nw.t[0]);
+        let inv_f = 1.0 / d.f_ref;
+        let mut iterations = 0;
+        let mut converged = false;
+        let mut res_norm = f64::NAN;
+        let mut b = self.beta_at_body(d, s, dt, mode, z[5]);
+        for _ in 0..MAX_NEWTON {
+            iterations += 1;
+            let (r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &z);
+            // The β rows depend on T₀ through the wave speed at the body.
+            let dt0 = 1e-7 * z[5].abs().max(1.0);
+            let b2 = self.beta_at_body(d, s, dt, mode, z[5] + dt0);
+            jac[(0, 5)] += (beta_rows(&b2, &z, dt).0 - r[0]) / dt0;
+            jac[(1, 5)] += (beta_rows(&b2, &z, dt).1 - r[1]) / dt0;
+            res_norm = r.amax();
+            let Some(dz) = jac.lu().solve(&r) else {
+                break;
+            };
+            z -= dz;
+            if !z.iter().all(|x| x.is_finite()) {
+                break;
+            }
+            b = self.beta_at_body(d, s, dt, mode, z[5]);
+            let small = (0..6).all(|k| {
+                let scale = if k == 5 { z[5].abs().max(1.0) } else { 1.0 + z[k].abs() };
+                dz[k].abs() <= 1e-12 * scale
+            });
+            if small || res_norm < 1e-12 {
+                converged = true;
+                break;
+            }
+        }
+        self.body_newton_iterations += iterations;
+        if !converged {
+            return Err(err(FailureKind::NewtonDiverged { boundary: "body", residual: res_norm }, Some(0), t_new));
+        }
+        self.beta[0] = b;
+        let nw = &mut self.new;
+        nw.u[0] = z[0];
+        nw.v[0] = z[1];
+        nw.w[0] = z[2];
+        nw.phi[0] = z[3];
+        nw.theta[0] = z[4];
+        nw.t[0] = z[5];
+        Ok(())
+    }
+
+    /// Tension, angle and finiteness checks on the new level.
+    fn check_new_level(&self, d: &Derived, t_new: f64) -> Result<(), StepError> {
+        let nw = &self.new;
+        for i in 0..=d.n {
+            let vals = [
+                (nw.u[i], "U"),
+                (nw.v[i], "V"),
+                (nw.w[i], "W"),
+                (nw.phi[i], "phi"),
+                (nw.theta[i], "theta"),
+                (nw.t[i], "tension"),
+            ];
+            for (x, name) in vals {
+                if !x.is_finite() {
+                    return Err(err(FailureKind::NonFinite { quantity: name }, Some(i), t_new));
+                }
+            }
+            if nw.t[i] < d.min_tension {
+                return Err(err(FailureKind::Slack { tension: nw.t[i], min_tension: d.min_tension }, Some(i), t_new));
+            }
+            if nw.theta[i].abs() > THETA_LIMIT {
+                return Err(err(FailureKind::ThetaSingular { theta: nw.theta[i] }, Some(i), t_new));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The two β-characteristic residuals at the body (rows 0 and 1 of [`body_residual`]).
+#[inline]
+fn beta_rows(b: &Char, z: &Vector6<f64>, dt: f64) -> (f64, f64) {
+    (
+        z[0] - b.u + b.g * (z[3] - b.phi) + b.hh * dt,
+        z[2] - b.w + b.j * (z[4] - b.theta) + b.k * (z[3] - b.phi) + b.ll * dt,
+    )
+}
+
+/// Body residual R(z) (scaled) and its analytic Jacobian ∂R/∂z for fixed β values `b`.
+#[allow(clippy::too_many_arguments)]
+fn body_residual(
+    d: &Derived,
+    b: &Char,
+    one: &[f64; 5],
+    hist: &Vector3<f64>,
+    cur: &Vector3<f64>,
+    a0: f64,
+    dt: f64,
+    inv_f: f64,
+    z: &Vector6<f64>,
+) -> (Vector6<f64>, Matrix6<f64>) {
+    let (u0, v0, w0, phi0, th0, t0) = (z[0], z[1], z[2], z[3], z[4], z[5]);
+    let [u1, v1, w1, phi1, th1] = *one;
+    let tr = Trig::new(phi0, th0);
+    let (ex, ey, ez) = (tr.ex(), tr.ey(), tr.ez());
+    let ub = ex * u0 + ey * v0 + ez * w0;
+    let rel = ub - cur;
+    let fb = d.body.force(&rel);
+    let m = d.m_body;
+    let dub = ub * a0 + hist;
+    let body = (dub * m - ey * t0 + Vector3::new(0.0, d.wb, 0.0) - fb) * inv_f;
+    let (smid, cmid) = (0.5 * (th0 + th1)).sin_cos();
+    let (r0, r1) = beta_rows(b, z, dt);
+    let r = Vector6::new(
+        r0,
+        r1,
+        v0 - v1 + 0.5 * (w0 + w1) * (th1 - th0) - 0.5 * (u0 + u1) * cmid * (phi1 - phi0),
+        body.x,
+        body.y,
+        body.z,
+    );
+    let mut j = Matrix6::zeros();
+    j[(0, 0)] = 1.0;
+    j[(0, 3)] = b.g;
+    j[(1, 2)] = 1.0;
+    j[(1, 4)] = b.j;
+    j[(1, 3)] = b.k;
+    j[(2, 0)] = -0.5 * cmid * (phi1 - phi0);
+    j[(2, 1)] = 1.0;
+    j[(2, 2)] = 0.5 * (th1 - th0);
+    j[(2, 3)] = 0.5 * (u0 + u1) * cmid;
+    j[(2, 4)] = -0.5 * (w0 + w1) + 0.25 * (u0 + u1) * smid * (phi1 - phi0);
+    // Body rows: (m a0 I − ∂F/∂u) ∂u_B/∂z − ∂(T e_y)/∂z.
+    let a = (nalgebra::Matrix3::identity() * (m * a0) - d.body.jacobian(&rel)) * inv_f;
+    let dub_dphi = ex * (w0 * tr.st - v0 * tr.ct) + ey * (u0 * tr.ct) - ez * (u0 * tr.st);
+    let dub_dth = ez * v0 - ey * w0;
+    let cols = [a * ex, a * ey, a * ez, a * dub_dphi + ex * (t0 * tr.ct * inv_f), a * dub_dth - ez * (t0 * inv_f), -ey * inv_f];
+    for (c, col) in cols.iter().enumerate() {
+        for k in 0..3 {
+            j[(3 + k, c)] = col[k];
+        }
+    }
+    (r, j)
+}
+
+/// Coefficients of the characteristic relations at node `i` from its state.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn coefs_at(d: &Derived, c: &mut Coefs, i: usize, tr: &Trig, u: f64, v: f64, w: f64, t: f64) {
+    let cw = (t.max(0.0) * d.inv_mu).sqrt();
+    let cur = tr.to_local(d.current);
+    let [fx, _, fz] = d.cable.force(u - cur[0], v - cur[1], w - cur[2]);
+    let q = -v * tr.ct + w * tr.st;
+    c.c[i] = cw;
+    c.ga[i] = cw * tr.ct + q;
+    c.gb[i] = -cw * tr.ct + q;
+    c.ja[i] = v - cw;
+    c.jb[i] = v + cw;
+    c.k[i] = -u * tr.st;
+    c.hh[i] = -(fx + d.wt * tr.cp) * d.inv_mu;
+    c.ll[i] = -(fz + d.wt * tr.sp * tr.st) * d.inv_mu;
+}
+
+/// Interpolation weights for the foot at offset `x` cells from node `i` (−1 ≤ x ≤ 1):
+/// stencil i−1..i+1, one-sided (0..2, N−2..N) at the ends.
+#[inline]
+fn foot_weights(n: usize, i: usize, x: f64, quadratic: bool) -> Foot {
+    let j0 = if i == 0 {
+        0
+    } else if i == n {
+        n - 2
+    } else {
+        i - 1
+    };
+    Foot::new(j0, (i - j0) as f64 + x, quadratic)
+}
+
+/// Linear interpolation of a nodal array at offset `x` cells from node `i`.
+#[inline]
+fn lerp_at(a: &[f64], i: usize, x: f64) -> f64 {
+    if x < 0.0 {
+        a[i] + x * (a[i] - a[i - 1])
+    } else if x > 0.0 {
+        a[i] + x * (a[i + 1] - a[i])
+    } else {
+        a[i]
+    }
+}
+
+fn copy_level(l: &mut Level, s: &State) {
+    l.u.copy_from_slice(&s.u);
+    l.v.copy_from_slice(&s.v);
+    l.w.copy_from_slice(&s.w);
+    l.phi.copy_from_slice(&s.phi);
+    l.theta.copy_from_slice(&s.theta);
+    l.t.copy_from_slice(&s.tension);
+}
+
+fn save_level(dst: &mut Level, src: &Level) {
+    dst.phi.copy_from_slice(&src.phi);
+    dst.theta.copy_from_slice(&src.theta);
+}
+
+/// max(|Δφ|, |Δθ|) between two passes.
+fn angle_change(a: &Level, b: &Level) -> f64 {
+    let mut ch = 0.0f64;
+    for i in 0..a.phi.len() {
+        ch = ch.max((a.phi[i] - b.phi[i]).abs()).max((a.theta[i] - b.theta[i]).abs());
+    }
+    ch
+}
+
+fn err(kind: FailureKind, node: Option<usize>, time: f64) -> StepError {
+    StepError { kind, node, time }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::Params;
+
+    #[test]
+    fn quadratic_weights_reproduce_parabolas_and_linear_ones_lines() {
+        let a: Vec<f64> = (0..5).map(|j| 1.0 + 2.0 * j as f64 - 0.3 * (j * j) as f64).collect();
+        for &xi in &[0.0, 0.3, 1.0, 1.7, 2.0] {
+            let f = Foot::new(1, xi, true);
+            let x = 1.0 + xi;
+            assert!((f.at(&a) - (1.0 + 2.0 * x - 0.3 * x * x)).abs() < 1e-12);
+            let l: Vec<f64> = (0..5).map(|j| 3.0 - j as f64).collect();
+            assert!((Foot::new(1, xi, false).at(&l) - (3.0 - x)).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn body_jacobian_matches_finite_differences() {
+        let mut p = Params::default();
+        p.body.lift_coefficient = 0.3;
+        p.water.current = [0.2, -0.1, 0.3];
+        let d = Derived::new(&p);
+        let b = Char { u: 1.1, w: 0.2, phi: 0.5, theta: -0.1, g: -20.0, j: 25.0, k: 0.3, hh: 0.7, ll: -0.2 };
+        let one = [1.0, 9.0, 0.1, 0.55, -0.08];
+        let hist = Vector3::new(-100.0, 3.0, 2.0);
+        let cur = Vector3::from(p.water.current);
+        let z = Vector6::new(1.2, 9.1, 0.15, 0.52, -0.09, 4.0e4);
+        let (_, j) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &z);
+        for c in 0..6 {
+            let mut dz = Vector6::zeros();
+            let eps = if c == 5 { 1e-2 } else { 1e-7 };
+            dz[c] = eps;
+            let (rp, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z + dz));
+            let (rm, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z - dz));
+            let fd = (rp - rm) / (2.0 * eps);
+            for r in 0..6 {
+                assert!((fd[r] - j[(r, c)]).abs() < 1e-5 * (1.0 + j[(r, c)].abs()), "J[{r},{c}] = {} vs fd {}", j[(r, c)], fd[r]);
+            }
+        }
+    }
+}
