@@ -1,0 +1,12 @@
+"""Build the example ship-motion FMU: `pythonfmu build -f ship/ShipMotion.py`
+into ship/build/ (git-ignored), or into the folder given as argument."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+if __name__ == "__main__":
+    out = sys.argv[1] if len(sys.argv) > 1 else common.SHIP_BUILD_DIR
+    print(common.build_ship_fmu(out))

@@ -1,0 +1,114 @@
+"""Shared pieces of the coupling examples: paths, the connections, what is
+recorded, building the ship FMU and capturing native log output."""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent.parent
+TOW_FMU = REPO / "fmu" / "TowedSystem.fmu"
+SHIP_SRC = HERE / "ship" / "ShipMotion.py"
+SHIP_BUILD_DIR = HERE / "ship" / "build"  # git-ignored (examples/coupling/.gitignore)
+
+STOP_TIME = 120.0
+STEP = 0.05
+
+# ship output -> tow input (one-way); the two-way run adds FORCE_CONNECTION.
+VELOCITY_CONNECTIONS = [
+    ("towPoint.velocity.x", "towPoint.velocity.x"),
+    ("towPoint.velocity.y", "towPoint.velocity.y"),
+    ("towPoint.velocity.z", "towPoint.velocity.z"),
+]
+# tow output -> ship input
+FORCE_CONNECTION = ("towPoint.force.x", "towForce.x")
+
+# What each runner returns (besides "time"): name in the result -> (instance, variable)
+RECORDED = {
+    "body.position.x": ("tow", "body.position.x"),
+    "body.position.y": ("tow", "body.position.y"),
+    "body.position.z": ("tow", "body.position.z"),
+    "towPoint.tension": ("tow", "towPoint.tension"),
+    "towPoint.force.x": ("tow", "towPoint.force.x"),
+    "ship.towPoint.velocity.x": ("ship", "towPoint.velocity.x"),
+    "ship.towPoint.velocity.y": ("ship", "towPoint.velocity.y"),
+    "ship.speed": ("ship", "ship.speed"),
+}
+
+
+def n_steps(stop_time: float, step: float) -> int:
+    n = round(stop_time / step)
+    if abs(n * step - stop_time) > 1e-9 * max(1.0, stop_time):
+        raise ValueError(f"stop time {stop_time} is not a multiple of the step {step}")
+    return n
+
+
+def build_ship_fmu(out_dir: str | os.PathLike = SHIP_BUILD_DIR, python: str | None = None) -> Path:
+    """Build ShipMotion.fmu with pythonfmu (`pythonfmu build -f ShipMotion.py`)
+    into out_dir and return its path. Uses the running interpreter's pythonfmu."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    python = python or sys.executable
+    subprocess.run(
+        [python, "-m", "pythonfmu", "build", "-f", str(SHIP_SRC), "-d", str(out_dir)],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    fmu = out_dir / "ShipMotion.fmu"
+    if not fmu.is_file():
+        raise RuntimeError(f"pythonfmu did not produce {fmu}")
+    return fmu
+
+
+def ensure_ship_fmu() -> Path:
+    fmu = SHIP_BUILD_DIR / "ShipMotion.fmu"
+    if not fmu.is_file() or fmu.stat().st_mtime < SHIP_SRC.stat().st_mtime:
+        build_ship_fmu(SHIP_BUILD_DIR)
+    return fmu
+
+
+def ensure_tow_fmu() -> Path:
+    if not TOW_FMU.is_file():
+        subprocess.run(["cargo", "build", "--release"], cwd=REPO, check=True)
+    if not TOW_FMU.is_file():
+        raise RuntimeError(f"cargo build --release did not produce {TOW_FMU}")
+    return TOW_FMU
+
+
+class CapturedOutput:
+    text: str = ""
+
+
+@contextlib.contextmanager
+def capture_native_output():
+    """Capture everything written to file descriptors 1 and 2 (also by native
+    libraries such as libcosim's and ecos' loggers) while the block runs.
+    Yields an object whose .text holds the captured output afterwards."""
+    libc = ctypes.CDLL(None)
+    result = CapturedOutput()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    libc.fflush(None)
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 1)
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield result
+        finally:
+            sys.stdout.flush()
+            sys.stderr.flush()
+            libc.fflush(None)
+            os.dup2(saved[0], 1)
+            os.dup2(saved[1], 2)
+            for fd in saved:
+                os.close(fd)
+            tmp.seek(0)
+            result.text = tmp.read().decode(errors="replace")

@@ -1,0 +1,160 @@
+"""Ship-motion FMU + TowedSystem FMU co-simulated with OSP libcosim (libcosimpy).
+
+The system is OspSystemStructure.xml beside this script (fixed-step algorithm,
+base step 0.05 s). run_libcosim() writes a copy with absolute FMU paths, the
+chosen step, parameters and (two_way=True) the tow-force connection, and runs it.
+
+libcosim's fixed-step algorithm is a Jacobi scheme: all simulators step from
+t_k with the inputs they received from outputs at t_k, then outputs are
+transferred. Before the first step it iterates the connections in
+initialization mode (once per simulator), exits initialization mode and
+transfers once more. run_fmpy.py does exactly the same.
+
+Usage:  python run_libcosim.py [--stop 120] [--step 0.05] [--two-way]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import xml.etree.ElementTree as ET
+from ctypes import POINTER, c_double, c_int, c_int64, c_size_t, c_uint32
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+
+OSP_TEMPLATE = common.HERE / "OspSystemStructure.xml"
+NS = "http://opensimulationplatform.com/MSMI/OSPSystemStructure"
+
+
+def _q(tag):
+    return f"{{{NS}}}{tag}"
+
+
+def _value_element(value):
+    if isinstance(value, bool):
+        return "Boolean", "true" if value else "false"
+    if isinstance(value, int):
+        return "Integer", str(value)
+    if isinstance(value, float):
+        return "Real", repr(value)
+    return "String", str(value)
+
+
+def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, ship_params=None, tow_params=None):
+    """Write an OspSystemStructure.xml for the coupled system to `path`."""
+    ET.register_namespace("", NS)
+    tree = ET.parse(OSP_TEMPLATE)
+    root = tree.getroot()
+    root.find(_q("BaseStepSize")).text = repr(float(step))
+    params = {"ship": {"twoWay": bool(two_way), **(ship_params or {})}, "tow": dict(tow_params or {})}
+    sources = {"ship": ship_fmu, "tow": tow_fmu}
+    for sim in root.find(_q("Simulators")):
+        name = sim.get("name")
+        sim.set("source", Path(sources[name]).resolve().as_uri())
+        ivs = sim.find(_q("InitialValues"))
+        if ivs is None:
+            ivs = ET.SubElement(sim, _q("InitialValues"))
+        for iv in list(ivs):
+            ivs.remove(iv)
+        for var, value in params[name].items():
+            iv = ET.SubElement(ivs, _q("InitialValue"), variable=var)
+            kind, text = _value_element(value)
+            ET.SubElement(iv, _q(kind), value=text)
+        if len(ivs) == 0:
+            sim.remove(ivs)
+    if two_way:
+        conns = root.find(_q("Connections"))
+        vc = ET.SubElement(conns, _q("VariableConnection"))
+        ET.SubElement(vc, _q("Variable"), simulator="tow", name=common.FORCE_CONNECTION[0])
+        ET.SubElement(vc, _q("Variable"), simulator="ship", name=common.FORCE_CONNECTION[1])
+    tree.write(path, encoding="utf-8", xml_declaration=True)
+    return Path(path)
+
+
+def _real_samples(observer, slave, ref, n):
+    """All n real samples of a time-series observer (libcosimpy 0.0.6 drops the
+    step-0 sample in its own wrapper, so call libcosimc directly)."""
+    from libcosimpy._internal import libcosimc, wrap_function
+    from libcosimpy.CosimObserver import CosimObserver
+
+    fn = wrap_function(
+        lib=libcosimc(),
+        funcname="cosim_observer_slave_get_real_samples",
+        argtypes=[POINTER(CosimObserver), c_int, c_uint32, c_int64, c_size_t,
+                  c_double * n, c_int64 * n, c_int64 * n],
+        restype=c_int64,
+    )
+    values, steps, times = (c_double * n)(), (c_int64 * n)(), (c_int64 * n)()
+    got = fn(observer._CosimObserver__ptr, slave, ref, 0, n, values, steps, times)
+    if got != n:
+        raise RuntimeError(f"libcosim returned {got} of {n} samples")
+    return np.array(times[:], dtype=np.int64), np.array(steps[:], dtype=np.int64), np.array(values[:])
+
+
+def run_libcosim(
+    tow_fmu=common.TOW_FMU,
+    ship_fmu=None,
+    stop_time=common.STOP_TIME,
+    step=common.STEP,
+    two_way=False,
+    ship_params=None,
+    tow_params=None,
+    log_level="WARNING",
+):
+    """Run the coupled system in libcosim; return the same dict as run_fmpy()."""
+    from libcosimpy.CosimEnums import CosimVariableType
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    ship_fmu = ship_fmu or common.ensure_ship_fmu()
+    n = common.n_steps(stop_time, step)
+    log_output_level(CosimLogLevel[log_level])
+    with tempfile.TemporaryDirectory() as tmp:
+        cfg = write_osp_config(Path(tmp) / "OspSystemStructure.xml", tow_fmu, ship_fmu, step, two_way,
+                               ship_params, tow_params)
+        execution = CosimExecution.from_osp_config_file(str(cfg))
+        observer = CosimObserver.create_time_series(buffer_size=n + 10)
+        execution.add_observer(observer)
+        index = {name: execution.slave_index_from_instance_name(name) for name in ("ship", "tow")}
+        refs = {
+            name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
+            for name, i in index.items()
+        }
+        for who, var in common.RECORDED.values():
+            observer.start_time_series(index[who], refs[who][var], CosimVariableType.REAL)
+        step_ns = int(round(step * 1e9))
+        if not execution.simulate_until(n * step_ns):
+            from libcosimpy._internal import get_last_error_message
+
+            raise RuntimeError(f"libcosim simulation failed: {get_last_error_message()}")
+        out = {}
+        for key, (who, var) in common.RECORDED.items():
+            times, steps, values = _real_samples(observer, index[who], refs[who][var], n + 1)
+            if not np.array_equal(steps, np.arange(n + 1)):
+                raise RuntimeError(f"unexpected step numbers from libcosim for {key}")
+            out["time"] = times * 1e-9
+            out[key] = values
+        del observer, execution
+    return out
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--stop", type=float, default=common.STOP_TIME)
+    ap.add_argument("--step", type=float, default=common.STEP)
+    ap.add_argument("--two-way", action="store_true")
+    ap.add_argument("--tow-fmu", default=str(common.TOW_FMU))
+    args = ap.parse_args(argv)
+    r = run_libcosim(args.tow_fmu, stop_time=args.stop, step=args.step, two_way=args.two_way)
+    for key in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
+        print(f"{key:20s} final {r[key][-1]: .6f}")
+
+
+if __name__ == "__main__":
+    main()
