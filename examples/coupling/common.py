@@ -36,6 +36,8 @@ RECORDED = {
     "body.position.z": ("tow", "body.position.z"),
     "towPoint.tension": ("tow", "towPoint.tension"),
     "towPoint.force.x": ("tow", "towPoint.force.x"),
+    "body.depth": ("tow", "body.depth"),
+    "body.layback": ("tow", "body.layback"),
     "ship.towPoint.velocity.x": ("ship", "towPoint.velocity.x"),
     "ship.towPoint.velocity.y": ("ship", "towPoint.velocity.y"),
     "ship.speed": ("ship", "ship.speed"),

@@ -1,0 +1,103 @@
+"""Two-way coupling study (fmpy master): ship.towPoint.velocity -> tow and
+tow.towPoint.force.x -> ship.towForce.x, ship.twoWay = true, at communication
+steps 0.01, 0.02, 0.05 and 0.1 s.
+
+For each step it reports stability indicators (finite, ship-speed excursion,
+tension range, a step-to-step "sawtooth" indicator and the growth of the
+tension oscillation from the first to the last wave period) and the difference
+to the 0.01-s run, sampled every 0.1 s (a multiple of every step).
+
+Usage:  python two_way_study.py [--stop 120] [--steps 0.01 0.02 0.05 0.1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import common  # noqa: E402
+from run_fmpy import run_fmpy  # noqa: E402
+
+STEPS = (0.01, 0.02, 0.05, 0.1)
+SAMPLE = 0.1  # common sampling interval for comparing steps [s]
+U = 10.2889
+
+
+def stability_metrics(r, step, wave_period=8.0, ramp_time=20.0):
+    """Indicators of a stable, non-growing coupled response.
+
+    sawtooth: max over k of |T_{k+1} - 2 T_k + T_{k-1}| / (tension range) after
+      the ramp (from 1.5 ramp times, or two wave periods before the end for
+      short runs). A coupling instability at a communication step shows as an
+      alternating (period 2h) oscillation that makes this O(1); a smooth
+      response with wave period P gives about (2 pi h / P)^2.
+    growth: tension range over the last wave period / over the first full wave
+      period after the ramp time (about 1 for a steady periodic response).
+    """
+    t, T = r["time"], r["towPoint.tension"]
+    finite = all(np.all(np.isfinite(r[k])) for k in common.RECORDED)
+    t_start = min(1.5 * ramp_time, t[-1] - 2 * wave_period)
+    after = t >= t_start
+    Ta = T[after]
+    rng = float(Ta.max() - Ta.min())
+    d2 = np.abs(Ta[2:] - 2 * Ta[1:-1] + Ta[:-2])
+    first = (t >= t_start) & (t < t_start + wave_period)
+    last = t > t[-1] - wave_period
+    growth = float((T[last].max() - T[last].min()) / max(T[first].max() - T[first].min(), 1e-12))
+    return {
+        "finite": bool(finite),
+        "max_speed_dev": float(np.max(np.abs(r["ship.speed"] - U))),
+        "tension_min": float(T.min()),
+        "tension_max": float(T.max()),
+        "sawtooth": float(d2.max() / max(rng, 1e-12)),
+        "growth": growth,
+    }
+
+
+def resample(r, step, sample=SAMPLE):
+    every = int(round(sample / step))
+    return {k: v[::every] for k, v in r.items()}
+
+
+def study(tow_fmu, ship_fmu, stop_time=common.STOP_TIME, steps=STEPS, ship_params=None):
+    runs = {h: run_fmpy(tow_fmu, ship_fmu, stop_time=stop_time, step=h, two_way=True, ship_params=ship_params)
+            for h in steps}
+    ref = resample(runs[min(steps)], min(steps))
+    table = {}
+    for h, r in runs.items():
+        m = stability_metrics(r, h)
+        s = resample(r, h)
+        for q in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
+            m[f"diff {q}"] = float(np.max(np.abs(s[q] - ref[q])))
+        table[h] = m
+    return runs, table
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--stop", type=float, default=common.STOP_TIME)
+    ap.add_argument("--steps", type=float, nargs="+", default=list(STEPS))
+    ap.add_argument("--tow-fmu", default=str(common.TOW_FMU))
+    args = ap.parse_args(argv)
+    ship_fmu = common.ensure_ship_fmu()
+    one_way = run_fmpy(args.tow_fmu, ship_fmu, stop_time=args.stop, step=0.05)
+    runs, table = study(args.tow_fmu, ship_fmu, args.stop, tuple(args.steps))
+    print(f"two-way, {args.stop:g} s; one-way at 0.05 s: tension {one_way['towPoint.tension'].min():.1f}"
+          f"..{one_way['towPoint.tension'].max():.1f} N, final body x {one_way['body.position.x'][-1]:.4f} m")
+    keys = list(next(iter(table.values())).keys())
+    for h in sorted(table):
+        print(f"step {h:5.3f} s: " + ", ".join(
+            f"{k} {table[h][k]:.4g}" if isinstance(table[h][k], float) else f"{k} {table[h][k]}" for k in keys))
+    for h in sorted(runs):
+        r = runs[h]
+        print(f"step {h:5.3f} s final: body x {r['body.position.x'][-1]:.6f} y {r['body.position.y'][-1]:.6f} "
+              f"z {r['body.position.z'][-1]:.6f} tension {r['towPoint.tension'][-1]:.3f} "
+              f"ship speed {r['ship.speed'][-1]:.6f}")
+
+
+if __name__ == "__main__":
+    main()

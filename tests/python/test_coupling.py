@@ -1,0 +1,189 @@
+"""Issue 5: the TowedSystem FMU couples with a separate ship-motion FMU
+(examples/coupling/ship/ShipMotion.py, built with pythonfmu) in three importers
+-- fmpy (own master loop), OSP libcosim (libcosimpy) and ecos (ecospy) -- which
+agree to 1e-9 relative, log nothing at warning level or above, and the two-way
+coupling (tow force -> ship surge) is stable at communication steps 0.01 and 0.1 s.
+
+The runs are 30 s here to keep the file under ~2 minutes; the 120-s version is
+examples/coupling/compare_importers.py and two_way_study.py.
+
+System requirement: ecospy's native library links Intel TBB (Debian package
+libtbb12). The session fixture `_libtbb` installs it with apt-get when it is
+missing and we are root; otherwise the ecos test fails with the exact command.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+COUPLING = REPO / "examples" / "coupling"
+sys.path.insert(0, str(COUPLING))
+
+import common  # noqa: E402
+from compare_importers import COMPARED, differences  # noqa: E402
+from run_fmpy import run_fmpy  # noqa: E402
+from run_libcosim import run_libcosim  # noqa: E402
+from two_way_study import stability_metrics  # noqa: E402
+
+STOP = 30.0
+STEP = 0.05
+RTOL = 1e-9
+# head seas (sway = 0) for the default system, and an oblique heading so that
+# the lateral connection carries a signal too
+SHIP_CASES = {"head": {}, "oblique": {"wave.heading": 150.0}}
+WARN_RE = re.compile(r"\[(warn|warning|error|err|critical|fatal)\]", re.IGNORECASE)
+
+
+# --- system requirement -----------------------------------------------------
+def _tbb_loadable() -> bool:
+    try:
+        ctypes.CDLL("libtbb.so.12")
+        return True
+    except OSError:
+        return False
+
+
+def ensure_libtbb12() -> None:
+    """Make libtbb.so.12 (Debian: libtbb12) loadable for ecospy; installs it
+    with apt-get when missing and running as root."""
+    if _tbb_loadable():
+        return
+    apt = shutil.which("apt-get")
+    if apt is None or os.geteuid() != 0:
+        raise RuntimeError("ecospy needs libtbb.so.12: run `apt-get update && apt-get install -y libtbb12` as root")
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    subprocess.run([apt, "update", "-qq"], check=True, env=env, capture_output=True)
+    subprocess.run([apt, "install", "-y", "-qq", "libtbb12"], check=True, env=env, capture_output=True)
+    if not _tbb_loadable():
+        raise RuntimeError("libtbb12 installed but libtbb.so.12 still not loadable")
+
+
+@pytest.fixture(scope="session")
+def _libtbb():
+    ensure_libtbb12()
+
+
+# --- FMUs ---------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def coupling_tow_fmu() -> Path:
+    """fmu/TowedSystem.fmu, built with `cargo build --release` when missing
+    (COUPLING_TOW_FMU=path overrides it, for developing against another FMU)."""
+    if os.environ.get("COUPLING_TOW_FMU"):
+        return Path(os.environ["COUPLING_TOW_FMU"])
+    fmu = REPO / "fmu" / "TowedSystem.fmu"
+    if not fmu.is_file():
+        subprocess.run(["cargo", "build", "--release"], cwd=REPO, check=True)
+    assert fmu.is_file(), f"cargo build --release did not produce {fmu}"
+    return fmu
+
+
+@pytest.fixture(scope="session")
+def coupling_ship_fmu(tmp_path_factory) -> Path:
+    """ShipMotion.fmu built from examples/coupling/ship/ShipMotion.py with pythonfmu."""
+    return common.build_ship_fmu(tmp_path_factory.mktemp("ship_fmu"))
+
+
+# --- runs -----------------------------------------------------------------------
+@pytest.fixture(scope="session")
+def one_way(coupling_tow_fmu, coupling_ship_fmu, _libtbb):
+    """{case: (results by importer, logs by importer)} for 30-s one-way runs."""
+    from run_ecos import run_ecos  # imports ecospy: needs libtbb12
+
+    out = {}
+    for case, ship_params in SHIP_CASES.items():
+        results, logs = {}, {}
+        fmpy_log = []
+        results["fmpy"] = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP,
+                                   ship_params=ship_params, log=fmpy_log)
+        logs["fmpy"] = "\n".join(fmpy_log)
+        with common.capture_native_output() as cap:
+            results["libcosim"] = run_libcosim(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP,
+                                               ship_params=ship_params, log_level="INFO")
+        logs["libcosim"] = cap.text
+        with common.capture_native_output() as cap:
+            results["ecos"] = run_ecos(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP,
+                                       ship_params=ship_params, log_level="info")
+        logs["ecos"] = cap.text
+        out[case] = (results, logs)
+    return out
+
+
+@pytest.mark.parametrize("case", list(SHIP_CASES))
+def test_importers_agree(one_way, case):
+    results, _ = one_way[case]
+    n = int(round(STOP / STEP)) + 1
+    for name, r in results.items():
+        assert len(r["time"]) == n, name
+        for q in COMPARED:
+            assert np.all(np.isfinite(r[q])), (name, q)
+    diffs = differences(results)
+    print(f"\n{case}: " + ", ".join(f"{k[0]}/{k[1]} {v:.2e}" for k, v in diffs.items()))
+    bad = {k: v for k, v in diffs.items() if not v <= RTOL}
+    assert not bad, f"importers disagree (relative to signal size): {bad}"
+
+
+def test_coupled_response_is_physical(one_way):
+    """The coupling actually transmits the ship motion: the body moves forward
+    at the ship speed, the tension responds to the 8-s heave, and the lateral
+    connection carries the oblique-sea sway."""
+    head = one_way["head"][0]["fmpy"]
+    obl = one_way["oblique"][0]["fmpy"]
+    t = head["time"]
+    vx = np.gradient(head["body.position.x"], t)
+    assert abs(np.mean(vx[t > 10]) - 10.2889) < 0.5
+    T = head["towPoint.tension"]
+    assert T.min() > 0
+    assert (T[t > 20].max() - T[t > 20].min()) > 0.01 * T[0], "tension does not respond to the waves"
+    assert np.max(np.abs(head["body.position.z"])) < 1e-6
+    assert np.max(np.abs(obl["body.position.z"])) > 1e-4
+
+
+def test_fmpy_validates_both_fmus(coupling_tow_fmu, coupling_ship_fmu):
+    from fmpy.validation import validate_fmu
+
+    for fmu in (coupling_tow_fmu, coupling_ship_fmu):
+        problems = validate_fmu(str(fmu))
+        assert problems == [], f"{fmu.name}: {problems}"
+
+
+@pytest.mark.parametrize("importer", ["fmpy", "libcosim", "ecos"])
+def test_no_warnings_in_importer_logs(one_way, importer):
+    for case, (_, logs) in one_way.items():
+        text = logs[importer]
+        if importer == "fmpy":
+            bad = [line for line in text.splitlines() if not line.startswith("[OK]")]
+        else:
+            bad = [line for line in text.splitlines() if WARN_RE.search(line)]
+        assert not bad, f"{importer} ({case}) logged:\n" + "\n".join(bad)
+    if importer == "libcosim":
+        # the capture works: libcosim's info lines about loading the FMUs are there
+        assert "FMI Library" in one_way["head"][1]["libcosim"]
+
+
+@pytest.mark.parametrize("step", [0.01, 0.1])
+def test_two_way_stable(coupling_tow_fmu, coupling_ship_fmu, step):
+    ship = {"wave.rampTime": 5.0}  # reach the full waves early in the 30-s run
+    one = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, step, ship_params=ship)
+    two = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, step, two_way=True, ship_params=ship)
+    m = stability_metrics(two, step, ramp_time=5.0)
+    print(f"\nstep {step}: {m}")
+    assert m["finite"]
+    assert m["tension_min"] > 0
+    assert m["max_speed_dev"] < 0.05, "ship speed drifts"
+    assert m["sawtooth"] < 0.2, "step-to-step oscillation of the tension (coupling instability)"
+    assert m["growth"] < 1.3, "tension oscillation grows"
+    # the heavy ship barely reacts: two-way stays close to one-way at the same step
+    T1, T2 = one["towPoint.tension"], two["towPoint.tension"]
+    assert np.max(np.abs(T2 - T1)) < 0.05 * (T1.max() - T1.min()) + 1e-6 * T1.max()
+    for q in ("body.position.x", "body.position.y"):
+        assert np.max(np.abs(two[q] - one[q])) < 0.5
