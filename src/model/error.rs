@@ -48,6 +48,13 @@ pub enum FailureKind {
     },
 }
 
+impl FailureKind {
+    /// Whether a shorter substep can cure it (Courant violation, an iteration that did not converge).
+    pub fn is_retryable(&self) -> bool {
+        matches!(self, FailureKind::Courant { .. } | FailureKind::NewtonDiverged { .. } | FailureKind::CorrectorDiverged { .. })
+    }
+}
+
 /// A failed step: what went wrong, where (mesh node, if any) and when (simulated time).
 #[derive(Clone, Debug, PartialEq)]
 pub struct StepError {

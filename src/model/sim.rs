@@ -16,7 +16,7 @@ pub const STATIONS: usize = 11;
 pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
-/// Courant condition inside it.
+/// Courant condition inside it, or an iteration inside a substep fails to converge.
 const COURANT_RETRIES: u32 = 4;
 
 /// What one successful step did.
@@ -179,7 +179,7 @@ impl Simulation {
                     std::mem::swap(&mut self.state, &mut self.work);
                     return Ok(report);
                 }
-                Err(e) if matches!(e.kind, FailureKind::Courant { .. }) && tries < COURANT_RETRIES && 2 * n <= MAX_SUBSTEPS_PER_STEP => {
+                Err(e) if e.kind.is_retryable() && tries < COURANT_RETRIES && 2 * n <= MAX_SUBSTEPS_PER_STEP => {
                     tries += 1;
                     n *= 2;
                 }

@@ -205,9 +205,10 @@ pub struct Stepper {
     beta: Vec<Char>,
     /// Tension used for the wave speed in the current pass (the iterate x).
     t_in: Vec<f64>,
-    /// Previous pass output G(x) and residual G(x) − x (Anderson mixing).
-    g_prev: Vec<f64>,
-    f_prev: Vec<f64>,
+    /// Anderson mixing of the tension iterate.
+    anderson: Anderson,
+    x_pack: Vec<f64>,
+    g_pack: Vec<f64>,
     /// Newton iterations spent at the body in the last substep (diagnostics).
     pub body_newton_iterations: u32,
 }
@@ -234,8 +235,9 @@ impl Stepper {
             alpha: vec![Char::default(); nodes],
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
-            g_prev: vec![0.0; nodes],
-            f_prev: vec![0.0; nodes],
+            anderson: Anderson::new(if FULL_MIX { 6 * nodes } else { nodes }),
+            x_pack: vec![0.0; 6 * nodes],
+            g_pack: vec![0.0; 6 * nodes],
             body_newton_iterations: 0,
         }
     }
@@ -260,20 +262,22 @@ impl Stepper {
         let (first, later) = if second { (Pass::Feet, Pass::Averaged) } else { (Pass::Frozen, Pass::Frozen) };
         self.pass(d, s, dt, tow_vel, bdf, first, t_new)?;
         let mut passes = 0;
+        self.anderson.clear();
+        if FULL_MIX {
+            pack(&mut self.x_pack, &self.new, d.n + 1);
+            // x of pass 0 was the old level
+            let n1 = d.n + 1;
+            self.x_pack[..n1].copy_from_slice(&s.u);
+            self.x_pack[n1..2 * n1].copy_from_slice(&s.v);
+            self.x_pack[2 * n1..3 * n1].copy_from_slice(&s.w);
+            self.x_pack[3 * n1..4 * n1].copy_from_slice(&s.phi);
+            self.x_pack[4 * n1..5 * n1].copy_from_slice(&s.theta);
+            for i in 0..n1 { self.x_pack[5 * n1 + i] = s.tension[i] * T_SCALE; }
+        }
         loop {
             // f = G(x) − x for the tension; angles compared with the previous pass.
             let tmax = self.new.t.iter().fold(0.0f64, |m, &x| m.max(x.abs())).max(1e-300);
-            let mut res = 0.0f64;
-            let mut num = 0.0;
-            let mut den = 0.0;
-            for i in 0..=d.n {
-                let f = self.new.t[i] - self.t_in[i];
-                res = res.max(f.abs());
-                let df = f - self.f_prev[i];
-                num += f * df;
-                den += df * df;
-                self.f_prev[i] = f;
-            }
+            let res = self.new.t.iter().zip(&self.t_in).fold(0.0f64, |m, (g, x)| m.max((g - x).abs()));
             let mut change = res / tmax;
             if passes > 0 {
                 change = change.max(angle_change(&self.prev_pass, &self.new));
@@ -290,13 +294,18 @@ impl Stepper {
                 }
                 return Err(err(FailureKind::CorrectorDiverged { change }, None, t_new));
             }
-            let gamma = if passes > 0 && den > 0.0 { num / den } else { 0.0 };
-            for i in 0..=d.n {
-                let g = self.new.t[i];
-                let x = g - gamma * (g - self.g_prev[i]);
-                self.g_prev[i] = g;
-                self.t_in[i] = x;
-                self.new.t[i] = x;
+            if FULL_MIX {
+                let n1 = d.n + 1;
+                pack(&mut self.g_pack, &self.new, n1);
+                self.anderson.next(&mut self.x_pack, &self.g_pack);
+                unpack(&self.x_pack, &mut self.new, n1);
+                self.t_in.copy_from_slice(&self.new.t);
+                for i in 0..n1 {
+                    self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
+                }
+            } else {
+                self.anderson.next(&mut self.t_in, &self.new.t);
+                self.new.t.copy_from_slice(&self.t_in);
             }
             save_level(&mut self.prev_pass, &self.new);
             self.pass(d, s, dt, tow_vel, bdf, later, t_new)?;
@@ -375,12 +384,16 @@ impl Stepper {
         for i in 1..=n {
             self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
         }
-        // 3. V from the top down
+        // 3. V from the top down: K_y in chord form, m·(u_i − u_{i+1}) = 0 with m the unit
+        // bisector of the two tangents (the chord direction of a circular arc). It is the
+        // trapezoid rule of ∂_sV = Wθ_s − U cos θ φ_s to O(δh²), and, unlike the trapezoid,
+        // exact for a rigidly translating line, so the steady tow is a fixed point.
         for i in (1..n).rev() {
+            let (ti, tj) = (self.new_trig.get(i), self.new_trig.get(i + 1));
             let nw = &mut self.new;
-            let cmean = 0.5 * (self.new_trig.ct[i] + self.new_trig.ct[i + 1]);
-            nw.v[i] = nw.v[i + 1] - 0.5 * (nw.w[i] + nw.w[i + 1]) * (nw.theta[i + 1] - nw.theta[i])
-                + 0.5 * (nw.u[i] + nw.u[i + 1]) * cmean * (nw.phi[i + 1] - nw.phi[i]);
+            let m = (ti.ey() + tj.ey()).normalize();
+            let uj = Vector3::from(tj.to_global([nw.u[i + 1], nw.v[i + 1], nw.w[i + 1]]));
+            nw.v[i] = (m.dot(&uj) - nw.u[i] * m.dot(&ti.ex()) - nw.w[i] * m.dot(&ti.ez())) / m.dot(&ti.ey());
         }
         // 4. body
         self.body(d, s, dt, bdf, mode, t_new)?;
@@ -632,10 +645,32 @@ impl Stepper {
             jac[(0, 5)] += (beta_rows(&b2, &z, dt).0 - r[0]) / dt0;
             jac[(1, 5)] += (beta_rows(&b2, &z, dt).1 - r[1]) / dt0;
             res_norm = r.amax();
-            let Some(dz) = jac.lu().solve(&r) else {
+            let Some(mut dz) = jac.lu().solve(&r) else {
                 break;
             };
-            z -= dz;
+            if res_norm < 1e-12 {
+                converged = true;
+                break;
+            }
+            // Keep the step physical (angles by at most 0.3 rad, T₀ positive), then backtrack
+            // until the residual decreases: a plain Newton step from a poor iterate can diverge.
+            let limit = (dz[3].abs().max(dz[4].abs()) / 0.3).max(dz[5] / (0.9 * z[5].abs().max(1e-300))).max(1.0);
+            dz /= limit;
+            let mut lambda = 1.0;
+            let mut trial = z - dz;
+            for _ in 0..12 {
+                if trial.iter().all(|x| x.is_finite()) {
+                    let bt = self.beta_at_body(d, s, dt, mode, trial[5]);
+                    let (rt, _) = body_residual(d, &bt, &one, &hist, &cur, bdf.a0, dt, inv_f, &trial);
+                    if rt.amax() < res_norm * (1.0 - 1e-4 * lambda) {
+                        break;
+                    }
+                }
+                lambda *= 0.5;
+                trial = z - dz * lambda;
+            }
+            let dz = dz * lambda;
+            z = trial;
             if !z.iter().all(|x| x.is_finite()) {
                 break;
             }
@@ -644,7 +679,7 @@ impl Stepper {
                 let scale = if k == 5 { z[5].abs().max(1.0) } else { 1.0 + z[k].abs() };
                 dz[k].abs() <= 1e-12 * scale
             });
-            if small || res_norm < 1e-12 {
+            if small && lambda == 1.0 {
                 converged = true;
                 break;
             }
@@ -701,6 +736,109 @@ fn beta_rows(b: &Char, z: &Vector6<f64>, dt: f64) -> (f64, f64) {
     )
 }
 
+const FULL_MIX: bool = true;
+const T_SCALE: f64 = 1e-4;
+fn pack(x: &mut [f64], l: &Level, n1: usize) {
+    x[..n1].copy_from_slice(&l.u);
+    x[n1..2 * n1].copy_from_slice(&l.v);
+    x[2 * n1..3 * n1].copy_from_slice(&l.w);
+    x[3 * n1..4 * n1].copy_from_slice(&l.phi);
+    x[4 * n1..5 * n1].copy_from_slice(&l.theta);
+    for i in 0..n1 { x[5 * n1 + i] = l.t[i] * T_SCALE; }
+}
+fn unpack(x: &[f64], l: &mut Level, n1: usize) {
+    l.u.copy_from_slice(&x[..n1]);
+    l.v.copy_from_slice(&x[n1..2 * n1]);
+    l.w.copy_from_slice(&x[2 * n1..3 * n1]);
+    l.phi.copy_from_slice(&x[3 * n1..4 * n1]);
+    l.theta.copy_from_slice(&x[4 * n1..5 * n1]);
+    for i in 0..n1 { l.t[i] = x[5 * n1 + i] / T_SCALE; }
+}
+
+/// Depth of the Anderson mixing.
+const ANDERSON_DEPTH: usize = 5;
+
+/// Anderson acceleration (type II) of a fixed-point iteration x ← G(x), with a short memory:
+/// x⁺ = G(x) − ΔG·γ, γ = argmin ‖f − ΔF·γ‖, f = G(x) − x, over the last few differences.
+#[derive(Clone, Debug, Default)]
+struct Anderson {
+    df: Vec<Vec<f64>>,
+    dg: Vec<Vec<f64>>,
+    f_prev: Vec<f64>,
+    g_prev: Vec<f64>,
+    /// Number of stored differences and the slot to write next.
+    len: usize,
+    head: usize,
+    started: bool,
+}
+
+impl Anderson {
+    fn new(n: usize) -> Anderson {
+        Anderson {
+            df: vec![vec![0.0; n]; ANDERSON_DEPTH],
+            dg: vec![vec![0.0; n]; ANDERSON_DEPTH],
+            f_prev: vec![0.0; n],
+            g_prev: vec![0.0; n],
+            len: 0,
+            head: 0,
+            started: false,
+        }
+    }
+
+    fn clear(&mut self) {
+        self.len = 0;
+        self.head = 0;
+        self.started = false;
+    }
+
+    /// Given the input `x` of the last pass and its output `g`, overwrites `x` with the next input.
+    fn next(&mut self, x: &mut [f64], g: &[f64]) {
+        let n = x.len();
+        if self.started {
+            let h = self.head;
+            for i in 0..n {
+                let f = g[i] - x[i];
+                self.df[h][i] = f - self.f_prev[i];
+                self.dg[h][i] = g[i] - self.g_prev[i];
+            }
+            self.head = (h + 1) % ANDERSON_DEPTH;
+            self.len = (self.len + 1).min(ANDERSON_DEPTH);
+        }
+        for i in 0..n {
+            self.f_prev[i] = g[i] - x[i];
+            self.g_prev[i] = g[i];
+        }
+        self.started = true;
+        let m = self.len;
+        // Normal equations (ΔFᵀΔF) γ = ΔFᵀ f, with a little Tikhonov regularisation.
+        let mut a = nalgebra::SMatrix::<f64, ANDERSON_DEPTH, ANDERSON_DEPTH>::zeros();
+        let mut r = nalgebra::SVector::<f64, ANDERSON_DEPTH>::zeros();
+        for p in 0..m {
+            for q in 0..m {
+                a[(p, q)] = dot(&self.df[p], &self.df[q]);
+            }
+            r[p] = dot(&self.df[p], &self.f_prev);
+        }
+        let scale = (0..m).fold(0.0f64, |s, p| s.max(a[(p, p)]));
+        for p in 0..ANDERSON_DEPTH {
+            a[(p, p)] += if p < m { 1e-12 * scale } else { 1.0 };
+        }
+        let gamma = if m > 0 && scale > 0.0 { a.lu().solve(&r).unwrap_or_else(nalgebra::SVector::zeros) } else { nalgebra::SVector::zeros() };
+        for i in 0..n {
+            let mut v = g[i];
+            for p in 0..m {
+                v -= gamma[p] * self.dg[p][i];
+            }
+            x[i] = v;
+        }
+    }
+}
+
+#[inline]
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
 /// Body residual R(z) (scaled) and its analytic Jacobian ∂R/∂z for fixed β values `b`.
 #[allow(clippy::too_many_arguments)]
 fn body_residual(
@@ -724,31 +862,37 @@ fn body_residual(
     let m = d.m_body;
     let dub = ub * a0 + hist;
     let body = (dub * m - ey * t0 + Vector3::new(0.0, d.wb, 0.0) - fb) * inv_f;
-    let (smid, cmid) = (0.5 * (th0 + th1)).sin_cos();
+    // K_y on the first cell, chord form (see the V sweep in `pass`).
+    let t1 = Trig::new(phi1, th1);
+    let sum = ey + t1.ey();
+    let inv_len = 1.0 / sum.norm();
+    let mc = sum * inv_len;
+    let dv = ub - Vector3::from(t1.to_global([u1, v1, w1]));
     let (r0, r1) = beta_rows(b, z, dt);
     let r = Vector6::new(
         r0,
         r1,
-        v0 - v1 + 0.5 * (w0 + w1) * (th1 - th0) - 0.5 * (u0 + u1) * cmid * (phi1 - phi0),
+        mc.dot(&dv),
         body.x,
         body.y,
         body.z,
     );
+    let dub_dphi = ex * (w0 * tr.st - v0 * tr.ct) + ey * (u0 * tr.ct) - ez * (u0 * tr.st);
+    let dub_dth = ez * v0 - ey * w0;
     let mut j = Matrix6::zeros();
     j[(0, 0)] = 1.0;
     j[(0, 3)] = b.g;
     j[(1, 2)] = 1.0;
     j[(1, 4)] = b.j;
     j[(1, 3)] = b.k;
-    j[(2, 0)] = -0.5 * cmid * (phi1 - phi0);
-    j[(2, 1)] = 1.0;
-    j[(2, 2)] = 0.5 * (th1 - th0);
-    j[(2, 3)] = 0.5 * (u0 + u1) * cmid;
-    j[(2, 4)] = -0.5 * (w0 + w1) + 0.25 * (u0 + u1) * smid * (phi1 - phi0);
+    let proj = |de: Vector3<f64>| (de - mc * mc.dot(&de)) * inv_len; // ∂m for a change de of e_y
+    j[(2, 0)] = mc.dot(&ex);
+    j[(2, 1)] = mc.dot(&ey);
+    j[(2, 2)] = mc.dot(&ez);
+    j[(2, 3)] = mc.dot(&dub_dphi) + proj(-ex * tr.ct).dot(&dv);
+    j[(2, 4)] = mc.dot(&dub_dth) + proj(ez).dot(&dv);
     // Body rows: (m a0 I − ∂F/∂u) ∂u_B/∂z − ∂(T e_y)/∂z.
     let a = (nalgebra::Matrix3::identity() * (m * a0) - d.body.jacobian(&rel)) * inv_f;
-    let dub_dphi = ex * (w0 * tr.st - v0 * tr.ct) + ey * (u0 * tr.ct) - ez * (u0 * tr.st);
-    let dub_dth = ez * v0 - ey * w0;
     let cols = [a * ex, a * ey, a * ez, a * dub_dphi + ex * (t0 * tr.ct * inv_f), a * dub_dth - ez * (t0 * inv_f), -ey * inv_f];
     for (c, col) in cols.iter().enumerate() {
         for k in 0..3 {

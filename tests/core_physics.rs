@@ -1,0 +1,193 @@
+//! Physics tests of the dynamics core, each against an independent reference:
+//! closed-form steady shapes, the exact hanging cable, equilibrium preservation,
+//! self-convergence orders, 3-D mode coupling and the typed failures.
+
+use towed_system::model::params::KNOT;
+use towed_system::model::steady::steady_line;
+use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
+
+fn no_fluid(mut p: Params) -> Params {
+    p.cable.normal_drag_coefficient = 0.0;
+    p.cable.tangential_drag_coefficient = 0.0;
+    p.cable.normal_lift_coefficient = 0.0;
+    p.body.drag_coefficient = 0.0;
+    p.body.lift_coefficient = 0.0;
+    p
+}
+
+/// Test 1: at zero speed T(s) = W_B + W_t·s and the body hangs straight below the tow point.
+#[test]
+fn hanging_cable_tension_is_linear_and_vertical() {
+    for (len, n) in [(121.92, 80), (10.0, 4), (2000.0, 400)] {
+        let mut p = Params::default();
+        p.cable.length = len;
+        p.cable.segments = n;
+        let sim = Simulation::new(p.clone(), [0.0; 3]).unwrap();
+        let s = sim.state();
+        for i in 0..=n {
+            let want = p.body.weight_in_water + p.cable.weight_per_length * i as f64 * len / n as f64;
+            assert!((s.tension[i] / want - 1.0).abs() < 1e-9, "T[{i}] = {} vs {want}", s.tension[i]);
+            assert!((s.phi[i] - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
+        }
+        let o = sim.outputs();
+        assert!(o.body_layback.abs() < 1e-9 * len, "layback {}", o.body_layback);
+        assert!((o.body_depth / len - 1.0).abs() < 1e-9, "depth {}", o.body_depth);
+    }
+}
+
+/// Test 3a: weightless cable, normal drag only: T constant and cot φ linear in s,
+/// cot φ(s) = cot φ₀ + (R_n C²/T₀)·s, so
+/// Y(s) = [asinh(a + b s) − asinh a]/b, X(s) = [√(1+(a+bs)²) − √(1+a²)]/b, a = cot φ₀, b = R_n C²/T₀.
+#[test]
+fn weightless_cable_with_normal_drag_matches_closed_form() {
+    for (speed, len) in [(5.0 * KNOT, 121.92), (20.0 * KNOT, 121.92), (30.0 * KNOT, 2000.0), (10.0 * KNOT, 10.0)] {
+        let mut p = Params::default();
+        p.cable.length = len;
+        p.cable.segments = ((len / 1.0) as usize).max(100);
+        p.cable.weight_per_length = 0.0;
+        p.cable.tangential_drag_coefficient = 0.0;
+        let line = steady_line(&p, [speed, 0.0, 0.0]).unwrap();
+        let d_b = p.body_drag_factor() * speed * speed;
+        let t0 = p.body.weight_in_water.hypot(d_b);
+        let a = d_b / p.body.weight_in_water; // cot φ₀ = D/W
+        let b = p.normal_drag_factor() * speed * speed / t0;
+        let n = p.cable.segments;
+        let depth = ((a + b * len).asinh() - a.asinh()) / b;
+        let layback = ((1.0 + (a + b * len).powi(2)).sqrt() - (1.0 + a * a).sqrt()) / b;
+        let top_angle = (1.0 / (a + b * len)).atan();
+        let pos = line.position[n];
+        println!("C={speed:.3} L={len}: depth {} vs {depth}, layback {} vs {layback}, phi_L {} vs {top_angle}", pos[1], pos[0], line.phi[n]);
+        assert!((pos[1] / depth - 1.0).abs() < 1e-6);
+        assert!((pos[0] / layback - 1.0).abs() < 1e-6);
+        assert!((line.phi[n] / top_angle - 1.0).abs() < 1e-6);
+        assert!(line.tension.iter().all(|&t| (t / t0 - 1.0).abs() < 1e-9));
+        // The outputs reconstruct positions from the nodal angles (O(δh²)); check them too.
+        let sim = Simulation::new(p, [speed, 0.0, 0.0]).unwrap();
+        let o = sim.outputs();
+        assert!((o.body_depth / depth - 1.0).abs() < 1e-4, "{} vs {depth}", o.body_depth);
+        assert!((o.body_layback / layback - 1.0).abs() < 1e-4);
+    }
+}
+
+/// Test 3b: weightless cable with normal and tangential drag: along the line
+/// ln(T/T₀) = (R_t/R_n)(cot φ + φ − cot φ₀ − φ₀) (from dT/dφ = −(R_t/R_n) cot²φ · T).
+#[test]
+fn weightless_cable_with_tangential_drag_matches_closed_form() {
+    let mut p = Params::default();
+    p.cable.weight_per_length = 0.0;
+    p.cable.tangential_drag_coefficient = 0.02;
+    for speed in [5.0 * KNOT, 20.0 * KNOT, 30.0 * KNOT] {
+        let line = steady_line(&p, [speed, 0.0, 0.0]).unwrap();
+        let k = p.tangential_drag_factor() / p.normal_drag_factor();
+        let f = |phi: f64| 1.0 / phi.tan() + phi;
+        let (t0, phi0) = (line.tension[0], line.phi[0]);
+        let mut worst = 0.0f64;
+        for i in 0..=p.cable.segments {
+            let want = t0 * (k * (f(line.phi[i]) - f(phi0))).exp();
+            worst = worst.max((line.tension[i] / want - 1.0).abs());
+        }
+        println!("C={speed:.3}: worst relative tension error {worst:e}, T_L/T_0 = {}", line.tension[p.cable.segments] / t0);
+        assert!(worst < 1e-6);
+        assert!(line.tension[p.cable.segments] > (1.0 + 1e-5) * t0, "tangential drag must raise the tension");
+    }
+}
+
+/// Relative drift over `duration` of the body position seen from the tow point, and of the top tension.
+fn equilibrium_drift(p: &Params, vel: [f64; 3], duration: f64) -> (f64, f64) {
+    let mut sim = Simulation::new(p.clone(), vel).unwrap();
+    let rel = |s: &Simulation| {
+        let o = s.outputs();
+        [o.body_position[0] - o.tow_position[0], o.body_position[1] - o.tow_position[1], o.body_position[2] - o.tow_position[2]]
+    };
+    let (r0, t0) = (rel(&sim), sim.outputs().tow_tension);
+    let (mut dpos, mut dten) = (0.0f64, 0.0f64);
+    let steps = (duration / 0.1).round() as usize;
+    for _ in 0..steps {
+        sim.step(0.1, vel, vel).unwrap();
+        let r = rel(&sim);
+        let d = ((r[0] - r0[0]).powi(2) + (r[1] - r0[1]).powi(2) + (r[2] - r0[2]).powi(2)).sqrt();
+        dpos = dpos.max(d);
+        dten = dten.max((sim.outputs().tow_tension / t0 - 1.0).abs());
+    }
+    (dpos / p.cable.length, dten)
+}
+
+/// Test 2: the stepper started from the steady state keeps it (SecondOrder), and the
+/// Paper scheme's drift falls at first order with the grid.
+#[test]
+fn steady_tow_is_kept_by_the_stepper() {
+    let base = Params::default();
+    let mut current = base.clone();
+    current.water.current = [0.0, 0.0, 0.5];
+    for (p, speed) in [(&base, 5.0), (&base, 20.0), (&base, 30.0), (&current, 20.0)] {
+        let (dpos, dten) = equilibrium_drift(p, [speed * KNOT, 0.0, 0.0], 60.0);
+        println!("SecondOrder {speed} kn, current {:?}: body drift {dpos:.3e} L, top tension drift {dten:.3e}", p.water.current);
+        assert!(dpos < 1e-4, "body drift {dpos:e} L");
+        assert!(dten < 1e-4, "tension drift {dten:e}");
+    }
+    let mut drifts = Vec::new();
+    for n in [80, 160, 320] {
+        let mut p = Params::default();
+        p.solver.scheme = Scheme::Paper;
+        p.cable.segments = n;
+        p.solver.max_substep = 1.0; // fixed Courant number: δK ∝ δh
+        let (dpos, dten) = equilibrium_drift(&p, [20.0 * KNOT, 0.0, 0.0], 30.0);
+        println!("Paper N={n}: body drift {dpos:.3e} L, top tension drift {dten:.3e}");
+        drifts.push(dpos);
+    }
+    for w in drifts.windows(2) {
+        let order = (w[0] / w[1]).log2();
+        println!("Paper drift order {order:.3}");
+        assert!((0.8..=1.25).contains(&order), "order {order}");
+    }
+}
+
+/// A smooth ship motion about steady towing (EQUATIONS.md §11.3b, scaled to the default scenario).
+fn smooth_motion(t: f64) -> [f64; 3] {
+    let r = 1.0 - (-(t / 2.0f64).powi(2)).exp();
+    let s = (0.8 * t).sin() * r;
+    [20.0 * KNOT + 0.3 * s, 1.2 * s, 0.4 * s]
+}
+
+/// Runs the smooth motion to `t_end` and samples φ, θ, T/T_ref at s = k·L/8 and the body position.
+fn smooth_run(scheme: Scheme, n: usize, t_end: f64) -> Vec<f64> {
+    let mut p = Params::default();
+    p.solver.scheme = scheme;
+    p.cable.segments = n;
+    p.solver.max_substep = 1.0;
+    let mut sim = Simulation::new(p, smooth_motion(0.0)).unwrap();
+    let h = 0.05;
+    let steps = (t_end / h).round() as usize;
+    for k in 0..steps {
+        let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+        if let Err(e) = sim.step(t1 - sim.time(), smooth_motion(t0), smooth_motion(t1)) {
+            panic!("{scheme:?} N={n}: {e}");
+        }
+    }
+    let s = sim.state();
+    let mut out = Vec::new();
+    for k in 0..=8 {
+        let i = k * n / 8;
+        out.extend([s.phi[i], s.theta[i], s.tension[i] / 4e4]);
+    }
+    let o = sim.outputs();
+    out.extend(o.body_position.iter().map(|x| x / 10.0));
+    out
+}
+
+fn max_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).fold(0.0, |m, (x, y)| m.max((x - y).abs()))
+}
+
+/// Test 6: self-convergence on a smooth 3-D dynamic case with drag and ship motion.
+#[test]
+fn self_convergence_orders() {
+    for (scheme, lo, hi, grids) in [(Scheme::SecondOrder, 1.8, 3.0, [20, 40, 80, 160]), (Scheme::Paper, 0.85, 1.2, [40, 80, 160, 320])] {
+        let runs: Vec<Vec<f64>> = grids.iter().map(|&n| smooth_run(scheme, n, 12.0)).collect();
+        let e: Vec<f64> = runs.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
+        let orders: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+        println!("{scheme:?}: differences {e:?}, orders {orders:?}");
+        let last = *orders.last().unwrap();
+        assert!(last >= lo && last <= hi, "{scheme:?} order {last}");
+    }
+}
