@@ -191,3 +191,150 @@ fn self_convergence_orders() {
         assert!(last >= lo && last <= hi, "{scheme:?} order {last}");
     }
 }
+
+/// Harmonic amplitude vectors (cos, sin) of the body displacement over t ≥ `from`.
+fn body_harmonics(sim: &mut Simulation, vel: &dyn Fn(f64) -> [f64; 3], t_end: f64, from: f64, omega: f64) -> ([f64; 3], [f64; 3], f64) {
+    let h = 0.05;
+    let (mut ts, mut xs) = (Vec::new(), vec![Vec::new(); 3]);
+    let mut max_theta = 0.0f64;
+    let steps = (t_end / h).round() as usize;
+    for k in 0..steps {
+        let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
+        sim.step(t1 - sim.time(), vel(t0), vel(t1)).unwrap();
+        if sim.time() >= from {
+            ts.push(sim.time());
+            let b = sim.outputs().body_position;
+            for c in 0..3 {
+                xs[c].push(b[c]);
+            }
+            max_theta = sim.state().theta.iter().fold(max_theta, |m, t| m.max(t.abs()));
+        }
+    }
+    let mut a = [0.0; 3];
+    let mut b = [0.0; 3];
+    for c in 0..3 {
+        let (ac, bc) = towed_system::scenario::harmonic(&ts, &xs[c], omega);
+        a[c] = ac;
+        b[c] = bc;
+    }
+    (a, b, max_theta)
+}
+
+/// Test 8: on a curved towed line a longitudinal tow-point oscillation produces transverse
+/// body motion and vice versa (the paper's Table 1), and an out-of-plane oscillation
+/// produces θ motion and a lateral body displacement.
+#[test]
+fn three_dimensional_mode_coupling() {
+    let p = Params::default();
+    let c = 20.0 * KNOT;
+    let steady = Simulation::new(p.clone(), [c, 0.0, 0.0]).unwrap();
+    let s = steady.state();
+    let n = p.cable.segments;
+    let tr = |i: usize| towed_system::model::frame::Trig::new(s.phi[i], s.theta[i]);
+    let (ey_top, ex_top) = (tr(n).ey(), tr(n).ex());
+    let (ey_body, ex_body) = (tr(0).ey(), tr(0).ex());
+    let period = 8.0;
+    let om = 2.0 * std::f64::consts::PI / period;
+    let amp = 1.0;
+    for (name, dir) in [("along", ey_top), ("transverse", ex_top)] {
+        let vel = move |t: f64| {
+            let f = amp * om * (om * t).cos() * (1.0 - (-(t / period).powi(2)).exp());
+            [c + f * dir[0], f * dir[1], f * dir[2]]
+        };
+        let mut sim = steady.clone();
+        let (a, b, _) = body_harmonics(&mut sim, &vel, 48.0, 24.0, om);
+        let proj = |v: &nalgebra::Vector3<f64>| {
+            let ca = a[0] * v[0] + a[1] * v[1] + a[2] * v[2];
+            let cb = b[0] * v[0] + b[1] * v[1] + b[2] * v[2];
+            ca.hypot(cb)
+        };
+        let (along, transverse) = (proj(&ey_body), proj(&ex_body));
+        println!("tow point moved {name} the towline by {amp} m: body along {along:.4} m, transverse {transverse:.4} m");
+        let (driven, coupled) = if name == "along" { (along, transverse) } else { (transverse, along) };
+        assert!(driven > 0.05 * amp, "{name}: driven response {driven}");
+        assert!(coupled > 0.05 * driven, "{name}: coupled response {coupled} vs driven {driven}");
+    }
+    let vel = move |t: f64| {
+        let f = amp * om * (om * t).cos() * (1.0 - (-(t / period).powi(2)).exp());
+        [c, 0.0, f]
+    };
+    let mut sim = steady.clone();
+    let (a, b, max_theta) = body_harmonics(&mut sim, &vel, 48.0, 24.0, om);
+    let z_amp = a[2].hypot(b[2]);
+    let in_plane = a[0].hypot(b[0]).max(a[1].hypot(b[1]));
+    println!("lateral tow-point motion {amp} m: body Z amplitude {z_amp:.4} m, in-plane {in_plane:.2e} m, max |theta| {max_theta:.4} rad");
+    assert!(z_amp > 0.05 * amp);
+    assert!(max_theta > 1e-3);
+}
+
+/// Test 9: every failure gives its typed error, and a failed step leaves the state bit-identical.
+#[test]
+fn failures_are_typed_and_atomic() {
+    let mut bad = Params::default();
+    bad.cable.length = -1.0;
+    match Simulation::new(bad, [1.0, 0.0, 0.0]) {
+        Err(InitError::Param(e)) => assert_eq!(e.name, "cable.length"),
+        Err(e) => panic!("expected a parameter error, got {e}"),
+        Ok(_) => panic!("expected a parameter error"),
+    }
+    // θ → 90°: a light body towed sideways streams its line along Z.
+    let mut side = Params::default();
+    side.body.weight_in_water = 500.0;
+    match Simulation::new(side, [0.0, 0.0, 10.0]) {
+        Err(InitError::Steady(e)) => assert!(matches!(e.kind, FailureKind::ThetaSingular { .. }), "{e}"),
+        Err(e) => panic!("expected a theta error, got {e}"),
+        Ok(_) => panic!("expected a theta error"),
+    }
+    // Slack: no tension at the body at rest.
+    let mut slack = Params::default();
+    slack.body.weight_in_water = 0.0;
+    slack.body.drag_coefficient = 0.0;
+    match Simulation::new(slack, [0.0; 3]) {
+        Err(InitError::Steady(e)) => assert!(matches!(e.kind, FailureKind::Slack { .. }), "{e}"),
+        Err(e) => panic!("expected a slack error, got {e}"),
+        Ok(_) => panic!("expected a slack error"),
+    }
+    let v = [20.0 * KNOT, 0.0, 0.0];
+    let mut sim = Simulation::new(Params::default(), v).unwrap();
+    sim.step(1.0, v, v).unwrap();
+    let before = sim.snapshot();
+    let check_atomic = |sim: &Simulation| assert_eq!(sim.snapshot(), before, "a failed step changed the state");
+    for (h, vel) in [(0.0, v), (-0.1, v), (f64::NAN, v), (f64::INFINITY, v), (0.1, [f64::NAN, 0.0, 0.0]), (0.1, [0.0, f64::INFINITY, 0.0])] {
+        let e = sim.step(h, vel, vel).unwrap_err();
+        assert!(matches!(e.kind, FailureKind::InvalidInput { .. }), "{e}");
+        check_atomic(&sim);
+    }
+    let e = sim.step(1e9, v, v).unwrap_err();
+    assert!(matches!(e.kind, FailureKind::InvalidInput { .. }), "{e}");
+    // The tow point jumps to a 40 m/s plunge: the line cannot follow and goes slack.
+    let plunge = [20.0 * KNOT, -40.0, 0.0];
+    let e = sim.step(0.5, plunge, plunge).unwrap_err();
+    println!("plunge: {e}");
+    assert!(matches!(e.kind, FailureKind::Slack { .. }), "{e}");
+    assert!(e.node == Some(0) && e.time > before.state.time && e.to_string().contains("node 0"));
+    check_atomic(&sim);
+    // A hanging line whose tow point accelerates downward faster than the body can fall
+    // (W_B/M_B = 8.7 m/s²): the tension drops below T_min.
+    let mut hang = Simulation::new(Params::default(), [0.0; 3]).unwrap();
+    let hang_before = hang.snapshot();
+    let e = hang.step(0.5, [0.0; 3], [0.0, -10.0, 0.0]).unwrap_err();
+    println!("drop: {e}");
+    assert!(matches!(e.kind, FailureKind::Slack { .. }), "{e}");
+    assert!(e.node.is_some() && e.to_string().contains("slack"));
+    assert_eq!(hang.snapshot(), hang_before);
+    // After failures the run continues exactly as an untouched copy.
+    let mut twin = Simulation::from_snapshot(&before).unwrap();
+    sim.step(0.3, v, v).unwrap();
+    twin.step(0.3, v, v).unwrap();
+    assert_eq!(sim.snapshot(), twin.snapshot());
+    // Bytes round trip and refusal of damaged blobs.
+    let bytes = before.to_bytes();
+    assert_eq!(towed_system::model::Snapshot::from_bytes(&bytes).unwrap(), before);
+    assert!(towed_system::model::Snapshot::from_bytes(&bytes[..bytes.len() - 3]).is_err());
+    let mut flipped = bytes.clone();
+    flipped[100] ^= 0x10;
+    assert!(towed_system::model::Snapshot::from_bytes(&flipped).is_err());
+    let mut version = bytes.clone();
+    version[6] = 99;
+    assert!(towed_system::model::Snapshot::from_bytes(&version).unwrap_err().to_string().contains("version"));
+}

@@ -652,9 +652,10 @@ impl Stepper {
                 converged = true;
                 break;
             }
-            // Keep the step physical (angles by at most 0.3 rad, T₀ positive), then backtrack
-            // until the residual decreases: a plain Newton step from a poor iterate can diverge.
-            let limit = (dz[3].abs().max(dz[4].abs()) / 0.3).max(dz[5] / (0.9 * z[5].abs().max(1e-300))).max(1.0);
+            // Turn the angles by at most 0.3 rad per iteration, then backtrack until the
+            // residual decreases: a plain Newton step from a poor iterate can diverge. T₀ may
+            // go negative: the slack check after the solve reports that.
+            let limit = (dz[3].abs().max(dz[4].abs()) / 0.3).max(1.0);
             dz /= limit;
             let mut lambda = 1.0;
             let mut trial = z - dz;
