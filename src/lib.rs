@@ -5,12 +5,13 @@
 //! method of characteristics, and packaged as an FMI 2.0 Co-Simulation unit.
 //!
 //! - [`model`]: the physics in safe Rust (no FMI): parameters, steady state, stepper, snapshots.
-//! - `fmi2`: the thin FMI 2.0 C-ABI layer over [`model::Simulation`]; all `unsafe` lives there.
+//! - [`fmi2`]: the thin FMI 2.0 C-ABI layer over [`model::Simulation`]; all `unsafe` lives there.
 //!
 //! Frame: X towing direction, Y up, Z lateral (right-handed, earth-fixed); arc length s from
 //! the body (s = 0) to the tow point (s = L). SI units throughout.
 
 #![deny(missing_docs)]
 
+pub mod fmi2;
 pub mod model;
 pub mod scenario;
