@@ -582,10 +582,6 @@ fn convergence_study(scheme: Scheme) -> (Vec<f64>, Vec<f64>) {
 /// scheme: period-error order ≥ 1.9 and profile-error order ≥ 1.7 (the note measured period
 /// orders 2.06, 2.03 and profile errors 1.76e-5, 4.91e-6, 1.45e-6 on these grids).
 #[test]
-#[ignore = "core bug: at this amplitude the SecondOrder stepper runs 0 corrector passes (its \
-            convergence test after the predictor looks only at the tension change, which is O(ε²)), \
-            so it degenerates to the first-order predictor: profile error 1.94e-2, 9.69e-3, 4.84e-3 \
-            (order 1.00) instead of ~1.8e-5, 4.9e-6, 1.5e-6"]
 fn hanging_cable_period_converges_at_second_order() {
     let (po, pr) = convergence_study(Scheme::SecondOrder);
     assert!(po.iter().all(|&o| o >= 1.9), "SecondOrder period-error orders {po:?} (want ≥ 1.9)");

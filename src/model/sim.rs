@@ -24,7 +24,7 @@ const COURANT_RETRIES: u32 = 4;
 pub struct StepReport {
     /// Substeps taken.
     pub substeps: u32,
-    /// Corrector passes summed over the substeps (0 for the Paper scheme).
+    /// Corrector passes summed over the substeps (passes after the first; the Paper scheme iterates only the tension).
     pub corrector_passes: u32,
     /// Smallest tension on the line at the end of the step [N].
     pub min_tension: f64,

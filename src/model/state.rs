@@ -28,7 +28,7 @@ pub struct State {
     pub tow_velocity: [f64; 3],
     /// Substeps taken by the last step.
     pub last_substeps: u32,
-    /// Corrector passes summed over the last step's substeps (0 for the Paper scheme).
+    /// Corrector passes summed over the last step's substeps (passes after the first; the Paper scheme iterates only the tension).
     pub last_corrector_passes: u32,
     /// Smallest tension on the line at the end of the last step [N].
     pub min_tension: f64,

@@ -26,8 +26,12 @@ use super::params::Scheme;
 use super::state::State;
 use super::{Derived, THETA_LIMIT};
 
-/// The corrector stops when max(|ΔT|/T_max, |Δφ|, |Δθ|) between passes is below this.
+/// The iteration stops when the tension residual max|T_out − T_in|/T_max is below this and
+/// the angles changed between passes by less than [`ANGLE_TOL_REL`]·(their change over the
+/// substep + 1e-7 rad).
 pub const CORRECTOR_TOL: f64 = 1e-10;
+/// Relative tolerance of the angles between passes (see [`CORRECTOR_TOL`]).
+pub const ANGLE_TOL_REL: f64 = 1e-7;
 /// Most corrector passes per substep.
 pub const MAX_CORRECTOR_PASSES: u32 = 30;
 /// A corrector that has not reached [`CORRECTOR_TOL`] after the last pass is still accepted
@@ -216,7 +220,7 @@ pub struct Stepper {
 /// Outcome of one successful substep.
 #[derive(Clone, Copy, Debug)]
 pub struct SubstepInfo {
-    /// Corrector passes (0 for the Paper scheme).
+    /// Passes after the first (SecondOrder: corrector passes; Paper: tension iterations).
     pub passes: u32,
 }
 
@@ -278,11 +282,17 @@ impl Stepper {
             // f = G(x) − x for the tension; angles compared with the previous pass.
             let tmax = self.new.t.iter().fold(0.0f64, |m, &x| m.max(x.abs())).max(1e-300);
             let res = self.new.t.iter().zip(&self.t_in).fold(0.0f64, |m, (g, x)| m.max((g - x).abs()));
+            // Angles: relative to their change over the substep, so that small motions are
+            // converged as tightly as large ones.
             let mut change = res / tmax;
             if passes > 0 {
-                change = change.max(angle_change(&self.prev_pass, &self.new));
+                let tol = ANGLE_TOL_REL * (angle_change_from_state(s, &self.new) + 1e-7);
+                change = change.max(CORRECTOR_TOL * angle_change(&self.prev_pass, &self.new) / tol);
+            } else if second {
+                // Pass 0 of SecondOrder is the predictor: at least one corrector pass follows.
+                change = f64::INFINITY;
             }
-            if !change.is_finite() {
+            if change.is_nan() || (passes > 0 && change.is_infinite()) {
                 return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));
             }
             if change < CORRECTOR_TOL {
@@ -959,6 +969,15 @@ fn copy_level(l: &mut Level, s: &State) {
 fn save_level(dst: &mut Level, src: &Level) {
     dst.phi.copy_from_slice(&src.phi);
     dst.theta.copy_from_slice(&src.theta);
+}
+
+/// max(|Δφ|, |Δθ|) of a level against the old state.
+fn angle_change_from_state(s: &State, b: &Level) -> f64 {
+    let mut ch = 0.0f64;
+    for i in 0..b.phi.len() {
+        ch = ch.max((s.phi[i] - b.phi[i]).abs()).max((s.theta[i] - b.theta[i]).abs());
+    }
+    ch
 }
 
 /// max(|Δφ|, |Δθ|) between two passes.
