@@ -44,6 +44,15 @@ RECORDED = {
 }
 
 
+class StepFailed(RuntimeError):
+    """An FMU did not complete a communication step (e.g. fmi2Discard)."""
+
+    def __init__(self, instance, time, message):
+        super().__init__(f"{instance}: doStep at t = {time:.6g} s failed: {message}")
+        self.instance = instance
+        self.time = time
+
+
 def n_steps(stop_time: float, step: float) -> int:
     n = round(stop_time / step)
     if abs(n * step - stop_time) > 1e-9 * max(1.0, stop_time):

@@ -7,6 +7,12 @@ The measure for each quantity q (tow.body.position.{x,y,z}, tow.towPoint.tension
 is  max_k |q_a(t_k) - q_b(t_k)| / max(max_k |q_b(t_k)|, floor)  (floor 1 m / 1 N
 so that a quantity that stays ~0, like the lateral position in head seas, is
 compared absolutely), i.e. relative to the size of the signal.
+
+Time arithmetic: ecos (and run_fmpy's default) pass h_k = 0.05 exactly to
+fmi2DoStep; libcosim keeps time in integer nanoseconds and passes
+h_k = t_{k+1} - t_k with t_k = k*50e6/1e9, which differs from 0.05 by an ulp at
+many steps. "fmpy-ns" is the fmpy master with libcosim's arithmetic, so each
+importer has an fmpy twin with identical doStep arguments.
 """
 
 from __future__ import annotations
@@ -30,7 +36,14 @@ COMPARED = {
     "body.position.z": 1.0,
     "towPoint.tension": 1.0,
 }
-RUNNERS = {"fmpy": run_fmpy, "libcosim": run_libcosim, "ecos": run_ecos}
+RUNNERS = {
+    "fmpy": run_fmpy,  # h_k = 0.05 exactly, like ecos
+    "fmpy-ns": lambda *a, **k: run_fmpy(*a, time_arithmetic="libcosim", **k),  # libcosim's time arithmetic
+    "libcosim": run_libcosim,
+    "ecos": run_ecos,
+}
+# (a, b): a is compared with b
+PAIRS = [("ecos", "fmpy"), ("libcosim", "fmpy-ns"), ("libcosim", "ecos"), ("fmpy-ns", "fmpy")]
 
 
 def relative_difference(a, b, floor):
@@ -38,9 +51,9 @@ def relative_difference(a, b, floor):
     return float(np.max(np.abs(a - b)) / max(float(np.max(np.abs(b))), floor))
 
 
-def run_all(tow_fmu, ship_fmu, stop_time, step, ship_params=None, two_way=False):
+def run_all(tow_fmu, ship_fmu, stop_time, step, ship_params=None, two_way=False, runners=RUNNERS):
     results, timing = {}, {}
-    for name, fn in RUNNERS.items():
+    for name, fn in runners.items():
         t0 = time.perf_counter()
         results[name] = fn(tow_fmu, ship_fmu, stop_time=stop_time, step=step, two_way=two_way,
                            ship_params=ship_params)
@@ -48,17 +61,15 @@ def run_all(tow_fmu, ship_fmu, stop_time, step, ship_params=None, two_way=False)
     return results, timing
 
 
-def differences(results, reference="fmpy"):
-    """{(importer, quantity): relative difference to the reference importer}"""
-    ref = results[reference]
+def differences(results, pairs=PAIRS):
+    """{(a, b, quantity): relative difference of importer a to importer b}"""
     out = {}
-    for name, r in results.items():
-        if name == reference:
-            continue
-        if len(r["time"]) != len(ref["time"]) or np.max(np.abs(r["time"] - ref["time"])) > 1e-9:
-            raise AssertionError(f"{name}: sample times differ from {reference}")
+    for a, b in pairs:
+        ra, rb = results[a], results[b]
+        if len(ra["time"]) != len(rb["time"]) or np.max(np.abs(ra["time"] - rb["time"])) > 1e-9:
+            raise AssertionError(f"{a}: sample times differ from {b}")
         for q, floor in COMPARED.items():
-            out[(name, q)] = relative_difference(r[q], ref[q], floor)
+            out[(a, b, q)] = relative_difference(ra[q], rb[q], floor)
     return out
 
 
@@ -73,8 +84,8 @@ def main(argv=None):
     results, timing = run_all(args.tow_fmu, ship_fmu, args.stop, args.step, {"wave.heading": args.heading})
     print(f"{args.stop:g} s at step {args.step:g} s, wave heading {args.heading:g} deg; "
           + ", ".join(f"{k} {v:.1f} s" for k, v in timing.items()))
-    for (name, q), d in differences(results).items():
-        print(f"  {name:8s} vs fmpy  {q:18s} {d:.3e}")
+    for (a, b, q), d in differences(results).items():
+        print(f"  {a:8s} vs {b:8s} {q:18s} {d:.3e}")
     ref = results["fmpy"]
     for q in COMPARED:
         print(f"  final {q:18s} {ref[q][-1]: .9g}")

@@ -82,6 +82,27 @@ class _Instance:
             shutil.rmtree(self.dir, ignore_errors=True)
 
 
+def communication_points(n, step, time_arithmetic="fixed"):
+    """Communication points t_0..t_n and step sizes h_0..h_{n-1} passed to doStep.
+
+    "fixed" (ecos, and most hand-written masters): h_k = step exactly,
+        t_{k+1} = t_k + step accumulated in double, as ecos does.
+    "libcosim": libcosim keeps time as integer nanoseconds and converts with
+        t_k = (k * step_ns) / 1e9 and h_k = t_{k+1} - t_k, so h_k differs from
+        0.05 by an ulp at many steps.
+    """
+    if time_arithmetic == "fixed":
+        times = [0.0]
+        for _ in range(n):
+            times.append(times[-1] + step)
+        return times, [step] * n
+    if time_arithmetic == "libcosim":
+        step_ns = int(round(step * 1e9))
+        times = [(k * step_ns) / 1e9 for k in range(n + 1)]
+        return times, [times[k + 1] - times[k] for k in range(n)]
+    raise ValueError(f"unknown time_arithmetic {time_arithmetic!r}")
+
+
 def run_fmpy(
     tow_fmu=common.TOW_FMU,
     ship_fmu=None,
@@ -91,11 +112,13 @@ def run_fmpy(
     ship_params=None,
     tow_params=None,
     log=None,
+    time_arithmetic="fixed",
 ):
     """Run the coupled system; return a dict of numpy arrays: "time" and
     common.RECORDED (tow.body.position.{x,y,z}, tow.towPoint.tension, ...),
     sampled at t_k = k*step, k = 0..N (index 0 is the state after initialization).
-    FMU log messages are appended to `log` (a list) when given."""
+    FMU log messages are appended to `log` (a list) when given.
+    time_arithmetic: see communication_points()."""
     ship_fmu = ship_fmu or common.ensure_ship_fmu()
     log = [] if log is None else log
     n = common.n_steps(stop_time, step)
@@ -133,13 +156,16 @@ def run_fmpy(
         for i in (ship, tow):
             i.fmu.exitInitializationMode()
         transfer()
-        record(0, 0.0)
+        times, sizes = communication_points(n, step, time_arithmetic)
+        record(0, times[0])
         for k in range(n):
-            t = k * step
             for i in (ship, tow):  # Jacobi: both step with inputs from t_k
-                i.fmu.doStep(currentCommunicationPoint=t, communicationStepSize=step)
+                try:
+                    i.fmu.doStep(currentCommunicationPoint=times[k], communicationStepSize=sizes[k])
+                except Exception as e:
+                    raise common.StepFailed(i.name, times[k], f"{e}; FMU log: {' | '.join(log[-3:])}") from e
             transfer()
-            record(k + 1, (k + 1) * step)
+            record(k + 1, times[k + 1])
     finally:
         for i in (tow, ship):
             i.close()

@@ -2,7 +2,7 @@
 tow.towPoint.force.x -> ship.towForce.x, ship.twoWay = true, at communication
 steps 0.01, 0.02, 0.05 and 0.1 s.
 
-For each step it reports stability indicators (finite, ship-speed excursion,
+For each step it runs one-way and two-way and reports stability indicators (finite, ship-speed excursion,
 tension range, a step-to-step "sawtooth" indicator and the growth of the
 tension oscillation from the first to the last wave period) and the difference
 to the 0.01-s run, sampled every 0.1 s (a multiple of every step).
@@ -64,17 +64,24 @@ def resample(r, step, sample=SAMPLE):
 
 
 def study(tow_fmu, ship_fmu, stop_time=common.STOP_TIME, steps=STEPS, ship_params=None):
-    runs = {h: run_fmpy(tow_fmu, ship_fmu, stop_time=stop_time, step=h, two_way=True, ship_params=ship_params)
-            for h in steps}
-    ref = resample(runs[min(steps)], min(steps))
+    runs, failed = {}, {}
+    for h in steps:
+        for two_way in (False, True):
+            try:
+                runs[h, two_way] = run_fmpy(tow_fmu, ship_fmu, stop_time=stop_time, step=h, two_way=two_way,
+                                            ship_params=ship_params)
+            except common.StepFailed as e:
+                failed[h, two_way] = e
+    h0 = min(h for h, tw in runs if tw)
+    ref = resample(runs[h0, True], h0)
     table = {}
-    for h, r in runs.items():
+    for (h, two_way), r in runs.items():
         m = stability_metrics(r, h)
         s = resample(r, h)
         for q in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
             m[f"diff {q}"] = float(np.max(np.abs(s[q] - ref[q])))
-        table[h] = m
-    return runs, table
+        table[h, two_way] = m
+    return runs, table, failed
 
 
 def main(argv=None):
@@ -84,20 +91,17 @@ def main(argv=None):
     ap.add_argument("--tow-fmu", default=str(common.TOW_FMU))
     args = ap.parse_args(argv)
     ship_fmu = common.ensure_ship_fmu()
-    one_way = run_fmpy(args.tow_fmu, ship_fmu, stop_time=args.stop, step=0.05)
-    runs, table = study(args.tow_fmu, ship_fmu, args.stop, tuple(args.steps))
-    print(f"two-way, {args.stop:g} s; one-way at 0.05 s: tension {one_way['towPoint.tension'].min():.1f}"
-          f"..{one_way['towPoint.tension'].max():.1f} N, final body x {one_way['body.position.x'][-1]:.4f} m")
-    keys = list(next(iter(table.values())).keys())
-    for h in sorted(table):
-        print(f"step {h:5.3f} s: " + ", ".join(
-            f"{k} {table[h][k]:.4g}" if isinstance(table[h][k], float) else f"{k} {table[h][k]}" for k in keys))
-    for h in sorted(runs):
-        r = runs[h]
-        print(f"step {h:5.3f} s final: body x {r['body.position.x'][-1]:.6f} y {r['body.position.y'][-1]:.6f} "
-              f"z {r['body.position.z'][-1]:.6f} tension {r['towPoint.tension'][-1]:.3f} "
-              f"ship speed {r['ship.speed'][-1]:.6f}")
-
+    runs, table, failed = study(args.tow_fmu, ship_fmu, args.stop, tuple(args.steps))
+    print(f"{args.stop:g} s; diff = max |q - q(two-way, {min(args.steps):g} s)| sampled every {SAMPLE:g} s")
+    for (h, two_way), m in sorted(table.items()):
+        r = runs[h, two_way]
+        print(f"step {h:5.3f} s {'two-way' if two_way else 'one-way'}: "
+              + ", ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}" for k, v in m.items()))
+        print(f"    final: body x {r['body.position.x'][-1]:.4f} y {r['body.position.y'][-1]:.4f} "
+              f"z {r['body.position.z'][-1]:.3g} m, tension {r['towPoint.tension'][-1]:.1f} N, "
+              f"ship speed {r['ship.speed'][-1]:.5f} m/s")
+    for (h, two_way), e in sorted(failed.items()):
+        print(f"step {h:5.3f} s {'two-way' if two_way else 'one-way'}: FAILED: {e}")
 
 if __name__ == "__main__":
     main()

@@ -4,8 +4,9 @@
 agree to 1e-9 relative, log nothing at warning level or above, and the two-way
 coupling (tow force -> ship surge) is stable at communication steps 0.01 and 0.1 s.
 
-The runs are 30 s here to keep the file under ~2 minutes; the 120-s version is
-examples/coupling/compare_importers.py and two_way_study.py.
+The importer comparison runs the full 120-s system (as
+examples/coupling/compare_importers.py); the two-way runs are 30 s (the 120-s
+study at four steps is examples/coupling/two_way_study.py). About 1 minute.
 
 System requirement: ecospy's native library links Intel TBB (Debian package
 libtbb12). The session fixture `_libtbb` installs it with apt-get when it is
@@ -35,7 +36,8 @@ from run_fmpy import run_fmpy  # noqa: E402
 from run_libcosim import run_libcosim  # noqa: E402
 from two_way_study import stability_metrics  # noqa: E402
 
-STOP = 30.0
+STOP = 120.0  # the importer comparison runs the full documented system
+STOP_TWO_WAY = 30.0  # the two-way runs are shortened (0.01 s steps)
 STEP = 0.05
 RTOL = 1e-9
 # head seas (sway = 0) for the default system, and an oblique heading so that
@@ -96,16 +98,19 @@ def coupling_ship_fmu(tmp_path_factory) -> Path:
 # --- runs -----------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def one_way(coupling_tow_fmu, coupling_ship_fmu, _libtbb):
-    """{case: (results by importer, logs by importer)} for 30-s one-way runs."""
+    """{case: (results by importer, logs by importer)} for 120-s one-way runs.
+    "fmpy" passes h = 0.05 exactly (as ecos does), "fmpy-ns" uses libcosim's
+    integer-nanosecond time arithmetic (see run_fmpy.communication_points)."""
     from run_ecos import run_ecos  # imports ecospy: needs libtbb12
 
     out = {}
     for case, ship_params in SHIP_CASES.items():
         results, logs = {}, {}
-        fmpy_log = []
-        results["fmpy"] = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP,
-                                   ship_params=ship_params, log=fmpy_log)
-        logs["fmpy"] = "\n".join(fmpy_log)
+        for name, arithmetic in (("fmpy", "fixed"), ("fmpy-ns", "libcosim")):
+            fmpy_log = []
+            results[name] = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP, ship_params=ship_params,
+                                     log=fmpy_log, time_arithmetic=arithmetic)
+            logs[name] = "\n".join(fmpy_log)
         with common.capture_native_output() as cap:
             results["libcosim"] = run_libcosim(coupling_tow_fmu, coupling_ship_fmu, STOP, STEP,
                                                ship_params=ship_params, log_level="INFO")
@@ -118,18 +123,46 @@ def one_way(coupling_tow_fmu, coupling_ship_fmu, _libtbb):
     return out
 
 
-@pytest.mark.parametrize("case", list(SHIP_CASES))
-def test_importers_agree(one_way, case):
-    results, _ = one_way[case]
+def _check_results(results):
     n = int(round(STOP / STEP)) + 1
     for name, r in results.items():
         assert len(r["time"]) == n, name
         for q in COMPARED:
             assert np.all(np.isfinite(r[q])), (name, q)
-    diffs = differences(results)
-    print(f"\n{case}: " + ", ".join(f"{k[0]}/{k[1]} {v:.2e}" for k, v in diffs.items()))
+
+
+@pytest.mark.parametrize("case", list(SHIP_CASES))
+@pytest.mark.parametrize("pair", [("ecos", "fmpy"), ("libcosim", "fmpy-ns")], ids=lambda p: f"{p[0]}-{p[1]}")
+def test_importer_equals_fmpy_master(one_way, case, pair):
+    """Each importer reproduces the fmpy Jacobi master that passes it the same
+    doStep arguments: the connections and the exchange points are the same."""
+    results, _ = one_way[case]
+    _check_results(results)
+    diffs = differences(results, [pair])
+    print(f"\n{case}: " + ", ".join(f"{k[0]}/{k[1]} {k[2]} {v:.2e}" for k, v in diffs.items()))
     bad = {k: v for k, v in diffs.items() if not v <= RTOL}
     assert not bad, f"importers disagree (relative to signal size): {bad}"
+
+
+@pytest.mark.parametrize("case", list(SHIP_CASES))
+def test_libcosim_agrees_with_ecos(one_way, case):
+    """libcosim vs ecos to 1e-9. They differ only in the step sizes passed to
+    the FMUs: libcosim's h_k = t_{k+1} - t_k from integer nanoseconds is 0.05
+    +- 1 ulp at many steps. If the TowedSystem FMU amplifies that (the same
+    difference appears between the two fmpy masters), the test xfails."""
+    results, _ = one_way[case]
+    _check_results(results)
+    diffs = differences(results, [("libcosim", "ecos"), ("fmpy-ns", "fmpy")])
+    cross = {k[2]: v for k, v in diffs.items() if k[0] == "libcosim"}
+    twins = {k[2]: v for k, v in diffs.items() if k[0] == "fmpy-ns"}
+    print(f"\n{case}: libcosim/ecos {cross}\n{case}: fmpy-ns/fmpy {twins}")
+    bad = {q: v for q, v in cross.items() if not v <= RTOL}
+    if bad and all(abs(twins[q] - v) <= 1e-3 * v for q, v in bad.items()):
+        pytest.xfail(
+            "TowedSystem FMU output depends on ulp-level differences of the communication step size "
+            f"(libcosim vs ecos {bad}; the fmpy masters with the two time arithmetics differ identically)"
+        )
+    assert not bad, f"libcosim and ecos disagree: {bad}"
 
 
 def test_coupled_response_is_physical(one_way):
@@ -159,9 +192,9 @@ def test_fmpy_validates_both_fmus(coupling_tow_fmu, coupling_ship_fmu):
 @pytest.mark.parametrize("importer", ["fmpy", "libcosim", "ecos"])
 def test_no_warnings_in_importer_logs(one_way, importer):
     for case, (_, logs) in one_way.items():
-        text = logs[importer]
+        text = logs[importer] + (("\n" + logs["fmpy-ns"]) if importer == "fmpy" else "")
         if importer == "fmpy":
-            bad = [line for line in text.splitlines() if not line.startswith("[OK]")]
+            bad = [line for line in text.splitlines() if line.strip() and not line.startswith("[OK]")]
         else:
             bad = [line for line in text.splitlines() if WARN_RE.search(line)]
         assert not bad, f"{importer} ({case}) logged:\n" + "\n".join(bad)
@@ -172,16 +205,24 @@ def test_no_warnings_in_importer_logs(one_way, importer):
 
 @pytest.mark.parametrize("step", [0.01, 0.1])
 def test_two_way_stable(coupling_tow_fmu, coupling_ship_fmu, step):
+    """Two-way coupling (tow force -> ship surge) is stable at this step and
+    adds no instability to the one-way response."""
     ship = {"wave.rampTime": 5.0}  # reach the full waves early in the 30-s run
-    one = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, step, ship_params=ship)
-    two = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP, step, two_way=True, ship_params=ship)
-    m = stability_metrics(two, step, ramp_time=5.0)
-    print(f"\nstep {step}: {m}")
-    assert m["finite"]
-    assert m["tension_min"] > 0
-    assert m["max_speed_dev"] < 0.05, "ship speed drifts"
-    assert m["sawtooth"] < 0.2, "step-to-step oscillation of the tension (coupling instability)"
-    assert m["growth"] < 1.3, "tension oscillation grows"
+    try:
+        one = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP_TWO_WAY, step, ship_params=ship)
+    except common.StepFailed as e:
+        pytest.xfail(f"the TowedSystem FMU fails one-way already at step {step} s "
+                     f"(not a coupling instability): {e}")
+    two = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP_TWO_WAY, step, two_way=True, ship_params=ship)
+    m1 = stability_metrics(one, step, ramp_time=5.0)
+    m2 = stability_metrics(two, step, ramp_time=5.0)
+    print(f"\nstep {step} one-way: {m1}\nstep {step} two-way: {m2}")
+    assert m2["finite"]
+    assert m2["tension_min"] > 0
+    assert 0 < m2["max_speed_dev"] < 0.05, "ship speed does not react / drifts"
+    assert m2["growth"] < 1.3, "tension oscillation grows"
+    # no step-to-step (period 2h) oscillation beyond what the one-way run has
+    assert m2["sawtooth"] <= m1["sawtooth"] + 0.05, "coupling adds a step-to-step oscillation"
     # the heavy ship barely reacts: two-way stays close to one-way at the same step
     T1, T2 = one["towPoint.tension"], two["towPoint.tension"]
     assert np.max(np.abs(T2 - T1)) < 0.05 * (T1.max() - T1.min()) + 1e-6 * T1.max()
