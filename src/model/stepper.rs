@@ -51,6 +51,9 @@ struct Coefs {
     k: Vec<f64>,
     hh: Vec<f64>,
     ll: Vec<f64>,
+    /// ∂H/∂U and ∂L/∂W: the drag terms' sensitivity, used to make them implicit at r.
+    hu: Vec<f64>,
+    lw: Vec<f64>,
 }
 
 impl Coefs {
@@ -64,7 +67,9 @@ impl Coefs {
             jb: z.clone(),
             k: z.clone(),
             hh: z.clone(),
-            ll: z,
+            ll: z.clone(),
+            hu: z.clone(),
+            lw: z,
         }
     }
 }
@@ -161,8 +166,6 @@ struct Char {
 enum Pass {
     /// The old point below the new one (Paper scheme).
     Frozen,
-    /// The foot of the characteristic (second-order predictor).
-    Feet,
     /// The mean of foot and new point (second-order corrector).
     Averaged,
 }
@@ -246,6 +249,13 @@ impl Stepper {
         }
     }
 
+    /// Forgets the iteration history carried from substep to substep. Called at the start of
+    /// every step, so that a step's result depends only on the state, the step size and the
+    /// inputs (a restored snapshot continues bit for bit).
+    pub fn reset_history(&mut self) {
+        self.anderson.clear();
+    }
+
     /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
     /// new time level. On error `s` may be partly updated: the caller works on a copy.
     pub fn substep(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) -> Result<SubstepInfo, StepError> {
@@ -253,46 +263,41 @@ impl Stepper {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
         self.prepare_old_level(d, s, bdf);
-        // Start every unknown from the old level.
+        // The iterate x starts as the old level. Every pass maps x to G(x) with the wave
+        // speed (and, for SecondOrder, all coefficients at the new point) taken from x, so
+        // the tension — the constraint force of the inextensible line — is implicit. The map
+        // has one dominant negative eigenvalue (about −5 for the default 4082-kg body: the
+        // body's inertia reacting to the normal accelerations that T·∂φ/∂s drives along the
+        // whole line), so plain repetition diverges; Anderson mixing removes that mode, and
+        // its difference history is carried from one substep to the next, where the map is
+        // nearly the same.
         copy_level(&mut self.new, s);
-        // Pass 0 takes the wave speed from the old tension; later passes from the latest
-        // iterate, so that the tension — the constraint force of the inextensible line — is
-        // implicit. The iteration T → pass → T has one dominant, negative eigenvalue (about
-        // −8 for the default 4082-kg body: the body's inertia reacting to the normal
-        // accelerations that T·∂φ/∂s drives along the whole line), so plain repetition
-        // diverges; Anderson mixing of depth 1 on T removes that mode.
         self.t_in.copy_from_slice(&s.tension);
         self.new_coef.c.copy_from_slice(&self.old.c);
-        let (first, later) = if second { (Pass::Feet, Pass::Averaged) } else { (Pass::Frozen, Pass::Frozen) };
-        self.pass(d, s, dt, tow_vel, bdf, first, t_new)?;
-        let mut passes = 0;
-        self.anderson.clear();
+        self.new_trig.clone_from(&self.old_trig);
+        save_level(&mut self.prev_pass, &self.new);
         if FULL_MIX {
             pack(&mut self.x_pack, &self.new, d.n + 1);
-            // x of pass 0 was the old level
-            let n1 = d.n + 1;
-            self.x_pack[..n1].copy_from_slice(&s.u);
-            self.x_pack[n1..2 * n1].copy_from_slice(&s.v);
-            self.x_pack[2 * n1..3 * n1].copy_from_slice(&s.w);
-            self.x_pack[3 * n1..4 * n1].copy_from_slice(&s.phi);
-            self.x_pack[4 * n1..5 * n1].copy_from_slice(&s.theta);
-            for i in 0..n1 { self.x_pack[5 * n1 + i] = s.tension[i] * T_SCALE; }
         }
+        let mode = if second { Pass::Averaged } else { Pass::Frozen };
+        self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
+        let mut passes = 0;
+        self.anderson.restart();
         loop {
             // f = G(x) − x for the tension; angles compared with the previous pass.
             let tmax = self.new.t.iter().fold(0.0f64, |m, &x| m.max(x.abs())).max(1e-300);
             let res = self.new.t.iter().zip(&self.t_in).fold(0.0f64, |m, (g, x)| m.max((g - x).abs()));
             // Angles: relative to their change over the substep, so that small motions are
             // converged as tightly as large ones.
+            // (SecondOrder compares its first pass with the old level: it iterates at least
+            // twice; the Paper scheme's angles follow the tension and are compared from the
+            // second pass on.)
             let mut change = res / tmax;
-            if passes > 0 {
+            if passes > 0 || second {
                 let tol = ANGLE_TOL_REL * (angle_change_from_state(s, &self.new) + 1e-7);
                 change = change.max(CORRECTOR_TOL * angle_change(&self.prev_pass, &self.new) / tol);
-            } else if second {
-                // Pass 0 of SecondOrder is the predictor: at least one corrector pass follows.
-                change = f64::INFINITY;
             }
-            if change.is_nan() || (passes > 0 && change.is_infinite()) {
+            if !change.is_finite() {
                 return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));
             }
             if change < CORRECTOR_TOL {
@@ -318,7 +323,7 @@ impl Stepper {
                 self.new.t.copy_from_slice(&self.t_in);
             }
             save_level(&mut self.prev_pass, &self.new);
-            self.pass(d, s, dt, tow_vel, bdf, later, t_new)?;
+            self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
             passes += 1;
         }
         self.check_new_level(d, t_new)?;
@@ -374,23 +379,28 @@ impl Stepper {
             }
         }
         self.feet(d, s, dt, mode, t_new)?;
-        // 1. interior nodes
+        // 1. interior nodes. In the corrector the drag terms at r are linearised about the
+        // iterate (H_r(U) ≈ H_r + ∂H/∂U·(U − U_in), likewise L_r(W)): otherwise the
+        // iteration contracts only by about dt·R_n|U|/μ per pass (−0.17 at 20 kn).
+        let implicit = if mode == Pass::Averaged { 0.5 * dt } else { 0.0 };
         for i in 1..n {
             let a = &self.alpha[i];
             let b = &self.beta[i];
+            let sig = implicit * self.new_coef.hu[i];
+            let tau = implicit * self.new_coef.lw[i];
             let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) / (a.g - b.g);
-            let u = a.u - a.g * (phi - a.phi) - a.hh * dt;
+            let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * self.new.u[i]) / (1.0 + sig);
             let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi)
                 - (a.ll - b.ll) * dt)
                 / (a.j - b.j);
-            let w = a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt;
+            let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * self.new.w[i]) / (1.0 + tau);
             self.new.phi[i] = phi;
             self.new.u[i] = u;
             self.new.theta[i] = theta;
             self.new.w[i] = w;
         }
         // 2. tow point
-        self.top(d, dt, tow_vel, t_new)?;
+        self.top(d, dt, tow_vel, implicit, t_new)?;
         for i in 1..=n {
             self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
         }
@@ -475,7 +485,7 @@ impl Stepper {
                             ll: o.ll[i],
                         }
                     }
-                    Pass::Feet | Pass::Averaged => {
+                    Pass::Averaged => {
                         let f = foot_weights(n, i, x, quadratic);
                         let o = &self.old;
                         let (gs, js) = if dir < 0.0 { (&o.ga, &o.ja) } else { (&o.gb, &o.jb) };
@@ -514,17 +524,21 @@ impl Stepper {
 
     /// The tow point: φ_N from the α (U, φ) relation, then θ_N from the α (W, θ) relation,
     /// with the tow-point velocity prescribed (`EQUATIONS.md` §4.3).
-    fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], t_new: f64) -> Result<(), StepError> {
+    fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], implicit: f64, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
         let a = self.alpha[n];
+        let sig = implicit * self.new_coef.hu[n];
+        let tau = implicit * self.new_coef.lw[n];
         let nw = &mut self.new;
+        let (u_in, w_in) = (nw.u[n], nw.w[n]);
         // F1(φ) = U_N(φ) − U_p + G_α(φ − φ_p) + H_α Δt, U_N = u_x sin φ − u_y cos φ.
         let mut phi = nw.phi[n];
         let mut converged = false;
         for _ in 0..MAX_NEWTON {
             let (sp, cp) = phi.sin_cos();
-            let f = us[0] * sp - us[1] * cp - a.u + a.g * (phi - a.phi) + a.hh * dt;
-            let df = us[0] * cp + us[1] * sp + a.g;
+            let un = us[0] * sp - us[1] * cp;
+            let f = un - a.u + a.g * (phi - a.phi) + a.hh * dt + sig * (un - u_in);
+            let df = (1.0 + sig) * (us[0] * cp + us[1] * sp) + a.g;
             let step = f / df;
             phi -= step;
             if !phi.is_finite() {
@@ -546,8 +560,8 @@ impl Stepper {
         for _ in 0..MAX_NEWTON {
             let (st, ct) = theta.sin_cos();
             let wn = -st * h + ct * us[2];
-            let f = wn - a.w + a.j * (theta - a.theta) + a.k * (phi - a.phi) + a.ll * dt;
-            let df = -(ct * h + st * us[2]) + a.j;
+            let f = wn - a.w + a.j * (theta - a.theta) + a.k * (phi - a.phi) + a.ll * dt + tau * (wn - w_in);
+            let df = -(1.0 + tau) * (ct * h + st * us[2]) + a.j;
             let step = f / df;
             theta -= step;
             if !theta.is_finite() {
@@ -600,7 +614,7 @@ impl Stepper {
                     ll: o.ll[0],
                 }
             }
-            Pass::Feet | Pass::Averaged => {
+            Pass::Averaged => {
                 let mut x = c0 * dt * inv_h;
                 for _ in 0..2 {
                     let cq = lerp_at(&o.c, 0, x.clamp(0.0, 1.0));
@@ -646,14 +660,27 @@ impl Stepper {
         let mut converged = false;
         let mut res_norm = f64::NAN;
         let mut b = self.beta_at_body(d, s, dt, mode, z[5]);
+        // Drag terms at the body implicit in U₀, W₀ (see the interior update).
+        let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_coef.hu[0], 0.5 * dt * self.new_coef.lw[0]) } else { (0.0, 0.0) };
+        let (u_in, w_in) = (z[0], z[2]);
+        let residual = |b: &Char, z: &Vector6<f64>| {
+            let (mut r, mut jac) = body_residual(d, b, &one, &hist, &cur, bdf.a0, dt, inv_f, z);
+            r[0] += sig * (z[0] - u_in);
+            r[1] += tau * (z[2] - w_in);
+            jac[(0, 0)] += sig;
+            jac[(1, 2)] += tau;
+            (r, jac)
+        };
         for _ in 0..MAX_NEWTON {
             iterations += 1;
-            let (r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &z);
+            let (r, mut jac) = residual(&b, &z);
             // The β rows depend on T₀ through the wave speed at the body.
             let dt0 = 1e-7 * z[5].abs().max(1.0);
             let b2 = self.beta_at_body(d, s, dt, mode, z[5] + dt0);
-            jac[(0, 5)] += (beta_rows(&b2, &z, dt).0 - r[0]) / dt0;
-            jac[(1, 5)] += (beta_rows(&b2, &z, dt).1 - r[1]) / dt0;
+            let (r0, r1) = beta_rows(&b, &z, dt);
+            let (r0p, r1p) = beta_rows(&b2, &z, dt);
+            jac[(0, 5)] += (r0p - r0) / dt0;
+            jac[(1, 5)] += (r1p - r1) / dt0;
             res_norm = r.amax();
             let Some(mut dz) = jac.lu().solve(&r) else {
                 break;
@@ -672,7 +699,7 @@ impl Stepper {
             for _ in 0..12 {
                 if trial.iter().all(|x| x.is_finite()) {
                     let bt = self.beta_at_body(d, s, dt, mode, trial[5]);
-                    let (rt, _) = body_residual(d, &bt, &one, &hist, &cur, bdf.a0, dt, inv_f, &trial);
+                    let (rt, _) = residual(&bt, &trial);
                     if rt.amax() < res_norm * (1.0 - 1e-4 * lambda) {
                         break;
                     }
@@ -747,7 +774,7 @@ fn beta_rows(b: &Char, z: &Vector6<f64>, dt: f64) -> (f64, f64) {
     )
 }
 
-const FULL_MIX: bool = true;
+const FULL_MIX: bool = false;
 const T_SCALE: f64 = 1e-4;
 fn pack(x: &mut [f64], l: &Level, n1: usize) {
     x[..n1].copy_from_slice(&l.u);
@@ -796,9 +823,17 @@ impl Anderson {
         }
     }
 
+    /// Forgets everything.
     fn clear(&mut self) {
         self.len = 0;
         self.head = 0;
+        self.started = false;
+    }
+
+    /// Starts a new fixed-point problem that resembles the last one (the next substep):
+    /// the stored differences are kept as a first model of its Jacobian, no difference is
+    /// formed across the two problems.
+    fn restart(&mut self) {
         self.started = false;
     }
 
@@ -919,7 +954,17 @@ fn body_residual(
 fn coefs_at(d: &Derived, c: &mut Coefs, i: usize, tr: &Trig, u: f64, v: f64, w: f64, t: f64) {
     let cw = (t.max(0.0) * d.inv_mu).sqrt();
     let cur = tr.to_local(d.current);
-    let [fx, _, fz] = d.cable.force(u - cur[0], v - cur[1], w - cur[2]);
+    let (ur, wr) = (u - cur[0], w - cur[2]);
+    let [fx, _, fz] = d.cable.force(ur, v - cur[1], wr);
+    let vn = (ur * ur + wr * wr).sqrt();
+    let (dfx_du, dfz_dw) = if vn > 0.0 {
+        let (rn, rl) = (d.cable.rn, d.cable.rl);
+        (-rn * (vn + ur * ur / vn) + rl * wr * ur / vn, -rn * (vn + wr * wr / vn) - rl * ur * wr / vn)
+    } else {
+        (0.0, 0.0)
+    };
+    c.hu[i] = -dfx_du * d.inv_mu;
+    c.lw[i] = -dfz_dw * d.inv_mu;
     let q = -v * tr.ct + w * tr.st;
     c.c[i] = cw;
     c.ga[i] = cw * tr.ct + q;
