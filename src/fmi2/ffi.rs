@@ -119,7 +119,7 @@ unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
     if n == 0 {
         return Some(&[]);
     }
-    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).is_none_or(|b| b > isize::MAX as usize) {
+    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).map_or(true, |b| b > isize::MAX as usize) {
         return None;
     }
     // SAFETY: checked above; validity of the memory is the caller's contract.
@@ -134,7 +134,7 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     if n == 0 {
         return Some(&mut []);
     }
-    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).is_none_or(|b| b > isize::MAX as usize) {
+    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).map_or(true, |b| b > isize::MAX as usize) {
         return None;
     }
     // SAFETY: checked above; validity of the memory is the caller's contract.

@@ -309,7 +309,7 @@ impl Instance {
             return self.fail(Call::SetupExperiment, &format!("startTime = {start_time} is not finite"));
         }
         if let Some(stop) = stop_time {
-            if !(stop >= start_time) {
+            if stop.is_nan() || stop < start_time {
                 return self.fail(Call::SetupExperiment, &format!("stopTime = {stop} is before startTime = {start_time}"));
             }
         }
@@ -748,7 +748,7 @@ pub(crate) fn param_value(p: &mut Params, vr: u32) -> Option<f64> {
 /// Sets the parameter with value reference `vr` (Integer ones range-checked).
 pub(crate) fn set_param_value(p: &mut Params, vr: u32, x: f64) -> Result<(), String> {
     match vr {
-        vars::CABLE_SEGMENTS if x >= 0.0 && x <= 1e9 && x.fract() == 0.0 => p.cable.segments = x as usize,
+        vars::CABLE_SEGMENTS if (0.0..=1e9).contains(&x) && x.fract() == 0.0 => p.cable.segments = x as usize,
         vars::SOLVER_SCHEME => p.solver.scheme = Scheme::from_code(x as i32).filter(|_| x.fract() == 0.0).ok_or(format!("scheme code {x}"))?,
         _ => match real_param(p, vr) {
             Some(r) => *r = x,
