@@ -817,3 +817,47 @@ status_fn!(
     /// `fmi2GetStringStatus`: `fmi2PendingStatus` does not apply: `fmi2Discard`.
     fmi2GetStringStatus, fmi2String, Call::GetStringStatus, |a| { let _ = a; None::<fmi2String> }
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn instance() -> fmi2Component {
+        let cb = fmi2CallbackFunctions {
+            logger: None,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: std::ptr::null_mut(),
+        };
+        let guid = std::ffi::CString::new(GUID).unwrap();
+        // SAFETY: valid strings and callbacks.
+        let c = unsafe { fmi2Instantiate(c"t".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
+        assert!(!c.is_null());
+        c
+    }
+
+    #[test]
+    fn a_panic_is_caught_and_the_instance_then_refuses_everything_but_free() {
+        let c = instance();
+        // SAFETY: c is live until freed below.
+        unsafe {
+            assert_eq!(with(c, "fmi2Test", |_| panic!("boom")), Status::Error);
+            assert_eq!(fmi2Reset(c), Status::Error);
+            assert_eq!(fmi2EnterInitializationMode(c), Status::Error);
+            let mut s: fmi2FMUstate = std::ptr::null_mut();
+            assert_eq!(fmi2GetFMUstate(c, &mut s), Status::Error);
+            fmi2FreeInstance(c);
+        }
+    }
+
+    #[test]
+    fn foreign_component_pointers_are_refused() {
+        let mut not_ours = [0u64; 16];
+        // SAFETY: a readable buffer without our magic.
+        unsafe {
+            assert_eq!(fmi2Reset(not_ours.as_mut_ptr() as fmi2Component), Status::Error);
+            fmi2FreeInstance(not_ours.as_mut_ptr() as fmi2Component);
+        }
+    }
+}

@@ -122,6 +122,17 @@ def test_archive_layout_and_interface(towed_fmu, md):
     assert "cable.station[10].z" in doc and "Frame" in doc
 
 
+def test_only_fmi2_symbols_are_exported(unzipped):
+    nm = shutil.which("nm")
+    if nm is None:
+        pytest.skip("nm (binutils) is not installed")
+    out = subprocess.run([nm, "-D", "--defined-only", str(unzipped / "binaries/linux64/TowedSystem.so")],
+                         check=True, capture_output=True, text=True).stdout
+    names = {ln.split()[-1] for ln in out.splitlines() if ln.strip()}
+    assert names and all(n.startswith("fmi2") for n in names), sorted(names)
+    assert len(names) == 34
+
+
 # --- against the core ------------------------------------------------------------
 def test_simulate_fmu_equals_the_core_library(towed_fmu, outputs, core_reference):
     t = np.arange(int(round(STOP / DT)) + 1) * DT
