@@ -200,6 +200,10 @@ impl Bdf {
 pub struct Stepper {
     old_trig: TrigArr,
     old: Coefs,
+    /// Old level packed per node for the α feet: U, W, φ, θ, G_α, J_α, K, H, L.
+    pa: Vec<[f64; 9]>,
+    /// The same for the β feet: U, W, φ, θ, G_β, J_β, K, H, L.
+    pb: Vec<[f64; 9]>,
     /// a1 u^n + a2 u^{n-1} per node (global X, Y, Z): the history part of D_t u.
     hist: Vec<[f64; 3]>,
     /// Global velocity at level n per node.
@@ -214,6 +218,10 @@ pub struct Stepper {
     t_in: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
+    /// The level before the old one, from the previous substep of the same step (for the
+    /// extrapolated first iterate), and that substep's length (0: none).
+    last: Level,
+    last_dt: f64,
     x_pack: Vec<f64>,
     g_pack: Vec<f64>,
     /// Newton iterations spent at the body in the last substep (diagnostics).
@@ -233,6 +241,8 @@ impl Stepper {
         Stepper {
             old_trig: TrigArr::new(nodes),
             old: Coefs::new(nodes),
+            pa: vec![[0.0; 9]; nodes],
+            pb: vec![[0.0; 9]; nodes],
             hist: vec![[0.0; 3]; nodes],
             old_vel: vec![[0.0; 3]; nodes],
             new: Level::new(nodes),
@@ -243,6 +253,8 @@ impl Stepper {
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
             anderson: Anderson::new(if FULL_MIX { 6 * nodes } else { nodes }),
+            last: Level::new(nodes),
+            last_dt: 0.0,
             x_pack: vec![0.0; 6 * nodes],
             g_pack: vec![0.0; 6 * nodes],
             body_newton_iterations: 0,
@@ -254,6 +266,7 @@ impl Stepper {
     /// inputs (a restored snapshot continues bit for bit).
     pub fn reset_history(&mut self) {
         self.anderson.clear();
+        self.last_dt = 0.0;
     }
 
     /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
@@ -272,9 +285,28 @@ impl Stepper {
         // its difference history is carried from one substep to the next, where the map is
         // nearly the same.
         copy_level(&mut self.new, s);
-        self.t_in.copy_from_slice(&s.tension);
-        self.new_coef.c.copy_from_slice(&self.old.c);
-        self.new_trig.clone_from(&self.old_trig);
+        if self.last_dt > 0.0 {
+            // Linear extrapolation from the previous substep of this step.
+            let r = dt / self.last_dt;
+            let (nw, l) = (&mut self.new, &self.last);
+            for i in 0..=d.n {
+                nw.u[i] += r * (nw.u[i] - l.u[i]);
+                nw.v[i] += r * (nw.v[i] - l.v[i]);
+                nw.w[i] += r * (nw.w[i] - l.w[i]);
+                nw.phi[i] += r * (nw.phi[i] - l.phi[i]);
+                nw.theta[i] += r * (nw.theta[i] - l.theta[i]);
+                nw.t[i] += r * (nw.t[i] - l.t[i]);
+            }
+            for i in 0..=d.n {
+                self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
+            }
+        } else {
+            self.new_trig.clone_from(&self.old_trig);
+        }
+        self.t_in.copy_from_slice(&self.new.t);
+        for i in 0..=d.n {
+            self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
+        }
         save_level(&mut self.prev_pass, &self.new);
         if FULL_MIX {
             pack(&mut self.x_pack, &self.new, d.n + 1);
@@ -332,6 +364,8 @@ impl Stepper {
             s.prev_velocity[i] = self.old_vel[i];
         }
         s.prev_dt = dt;
+        copy_level(&mut self.last, s);
+        self.last_dt = dt;
         s.u.copy_from_slice(&self.new.u);
         s.v.copy_from_slice(&self.new.v);
         s.w.copy_from_slice(&self.new.w);
@@ -353,6 +387,9 @@ impl Stepper {
             self.old_trig.set(i, s.phi[i], s.theta[i]);
             let tr = self.old_trig.get(i);
             coefs_at(d, &mut self.old, i, &tr, s.u[i], s.v[i], s.w[i], s.tension[i]);
+            let o = &self.old;
+            self.pa[i] = [s.u[i], s.w[i], s.phi[i], s.theta[i], o.ga[i], o.ja[i], o.k[i], o.hh[i], o.ll[i]];
+            self.pb[i] = [s.u[i], s.w[i], s.phi[i], s.theta[i], o.gb[i], o.jb[i], o.k[i], o.hh[i], o.ll[i]];
             let g = tr.to_global([s.u[i], s.v[i], s.w[i]]);
             self.old_vel[i] = g;
             let p = if bdf.a2 != 0.0 { s.prev_velocity[i] } else { [0.0; 3] };
@@ -378,7 +415,7 @@ impl Stepper {
                 coefs_at(d, &mut self.new_coef, i, &tr, u, v, w, t);
             }
         }
-        self.feet(d, s, dt, mode, t_new)?;
+        self.feet(d, dt, mode, t_new)?;
         // 1. interior nodes. In the corrector the drag terms at r are linearised about the
         // iterate (H_r(U) ≈ H_r + ∂H/∂U·(U − U_in), likewise L_r(W)): otherwise the
         // iteration contracts only by about dt·R_n|U|/μ per pass (−0.17 at 20 kn).
@@ -443,79 +480,106 @@ impl Stepper {
     }
 
     /// Foot points and the values carried along the α and β characteristics to each node.
-    fn feet(&mut self, d: &Derived, s: &State, dt: f64, mode: Pass, t_new: f64) -> Result<(), StepError> {
+    ///
+    /// The old level is packed per node ([`Stepper::pa`], [`Stepper::pb`]) so that each foot
+    /// is one weighted sum of three contiguous rows.
+    fn feet(&mut self, d: &Derived, dt: f64, mode: Pass, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
-        let quadratic = mode != Pass::Frozen;
-        let inv_h = 1.0 / d.h;
-        for i in 0..=n {
-            let ca = self.old.c[i];
-            // α foot below node i (none at the body), β foot above (none at the tow point).
-            for dir in [-1.0f64, 1.0] {
-                if (dir < 0.0 && i == 0) || (dir > 0.0 && i == n) {
-                    continue;
-                }
-                let cr = self.new_coef.c[i];
-                let mut x = dir * if mode == Pass::Frozen { cr } else { ca } * dt * inv_h; // foot offset, cells
-                if mode == Pass::Averaged {
-                    for _ in 0..2 {
-                        let cp = lerp_at(&self.old.c, i, x);
-                        x = dir * 0.5 * dt * (cp + cr) * inv_h;
-                    }
-                }
-                if !(x.abs() <= 1.0) {
-                    return Err(err(FailureKind::Courant { courant: x.abs() }, Some(i), t_new));
-                }
-                let ch = match mode {
-                    Pass::Frozen => {
-                        // State linearly interpolated at the foot, coefficients at the old node i.
-                        // (the wave speed from the latest tension iterate).
-                        let f = foot_weights(n, i, x, false);
-                        let o = &self.old;
-                        let dc = cr - ca;
-                        let ct = self.old_trig.ct[i];
-                        Char {
-                            u: f.at(&s.u),
-                            w: f.at(&s.w),
-                            phi: f.at(&s.phi),
-                            theta: f.at(&s.theta),
-                            g: if dir < 0.0 { o.ga[i] + dc * ct } else { o.gb[i] - dc * ct },
-                            j: if dir < 0.0 { o.ja[i] - dc } else { o.jb[i] + dc },
-                            k: o.k[i],
-                            hh: o.hh[i],
-                            ll: o.ll[i],
-                        }
-                    }
-                    Pass::Averaged => {
-                        let f = foot_weights(n, i, x, quadratic);
-                        let o = &self.old;
-                        let (gs, js) = if dir < 0.0 { (&o.ga, &o.ja) } else { (&o.gb, &o.jb) };
-                        let mut ch = Char {
-                            u: f.at(&s.u),
-                            w: f.at(&s.w),
-                            phi: f.at(&s.phi),
-                            theta: f.at(&s.theta),
-                            g: f.at(gs),
-                            j: f.at(js),
-                            k: f.at(&o.k),
-                            hh: f.at(&o.hh),
-                            ll: f.at(&o.ll),
+        let k = dt / d.h; // cells per (m/s) of wave speed
+        let c = &self.old.c;
+        let courant = |x: f64, i: usize| {
+            if x <= 1.0 {
+                Ok(())
+            } else {
+                Err(err(FailureKind::Courant { courant: x }, Some(i), t_new))
+            }
+        };
+        match mode {
+            Pass::Frozen => {
+                // State linearly interpolated at the feet, coefficients at the old node i, the
+                // wave speed from the latest tension iterate.
+                for i in 0..=n {
+                    let (ca, cr) = (c[i], self.new_coef.c[i]);
+                    let (dc, ct) = (cr - ca, self.old_trig.ct[i]);
+                    let x = cr * k;
+                    courant(x, i)?;
+                    if i > 0 {
+                        let (lo, at) = (&self.pa[i - 1], &self.pa[i]);
+                        self.alpha[i] = Char {
+                            u: at[0] + x * (lo[0] - at[0]),
+                            w: at[1] + x * (lo[1] - at[1]),
+                            phi: at[2] + x * (lo[2] - at[2]),
+                            theta: at[3] + x * (lo[3] - at[3]),
+                            g: at[4] + dc * ct,
+                            j: at[5] - dc,
+                            k: at[6],
+                            hh: at[7],
+                            ll: at[8],
                         };
-                        if mode == Pass::Averaged {
-                            let r = &self.new_coef;
-                            let (gr, jr) = if dir < 0.0 { (r.ga[i], r.ja[i]) } else { (r.gb[i], r.jb[i]) };
-                            ch.g = 0.5 * (ch.g + gr);
-                            ch.j = 0.5 * (ch.j + jr);
-                            ch.k = 0.5 * (ch.k + r.k[i]);
-                            ch.hh = 0.5 * (ch.hh + r.hh[i]);
-                            ch.ll = 0.5 * (ch.ll + r.ll[i]);
-                        }
-                        ch
                     }
-                };
-                if dir < 0.0 {
-                    self.alpha[i] = ch;
-                } else {
-                    self.beta[i] = ch;
+                    if i < n {
+                        let (at, hi) = (&self.pb[i], &self.pb[i + 1]);
+                        self.beta[i] = Char {
+                            u: at[0] + x * (hi[0] - at[0]),
+                            w: at[1] + x * (hi[1] - at[1]),
+                            phi: at[2] + x * (hi[2] - at[2]),
+                            theta: at[3] + x * (hi[3] - at[3]),
+                            g: at[4] - dc * ct,
+                            j: at[5] + dc,
+                            k: at[6],
+                            hh: at[7],
+                            ll: at[8],
+                        };
+                    }
+                }
+            }
+            Pass::Averaged => {
+                // Second-order feet s_p = s_r − ½Δt[c(s_p, tⁿ) + c_r] (two sweeps), quadratic
+                // interpolation on i−1..i+1 (one-sided at the ends), coefficients averaged
+                // between the foot and the new point.
+                let r = &self.new_coef;
+                for i in 0..=n {
+                    let cr = r.c[i];
+                    if i > 0 {
+                        let mut x = c[i] * k;
+                        for _ in 0..2 {
+                            x = 0.5 * k * (c[i] - x * (c[i] - c[i - 1]) + cr);
+                        }
+                        courant(x, i)?;
+                        let j0 = if i == n { n - 2 } else { i - 1 };
+                        let v = interp3(&self.pa, j0, (i - j0) as f64 - x);
+                        self.alpha[i] = Char {
+                            u: v[0],
+                            w: v[1],
+                            phi: v[2],
+                            theta: v[3],
+                            g: 0.5 * (v[4] + r.ga[i]),
+                            j: 0.5 * (v[5] + r.ja[i]),
+                            k: 0.5 * (v[6] + r.k[i]),
+                            hh: 0.5 * (v[7] + r.hh[i]),
+                            ll: 0.5 * (v[8] + r.ll[i]),
+                        };
+                    }
+                    if i < n {
+                        let mut x = c[i] * k;
+                        for _ in 0..2 {
+                            x = 0.5 * k * (c[i] + x * (c[i + 1] - c[i]) + cr);
+                        }
+                        courant(x, i)?;
+                        let j0 = if i == 0 { 0 } else { i - 1 };
+                        let v = interp3(&self.pb, j0, (i - j0) as f64 + x);
+                        self.beta[i] = Char {
+                            u: v[0],
+                            w: v[1],
+                            phi: v[2],
+                            theta: v[3],
+                            g: 0.5 * (v[4] + r.gb[i]),
+                            j: 0.5 * (v[5] + r.jb[i]),
+                            k: 0.5 * (v[6] + r.k[i]),
+                            hh: 0.5 * (v[7] + r.hh[i]),
+                            ll: 0.5 * (v[8] + r.ll[i]),
+                        };
+                    }
                 }
             }
         }
@@ -696,7 +760,9 @@ impl Stepper {
             dz /= limit;
             let mut lambda = 1.0;
             let mut trial = z - dz;
-            for _ in 0..12 {
+            // Near the root the full step is taken without checking.
+            let checks = if res_norm < 1e-6 { 0 } else { 12 };
+            for _ in 0..checks {
                 if trial.iter().all(|x| x.is_finite()) {
                     let bt = self.beta_at_body(d, s, dt, mode, trial[5]);
                     let (rt, _) = residual(&bt, &trial);
@@ -804,6 +870,8 @@ struct Anderson {
     dg: Vec<Vec<f64>>,
     f_prev: Vec<f64>,
     g_prev: Vec<f64>,
+    /// Gram matrix ΔFᵀΔF of the stored differences, updated one row at a time.
+    gram: [[f64; ANDERSON_DEPTH]; ANDERSON_DEPTH],
     /// Number of stored differences and the slot to write next.
     len: usize,
     head: usize,
@@ -817,6 +885,7 @@ impl Anderson {
             dg: vec![vec![0.0; n]; ANDERSON_DEPTH],
             f_prev: vec![0.0; n],
             g_prev: vec![0.0; n],
+            gram: [[0.0; ANDERSON_DEPTH]; ANDERSON_DEPTH],
             len: 0,
             head: 0,
             started: false,
@@ -849,6 +918,11 @@ impl Anderson {
             }
             self.head = (h + 1) % ANDERSON_DEPTH;
             self.len = (self.len + 1).min(ANDERSON_DEPTH);
+            for q in 0..self.len {
+                let v = dot(&self.df[h], &self.df[q]);
+                self.gram[h][q] = v;
+                self.gram[q][h] = v;
+            }
         }
         for i in 0..n {
             self.f_prev[i] = g[i] - x[i];
@@ -861,7 +935,7 @@ impl Anderson {
         let mut r = nalgebra::SVector::<f64, ANDERSON_DEPTH>::zeros();
         for p in 0..m {
             for q in 0..m {
-                a[(p, q)] = dot(&self.df[p], &self.df[q]);
+                a[(p, q)] = self.gram[p][q];
             }
             r[p] = dot(&self.df[p], &self.f_prev);
         }
@@ -976,18 +1050,18 @@ fn coefs_at(d: &Derived, c: &mut Coefs, i: usize, tr: &Trig, u: f64, v: f64, w: 
     c.ll[i] = -(fz + d.wt * tr.sp * tr.st) * d.inv_mu;
 }
 
-/// Interpolation weights for the foot at offset `x` cells from node `i` (−1 ≤ x ≤ 1):
-/// stencil i−1..i+1, one-sided (0..2, N−2..N) at the ends.
+/// Quadratic Lagrange interpolation of packed rows j0, j0+1, j0+2 at `xi` cells above j0.
 #[inline]
-fn foot_weights(n: usize, i: usize, x: f64, quadratic: bool) -> Foot {
-    let j0 = if i == 0 {
-        0
-    } else if i == n {
-        n - 2
-    } else {
-        i - 1
-    };
-    Foot::new(j0, (i - j0) as f64 + x, quadratic)
+fn interp3(rows: &[[f64; 9]], j0: usize, xi: f64) -> [f64; 9] {
+    let w0 = 0.5 * (xi - 1.0) * (xi - 2.0);
+    let w1 = -xi * (xi - 2.0);
+    let w2 = 0.5 * xi * (xi - 1.0);
+    let (a, b, c) = (&rows[j0], &rows[j0 + 1], &rows[j0 + 2]);
+    let mut out = [0.0; 9];
+    for f in 0..9 {
+        out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
+    }
+    out
 }
 
 /// Linear interpolation of a nodal array at offset `x` cells from node `i`.
