@@ -8,7 +8,8 @@
 //!    package in a separate target directory and packages `fmu/TowedSystem.fmu`
 //!    (modelDescription.xml with the GUID filled in, binaries/linux64/TowedSystem.so,
 //!    documentation/index.html). The old archive is deleted first, so a failed build never
-//!    leaves a stale one behind.
+//!    leaves a stale one behind. The archive's zip comment records a hash of every input;
+//!    a run with the skip variable deletes an archive whose hash no longer matches.
 
 use std::collections::BTreeSet;
 use std::env;
@@ -60,15 +61,22 @@ fn main() {
     let code = generate(&vars, &guid);
     write_if_changed(&out.join("vars.rs"), code.as_bytes());
 
-    if env::var_os(GUARD).is_some() || env::var_os(SKIP).is_some() {
+    if env::var_os(GUARD).is_some() {
         return;
     }
     // The archive depends on every source of the library (not on src/main.rs or src/bin).
-    for f in lib_sources(&root.join("src")) {
-        println!("cargo:rerun-if-changed={}", f.strip_prefix(&root).unwrap_or(&f).display());
+    let inputs = archive_inputs(&root);
+    for f in &inputs {
+        println!("cargo:rerun-if-changed={}", f.strip_prefix(&root).unwrap_or(f).display());
     }
-    println!("cargo:rerun-if-changed=Cargo.toml");
-    println!("cargo:rerun-if-changed=Cargo.lock");
+    let stamp = format!("towed_system sources {}", sources_hash(&root, &inputs));
+    if env::var_os(SKIP).is_some() {
+        // No nested build; but an archive built from other sources must not survive.
+        if archive_stamp(&root.join(FMU)).is_some_and(|s| s != stamp) {
+            let _ = fs::remove_file(root.join(FMU));
+        }
+        return;
+    }
     // A deleted archive is rebuilt: the path is missing, so cargo reruns this script.
     println!("cargo:rerun-if-changed={FMU}");
 
@@ -78,7 +86,7 @@ fn main() {
     let xml = text.replace("@GUID@", &guid);
     let doc = fs::read_to_string(root.join(DOC)).unwrap_or_else(|e| panic!("cannot read {DOC}: {e}"));
     let doc = doc.replace("<!-- VARIABLES -->", &variables_html(&vars));
-    package(&fmu, &xml, &so, &doc);
+    package(&fmu, &xml, &so, &doc, &stamp);
     // Date the archive before this run started, so that cargo's rerun-if-changed check
     // (file newer than the start of the last run) does not see our own output as a change.
     let earlier = started.checked_sub(Duration::from_secs(2)).unwrap_or(started);
@@ -351,6 +359,36 @@ fn write_if_changed(path: &Path, bytes: &[u8]) {
     fs::write(path, bytes).unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
 }
 
+/// Every file the archive is built from: the library sources, the description, the manifest.
+fn archive_inputs(root: &Path) -> Vec<PathBuf> {
+    let mut v = lib_sources(&root.join("src"));
+    for f in ["Cargo.toml", "Cargo.lock", "build.rs", XML, DOC] {
+        v.push(root.join(f));
+    }
+    v
+}
+
+/// FNV-1a 64 over the paths and contents of `files`: the archive's zip comment records it,
+/// so a run with the skip variable can tell a stale archive from a fresh one.
+fn sources_hash(root: &Path, files: &[PathBuf]) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for f in files {
+        let rel = f.strip_prefix(root).unwrap_or(f).to_string_lossy().into_owned();
+        for &b in rel.as_bytes().iter().chain(&[0u8]).chain(fs::read(f).unwrap_or_default().iter()) {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    }
+    format!("{h:016x}")
+}
+
+/// The zip comment of an existing archive.
+fn archive_stamp(fmu: &Path) -> Option<String> {
+    let f = fs::File::open(fmu).ok()?;
+    let z = zip::ZipArchive::new(f).ok()?;
+    Some(String::from_utf8_lossy(z.comment()).into_owned())
+}
+
 /// Every file under `src/` that the library is built from (everything but main.rs and bin/).
 fn lib_sources(dir: &Path) -> Vec<PathBuf> {
     let mut out = Vec::new();
@@ -403,7 +441,7 @@ fn nested_build(root: &Path, out_dir: &Path) -> PathBuf {
 }
 
 /// Writes the archive to a temporary file and renames it into place.
-fn package(fmu: &Path, xml: &str, so: &Path, doc: &str) {
+fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
     use zip::write::SimpleFileOptions;
     let tmp = fmu.with_extension("fmu.tmp");
     if let Some(d) = fmu.parent() {
@@ -422,6 +460,7 @@ fn package(fmu: &Path, xml: &str, so: &Path, doc: &str) {
         z.start_file(name, opts.unix_permissions(mode)).unwrap_or_else(|e| panic!("zip {name}: {e}"));
         z.write_all(bytes).unwrap_or_else(|e| panic!("zip {name}: {e}"));
     }
+    z.set_comment(stamp.to_string());
     z.finish().unwrap_or_else(|e| panic!("zip: {e}"));
     fs::rename(&tmp, fmu).unwrap_or_else(|e| panic!("cannot rename {} to {}: {e}", tmp.display(), fmu.display()));
 }
