@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+import coupling_common as common  # noqa: E402
 from run_ecos import run_ecos  # noqa: E402
 from run_fmpy import run_fmpy  # noqa: E402
 from run_libcosim import run_libcosim  # noqa: E402

@@ -24,7 +24,7 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 from fmpy.fmi2 import defaultCallbacks
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+import coupling_common as common  # noqa: E402
 
 _LABELS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 

@@ -5,7 +5,8 @@ steps 0.01, 0.02, 0.05 and 0.1 s.
 For each step it runs one-way and two-way and reports stability indicators (finite, ship-speed excursion,
 tension range, a step-to-step "sawtooth" indicator and the growth of the
 tension oscillation from the first to the last wave period) and the difference
-to the 0.01-s run, sampled every 0.1 s (a multiple of every step).
+to the 0.01-s two-way run, sampled every 0.1 s (a multiple of every step), and
+for two-way the difference to the one-way run at the same step ("two-one").
 
 Usage:  python two_way_study.py [--stop 120] [--steps 0.01 0.02 0.05 0.1]
 """
@@ -19,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import common  # noqa: E402
+import coupling_common as common  # noqa: E402
 from run_fmpy import run_fmpy  # noqa: E402
 
 STEPS = (0.01, 0.02, 0.05, 0.1)
@@ -80,6 +81,10 @@ def study(tow_fmu, ship_fmu, stop_time=common.STOP_TIME, steps=STEPS, ship_param
         s = resample(r, h)
         for q in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
             m[f"diff {q}"] = float(np.max(np.abs(s[q] - ref[q])))
+        if two_way and (h, False) in runs:
+            one = runs[h, False]
+            for q in ("body.position.x", "body.position.y", "towPoint.tension"):
+                m[f"two-one {q}"] = float(np.max(np.abs(r[q] - one[q])))
         table[h, two_way] = m
     return runs, table, failed
 

@@ -30,7 +30,7 @@ REPO = Path(__file__).resolve().parents[2]
 COUPLING = REPO / "examples" / "coupling"
 sys.path.insert(0, str(COUPLING))
 
-import common  # noqa: E402
+import coupling_common as common  # noqa: E402
 from compare_importers import COMPARED, differences  # noqa: E402
 from run_fmpy import run_fmpy  # noqa: E402
 from run_libcosim import run_libcosim  # noqa: E402
@@ -77,16 +77,17 @@ def _libtbb():
 
 # --- FMUs ---------------------------------------------------------------------
 @pytest.fixture(scope="session")
-def coupling_tow_fmu() -> Path:
-    """fmu/TowedSystem.fmu, built with `cargo build --release` when missing
-    (COUPLING_TOW_FMU=path overrides it, for developing against another FMU)."""
-    if os.environ.get("COUPLING_TOW_FMU"):
-        return Path(os.environ["COUPLING_TOW_FMU"])
-    fmu = REPO / "fmu" / "TowedSystem.fmu"
-    if not fmu.is_file():
+def coupling_tow_fmu(tmp_path_factory) -> Path:
+    """A session copy of fmu/TowedSystem.fmu (built with `cargo build --release`
+    when missing), so that a rebuild during the session does not change it
+    under the tests. COUPLING_TOW_FMU=path uses another FMU instead."""
+    fmu = Path(os.environ.get("COUPLING_TOW_FMU") or REPO / "fmu" / "TowedSystem.fmu")
+    if not fmu.is_file() and not os.environ.get("COUPLING_TOW_FMU"):
         subprocess.run(["cargo", "build", "--release"], cwd=REPO, check=True)
-    assert fmu.is_file(), f"cargo build --release did not produce {fmu}"
-    return fmu
+    assert fmu.is_file(), f"no FMU at {fmu} (cargo build --release writes fmu/TowedSystem.fmu)"
+    copy = tmp_path_factory.mktemp("tow_fmu") / "TowedSystem.fmu"
+    shutil.copy2(fmu, copy)
+    return copy
 
 
 @pytest.fixture(scope="session")
