@@ -5,9 +5,10 @@
 //! ```
 //!
 //! `STEPS.csv` has a header line and one row per communication step:
-//! `h,v0x,v0y,v0z,v1x,v1y,v1z` — the step size [s] and the tow-point velocity [m/s] at the
-//! start and at the end of the step (equal for inputs held constant, as an importer without
-//! input derivatives does). The steady state is computed for the first row's start velocity
+//! `t,h,v0x,v0y,v0z,v1x,v1y,v1z` — the communication point and step size [s] as the importer
+//! passes them (the step taken is [`communication_step`], as in the FMU), and the tow-point
+//! velocity [m/s] at the start and at the end of the step (the FMU ramps from the previous
+//! step's end velocity to a newly set input when no input derivatives are given). The steady state is computed for the first row's start velocity
 //! with the built-in parameters (optionally another scheme or mesh), starting at t = 0.
 //!
 //! Prints CSV to stdout: a header with the FMU's variable names, then one row at t = 0 and
@@ -16,7 +17,7 @@
 
 use std::process::ExitCode;
 
-use towed_system::model::{Outputs, Params, Scheme, Simulation};
+use towed_system::model::{communication_step, Outputs, Params, Scheme, Simulation};
 
 fn columns() -> Vec<String> {
     let mut c: Vec<String> = ["time", "towPoint.tension"].iter().map(|s| s.to_string()).collect();
@@ -86,17 +87,18 @@ fn run() -> Result<(), String> {
     let mut steps = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
         let v: Vec<f64> = line.split(',').map(|s| s.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("{file}:{}: {e}", i + 1))?;
-        if v.len() != 7 {
-            return Err(format!("{file}:{}: expected 7 numbers", i + 1));
+        if v.len() != 8 {
+            return Err(format!("{file}:{}: expected 8 numbers", i + 1));
         }
         steps.push(v);
     }
     let first = steps.first().ok_or("no steps")?;
-    let mut sim = Simulation::new(params, [first[1], first[2], first[3]]).map_err(|e| e.to_string())?;
+    let mut sim = Simulation::new(params, [first[2], first[3], first[4]]).map_err(|e| e.to_string())?;
     println!("{}", columns().join(","));
     print(&row(&sim.outputs()));
     for s in &steps {
-        sim.step(s[0], [s[1], s[2], s[3]], [s[4], s[5], s[6]]).map_err(|e| e.to_string())?;
+        let h = communication_step(sim.time(), s[0], s[1]);
+        sim.step(h, [s[2], s[3], s[4]], [s[5], s[6], s[7]]).map_err(|e| e.to_string())?;
         print(&row(&sim.outputs()));
     }
     Ok(())

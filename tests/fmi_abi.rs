@@ -368,9 +368,10 @@ fn discarded_step_leaves_the_state_and_reports_the_last_successful_time() {
     f.init();
     run(&f, 0.0, 10);
     let before = f.get(&outputs());
-    f.set(vars::TOW_POINT_VELOCITY_Y, -30.0);
+    // The ship's velocity ramps to a 100 m/s plunge within the step: the line goes slack.
+    f.set(vars::TOW_POINT_VELOCITY_Y, -100.0);
     let n = f.count();
-    f.refused(n, f.step(1.0, 1.0), &["discarded", "unchanged"]);
+    f.refused(n, f.step(1.0, 1.0), &["discarded", "slack", "unchanged"]);
     let mut t = 0.0;
     assert_eq!(unsafe { fmi2GetRealStatus(f.c, 2, &mut t) }, Status::Ok);
     assert!((t - 1.0).abs() < 1e-12, "{t}");

@@ -5,7 +5,7 @@
 //! returns [`Status::Error`], which puts the instance into the error state, where only the
 //! calls the standard allows there are accepted (getters, FMU-state calls, reset, free).
 
-use crate::model::{Outputs, Params, Scheme, Simulation};
+use crate::model::{communication_step, Outputs, Params, Scheme, Simulation};
 
 use super::logger::{Category, Logger};
 use super::state::SavedState;
@@ -181,7 +181,7 @@ pub struct Instance {
     start_time: f64,
     params: Params,
     input: [f64; 3],
-    input_derivative: [f64; 3],
+    input_derivative: Option<[f64; 3]>,
     sim: Option<Simulation>,
     outputs: Option<Outputs>,
     last_successful_time: f64,
@@ -206,7 +206,7 @@ impl Instance {
             start_time: 0.0,
             params: Params::default(),
             input: [0.0; 3],
-            input_derivative: [0.0; 3],
+            input_derivative: None,
             sim: None,
             outputs: None,
             last_successful_time: 0.0,
@@ -376,7 +376,7 @@ impl Instance {
         self.resume = Mode::Instantiated;
         self.start_time = 0.0;
         self.params = Params::default();
-        self.input_derivative = [0.0; 3];
+        self.input_derivative = None;
         self.sim = None;
         self.outputs = None;
         self.last_successful_time = 0.0;
@@ -563,7 +563,7 @@ impl Instance {
         if let Err(s) = self.check(call) {
             return s;
         }
-        let mut new = self.input_derivative;
+        let mut new = self.input_derivative.unwrap_or([0.0; 3]);
         for ((&vr, &order), &x) in vrs.iter().zip(orders).zip(values) {
             let k = match vr {
                 vars::TOW_POINT_VELOCITY_X => 0,
@@ -579,7 +579,7 @@ impl Instance {
             }
             new[k] = x;
         }
-        self.input_derivative = new;
+        self.input_derivative = Some(new);
         Status::Ok
     }
 
@@ -625,14 +625,20 @@ impl Instance {
                 &format!("currentCommunicationPoint = {t} s differs from the FMU's time {now} s (allowed: a relative 1e-9)"),
             );
         }
-        let v0 = self.input;
-        let d = self.input_derivative;
-        let v1 = [v0[0] + d[0] * h, v0[1] + d[1] * h, v0[2] + d[2] * h];
-        match sim.step(h, v0, v1) {
+        let he = communication_step(now, t, h);
+        // With input derivatives the velocity varies linearly from the value set for this
+        // step; without, it ramps linearly from the velocity at the end of the last step to the
+        // value set for this one: a ship's velocity cannot jump, and a held, jumping velocity
+        // would load the inextensible line impulsively (a tension spike at every step).
+        let (v0, v1) = match self.input_derivative {
+            Some(d) => (self.input, [self.input[0] + d[0] * h, self.input[1] + d[1] * h, self.input[2] + d[2] * h]),
+            None => (sim.state().tow_velocity, self.input),
+        };
+        match sim.step(he, v0, v1) {
             Ok(report) => {
                 self.outputs = Some(sim.outputs());
                 self.last_successful_time = sim.time();
-                self.input_derivative = [0.0; 3];
+                self.input_derivative = None;
                 if self.logger.is_enabled(Category::All) {
                     let msg = format!(
                         "doStep t = {t} s, h = {h} s: {} substeps, min tension {:.3} N",

@@ -14,7 +14,7 @@ use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
 /// Version of the serialized FMU state.
-pub const STATE_VERSION: u32 = 1;
+pub const STATE_VERSION: u32 = 2;
 
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq)]
@@ -27,8 +27,8 @@ pub struct SavedState {
     pub last_successful_time: f64,
     /// Tow-point velocity inputs [m/s].
     pub input: [f64; 3],
-    /// Their first derivatives [m/s²] for the next step.
-    pub input_derivative: [f64; 3],
+    /// Their first derivatives [m/s²] for the next step, when set.
+    pub input_derivative: Option<[f64; 3]>,
     /// The parameters.
     pub params: Params,
     /// The core's state, when a simulation exists.
@@ -88,9 +88,11 @@ impl SavedState {
         w.extend_from_slice(&(vars::GUID.len() as u32).to_le_bytes());
         w.extend_from_slice(vars::GUID.as_bytes());
         w.push(self.mode.code());
-        for x in [self.start_time, self.last_successful_time].iter().chain(&self.input).chain(&self.input_derivative) {
+        let der = self.input_derivative.unwrap_or([0.0; 3]);
+        for x in [self.start_time, self.last_successful_time].iter().chain(&self.input).chain(&der) {
             w.extend_from_slice(&x.to_bits().to_le_bytes());
         }
+        w.push(self.input_derivative.is_some() as u8);
         let mut p = self.params.clone();
         let params: Vec<(u32, f64)> = vars::VARIABLES
             .iter()
@@ -151,7 +153,12 @@ impl SavedState {
         let start_time = r.finite("start time")?;
         let last_successful_time = r.finite("last successful time")?;
         let input = [r.finite("input")?, r.finite("input")?, r.finite("input")?];
-        let input_derivative = [r.finite("input derivative")?, r.finite("input derivative")?, r.finite("input derivative")?];
+        let der = [r.finite("input derivative")?, r.finite("input derivative")?, r.finite("input derivative")?];
+        let input_derivative = match r.take(1)?[0] {
+            0 => None,
+            1 => Some(der),
+            k => return Err(format!("bad input-derivative flag {k}")),
+        };
         let count = r.u32()? as usize;
         let expected = vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter).count();
         if count != expected {
@@ -204,7 +211,7 @@ mod tests {
             start_time: 0.0,
             last_successful_time: 0.0,
             input: [10.2889, 0.0, 0.0],
-            input_derivative: [0.0; 3],
+            input_derivative: None,
             params: p,
             snapshot: Some(sim.snapshot()),
         }

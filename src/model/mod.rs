@@ -20,7 +20,7 @@ pub mod stepper;
 
 pub use error::{FailureKind, InitError, StepError};
 pub use params::{BodyParams, CableParams, ParamError, Params, Scheme, SolverParams, WaterParams};
-pub use sim::{Outputs, Simulation, StepReport, STATIONS};
+pub use sim::{communication_step, Outputs, Simulation, StepReport, STATIONS};
 pub use snapshot::{Snapshot, SnapshotError};
 pub use state::State;
 

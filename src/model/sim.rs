@@ -19,6 +19,25 @@ pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 /// Courant condition inside it, or an iteration inside a substep fails to converge.
 const COURANT_RETRIES: u32 = 4;
 
+/// The step an importer's call asks for, from the simulation's time `now` to the end of the
+/// communication interval `t + h`, with both times rounded to whole nanoseconds (for steps
+/// of at least 1 µs). Importers accumulate time differently (floating-point sums, integer
+/// nanoseconds): rounding makes the same nominal step give the same substeps, so results
+/// agree across importers to the last bit instead of depending on ulp-level differences of
+/// `h`. Shorter steps are taken as given.
+pub fn communication_step(now: f64, t: f64, h: f64) -> f64 {
+    if !(h >= 1e-6) {
+        return h;
+    }
+    let q = |x: f64| (x * 1e9).round() / 1e9;
+    let he = q(t + h) - q(now);
+    if he > 0.0 && (he - h).abs() <= 1e-9 + 1e-12 * t.abs() {
+        he
+    } else {
+        h
+    }
+}
+
 /// What one successful step did.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct StepReport {

@@ -31,7 +31,8 @@ def towed_fmu() -> Path:
 @pytest.fixture(scope="session")
 def core_reference(tmp_path_factory):
     """run(steps, *args) -> {variable name: column}: the core library's outputs (examples/fmu_reference.rs)
-    for steps = rows (h, v0x, v0y, v0z, v1x, v1y, v1z)."""
+    for steps = rows (t, h, v0x, v0y, v0z, v1x, v1y, v1z): communication point and step size as passed
+    to fmi2DoStep, tow-point velocity at the start and at the end of the step."""
     subprocess.run(["cargo", "build", "--release", "-q", "--example", "fmu_reference"], cwd=REPO, check=True,
                    env=_cargo_env())
     tmp = tmp_path_factory.mktemp("reference")
@@ -39,7 +40,7 @@ def core_reference(tmp_path_factory):
     def run(steps, *args):
         f = tmp / "steps.csv"
         with open(f, "w") as fh:
-            fh.write("h,v0x,v0y,v0z,v1x,v1y,v1z\n")
+            fh.write("t,h,v0x,v0y,v0z,v1x,v1y,v1z\n")
             for r in steps:
                 fh.write(",".join(repr(float(x)) for x in r) + "\n")
         out = subprocess.run(["cargo", "run", "--release", "-q", "--example", "fmu_reference", "--", str(f), *args],

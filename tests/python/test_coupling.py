@@ -147,10 +147,10 @@ def test_importer_equals_fmpy_master(one_way, case, pair):
 
 @pytest.mark.parametrize("case", list(SHIP_CASES))
 def test_libcosim_agrees_with_ecos(one_way, case):
-    """libcosim vs ecos to 1e-9. They differ only in the step sizes passed to
-    the FMUs: libcosim's h_k = t_{k+1} - t_k from integer nanoseconds is 0.05
-    +- 1 ulp at many steps. If the TowedSystem FMU amplifies that (the same
-    difference appears between the two fmpy masters), the test xfails."""
+    """libcosim vs ecos to 1e-9. They differ only in the step sizes passed to the FMUs:
+    libcosim's h_k = t_{k+1} - t_k from integer nanoseconds is 0.05 +- 1 ulp at many steps.
+    TowedSystem rounds the end of each step to whole nanoseconds, so the two agree; the fmpy
+    masters with the two time arithmetics are printed alongside."""
     results, _ = one_way[case]
     _check_results(results)
     diffs = differences(results, [("libcosim", "ecos"), ("fmpy-ns", "fmpy")])
@@ -158,11 +158,6 @@ def test_libcosim_agrees_with_ecos(one_way, case):
     twins = {k[2]: v for k, v in diffs.items() if k[0] == "fmpy-ns"}
     print(f"\n{case}: libcosim/ecos {cross}\n{case}: fmpy-ns/fmpy {twins}")
     bad = {q: v for q, v in cross.items() if not v <= RTOL}
-    if bad and all(abs(twins[q] - v) <= 1e-3 * v for q, v in bad.items()):
-        pytest.xfail(
-            "TowedSystem FMU output depends on ulp-level differences of the communication step size "
-            f"(libcosim vs ecos {bad}; the fmpy masters with the two time arithmetics differ identically)"
-        )
     assert not bad, f"libcosim and ecos disagree: {bad}"
 
 
@@ -209,11 +204,7 @@ def test_two_way_stable(coupling_tow_fmu, coupling_ship_fmu, step):
     """Two-way coupling (tow force -> ship surge) is stable at this step and
     adds no instability to the one-way response."""
     ship = {"wave.rampTime": 5.0}  # reach the full waves early in the 30-s run
-    try:
-        one = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP_TWO_WAY, step, ship_params=ship)
-    except common.StepFailed as e:
-        pytest.xfail(f"the TowedSystem FMU fails one-way already at step {step} s "
-                     f"(not a coupling instability): {e}")
+    one = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP_TWO_WAY, step, ship_params=ship)
     two = run_fmpy(coupling_tow_fmu, coupling_ship_fmu, STOP_TWO_WAY, step, two_way=True, ship_params=ship)
     m1 = stability_metrics(one, step, ramp_time=5.0)
     m2 = stability_metrics(two, step, ramp_time=5.0)

@@ -143,7 +143,9 @@ def test_simulate_fmu_equals_the_core_library(towed_fmu, outputs, core_reference
     res = simulate_fmu(str(towed_fmu), stop_time=STOP, output_interval=DT, input=signals,
                        output=outputs + ["solver.substeps"])
     assert len(res) == len(t)
-    steps = [(t[k + 1] - t[k], *v[k], *v[k]) for k in range(len(t) - 1)]
+    # Without input derivatives the FMU ramps the velocity from the end of the last step
+    # (at t = 0: the initial input) to the newly set value.
+    steps = [(t[k], t[k + 1] - t[k], *v[max(k - 1, 0)], *v[k]) for k in range(len(t) - 1)]
     ref = core_reference(steps)
     assert np.allclose(res["time"], ref["time"], rtol=0, atol=1e-9)
     for name in outputs + ["solver.substeps"]:
@@ -162,7 +164,7 @@ def test_input_derivatives_vary_the_input_linearly(md, unzipped, vr, outputs, co
         fmu.setReal(vin, list(u))
         fmu.setRealInputDerivatives(vin, [1, 1, 1], d)
         fmu.doStep(t, DT)
-        steps.append((DT, *u, *[u[i] + d[i] * DT for i in range(3)]))
+        steps.append((t, DT, *u, *[u[i] + d[i] * DT for i in range(3)]))
         t += DT
         rows.append(fmu.getReal(out_vrs) + fmu.getInteger([vr["solver.substeps"]]))
     fmu.terminate()
@@ -423,8 +425,8 @@ def test_refused_step_is_discarded_with_the_state_unchanged(md, unzipped, vr, ou
     run_steps(f, vr, out_vrs, 0.0, [DT] * 10, velocity)
     before = f.getReal(out_vrs)
     state = f.getFMUstate()
-    # the ship plunges down at 30 m/s: the cable goes slack
-    f.setReal([vr["towPoint.velocity.y"]], [-30.0])
+    # the ship's velocity ramps to a 100 m/s plunge within the step: the cable goes slack
+    f.setReal([vr["towPoint.velocity.y"]], [-100.0])
     with pytest.raises(FMICallException) as e:
         f.doStep(1.0, 1.0)
     assert e.value.status == 2  # fmi2Discard
