@@ -218,10 +218,6 @@ pub struct Stepper {
     t_in: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
-    /// The level before the old one, from the previous substep of the same step (for the
-    /// extrapolated first iterate), and that substep's length (0: none).
-    last: Level,
-    last_dt: f64,
     x_pack: Vec<f64>,
     g_pack: Vec<f64>,
     /// Newton iterations spent at the body in the last substep (diagnostics).
@@ -253,8 +249,6 @@ impl Stepper {
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
             anderson: Anderson::new(if FULL_MIX { 6 * nodes } else { nodes }),
-            last: Level::new(nodes),
-            last_dt: 0.0,
             x_pack: vec![0.0; 6 * nodes],
             g_pack: vec![0.0; 6 * nodes],
             body_newton_iterations: 0,
@@ -266,7 +260,6 @@ impl Stepper {
     /// inputs (a restored snapshot continues bit for bit).
     pub fn reset_history(&mut self) {
         self.anderson.clear();
-        self.last_dt = 0.0;
     }
 
     /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
@@ -285,24 +278,7 @@ impl Stepper {
         // its difference history is carried from one substep to the next, where the map is
         // nearly the same.
         copy_level(&mut self.new, s);
-        if self.last_dt > 0.0 {
-            // Linear extrapolation from the previous substep of this step.
-            let r = dt / self.last_dt;
-            let (nw, l) = (&mut self.new, &self.last);
-            for i in 0..=d.n {
-                nw.u[i] += r * (nw.u[i] - l.u[i]);
-                nw.v[i] += r * (nw.v[i] - l.v[i]);
-                nw.w[i] += r * (nw.w[i] - l.w[i]);
-                nw.phi[i] += r * (nw.phi[i] - l.phi[i]);
-                nw.theta[i] += r * (nw.theta[i] - l.theta[i]);
-                nw.t[i] += r * (nw.t[i] - l.t[i]);
-            }
-            for i in 0..=d.n {
-                self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
-            }
-        } else {
-            self.new_trig.clone_from(&self.old_trig);
-        }
+        self.new_trig.clone_from(&self.old_trig);
         self.t_in.copy_from_slice(&self.new.t);
         for i in 0..=d.n {
             self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
@@ -364,8 +340,6 @@ impl Stepper {
             s.prev_velocity[i] = self.old_vel[i];
         }
         s.prev_dt = dt;
-        copy_level(&mut self.last, s);
-        self.last_dt = dt;
         s.u.copy_from_slice(&self.new.u);
         s.v.copy_from_slice(&self.new.v);
         s.w.copy_from_slice(&self.new.w);
