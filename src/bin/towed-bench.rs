@@ -1,9 +1,17 @@
 //! `towed-bench`: speed of the dynamics core on the built-in scenario (the paper's dynamic
-//! experiment): ns per node per substep, corrector passes per substep, real-time factor,
-//! and the scaling with the number of segments. Run: `cargo run --release --bin towed-bench`
-//! (`-- --quick` for a smoke run). Wall times are medians of several runs.
+//! experiment): ns per node per substep, corrector passes per substep, real-time factor of
+//! the core and of the FMU through its C ABI (in process, as an importer calls it), the
+//! scaling with the number of segments, and the memory of an instance. Run:
+//! `cargo run --release --bin towed-bench` (`-- --quick` for a smoke run). Wall times are
+//! medians of several runs; the machine's other load shows in them, so compare ratios.
 
+use std::ffi::CString;
+use std::ptr::null;
 use std::time::Instant;
+
+use towed_system::fmi2::ffi::*;
+use towed_system::fmi2::instance::Status;
+use towed_system::fmi2::vars;
 
 use towed_system::model::params::KNOT;
 use towed_system::model::{Params, Scheme, Simulation};
@@ -37,6 +45,47 @@ fn median(p: &Params, duration: f64, comm: f64, repeats: usize) -> Measure {
     runs.swap_remove(repeats / 2)
 }
 
+/// Wall time [s] of `duration` simulated seconds through the exported C functions with
+/// communication step `comm`: per step set the three inputs, fmi2DoStep, get 5 outputs.
+fn fmu_run(duration: f64, comm: f64) -> f64 {
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let cb = fmi2CallbackFunctions { logger: None, allocateMemory: None, freeMemory: None, stepFinished: None, componentEnvironment: std::ptr::null_mut() };
+    let (name, guid) = (CString::new("bench").unwrap(), CString::new(vars::GUID).unwrap());
+    let vin = [vars::TOW_POINT_VELOCITY_X, vars::TOW_POINT_VELOCITY_Y, vars::TOW_POINT_VELOCITY_Z];
+    let vout = [vars::TOW_POINT_TENSION, vars::BODY_POSITION_X, vars::BODY_POSITION_Y, vars::BODY_POSITION_Z, vars::BODY_TENSION];
+    let mut out = [0.0; 5];
+    // SAFETY: valid NUL-terminated strings, callbacks and arrays that outlive the calls; the
+    // component is used only between fmi2Instantiate and fmi2FreeInstance.
+    unsafe {
+        let c = fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0);
+        assert!(!c.is_null());
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
+        assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
+        let v0 = motion.velocity(0.0);
+        assert_eq!(fmi2SetReal(c, vin.as_ptr(), 3, v0.as_ptr()), Status::Ok);
+        assert_eq!(fmi2ExitInitializationMode(c), Status::Ok);
+        let steps = (duration / comm).round() as usize;
+        let start = Instant::now();
+        for k in 0..steps {
+            let t = k as f64 * comm;
+            let v = motion.velocity(t);
+            assert_eq!(fmi2SetReal(c, vin.as_ptr(), 3, v.as_ptr()), Status::Ok);
+            assert_eq!(fmi2DoStep(c, t, comm, 1), Status::Ok);
+            assert_eq!(fmi2GetReal(c, vout.as_ptr(), 5, out.as_mut_ptr()), Status::Ok);
+        }
+        let wall = start.elapsed().as_secs_f64();
+        fmi2FreeInstance(c);
+        assert!(out.iter().all(|x| x.is_finite()));
+        wall
+    }
+}
+
+/// Heap bytes of a simulation's state and scratch memory (capacities of its arrays).
+fn instance_bytes(p: &Params) -> usize {
+    let sim = Simulation::new(p.clone(), [20.0 * KNOT, 0.0, 0.0]).expect("steady state");
+    sim.heap_bytes()
+}
+
 fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
@@ -66,4 +115,23 @@ fn main() {
             dur / m.wall
         );
     }
+    println!();
+    println!("FMU through the C ABI (set inputs, fmi2DoStep, get outputs), default scenario, SecondOrder:");
+    for comm in [0.01, 0.1] {
+        let mut walls: Vec<f64> = (0..repeats).map(|_| fmu_run(duration, comm)).collect();
+        walls.sort_by(f64::total_cmp);
+        let w = walls[repeats / 2];
+        println!("  communication step {comm:>5} s: {w:.3} s wall for {duration} s, {:.0}x real time", duration / w);
+    }
+    println!();
+    let p = Params::default();
+    let b = instance_bytes(&p);
+    let mut big = Params::default();
+    big.cable.segments = 1280;
+    let bb = instance_bytes(&big);
+    println!(
+        "Memory: {b} bytes per instance at 80 segments ({:.0} bytes per node); {bb} bytes at 1280 segments ({:.0} bytes per node)",
+        b as f64 / 81.0,
+        bb as f64 / 1281.0
+    );
 }

@@ -135,6 +135,12 @@ impl Simulation {
         Ok(Simulation { work: state.clone(), stepper: Stepper::new(nodes), params, derived, state })
     }
 
+    /// Heap memory held by the simulation (state, its working copy and the stepper's
+    /// scratch), in bytes; fixed after construction: nothing grows during a run.
+    pub fn heap_bytes(&self) -> usize {
+        self.state.heap_bytes() + self.work.heap_bytes() + self.stepper.heap_bytes()
+    }
+
     /// The parameters.
     pub fn params(&self) -> &Params {
         &self.params

@@ -55,6 +55,13 @@ impl State {
         }
     }
 
+    /// Heap bytes held by the arrays.
+    pub fn heap_bytes(&self) -> usize {
+        let f = std::mem::size_of::<f64>();
+        (self.u.capacity() + self.v.capacity() + self.w.capacity() + self.phi.capacity() + self.theta.capacity() + self.tension.capacity()) * f
+            + self.prev_velocity.capacity() * 3 * f
+    }
+
     /// Number of mesh nodes (segments + 1).
     pub fn nodes(&self) -> usize {
         self.u.len()

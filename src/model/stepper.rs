@@ -218,8 +218,6 @@ pub struct Stepper {
     t_in: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
-    x_pack: Vec<f64>,
-    g_pack: Vec<f64>,
     /// Newton iterations spent at the body in the last substep (diagnostics).
     pub body_newton_iterations: u32,
 }
@@ -248,11 +246,32 @@ impl Stepper {
             alpha: vec![Char::default(); nodes],
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
-            anderson: Anderson::new(if FULL_MIX { 6 * nodes } else { nodes }),
-            x_pack: vec![0.0; 6 * nodes],
-            g_pack: vec![0.0; 6 * nodes],
+            anderson: Anderson::new(nodes),
             body_newton_iterations: 0,
         }
+    }
+
+    /// Heap bytes of the scratch memory (allocated once in [`Stepper::new`]).
+    pub fn heap_bytes(&self) -> usize {
+        let f = std::mem::size_of::<f64>();
+        let v = |x: &Vec<f64>| x.capacity() * f;
+        let coefs = |c: &Coefs| [&c.c, &c.ga, &c.gb, &c.ja, &c.jb, &c.k, &c.hh, &c.ll, &c.hu, &c.lw].iter().map(|x| v(x)).sum::<usize>();
+        let trig = |t: &TrigArr| v(&t.sp) + v(&t.cp) + v(&t.st) + v(&t.ct);
+        let level = |l: &Level| v(&l.u) + v(&l.v) + v(&l.w) + v(&l.phi) + v(&l.theta) + v(&l.t);
+        let a = &self.anderson;
+        trig(&self.old_trig)
+            + trig(&self.new_trig)
+            + coefs(&self.old)
+            + coefs(&self.new_coef)
+            + (self.pa.capacity() + self.pb.capacity()) * 9 * f
+            + (self.hist.capacity() + self.old_vel.capacity()) * 3 * f
+            + level(&self.new)
+            + level(&self.prev_pass)
+            + (self.alpha.capacity() + self.beta.capacity()) * std::mem::size_of::<Char>()
+            + v(&self.t_in)
+            + a.df.iter().chain(&a.dg).map(v).sum::<usize>()
+            + v(&a.f_prev)
+            + v(&a.g_prev)
     }
 
     /// Forgets the iteration history carried from substep to substep. Called at the start of
@@ -284,9 +303,6 @@ impl Stepper {
             self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
         }
         save_level(&mut self.prev_pass, &self.new);
-        if FULL_MIX {
-            pack(&mut self.x_pack, &self.new, d.n + 1);
-        }
         let mode = if second { Pass::Averaged } else { Pass::Frozen };
         self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
         let mut passes = 0;
@@ -317,19 +333,8 @@ impl Stepper {
                 }
                 return Err(err(FailureKind::CorrectorDiverged { change }, None, t_new));
             }
-            if FULL_MIX {
-                let n1 = d.n + 1;
-                pack(&mut self.g_pack, &self.new, n1);
-                self.anderson.next(&mut self.x_pack, &self.g_pack);
-                unpack(&self.x_pack, &mut self.new, n1);
-                self.t_in.copy_from_slice(&self.new.t);
-                for i in 0..n1 {
-                    self.new_trig.set(i, self.new.phi[i], self.new.theta[i]);
-                }
-            } else {
-                self.anderson.next(&mut self.t_in, &self.new.t);
-                self.new.t.copy_from_slice(&self.t_in);
-            }
+            self.anderson.next(&mut self.t_in, &self.new.t);
+            self.new.t.copy_from_slice(&self.t_in);
             save_level(&mut self.prev_pass, &self.new);
             self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
             passes += 1;
@@ -812,25 +817,6 @@ fn beta_rows(b: &Char, z: &Vector6<f64>, dt: f64) -> (f64, f64) {
         z[0] - b.u + b.g * (z[3] - b.phi) + b.hh * dt,
         z[2] - b.w + b.j * (z[4] - b.theta) + b.k * (z[3] - b.phi) + b.ll * dt,
     )
-}
-
-const FULL_MIX: bool = false;
-const T_SCALE: f64 = 1e-4;
-fn pack(x: &mut [f64], l: &Level, n1: usize) {
-    x[..n1].copy_from_slice(&l.u);
-    x[n1..2 * n1].copy_from_slice(&l.v);
-    x[2 * n1..3 * n1].copy_from_slice(&l.w);
-    x[3 * n1..4 * n1].copy_from_slice(&l.phi);
-    x[4 * n1..5 * n1].copy_from_slice(&l.theta);
-    for i in 0..n1 { x[5 * n1 + i] = l.t[i] * T_SCALE; }
-}
-fn unpack(x: &[f64], l: &mut Level, n1: usize) {
-    l.u.copy_from_slice(&x[..n1]);
-    l.v.copy_from_slice(&x[n1..2 * n1]);
-    l.w.copy_from_slice(&x[2 * n1..3 * n1]);
-    l.phi.copy_from_slice(&x[3 * n1..4 * n1]);
-    l.theta.copy_from_slice(&x[4 * n1..5 * n1]);
-    for i in 0..n1 { l.t[i] = x[5 * n1 + i] / T_SCALE; }
 }
 
 /// Depth of the Anderson mixing.

@@ -1,0 +1,21 @@
+//! The benchmark command keeps working: `towed-bench --quick` runs and prints every section
+//! with finite, positive numbers (no timing is asserted: these machines are shared).
+
+use std::process::Command;
+
+#[test]
+fn benchmark_quick_mode_prints_all_sections() {
+    let out = Command::new(env!("CARGO_BIN_EXE_towed-bench")).arg("--quick").output().expect("run towed-bench");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8_lossy(&out.stdout);
+    println!("{text}");
+    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("SecondOrder") || l.starts_with("Paper")).collect();
+    assert!(rows.len() >= 4, "{text}");
+    for row in rows {
+        let nums: Vec<f64> = row.split_whitespace().skip(1).map(|x| x.parse::<f64>().expect(row)).collect();
+        assert_eq!(nums.len(), 6, "{row}");
+        assert!(nums.iter().all(|x| x.is_finite() && *x > 0.0), "{row}");
+    }
+    assert_eq!(text.matches("x real time").count(), 2, "{text}");
+    assert!(text.contains("bytes per node"), "{text}");
+}
