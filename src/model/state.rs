@@ -55,6 +55,24 @@ impl State {
         }
     }
 
+    /// Makes `self` equal to `other`, reusing the allocations (no allocation when the sizes match).
+    pub fn copy_from(&mut self, other: &State) {
+        self.time = other.time;
+        self.u.clone_from(&other.u);
+        self.v.clone_from(&other.v);
+        self.w.clone_from(&other.w);
+        self.phi.clone_from(&other.phi);
+        self.theta.clone_from(&other.theta);
+        self.tension.clone_from(&other.tension);
+        self.prev_velocity.clone_from(&other.prev_velocity);
+        self.prev_dt = other.prev_dt;
+        self.tow_position = other.tow_position;
+        self.tow_velocity = other.tow_velocity;
+        self.last_substeps = other.last_substeps;
+        self.last_corrector_passes = other.last_corrector_passes;
+        self.min_tension = other.min_tension;
+    }
+
     /// Heap bytes held by the arrays.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();

@@ -95,6 +95,13 @@ impl TrigArr {
         self.st[i] = t.st;
         self.ct[i] = t.ct;
     }
+    /// Copies another level's values (same size; no allocation).
+    fn copy_from(&mut self, o: &TrigArr) {
+        self.sp.copy_from_slice(&o.sp);
+        self.cp.copy_from_slice(&o.cp);
+        self.st.copy_from_slice(&o.st);
+        self.ct.copy_from_slice(&o.ct);
+    }
     #[inline]
     fn get(&self, i: usize) -> Trig {
         Trig { sp: self.sp[i], cp: self.cp[i], st: self.st[i], ct: self.ct[i] }
@@ -297,7 +304,7 @@ impl Stepper {
         // its difference history is carried from one substep to the next, where the map is
         // nearly the same.
         copy_level(&mut self.new, s);
-        self.new_trig.clone_from(&self.old_trig);
+        self.new_trig.copy_from(&self.old_trig);
         self.t_in.copy_from_slice(&self.new.t);
         for i in 0..=d.n {
             self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
