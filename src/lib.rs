@@ -11,6 +11,10 @@
 //! the body (s = 0) to the tow point (s = L). SI units throughout.
 
 #![deny(missing_docs)]
+// NaN-aware range checks (`!(x > 0.0)` is true for NaN) are deliberate throughout.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+// Index loops over parallel structure-of-arrays buffers read better than zipped iterators.
+#![allow(clippy::needless_range_loop)]
 
 pub mod fmi2;
 pub mod model;

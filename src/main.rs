@@ -74,7 +74,7 @@ fn parse(args: &[String]) -> Result<Option<Options>, String> {
             _ => return Err(format!("unknown option {a} (see --help)")),
         }
     }
-    if !(duration > 0.0 && duration.is_finite()) || !(dt > 0.0 && dt <= duration) {
+    if !(duration > 0.0 && duration.is_finite() && dt > 0.0 && dt <= duration) {
         return Err("--duration must be positive and --dt in (0, duration]".into());
     }
     if !(motion.period > 0.0 && motion.period.is_finite()) {

@@ -6,15 +6,6 @@ use towed_system::model::params::KNOT;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
 
-fn no_fluid(mut p: Params) -> Params {
-    p.cable.normal_drag_coefficient = 0.0;
-    p.cable.tangential_drag_coefficient = 0.0;
-    p.cable.normal_lift_coefficient = 0.0;
-    p.body.drag_coefficient = 0.0;
-    p.body.lift_coefficient = 0.0;
-    p
-}
-
 /// Test 1: at zero speed T(s) = W_B + W_t·s and the body hangs straight below the tow point.
 #[test]
 fn hanging_cable_tension_is_linear_and_vertical() {

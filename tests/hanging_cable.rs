@@ -5,6 +5,7 @@
 //! reference (closed-form travel time, Bessel-function frequency equation, exact linear mode
 //! shape, energy conservation). Measured numbers are printed; run with
 //! `cargo test --release --test hanging_cable -- --nocapture` to see them.
+#![allow(clippy::needless_range_loop)]
 
 use std::f64::consts::{FRAC_PI_2, PI};
 

@@ -111,7 +111,7 @@ pub struct SolverParams {
 }
 
 /// All parameters of the towed system.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Params {
     /// The towline.
     pub cable: CableParams,
@@ -168,17 +168,6 @@ impl Default for SolverParams {
             max_substep: 0.02,
             courant_number: 0.8,
             min_tension: 1.0,
-        }
-    }
-}
-
-impl Default for Params {
-    fn default() -> Self {
-        Params {
-            cable: CableParams::default(),
-            body: BodyParams::default(),
-            water: WaterParams::default(),
-            solver: SolverParams::default(),
         }
     }
 }

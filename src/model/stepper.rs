@@ -388,6 +388,7 @@ impl Stepper {
     }
 
     /// One pass of §4.7 steps 1–5 with the coefficients taken as `mode` says.
+    #[allow(clippy::too_many_arguments)]
     fn pass(&mut self, d: &Derived, s: &State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, mode: Pass, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
         if mode == Pass::Frozen {
