@@ -23,7 +23,8 @@ impl Trig {
     #[inline]
     pub fn new(phi: f64, theta: f64) -> Trig {
         let (sp, cp) = phi.sin_cos();
-        let (st, ct) = theta.sin_cos();
+        // A line in the towing plane keeps θ exactly 0: skip the library call there.
+        let (st, ct) = if theta == 0.0 { (theta, 1.0) } else { theta.sin_cos() };
         Trig { sp, cp, st, ct }
     }
     /// In-plane normal e_x.

@@ -51,6 +51,8 @@ pub struct Derived {
     pub body: hydro::BodyLoad,
     /// Current (X, Y, Z) [m/s].
     pub current: [f64; 3],
+    /// No current at all (skips the relative-velocity transforms).
+    pub still_water: bool,
     /// Scheme.
     pub scheme: Scheme,
     /// T_min [N].
@@ -77,6 +79,7 @@ impl Derived {
             },
             body: hydro::BodyLoad { kd: p.body_drag_factor(), kl: p.body_lift_factor() },
             current: p.water.current,
+            still_water: p.water.current == [0.0; 3],
             scheme: p.solver.scheme,
             min_tension: p.solver.min_tension,
             f_ref: p.body.weight_in_water.max(p.body_inertia() * 9.80665).max(1.0),

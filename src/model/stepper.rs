@@ -396,10 +396,11 @@ impl Stepper {
                 self.new_coef.c[i] = (self.new.t[i].max(0.0) * d.inv_mu).sqrt();
             }
         } else if mode == Pass::Averaged {
+            let nw = &self.new;
+            let (nu, nv, nwv, nt) = (&nw.u[..=n], &nw.v[..=n], &nw.w[..=n], &nw.t[..=n]);
             for i in 0..=n {
                 let tr = self.new_trig.get(i);
-                let (u, v, w, t) = (self.new.u[i], self.new.v[i], self.new.w[i], self.new.t[i]);
-                coefs_at(d, &mut self.new_coef, i, &tr, u, v, w, t);
+                coefs_at(d, &mut self.new_coef, i, &tr, nu[i], nv[i], nwv[i], nt[i]);
             }
         }
         self.feet(d, dt, mode, t_new)?;
@@ -407,21 +408,27 @@ impl Stepper {
         // iterate (H_r(U) ≈ H_r + ∂H/∂U·(U − U_in), likewise L_r(W)): otherwise the
         // iteration contracts only by about dt·R_n|U|/μ per pass (−0.17 at 20 kn).
         let implicit = if mode == Pass::Averaged { 0.5 * dt } else { 0.0 };
-        for i in 1..n {
-            let a = &self.alpha[i];
-            let b = &self.beta[i];
-            let sig = implicit * self.new_coef.hu[i];
-            let tau = implicit * self.new_coef.lw[i];
-            let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) / (a.g - b.g);
-            let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * self.new.u[i]) / (1.0 + sig);
-            let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi)
-                - (a.ll - b.ll) * dt)
-                / (a.j - b.j);
-            let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * self.new.w[i]) / (1.0 + tau);
-            self.new.phi[i] = phi;
-            self.new.u[i] = u;
-            self.new.theta[i] = theta;
-            self.new.w[i] = w;
+        {
+            // Slices of exactly n + 1 nodes let the compiler drop the bounds checks.
+            let (alpha, beta) = (&self.alpha[..=n], &self.beta[..=n]);
+            let (hu, lw) = (&self.new_coef.hu[..=n], &self.new_coef.lw[..=n]);
+            let nw = &mut self.new;
+            let (nphi, nu, ntheta, nwv) = (&mut nw.phi[..=n], &mut nw.u[..=n], &mut nw.theta[..=n], &mut nw.w[..=n]);
+            for i in 1..n {
+                let (a, b) = (&alpha[i], &beta[i]);
+                let sig = implicit * hu[i];
+                let tau = implicit * lw[i];
+                let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) / (a.g - b.g);
+                let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * nu[i]) / (1.0 + sig);
+                let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi)
+                    - (a.ll - b.ll) * dt)
+                    / (a.j - b.j);
+                let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * nwv[i]) / (1.0 + tau);
+                nphi[i] = phi;
+                nu[i] = u;
+                ntheta[i] = theta;
+                nwv[i] = w;
+            }
         }
         // 2. tow point
         self.top(d, dt, tow_vel, implicit, t_new)?;
@@ -432,39 +439,43 @@ impl Stepper {
         // bisector of the two tangents (the chord direction of a circular arc). It is the
         // trapezoid rule of ∂_sV = Wθ_s − U cos θ φ_s to O(δh²), and, unlike the trapezoid,
         // exact for a rigidly translating line, so the steady tow is a fixed point.
-        for i in (1..n).rev() {
-            let (ti, tj) = (self.new_trig.get(i), self.new_trig.get(i + 1));
+        {
+            let tr = &self.new_trig;
+            let (sp, cp, st, ct) = (&tr.sp[..=n], &tr.cp[..=n], &tr.st[..=n], &tr.ct[..=n]);
             let nw = &mut self.new;
-            let m = (ti.ey() + tj.ey()).normalize();
-            let uj = Vector3::from(tj.to_global([nw.u[i + 1], nw.v[i + 1], nw.w[i + 1]]));
-            nw.v[i] = (m.dot(&uj) - nw.u[i] * m.dot(&ti.ex()) - nw.w[i] * m.dot(&ti.ez())) / m.dot(&ti.ey());
+            let (nu, nv, nwv) = (&nw.u[..=n], &mut nw.v[..=n], &nw.w[..=n]);
+            for i in (1..n).rev() {
+                let ti = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
+                let tj = Trig { sp: sp[i + 1], cp: cp[i + 1], st: st[i + 1], ct: ct[i + 1] };
+                let m = (ti.ey() + tj.ey()).normalize();
+                let uj = Vector3::from(tj.to_global([nu[i + 1], nv[i + 1], nwv[i + 1]]));
+                nv[i] = (m.dot(&uj) - nu[i] * m.dot(&ti.ex()) - nwv[i] * m.dot(&ti.ez())) / m.dot(&ti.ey());
+            }
         }
         // 4. body
         self.body(d, s, dt, bdf, mode, t_new)?;
         self.new_trig.set(0, self.new.phi[0], self.new.theta[0]);
         // 5. T from the body up
-        let mut g_prev = self.tangential_load(d, 0, bdf);
-        for i in 0..n {
-            let g = self.tangential_load(d, i + 1, bdf);
-            self.new.t[i + 1] = self.new.t[i] + 0.5 * d.h * (g_prev + g);
-            g_prev = g;
+        {
+            let tr = &self.new_trig;
+            let (sp, cp, st, ct) = (&tr.sp[..=n], &tr.cp[..=n], &tr.st[..=n], &tr.ct[..=n]);
+            let hist = &self.hist[..=n];
+            let nw = &mut self.new;
+            let (nu, nv, nwv, nt) = (&nw.u[..=n], &nw.v[..=n], &nw.w[..=n], &mut nw.t[..=n]);
+            let g = |i: usize| {
+                let tr = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
+                tangential_load(d, &tr, [nu[i], nv[i], nwv[i]], &hist[i], bdf)
+            };
+            let mut g_prev = g(0);
+            for i in 0..n {
+                let gi = g(i + 1);
+                nt[i + 1] = nt[i] + 0.5 * d.h * (g_prev + gi);
+                g_prev = gi;
+            }
         }
         Ok(())
     }
 
-    /// g = μ a_y + W_t cos θ sin φ − f_y at node i of the new level (∂_s T = g).
-    #[inline]
-    fn tangential_load(&self, d: &Derived, i: usize, bdf: Bdf) -> f64 {
-        let tr = self.new_trig.get(i);
-        let nw = &self.new;
-        let vel = tr.to_global([nw.u[i], nw.v[i], nw.w[i]]);
-        let h = &self.hist[i];
-        let acc = [bdf.a0 * vel[0] + h[0], bdf.a0 * vel[1] + h[1], bdf.a0 * vel[2] + h[2]];
-        let ay = tr.ct * (tr.cp * acc[0] + tr.sp * acc[1]) + tr.st * acc[2];
-        let vr = nw.v[i] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2]);
-        let fy = -d.cable.rt * vr.abs() * vr;
-        d.mu * ay + d.wt * tr.ct * tr.sp - fy
-    }
 
     /// Foot points and the values carried along the α and β characteristics to each node.
     ///
@@ -702,7 +713,7 @@ impl Stepper {
     #[allow(clippy::too_many_arguments)]
     fn body(&mut self, d: &Derived, s: &State, dt: f64, bdf: Bdf, mode: Pass, t_new: f64) -> Result<(), StepError> {
         let nw = &self.new;
-        let one = [nw.u[1], nw.v[1], nw.w[1], nw.phi[1], nw.theta[1]];
+        let one = FirstNode::new([nw.u[1], nw.v[1], nw.w[1], nw.phi[1], nw.theta[1]]);
         let hist = Vector3::from(self.hist[0]);
         let cur = Vector3::from(d.current);
         let mut z = Vector6::new(nw.u[0], nw.v[0], nw.w[0], nw.phi[0], nw.theta[0], nw.t[0]);
@@ -815,6 +826,21 @@ impl Stepper {
             }
         }
         Ok(())
+    }
+}
+
+/// Node 1 of the new level as the body's K_y relation sees it: tangent and global velocity.
+#[derive(Clone, Copy, Debug)]
+struct FirstNode {
+    ey: Vector3<f64>,
+    vel: Vector3<f64>,
+}
+
+impl FirstNode {
+    /// From (U, V, W, φ, θ) of node 1.
+    fn new(one: [f64; 5]) -> FirstNode {
+        let t1 = Trig::new(one[3], one[4]);
+        FirstNode { ey: t1.ey(), vel: Vector3::from(t1.to_global([one[0], one[1], one[2]])) }
     }
 }
 
@@ -932,7 +958,7 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 fn body_residual(
     d: &Derived,
     b: &Char,
-    one: &[f64; 5],
+    one: &FirstNode,
     hist: &Vector3<f64>,
     cur: &Vector3<f64>,
     a0: f64,
@@ -941,7 +967,6 @@ fn body_residual(
     z: &Vector6<f64>,
 ) -> (Vector6<f64>, Matrix6<f64>) {
     let (u0, v0, w0, phi0, th0, t0) = (z[0], z[1], z[2], z[3], z[4], z[5]);
-    let [u1, v1, w1, phi1, th1] = *one;
     let tr = Trig::new(phi0, th0);
     let (ex, ey, ez) = (tr.ex(), tr.ey(), tr.ez());
     let ub = ex * u0 + ey * v0 + ez * w0;
@@ -951,11 +976,10 @@ fn body_residual(
     let dub = ub * a0 + hist;
     let body = (dub * m - ey * t0 + Vector3::new(0.0, d.wb, 0.0) - fb) * inv_f;
     // K_y on the first cell, chord form (see the V sweep in `pass`).
-    let t1 = Trig::new(phi1, th1);
-    let sum = ey + t1.ey();
+    let sum = ey + one.ey;
     let inv_len = 1.0 / sum.norm();
     let mc = sum * inv_len;
-    let dv = ub - Vector3::from(t1.to_global([u1, v1, w1]));
+    let dv = ub - one.vel;
     let (r0, r1) = beta_rows(b, z, dt);
     let r = Vector6::new(
         r0,
@@ -995,7 +1019,7 @@ fn body_residual(
 #[inline]
 fn coefs_at(d: &Derived, c: &mut Coefs, i: usize, tr: &Trig, u: f64, v: f64, w: f64, t: f64) {
     let cw = (t.max(0.0) * d.inv_mu).sqrt();
-    let cur = tr.to_local(d.current);
+    let cur = if d.still_water { [0.0; 3] } else { tr.to_local(d.current) };
     let (ur, wr) = (u - cur[0], w - cur[2]);
     let [fx, _, fz] = d.cable.force(ur, v - cur[1], wr);
     let vn = (ur * ur + wr * wr).sqrt();
@@ -1018,8 +1042,20 @@ fn coefs_at(d: &Derived, c: &mut Coefs, i: usize, tr: &Trig, u: f64, v: f64, w: 
     c.ll[i] = -(fz + d.wt * tr.sp * tr.st) * d.inv_mu;
 }
 
+/// g = μ a_y + W_t cos θ sin φ − f_y at a node of the new level (∂_s T = g), from its
+/// frame, local velocity (U, V, W) and BDF history term.
+#[inline(always)]
+fn tangential_load(d: &Derived, tr: &Trig, uvw: [f64; 3], hist: &[f64; 3], bdf: Bdf) -> f64 {
+    let vel = tr.to_global(uvw);
+    let acc = [bdf.a0 * vel[0] + hist[0], bdf.a0 * vel[1] + hist[1], bdf.a0 * vel[2] + hist[2]];
+    let ay = tr.ct * (tr.cp * acc[0] + tr.sp * acc[1]) + tr.st * acc[2];
+    let vr = if d.still_water { uvw[1] } else { uvw[1] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2]) };
+    let fy = -d.cable.rt * vr.abs() * vr;
+    d.mu * ay + d.wt * tr.ct * tr.sp - fy
+}
+
 /// Quadratic Lagrange interpolation of packed rows j0, j0+1, j0+2 at `xi` cells above j0.
-#[inline]
+#[inline(always)]
 fn interp3(rows: &[[f64; 9]], j0: usize, xi: f64) -> [f64; 9] {
     let w0 = 0.5 * (xi - 1.0) * (xi - 2.0);
     let w1 = -xi * (xi - 2.0);
@@ -1060,20 +1096,14 @@ fn save_level(dst: &mut Level, src: &Level) {
 
 /// max(|Δφ|, |Δθ|) of a level against the old state.
 fn angle_change_from_state(s: &State, b: &Level) -> f64 {
-    let mut ch = 0.0f64;
-    for i in 0..b.phi.len() {
-        ch = ch.max((s.phi[i] - b.phi[i]).abs()).max((s.theta[i] - b.theta[i]).abs());
-    }
-    ch
+    let phi = s.phi.iter().zip(&b.phi).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    s.theta.iter().zip(&b.theta).fold(phi, |m, (x, y)| m.max((x - y).abs()))
 }
 
 /// max(|Δφ|, |Δθ|) between two passes.
 fn angle_change(a: &Level, b: &Level) -> f64 {
-    let mut ch = 0.0f64;
-    for i in 0..a.phi.len() {
-        ch = ch.max((a.phi[i] - b.phi[i]).abs()).max((a.theta[i] - b.theta[i]).abs());
-    }
-    ch
+    let phi = a.phi.iter().zip(&b.phi).fold(0.0f64, |m, (x, y)| m.max((x - y).abs()));
+    a.theta.iter().zip(&b.theta).fold(phi, |m, (x, y)| m.max((x - y).abs()))
 }
 
 fn err(kind: FailureKind, node: Option<usize>, time: f64) -> StepError {
@@ -1104,7 +1134,7 @@ mod tests {
         p.water.current = [0.2, -0.1, 0.3];
         let d = Derived::new(&p);
         let b = Char { u: 1.1, w: 0.2, phi: 0.5, theta: -0.1, g: -20.0, j: 25.0, k: 0.3, hh: 0.7, ll: -0.2 };
-        let one = [1.0, 9.0, 0.1, 0.55, -0.08];
+        let one = FirstNode::new([1.0, 9.0, 0.1, 0.55, -0.08]);
         let hist = Vector3::new(-100.0, 3.0, 2.0);
         let cur = Vector3::from(p.water.current);
         let z = Vector6::new(1.2, 9.1, 0.15, 0.52, -0.09, 4.0e4);
