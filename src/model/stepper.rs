@@ -484,7 +484,12 @@ impl Stepper {
     fn feet(&mut self, d: &Derived, dt: f64, mode: Pass, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
         let k = dt / d.h; // cells per (m/s) of wave speed
-        let c = &self.old.c;
+        // Slices of exactly n + 1 nodes let the compiler drop the bounds checks.
+        let c = &self.old.c[..=n];
+        let (pa, pb) = (&self.pa[..=n], &self.pb[..=n]);
+        let (alpha, beta) = (&mut self.alpha[..=n], &mut self.beta[..=n]);
+        let r = &self.new_coef;
+        let rc = &r.c[..=n];
         let courant = |x: f64, i: usize| {
             if x <= 1.0 {
                 Ok(())
@@ -496,14 +501,15 @@ impl Stepper {
             Pass::Frozen => {
                 // State linearly interpolated at the feet, coefficients at the old node i, the
                 // wave speed from the latest tension iterate.
+                let oct = &self.old_trig.ct[..=n];
                 for i in 0..=n {
-                    let (ca, cr) = (c[i], self.new_coef.c[i]);
-                    let (dc, ct) = (cr - ca, self.old_trig.ct[i]);
+                    let (ca, cr) = (c[i], rc[i]);
+                    let (dc, ct) = (cr - ca, oct[i]);
                     let x = cr * k;
                     courant(x, i)?;
                     if i > 0 {
-                        let (lo, at) = (&self.pa[i - 1], &self.pa[i]);
-                        self.alpha[i] = Char {
+                        let (lo, at) = (&pa[i - 1], &pa[i]);
+                        alpha[i] = Char {
                             u: at[0] + x * (lo[0] - at[0]),
                             w: at[1] + x * (lo[1] - at[1]),
                             phi: at[2] + x * (lo[2] - at[2]),
@@ -516,8 +522,8 @@ impl Stepper {
                         };
                     }
                     if i < n {
-                        let (at, hi) = (&self.pb[i], &self.pb[i + 1]);
-                        self.beta[i] = Char {
+                        let (at, hi) = (&pb[i], &pb[i + 1]);
+                        beta[i] = Char {
                             u: at[0] + x * (hi[0] - at[0]),
                             w: at[1] + x * (hi[1] - at[1]),
                             phi: at[2] + x * (hi[2] - at[2]),
@@ -535,9 +541,10 @@ impl Stepper {
                 // Second-order feet s_p = s_r − ½Δt[c(s_p, tⁿ) + c_r] (two sweeps), quadratic
                 // interpolation on i−1..i+1 (one-sided at the ends), coefficients averaged
                 // between the foot and the new point.
-                let r = &self.new_coef;
+                let (ga, ja, gb, jb) = (&r.ga[..=n], &r.ja[..=n], &r.gb[..=n], &r.jb[..=n]);
+                let (rk, rh, rl) = (&r.k[..=n], &r.hh[..=n], &r.ll[..=n]);
                 for i in 0..=n {
-                    let cr = r.c[i];
+                    let cr = rc[i];
                     if i > 0 {
                         let mut x = c[i] * k;
                         for _ in 0..2 {
@@ -545,17 +552,17 @@ impl Stepper {
                         }
                         courant(x, i)?;
                         let j0 = if i == n { n - 2 } else { i - 1 };
-                        let v = interp3(&self.pa, j0, (i - j0) as f64 - x);
-                        self.alpha[i] = Char {
+                        let v = interp3(pa, j0, (i - j0) as f64 - x);
+                        alpha[i] = Char {
                             u: v[0],
                             w: v[1],
                             phi: v[2],
                             theta: v[3],
-                            g: 0.5 * (v[4] + r.ga[i]),
-                            j: 0.5 * (v[5] + r.ja[i]),
-                            k: 0.5 * (v[6] + r.k[i]),
-                            hh: 0.5 * (v[7] + r.hh[i]),
-                            ll: 0.5 * (v[8] + r.ll[i]),
+                            g: 0.5 * (v[4] + ga[i]),
+                            j: 0.5 * (v[5] + ja[i]),
+                            k: 0.5 * (v[6] + rk[i]),
+                            hh: 0.5 * (v[7] + rh[i]),
+                            ll: 0.5 * (v[8] + rl[i]),
                         };
                     }
                     if i < n {
@@ -565,17 +572,17 @@ impl Stepper {
                         }
                         courant(x, i)?;
                         let j0 = if i == 0 { 0 } else { i - 1 };
-                        let v = interp3(&self.pb, j0, (i - j0) as f64 + x);
-                        self.beta[i] = Char {
+                        let v = interp3(pb, j0, (i - j0) as f64 + x);
+                        beta[i] = Char {
                             u: v[0],
                             w: v[1],
                             phi: v[2],
                             theta: v[3],
-                            g: 0.5 * (v[4] + r.gb[i]),
-                            j: 0.5 * (v[5] + r.jb[i]),
-                            k: 0.5 * (v[6] + r.k[i]),
-                            hh: 0.5 * (v[7] + r.hh[i]),
-                            ll: 0.5 * (v[8] + r.ll[i]),
+                            g: 0.5 * (v[4] + gb[i]),
+                            j: 0.5 * (v[5] + jb[i]),
+                            k: 0.5 * (v[6] + rk[i]),
+                            hh: 0.5 * (v[7] + rh[i]),
+                            ll: 0.5 * (v[8] + rl[i]),
                         };
                     }
                 }
