@@ -479,7 +479,19 @@ impl Instance {
             return Err(self.fail(call, &r));
         }
         match value {
-            Value::Real(x) if !x.is_finite() => Err(self.fail(call, &format!("{} = {x} is not a finite number", v.name))),
+            Value::Real(x) if !x.is_finite() => {
+                // Name the allowed range as the core states it (validated on the defaults, so
+                // that only this parameter can be the one reported).
+                let mut p = Params::default();
+                let range = match real_param(&mut p, v.vr) {
+                    Some(r) if v.causality == Causality::Parameter => {
+                        *r = x;
+                        p.validate().err().filter(|e| e.name == v.name).map(|e| format!(": allowed {}", e.allowed))
+                    }
+                    _ => None,
+                };
+                Err(self.fail(call, &format!("{} = {x} is not a finite number{}", v.name, range.unwrap_or_default())))
+            }
             Value::Integer(k) => {
                 let (lo, hi) = (v.min.unwrap_or(i32::MIN as f64), v.max.unwrap_or(i32::MAX as f64));
                 let ok = (k as f64) >= lo && (k as f64) <= hi && (v.vr != vars::SOLVER_SCHEME || Scheme::from_code(k).is_some());

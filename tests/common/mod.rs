@@ -1,0 +1,218 @@
+//! Shared helpers of the robustness tests (`tests/fuzz_abi.rs`, `tests/robustness.rs`): an
+//! in-process instance driven through the exported C ABI, with a logger that records every
+//! message (as in `tests/fmi_abi.rs`).
+
+#![allow(dead_code)]
+
+use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::ptr::null_mut;
+use std::sync::Mutex;
+
+pub use towed_system::fmi2::ffi::*;
+pub use towed_system::fmi2::instance::Status;
+use towed_system::fmi2::logger::LoggerFn;
+pub use towed_system::fmi2::vars::{self, GUID};
+
+/// Messages of one instance: (status, category, message).
+pub type Log = Mutex<Vec<(c_int, String, String)>>;
+
+/// The recording logger. Stable Rust cannot define a C-variadic function; the FMU never passes
+/// variadic arguments (its messages are pre-formatted), so a five-argument function is called
+/// exactly like the variadic prototype on the supported platforms.
+extern "C" fn record(env: *mut c_void, _name: *const c_char, status: c_int, cat: *const c_char, msg: *const c_char) {
+    // SAFETY: env is the &Log passed at instantiation; the strings are NUL-terminated.
+    unsafe {
+        let log = &*(env as *const Log);
+        let cat = CStr::from_ptr(cat).to_string_lossy().into_owned();
+        let msg = CStr::from_ptr(msg).to_string_lossy().into_owned();
+        log.lock().unwrap().push((status, cat, msg));
+    }
+}
+
+/// Callbacks with the recording logger writing into `log`.
+pub fn callbacks(log: &Log) -> Box<fmi2CallbackFunctions> {
+    Box::new(fmi2CallbackFunctions {
+        // SAFETY: see `record`.
+        logger: Some(unsafe {
+            std::mem::transmute::<extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char), LoggerFn>(record)
+        }),
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: log as *const Log as *mut c_void,
+    })
+}
+
+/// An instance with its log; freed on drop.
+pub struct Fmu {
+    pub c: fmi2Component,
+    pub log: Box<Log>,
+    _cb: Box<fmi2CallbackFunctions>,
+}
+
+// The component is used by one thread at a time (moved, never shared).
+unsafe impl Send for Fmu {}
+
+pub const VEL: [u32; 3] = [vars::TOW_POINT_VELOCITY_X, vars::TOW_POINT_VELOCITY_Y, vars::TOW_POINT_VELOCITY_Z];
+
+impl Fmu {
+    pub fn new(name: &str) -> Fmu {
+        let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
+        let cb = callbacks(&log);
+        let name = CString::new(name).unwrap();
+        let guid = CString::new(GUID).unwrap();
+        // SAFETY: valid strings and callbacks that outlive the instance (owned by Fmu).
+        let c = unsafe { fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &*cb, 0, 0) };
+        assert!(!c.is_null(), "instantiate");
+        Fmu { c, log, _cb: cb }
+    }
+
+    /// setup + enter initialization; `params` (Real vr, value) and `ints` (Integer vr, value)
+    /// set in initialization mode; returns the status of exit initialization.
+    /// An instance made elsewhere (with its log and callbacks).
+    pub fn assemble(c: fmi2Component, log: Box<Log>, cb: Box<fmi2CallbackFunctions>) -> Fmu {
+        Fmu { c, log, _cb: cb }
+    }
+
+    pub fn init_with(&self, params: &[(u32, f64)], ints: &[(u32, i32)], v0: [f64; 3]) -> Status {
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
+            assert_eq!(fmi2EnterInitializationMode(self.c), Status::Ok);
+        }
+        for &(vr, x) in params {
+            assert_eq!(self.set(vr, x), Status::Ok, "{}", self.last());
+        }
+        for &(vr, k) in ints {
+            assert_eq!(unsafe { fmi2SetInteger(self.c, &vr, 1, &k) }, Status::Ok, "{}", self.last());
+        }
+        self.set_velocity(v0);
+        unsafe { fmi2ExitInitializationMode(self.c) }
+    }
+
+    pub fn init(&self) {
+        assert_eq!(self.init_with(&[], &[], [10.2889, 0.0, 0.0]), Status::Ok, "{}", self.last());
+    }
+
+    pub fn set(&self, vr: u32, x: f64) -> Status {
+        unsafe { fmi2SetReal(self.c, &vr, 1, &x) }
+    }
+
+    pub fn set_velocity(&self, v: [f64; 3]) -> Status {
+        unsafe { fmi2SetReal(self.c, VEL.as_ptr(), 3, v.as_ptr()) }
+    }
+
+    pub fn get(&self, vrs: &[u32]) -> Vec<f64> {
+        let mut out = vec![0.0; vrs.len()];
+        assert_eq!(unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) }, Status::Ok, "{:?}", self.last());
+        out
+    }
+
+    pub fn get1(&self, vr: u32) -> f64 {
+        self.get(&[vr])[0]
+    }
+
+    pub fn step(&self, t: f64, h: f64) -> Status {
+        unsafe { fmi2DoStep(self.c, t, h, 1) }
+    }
+
+    pub fn last(&self) -> String {
+        self.log.lock().unwrap().last().map(|m| m.2.clone()).unwrap_or_default()
+    }
+
+    pub fn count(&self) -> usize {
+        self.log.lock().unwrap().len()
+    }
+
+    /// The serialized current state.
+    pub fn serialize(&self) -> Vec<u8> {
+        let mut s: fmi2FMUstate = null_mut();
+        unsafe {
+            assert_eq!(fmi2GetFMUstate(self.c, &mut s), Status::Ok);
+            let mut size = 0;
+            assert_eq!(fmi2SerializedFMUstateSize(self.c, s, &mut size), Status::Ok);
+            let mut bytes = vec![0u8; size];
+            assert_eq!(fmi2SerializeFMUstate(self.c, s, bytes.as_mut_ptr() as *mut c_char, size), Status::Ok);
+            assert_eq!(fmi2FreeFMUstate(self.c, &mut s), Status::Ok);
+            bytes
+        }
+    }
+
+    /// Deserializes `bytes` and, if accepted, sets the state; returns the deserialize status.
+    pub fn restore(&self, bytes: &[u8]) -> Status {
+        let mut s: fmi2FMUstate = null_mut();
+        unsafe {
+            let st = fmi2DeSerializeFMUstate(self.c, bytes.as_ptr() as *const c_char, bytes.len(), &mut s);
+            if st == Status::Ok {
+                assert_eq!(fmi2SetFMUstate(self.c, s), Status::Ok, "{}", self.last());
+                assert_eq!(fmi2FreeFMUstate(self.c, &mut s), Status::Ok);
+            }
+            st
+        }
+    }
+}
+
+impl Drop for Fmu {
+    fn drop(&mut self) {
+        unsafe { fmi2FreeInstance(self.c) };
+    }
+}
+
+/// Every Real output's value reference.
+pub fn outputs() -> Vec<u32> {
+    vars::VARIABLES.iter().filter(|v| v.causality == vars::Causality::Output && v.ty == vars::VarType::Real).map(|v| v.vr).collect()
+}
+
+/// FNV-1a 64, the checksum of the serialized states.
+pub fn fnv1a(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for &b in bytes {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
+/// Rewrites the trailing checksum of a blob (outer FMU state or inner core snapshot).
+pub fn reseal(b: &mut [u8]) {
+    let n = b.len() - 8;
+    let s = fnv1a(&b[..n]);
+    b[n..].copy_from_slice(&s.to_le_bytes());
+}
+
+/// A small deterministic PRNG (SplitMix64): no new crates.
+#[derive(Clone)]
+pub struct Rng(pub u64);
+
+impl Rng {
+    pub fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform in [0, n).
+    pub fn below(&mut self, n: u64) -> u64 {
+        self.next() % n.max(1)
+    }
+    /// Uniform in [0, 1).
+    pub fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn chance(&mut self, p: f64) -> bool {
+        self.unit() < p
+    }
+    pub fn pick<'a, T>(&mut self, xs: &'a [T]) -> &'a T {
+        &xs[self.below(xs.len() as u64) as usize]
+    }
+    pub fn range(&mut self, lo: f64, hi: f64) -> f64 {
+        lo + (hi - lo) * self.unit()
+    }
+}
+
+/// Resident set size [bytes] from /proc/self/statm.
+pub fn rss_bytes() -> u64 {
+    let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
+    let pages: u64 = s.split_whitespace().nth(1).and_then(|x| x.parse().ok()).unwrap_or(0);
+    pages * 4096
+}
