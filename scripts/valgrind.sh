@@ -20,11 +20,17 @@ for l in sys.stdin:
     m = json.loads(l)
     if m.get("reason") == "compiler-artifact" and m.get("executable") and m["target"]["name"] in ("fmi_abi", "fuzz_abi"):
         print(m["target"]["name"], m["executable"])')
+log=$(mktemp)
+trap 'rm -f "$log"' EXIT
 echo "$bins" | while read -r name exe; do
     echo "== valgrind memcheck: $name"
+    rc=0
     FUZZ_SEQUENCES="$seq" valgrind --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
-        --show-leak-kinds=definite "$exe" --test-threads=2 --nocapture 2>&1 \
-        | grep -E "^fuzz|ERROR SUMMARY|definitely lost|test result" || true
-    FUZZ_SEQUENCES="$seq" valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite \
-        "$exe" --test-threads=2 >/dev/null 2>&1 || { echo "valgrind found errors in $name" >&2; exit 1; }
+        --show-leak-kinds=definite "$exe" --test-threads=2 --nocapture >"$log" 2>&1 || rc=$?
+    grep -E "^fuzz|ERROR SUMMARY|definitely lost|test result" "$log" || true
+    if [ "$rc" != 0 ]; then
+        tail -50 "$log" >&2
+        echo "valgrind: $name failed (exit $rc)" >&2
+        exit 1
+    fi
 done
