@@ -1089,6 +1089,12 @@ def write_report(R):
       ".venv/bin/python scripts/validation.py      # this report and docs/figures/*.png\n"
       ".venv/bin/python -m pytest tests/python/test_validation.py   # the fast subset\n```")
     w("")
+    w("The fast subset (part of `./scripts/test.sh`: MoorDyn steady within 2 %, the default TF within 5 % of "
+      "MoorDyn, the SecondOrder observed order on δh = 10/5/2.5 ft in [1.5, 2.5] and the default grid's TF error "
+      "< 1 %, two refused limit cases) takes ≈ 40 s. The full study takes ≈ 4 min of computation on 2 cores "
+      "(section times above; the wall time is longer if the FMU is being rebuilt when the script starts, since "
+      "it waits for a complete archive).")
+    w("")
     w("The script copies the FMU to a private temporary file before it starts (other builds may replace "
       "it meanwhile); its hash is printed at the top. Raw numbers: `docs/figures/validation_results.json`.")
     (DOCS / "VALIDATION.md").write_text("\n".join(L) + "\n")
