@@ -296,20 +296,20 @@
       <Real unit="kg/m" start="4.241" min="0" max="1e4"/>
     </ScalarVariable>
     <ScalarVariable name="cable.weightPerLength" valueReference="503" causality="parameter" variability="fixed" initial="exact"
-      description="Towline weight in water per unit length (acts along -Y); allowed [0, 1e5]">
+      description="Towline weight in water per unit length (acts along -Y); allowed [0, 1e5] and at most cable.massPerLength x g (buoyancy is not negative)">
       <Real unit="N/m" start="24.81" min="0" max="1e5"/>
     </ScalarVariable>
     <ScalarVariable name="cable.normalDragWidth" valueReference="504" causality="parameter" variability="fixed" initial="exact"
-      description="Reference width of the normal drag (fairing chord or cable diameter); allowed [0, 10]">
-      <Real unit="m" start="0.1143" min="0" max="10"/>
+      description="Reference width of the normal drag (fairing chord or cable diameter); allowed [0, 1]">
+      <Real unit="m" start="0.1143" min="0" max="1"/>
     </ScalarVariable>
     <ScalarVariable name="cable.normalDragCoefficient" valueReference="505" causality="parameter" variability="fixed" initial="exact"
-      description="Normal (cross-flow) drag coefficient; allowed [0, 10]">
-      <Real start="0.1" min="0" max="10"/>
+      description="Normal (cross-flow) drag coefficient; allowed [0, 2]">
+      <Real start="0.1" min="0" max="2"/>
     </ScalarVariable>
     <ScalarVariable name="cable.normalLiftCoefficient" valueReference="506" causality="parameter" variability="fixed" initial="exact"
-      description="Fairing lift coefficient; allowed [-10, 10]">
-      <Real start="0" min="-10" max="10"/>
+      description="Fairing lift coefficient; allowed [-0.5, 0.5]">
+      <Real start="0" min="-0.5" max="0.5"/>
     </ScalarVariable>
     <ScalarVariable name="cable.tangentialDragPerimeter" valueReference="507" causality="parameter" variability="fixed" initial="exact"
       description="Wetted perimeter of the tangential friction; allowed [0, 10]">
@@ -320,15 +320,15 @@
       <Real start="0.003" min="0" max="1"/>
     </ScalarVariable>
     <ScalarVariable name="body.mass" valueReference="509" causality="parameter" variability="fixed" initial="exact"
-      description="Towed-body mass; allowed (0, 1e8]">
-      <Real unit="kg" start="4082" min="0" max="1e8"/>
+      description="Towed-body mass; allowed (0, 1e5]">
+      <Real unit="kg" start="4082" min="0" max="1e5"/>
     </ScalarVariable>
     <ScalarVariable name="body.addedMass" valueReference="510" causality="parameter" variability="fixed" initial="exact"
-      description="Added mass of the body (isotropic); allowed [0, 1e8]">
-      <Real unit="kg" start="0" min="0" max="1e8"/>
+      description="Added mass of the body (isotropic); allowed [0, 1e5]">
+      <Real unit="kg" start="0" min="0" max="1e5"/>
     </ScalarVariable>
     <ScalarVariable name="body.weightInWater" valueReference="511" causality="parameter" variability="fixed" initial="exact"
-      description="Body weight in water (acts along -Y); allowed [0, 1e9]">
+      description="Body weight in water (acts along -Y); allowed [0, 1e9] and at most body.mass x g (buoyancy is not negative)">
       <Real unit="N" start="35590" min="0" max="1e9"/>
     </ScalarVariable>
     <ScalarVariable name="body.referenceArea" valueReference="512" causality="parameter" variability="fixed" initial="exact"

@@ -280,20 +280,18 @@ fn long_line_coarse_mesh_long_and_short_steps() {
         vel: &|t| [V0, 0.8 * om80 * (om80 * t).cos(), 0.0],
     });
     assert!(o.discard.is_none(), "{:?}", o.discard);
-    // 1e-6-s steps: either they work or each is discarded with the reason (see the ignored
-    // core test below: today the body Newton solve fails for substeps below about 1e-4 s).
+    // 1e-6-s steps work (see the regression test below).
     let o = run(&Run { name: "1e-6-s communication step", reals: &[], ints: &[], v0: [V0, 0.0, 0.0], h: 1e-6, steps: 1000, vel: &steady(V0) });
-    assert!(o.discard.is_none() || o.discard.as_deref().unwrap().contains("Newton"));
+    assert!(o.discard.is_none(), "{:?}", o.discard);
     run(&Run { name: "1e-4-s communication step", reals: &[], ints: &[], v0: [V0, 0.0, 0.0], h: 1e-4, steps: 1000, vel: &steady(V0) });
 }
 
-/// Core bug (reported, not fixed here: src/model/ is not ours): from the steady state a 1e-6-s
-/// step fails with "the body Newton solve did not converge (residual 2.5e-9)". The body
-/// residual holds terms (x − x_old)/δK; its round-off floor grows as 1/δK and passes the
-/// absolute tolerance 1e-12 below δK ≈ 1e-4 s (stepper.rs, `body`).
+/// Regression (found by this suite): from the steady state a 1e-6-s step failed with "the
+/// body Newton solve did not converge (residual 2.5e-9)". The body residual holds terms
+/// (x − x_old)/δK whose round-off floor grows as 1/δK and passed the absolute tolerance
+/// below δK ≈ 1e-4 s; the body rows are now scaled by their largest term.
 #[test]
-#[ignore = "core bug: body Newton absolute tolerance unreachable for substeps < ~1e-4 s"]
-fn core_bug_micro_steps_fail_in_the_body_newton_solve() {
+fn bug_micro_steps_failed_in_the_body_newton_solve() {
     let f = Fmu::new("micro");
     f.init();
     for k in 0..100 {
@@ -362,7 +360,7 @@ fn in_range(name: &str, x: f64, min: f64, max: f64) -> bool {
 #[test]
 fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works() {
     let wall = Instant::now();
-    let (mut refused_set, mut refused_init, mut ran, mut discarded, mut no_steady) = (0, 0, 0, 0, 0);
+    let (mut refused_set, mut refused_init, mut ran, mut discarded, mut no_steady, mut cross) = (0, 0, 0, 0, 0, 0);
     let outs = outputs();
     for v in vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real) {
         let (min, max) = (v.min.unwrap(), v.max.unwrap());
@@ -408,8 +406,15 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
                 continue;
             }
             if s != Status::Ok {
-                // In range, but no steady towing state exists (or it cannot be computed).
                 assert_eq!(s, Status::Error);
+                if m.contains(v.name) && m.contains("allowed") {
+                    // In its own range, but against another parameter's value (a weight in
+                    // water above the weight in air).
+                    cross += 1;
+                    println!("  {} = {x}: in range, refused against another parameter: {m}", v.name);
+                    continue;
+                }
+                // In range, but no steady towing state exists (or it cannot be computed).
                 assert!(m.contains("no steady towing state"), "{} = {x}: {m}", v.name);
                 no_steady += 1;
                 println!("  {} = {x}: in range, initialization refused: {m}", v.name);
@@ -438,7 +443,7 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
         }
     }
     println!(
-        "Real parameters x 13 values: {refused_set} refused at fmi2SetReal (non-finite), {refused_init} refused at fmi2ExitInitializationMode (out of range), {no_steady} in range without a steady state, {ran} ran 1 s, {discarded} accepted then discarded a step ({:.1} s)",
+        "Real parameters x 13 values: {refused_set} refused at fmi2SetReal (non-finite), {refused_init} refused at fmi2ExitInitializationMode (out of range), {cross} in range but refused against another parameter, {no_steady} in range without a steady state, {ran} ran 1 s, {discarded} accepted then discarded a step ({:.1} s)",
         wall.elapsed().as_secs_f64()
     );
 }
@@ -518,7 +523,7 @@ fn largest_allowed_mesh_works_or_is_refused_cleanly() {
 /// One of 8 different runs: instance `i` has its own body mass and manoeuvre.
 fn thread_run(i: usize) -> Vec<u64> {
     let f = Fmu::new(&format!("run{i}"));
-    let mass = 3000.0 + 700.0 * i as f64;
+    let mass = 5000.0 + 700.0 * i as f64;
     assert_eq!(f.init_with(&[(vars::BODY_MASS, mass)], &[(vars::CABLE_SEGMENTS, 40 + 5 * i as i32)], [V0, 0.0, 0.0]), Status::Ok);
     let outs = outputs();
     let om = 2.0 * std::f64::consts::PI / (6.0 + i as f64);

@@ -14,6 +14,14 @@ pub enum FailureKind {
         /// The configured minimum [N].
         min_tension: f64,
     },
+    /// The line is going slack at the body: the body solve lost convergence while the
+    /// tension fell toward zero (where the characteristic wave speed vanishes).
+    SlackOnset {
+        /// The tension the solve had reached [N].
+        tension: f64,
+        /// The tension at the start of the substep [N].
+        from: f64,
+    },
     /// A boundary Newton solve did not converge.
     NewtonDiverged {
         /// Which boundary: `"tow point"` or `"body"`.
@@ -51,7 +59,10 @@ pub enum FailureKind {
 impl FailureKind {
     /// Whether a shorter substep can cure it (Courant violation, an iteration that did not converge).
     pub fn is_retryable(&self) -> bool {
-        matches!(self, FailureKind::Courant { .. } | FailureKind::NewtonDiverged { .. } | FailureKind::CorrectorDiverged { .. })
+        matches!(
+            self,
+            FailureKind::Courant { .. } | FailureKind::NewtonDiverged { .. } | FailureKind::CorrectorDiverged { .. } | FailureKind::SlackOnset { .. }
+        )
     }
 }
 
@@ -72,6 +83,10 @@ impl fmt::Display for StepError {
             FailureKind::Slack { tension, min_tension } => write!(
                 f,
                 "slack cable: tension {tension:.6} N is below solver.minTension = {min_tension} N"
+            )?,
+            FailureKind::SlackOnset { tension, from } => write!(
+                f,
+                "slack cable: the tension at the body fell from {from:.1} N toward zero ({tension:.1} N when the body solve lost convergence)"
             )?,
             FailureKind::NewtonDiverged { boundary, residual } => {
                 write!(f, "the {boundary} Newton solve did not converge (residual {residual:.3e})")?

@@ -10,6 +10,8 @@ use std::fmt;
 
 /// One knot in m/s.
 pub const KNOT: f64 = 1852.0 / 3600.0;
+/// Standard gravity [m/s²], for the weight-in-water consistency checks.
+pub const G: f64 = 9.80665;
 /// One foot in m.
 pub const FOOT: f64 = 0.3048;
 
@@ -54,14 +56,14 @@ pub struct CableParams {
     /// Mass per unit length μ [kg/m]; default 4.241; allowed (0, 1e4].
     pub mass_per_length: f64,
     /// Weight in water per unit length W_t [N/m] (weight − buoyancy, acts along −Y);
-    /// default 24.81; allowed [0, 1e5].
+    /// default 24.81; allowed [0, 1e5] and at most μ·g (buoyancy is not negative).
     pub weight_per_length: f64,
     /// Reference width w of the normal drag [m] (fairing chord, or diameter of a bare cable);
-    /// default 0.1143; allowed [0, 10].
+    /// default 0.1143; allowed [0, 1].
     pub normal_drag_width: f64,
-    /// Normal (cross-flow) drag coefficient C_n [-]; default 0.10; allowed [0, 10].
+    /// Normal (cross-flow) drag coefficient C_n [-]; default 0.10; allowed [0, 2].
     pub normal_drag_coefficient: f64,
-    /// Fairing lift coefficient C_L [-]; default 0; allowed [-10, 10]. A positive value gives a
+    /// Fairing lift coefficient C_L [-]; default 0; allowed [-0.5, 0.5]. A positive value gives a
     /// force ½ρ·w·C_L·|v_n|·(e_y × v_n) per unit length, v_n the normal velocity relative to the water.
     pub normal_lift_coefficient: f64,
     /// Wetted perimeter P of the tangential friction [m]; default 0.240; allowed [0, 10].
@@ -73,11 +75,12 @@ pub struct CableParams {
 /// The towed body (a point at the tow point: the cable is attached at its centre of mass).
 #[derive(Clone, Debug, PartialEq)]
 pub struct BodyParams {
-    /// Body mass M_B [kg]; default 4082; allowed (0, 1e8].
+    /// Body mass M_B [kg]; default 4082; allowed (0, 1e5].
     pub mass: f64,
-    /// Added mass m_a [kg], isotropic; default 0; allowed [0, 1e8].
+    /// Added mass m_a [kg], isotropic; default 0; allowed [0, 1e5].
     pub added_mass: f64,
-    /// Weight in water W_B [N] (weight − buoyancy, acts along −Y); default 35 590; allowed [0, 1e9].
+    /// Weight in water W_B [N] (weight − buoyancy, acts along −Y); default 35 590; allowed
+    /// [0, 1e9] and at most M_B·g (buoyancy is not negative).
     pub weight_in_water: f64,
     /// Reference area A_B of drag and lift [m²]; default 3.716; allowed [0, 1e4].
     pub reference_area: f64,
@@ -180,7 +183,7 @@ pub struct ParamError {
     /// The rejected value, formatted.
     pub value: String,
     /// The allowed range, e.g. `(0, 20000] m`.
-    pub allowed: &'static str,
+    pub allowed: String,
 }
 
 impl fmt::Display for ParamError {
@@ -209,7 +212,7 @@ fn check(name: &'static str, value: f64, range: Range, allowed: &'static str) ->
     if ok {
         Ok(())
     } else {
-        Err(ParamError { name, value: format!("{value}"), allowed })
+        Err(ParamError { name, value: format!("{value:?}"), allowed: allowed.to_string() })
     }
 }
 
@@ -231,23 +234,38 @@ impl Params {
             return Err(ParamError {
                 name: "cable.segments",
                 value: c.segments.to_string(),
-                allowed: "[2, 100000] (integer)",
+                allowed: "[2, 100000] (integer)".to_string(),
             });
         }
         check("cable.massPerLength", c.mass_per_length, OpenClosed(0.0, 1e4), "(0, 1e4] kg/m")?;
         check("cable.weightPerLength", c.weight_per_length, Closed(0.0, 1e5), "[0, 1e5] N/m")?;
-        check("cable.normalDragWidth", c.normal_drag_width, Closed(0.0, 10.0), "[0, 10] m")?;
-        check("cable.normalDragCoefficient", c.normal_drag_coefficient, Closed(0.0, 10.0), "[0, 10]")?;
-        check("cable.normalLiftCoefficient", c.normal_lift_coefficient, Closed(-10.0, 10.0), "[-10, 10]")?;
+        check("cable.normalDragWidth", c.normal_drag_width, Closed(0.0, 1.0), "[0, 1] m")?;
+        check("cable.normalDragCoefficient", c.normal_drag_coefficient, Closed(0.0, 2.0), "[0, 2]")?;
+        check("cable.normalLiftCoefficient", c.normal_lift_coefficient, Closed(-0.5, 0.5), "[-0.5, 0.5]")?;
         check("cable.tangentialDragPerimeter", c.tangential_drag_perimeter, Closed(0.0, 10.0), "[0, 10] m")?;
         check("cable.tangentialDragCoefficient", c.tangential_drag_coefficient, Closed(0.0, 1.0), "[0, 1]")?;
         let b = &self.body;
-        check("body.mass", b.mass, OpenClosed(0.0, 1e8), "(0, 1e8] kg")?;
-        check("body.addedMass", b.added_mass, Closed(0.0, 1e8), "[0, 1e8] kg")?;
+        check("body.mass", b.mass, OpenClosed(0.0, 1e5), "(0, 1e5] kg")?;
+        check("body.addedMass", b.added_mass, Closed(0.0, 1e5), "[0, 1e5] kg")?;
         check("body.weightInWater", b.weight_in_water, Closed(0.0, 1e9), "[0, 1e9] N")?;
         check("body.referenceArea", b.reference_area, Closed(0.0, 1e4), "[0, 1e4] m2")?;
         check("body.dragCoefficient", b.drag_coefficient, Closed(0.0, 100.0), "[0, 100]")?;
         check("body.liftCoefficient", b.lift_coefficient, Closed(0.0, 100.0), "[0, 100]")?;
+        // Weights in water cannot exceed the weights in air (buoyancy is not negative).
+        if c.weight_per_length > c.mass_per_length * G {
+            return Err(ParamError {
+                name: "cable.weightPerLength",
+                value: format!("{:?}", c.weight_per_length),
+                allowed: format!("[0, cable.massPerLength × g = {:.6}] N/m (weight in water ≤ weight)", c.mass_per_length * G),
+            });
+        }
+        if b.weight_in_water > b.mass * G {
+            return Err(ParamError {
+                name: "body.weightInWater",
+                value: format!("{:?}", b.weight_in_water),
+                allowed: format!("[0, body.mass × g = {:.6}] N (weight in water ≤ weight)", b.mass * G),
+            });
+        }
         let w = &self.water;
         check("water.density", w.density, OpenClosed(0.0, 1e4), "(0, 1e4] kg/m3")?;
         const CURRENT: [&str; 3] = ["water.current.x", "water.current.y", "water.current.z"];
@@ -316,15 +334,15 @@ mod tests {
         let cases: &[(&str, Setter, &[f64])] = &[
             ("cable.length", |p, v| p.cable.length = v, &[0.0, -1.0, f64::NAN, f64::INFINITY, 1e9]),
             ("cable.massPerLength", |p, v| p.cable.mass_per_length = v, &[0.0, -4.0, f64::NAN]),
-            ("cable.weightPerLength", |p, v| p.cable.weight_per_length = v, &[-1.0, f64::NEG_INFINITY]),
+            ("cable.weightPerLength", |p, v| p.cable.weight_per_length = v, &[-1.0, f64::NEG_INFINITY, 4.241 * 9.80665 * 1.0001]),
             ("cable.normalDragWidth", |p, v| p.cable.normal_drag_width = v, &[-0.1, f64::NAN]),
             ("cable.normalDragCoefficient", |p, v| p.cable.normal_drag_coefficient = v, &[-0.1]),
-            ("cable.normalLiftCoefficient", |p, v| p.cable.normal_lift_coefficient = v, &[f64::NAN, 11.0]),
+            ("cable.normalLiftCoefficient", |p, v| p.cable.normal_lift_coefficient = v, &[f64::NAN, 0.6, -0.6]),
             ("cable.tangentialDragPerimeter", |p, v| p.cable.tangential_drag_perimeter = v, &[-1.0]),
             ("cable.tangentialDragCoefficient", |p, v| p.cable.tangential_drag_coefficient = v, &[-1e-3]),
-            ("body.mass", |p, v| p.body.mass = v, &[0.0, -1.0, f64::NAN]),
+            ("body.mass", |p, v| p.body.mass = v, &[0.0, -1.0, f64::NAN, 1.1e5]),
             ("body.addedMass", |p, v| p.body.added_mass = v, &[-1.0]),
-            ("body.weightInWater", |p, v| p.body.weight_in_water = v, &[-1.0, f64::INFINITY]),
+            ("body.weightInWater", |p, v| p.body.weight_in_water = v, &[-1.0, f64::INFINITY, 4082.0 * 9.80665 * 1.0001]),
             ("body.referenceArea", |p, v| p.body.reference_area = v, &[-1.0]),
             ("body.dragCoefficient", |p, v| p.body.drag_coefficient = v, &[-0.01]),
             ("body.liftCoefficient", |p, v| p.body.lift_coefficient = v, &[-0.01]),

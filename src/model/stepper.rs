@@ -723,57 +723,75 @@ impl Stepper {
         let one = FirstNode::new([nw.u[1], nw.v[1], nw.w[1], nw.phi[1], nw.theta[1]]);
         let hist = Vector3::from(self.hist[0]);
         let cur = Vector3::from(d.current);
-        let mut z = Vector6::new(nw.u[0], nw.v[0], nw.w[0], nw.phi[0], nw.theta[0], nw.t[0]);
-        let inv_f = 1.0 / d.f_ref;
+        let t0_start = nw.t[0];
+        // The sixth unknown is the signed wave speed q (T₀ = μ q|q|), not T₀: the β
+        // relations are then linear in it and the body equations quadratic, where in T₀ the
+        // square root of c = √(T/μ) makes large tension changes (a heavy body following
+        // the ship) badly nonlinear for Newton.
+        let to_t = |q: f64| d.mu * q * q.abs();
+        let mut z = Vector6::new(nw.u[0], nw.v[0], nw.w[0], nw.phi[0], nw.theta[0], (t0_start.max(0.0) * d.inv_mu).sqrt());
+        // Force scale of the body rows: the largest term, so that the tolerance is relative
+        // (the inertia term M·D_t u grows as 1/Δt: 6e10 N at Δt = 1e-6 s).
+        let v_old = self.old_vel[0];
+        let speed = (v_old[0] * v_old[0] + v_old[1] * v_old[1] + v_old[2] * v_old[2]).sqrt();
+        let inv_f = 1.0 / d.f_ref.max(t0_start.abs()).max(d.m_body * bdf.a0 * (speed + 1.0));
         let mut iterations = 0;
         let mut converged = false;
         let mut res_norm = f64::NAN;
-        let mut b = self.beta_at_body(d, s, dt, mode, z[5]);
         // Drag terms at the body implicit in U₀, W₀ (see the interior update).
         let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_coef.hu[0], 0.5 * dt * self.new_coef.lw[0]) } else { (0.0, 0.0) };
         let (u_in, w_in) = (z[0], z[2]);
-        let residual = |b: &Char, z: &Vector6<f64>| {
-            let (mut r, mut jac) = body_residual(d, b, &one, &hist, &cur, bdf.a0, dt, inv_f, z);
-            r[0] += sig * (z[0] - u_in);
-            r[1] += tau * (z[2] - w_in);
-            jac[(0, 0)] += sig;
-            jac[(1, 2)] += tau;
-            (r, jac)
+        // Residual and Jacobian in (U₀, V₀, W₀, φ₀, θ₀, q).
+        let residual = |zq: &Vector6<f64>, with_jacobian: bool| {
+            let mut zt = *zq;
+            zt[5] = to_t(zq[5]);
+            let b = self.beta_at_body(d, s, dt, mode, zt[5]);
+            let (mut r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &zt);
+            r[0] += sig * (zt[0] - u_in);
+            r[1] += tau * (zt[2] - w_in);
+            if with_jacobian {
+                jac[(0, 0)] += sig;
+                jac[(1, 2)] += tau;
+                // Column 5 in q: the body rows scale by dT/dq = 2μ|q|; the β rows depend on
+                // q through the wave speed at the body (finite difference).
+                let dtdq = 2.0 * d.mu * zq[5].abs();
+                for k in 0..6 {
+                    jac[(k, 5)] *= dtdq;
+                }
+                let dq = 1e-7 * zq[5].abs().max(1e-3);
+                let b2 = self.beta_at_body(d, s, dt, mode, to_t(zq[5] + dq));
+                let (r0, r1) = beta_rows(&b, &zt, dt);
+                let (r0p, r1p) = beta_rows(&b2, &zt, dt);
+                jac[(0, 5)] += (r0p - r0) / dq;
+                jac[(1, 5)] += (r1p - r1) / dq;
+            }
+            (r, jac, b)
         };
+        let mut b = self.beta[0];
         for _ in 0..MAX_NEWTON {
             iterations += 1;
-            let (r, mut jac) = residual(&b, &z);
-            // The β rows depend on T₀ through the wave speed at the body.
-            let dt0 = 1e-7 * z[5].abs().max(1.0);
-            let b2 = self.beta_at_body(d, s, dt, mode, z[5] + dt0);
-            let (r0, r1) = beta_rows(&b, &z, dt);
-            let (r0p, r1p) = beta_rows(&b2, &z, dt);
-            jac[(0, 5)] += (r0p - r0) / dt0;
-            jac[(1, 5)] += (r1p - r1) / dt0;
+            let (r, jac, bz) = residual(&z, true);
+            b = bz;
             res_norm = r.amax();
-            let Some(mut dz) = jac.lu().solve(&r) else {
-                break;
-            };
             if res_norm < 1e-12 {
                 converged = true;
                 break;
             }
-            // Turn the angles by at most 0.3 rad per iteration, then backtrack until the
-            // residual decreases: a plain Newton step from a poor iterate can diverge. T₀ may
-            // go negative: the slack check after the solve reports that.
+            let Some(mut dz) = jac.lu().solve(&r) else {
+                break;
+            };
+            // Turn the angles by at most 0.3 rad per iteration, then backtrack on the merit
+            // ½|r|² (the Newton direction is a descent direction for it, not for max|r|).
             let limit = (dz[3].abs().max(dz[4].abs()) / 0.3).max(1.0);
             dz /= limit;
             let mut lambda = 1.0;
             let mut trial = z - dz;
             // Near the root the full step is taken without checking.
             let checks = if res_norm < 1e-6 { 0 } else { 12 };
+            let merit = r.norm_squared();
             for _ in 0..checks {
-                if trial.iter().all(|x| x.is_finite()) {
-                    let bt = self.beta_at_body(d, s, dt, mode, trial[5]);
-                    let (rt, _) = residual(&bt, &trial);
-                    if rt.amax() < res_norm * (1.0 - 1e-4 * lambda) {
-                        break;
-                    }
+                if trial.iter().all(|x| x.is_finite()) && residual(&trial, false).0.norm_squared() <= merit * (1.0 - 2e-4 * lambda) {
+                    break;
                 }
                 lambda *= 0.5;
                 trial = z - dz * lambda;
@@ -783,18 +801,21 @@ impl Stepper {
             if !z.iter().all(|x| x.is_finite()) {
                 break;
             }
-            b = self.beta_at_body(d, s, dt, mode, z[5]);
-            let small = (0..6).all(|k| {
-                let scale = if k == 5 { z[5].abs().max(1.0) } else { 1.0 + z[k].abs() };
-                dz[k].abs() <= 1e-12 * scale
-            });
+            let small = (0..6).all(|k| dz[k].abs() <= 1e-12 * (1.0 + z[k].abs()));
             if small && lambda == 1.0 {
+                b = residual(&z, false).2;
                 converged = true;
                 break;
             }
         }
         self.body_newton_iterations += iterations;
+        let t0 = to_t(z[5]);
         if !converged {
+            // T₀ → 0 is the slack singularity of the characteristics (c → 0): a solve that
+            // fails while driving the tension toward zero is the line going slack.
+            if t0.is_finite() && t0 < (0.1 * t0_start).max(10.0 * d.min_tension) {
+                return Err(err(FailureKind::SlackOnset { tension: t0, from: t0_start }, Some(0), t_new));
+            }
             return Err(err(FailureKind::NewtonDiverged { boundary: "body", residual: res_norm }, Some(0), t_new));
         }
         self.beta[0] = b;
@@ -804,7 +825,7 @@ impl Stepper {
         nw.w[0] = z[2];
         nw.phi[0] = z[3];
         nw.theta[0] = z[4];
-        nw.t[0] = z[5];
+        nw.t[0] = t0;
         Ok(())
     }
 
