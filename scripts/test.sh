@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Runs every test: the Rust unit and integration tests (physics and the C ABI in-process),
 # then the Python tests that drive the built fmu/TowedSystem.fmu as a user would.
-# Installs what it needs: Rust crates via cargo, a Python virtual environment in .venv/
-# (reused when present), and Debian's libtbb12 for ecospy when it is missing.
+# Installs what it needs: Rust crates via cargo, valgrind (Debian) for the memcheck run, a
+# Python virtual environment in .venv/ (reused when present), and Debian's libtbb12 for ecospy.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -11,6 +11,9 @@ cargo build --release
 
 echo "== cargo test --release"
 cargo test --release
+
+echo "== valgrind memcheck of the C-ABI tests (installs valgrind when missing)"
+./scripts/valgrind.sh
 
 echo "== Python environment (.venv)"
 req=tests/python/requirements.txt
