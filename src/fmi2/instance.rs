@@ -842,6 +842,42 @@ fn output(o: &Outputs, vr: u32) -> Option<f64> {
 
 #[cfg(test)]
 mod tests {
+
+    /// The XML's min/max of every Real parameter and the core's validation ranges cannot
+    /// drift apart: the XML max is accepted (unless another parameter's value limits it), a
+    /// value just beyond is refused under that name, and likewise at the min (which the core
+    /// may treat as an open bound: "(" in its allowed range).
+    #[test]
+    fn xml_ranges_match_the_core_validation() {
+        let mut checked = 0;
+        for v in vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real) {
+            let at = |x: f64| {
+                let mut p = Params::default();
+                set_param_value(&mut p, v.vr, x).expect(v.name);
+                p.validate()
+            };
+            if let Some(max) = v.max {
+                match at(max) {
+                    Ok(()) => {}
+                    Err(e) => assert!(e.name == v.name && e.allowed.contains('×'), "{} at its XML max {max}: {e}", v.name),
+                }
+                let beyond = max + max.abs() * 1e-6 + 1e-9;
+                assert_eq!(at(beyond).map_err(|e| e.name), Err(v.name), "{} = {beyond} beyond the XML max", v.name);
+                checked += 1;
+            }
+            if let Some(min) = v.min {
+                match at(min) {
+                    Ok(()) => {}
+                    Err(e) => assert!(e.name == v.name && e.allowed.starts_with('('), "{} at its XML min {min}: {e}", v.name),
+                }
+                let below = min - min.abs() * 1e-6 - 1e-9;
+                assert_eq!(at(below).map_err(|e| e.name), Err(v.name), "{} = {below} below the XML min", v.name);
+                checked += 1;
+            }
+        }
+        assert!(checked >= 40, "{checked} bounds checked");
+    }
+
     use super::*;
 
     #[test]
