@@ -493,10 +493,11 @@ fn largest_allowed_mesh_works_or_is_refused_cleanly() {
     if s == Status::Ok {
         assert!(f.get(&outputs()).iter().all(|x| x.is_finite()));
         let n = f.count();
-        match f.step(0.0, 0.002) {
+        // The substep at this mesh is about 1e-5 s: two of them (a longer step takes minutes).
+        match f.step(0.0, 2e-5) {
             Status::Ok => {
                 assert!(f.get(&outputs()).iter().all(|x| x.is_finite()));
-                outcome = "initialized, 0.002-s step OK".into();
+                outcome = "initialized, 2e-5-s step OK".into();
             }
             Status::Discard => {
                 assert!(f.count() > n);
