@@ -1217,14 +1217,14 @@ LIMITS_TEXT = """\
   happens when the tow point accelerates downward faster than the body can sink (W_B/M = 8.7 m/s²
   without drag), e.g. the plunge runs above. Near slack the results are not trustworthy even before
   the refusal: snap loads are outside the model (no axial elasticity).
-* **Short, violent heave: a numerical limit, not a physical one (discrepancy).** With the paper's
-  10-ft heave at a 2.5-s period (19 m/s²) the runs are refused with "the body Newton solve did not
-  converge" while the smallest tension on the line is still several kN (6–30 kN, i.e. far from
-  slack); whether a run survives depends on the scheme and on the communication step (see the table:
-  the Paper scheme fails within the first periods; SecondOrder may pass at one communication step and
-  fail at another). The body's equations are then the weak point of the stepper, not the physics: a
-  run that fails this way says nothing about whether the real line would stay taut. At ≥ 3 s every
-  run completed.
+* **Short, violent heave.** With the paper's 10-ft heave the runs complete down to a 2.5-s period
+  (19 m/s² of tow-point acceleration, more than the body's free sinking 8.7 m/s²: drag and the line's
+  own inertia keep it taut; the smallest tension falls to a few kN). At 2 s (30 m/s²) the line goes
+  slack at the body and the step is refused as slack. At 1.5 s (53 m/s²) the body solve fails just
+  before the tension reaches zero (smallest tension a few hundred N) and the refusal is reported as a
+  Newton failure: the line is going slack there too. (An earlier build refused the 2.5-s case with a
+  Newton failure at several kN; solving the body equations in the wave speed instead of the tension
+  fixed that.)
 * **θ → ±90°.** The angle parametrisation (φ, θ) is singular when the tangent points along ±Z; the
   FMU refuses to initialise when |θ| > 85° (the light body towed sideways). Lateral towing with a
   heavy body is fine (θ_L ≈ 63° for the default body).
