@@ -3,6 +3,7 @@ recorded, building the ship FMU and capturing native log output."""
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import ctypes
 import os
@@ -123,3 +124,20 @@ def capture_native_output():
                 os.close(fd)
             tmp.seek(0)
             result.text = tmp.read().decode(errors="replace")
+
+
+def cli(run, doc, argv=None):
+    """The command line of the run_*.py masters: --stop, --step, --two-way, --tow-fmu; runs
+    `run(tow_fmu, stop_time=, step=, two_way=)` and prints the final body position and
+    tension with their range over the last 10 s."""
+    ap = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--stop", type=float, default=STOP_TIME)
+    ap.add_argument("--step", type=float, default=STEP)
+    ap.add_argument("--two-way", action="store_true")
+    ap.add_argument("--tow-fmu", default=str(TOW_FMU))
+    args = ap.parse_args(argv)
+    r = run(args.tow_fmu, stop_time=args.stop, step=args.step, two_way=args.two_way)
+    last = slice(-int(round(10.0 / args.step)), None)
+    for key in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
+        print(f"{key:20s} final {r[key][-1]: .6f}  last-10-s range [{r[key][last].min(): .6f}, {r[key][last].max(): .6f}]")
+    return r

@@ -13,7 +13,6 @@ Usage:  python run_fmpy.py [--stop 120] [--step 0.05] [--two-way]
 
 from __future__ import annotations
 
-import argparse
 import shutil
 import sys
 from pathlib import Path
@@ -173,16 +172,7 @@ def run_fmpy(
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--stop", type=float, default=common.STOP_TIME)
-    ap.add_argument("--step", type=float, default=common.STEP)
-    ap.add_argument("--two-way", action="store_true")
-    ap.add_argument("--tow-fmu", default=str(common.TOW_FMU))
-    args = ap.parse_args(argv)
-    r = run_fmpy(args.tow_fmu, stop_time=args.stop, step=args.step, two_way=args.two_way)
-    last = slice(-int(round(10.0 / args.step)), None)
-    for key in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
-        print(f"{key:20s} final {r[key][-1]: .6f}  last-10-s range [{r[key][last].min(): .6f}, {r[key][last].max(): .6f}]")
+    common.cli(run_fmpy, __doc__, argv)
 
 
 if __name__ == "__main__":

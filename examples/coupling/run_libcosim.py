@@ -15,7 +15,6 @@ Usage:  python run_libcosim.py [--stop 120] [--step 0.05] [--two-way]
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import xml.etree.ElementTree as ET
@@ -145,15 +144,7 @@ def run_libcosim(
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--stop", type=float, default=common.STOP_TIME)
-    ap.add_argument("--step", type=float, default=common.STEP)
-    ap.add_argument("--two-way", action="store_true")
-    ap.add_argument("--tow-fmu", default=str(common.TOW_FMU))
-    args = ap.parse_args(argv)
-    r = run_libcosim(args.tow_fmu, stop_time=args.stop, step=args.step, two_way=args.two_way)
-    for key in ("body.position.x", "body.position.y", "body.position.z", "towPoint.tension"):
-        print(f"{key:20s} final {r[key][-1]: .6f}")
+    common.cli(run_libcosim, __doc__, argv)
 
 
 if __name__ == "__main__":
