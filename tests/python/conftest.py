@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 from pathlib import Path
 
@@ -51,3 +52,19 @@ def core_reference(tmp_path_factory):
         return {n: data[:, i] for i, n in enumerate(names)}
 
     return run
+
+
+@pytest.fixture(scope="session")
+def md(towed_fmu):
+    """The FMU's parsed model description."""
+    from fmpy import read_model_description
+    return read_model_description(str(towed_fmu))
+
+
+@pytest.fixture(scope="session")
+def unzipped(towed_fmu, tmp_path_factory):
+    """The FMU extracted into a folder whose path has a space (the resource URI is then
+    percent-encoded, which the FMU must decode)."""
+    d = tmp_path_factory.mktemp("towed fmu with space")
+    shutil.unpack_archive(str(towed_fmu), str(d), "zip")
+    return d

@@ -35,18 +35,6 @@ def velocity(t):
 
 
 @pytest.fixture(scope="module")
-def md(towed_fmu):
-    return read_model_description(str(towed_fmu))
-
-
-@pytest.fixture(scope="module")
-def unzipped(towed_fmu, tmp_path_factory):
-    d = tmp_path_factory.mktemp("towed fmu with space")
-    shutil.unpack_archive(str(towed_fmu), str(d), "zip")
-    return d
-
-
-@pytest.fixture(scope="module")
 def vr(md):
     return {v.name: v.valueReference for v in md.modelVariables}
 

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -19,18 +18,6 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
 V0 = 10.2889
-
-
-@pytest.fixture(scope="module")
-def md(towed_fmu):
-    return read_model_description(str(towed_fmu))
-
-
-@pytest.fixture(scope="module")
-def unzipped(towed_fmu, tmp_path_factory):
-    d = tmp_path_factory.mktemp("robust")
-    shutil.unpack_archive(str(towed_fmu), str(d), "zip")
-    return d
 
 
 def make(md, unzipped, name="r", segments=None, v0=(V0, 0.0, 0.0)):
