@@ -225,8 +225,6 @@ pub struct Stepper {
     t_in: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
-    /// Newton iterations spent at the body in the last substep (diagnostics).
-    pub body_newton_iterations: u32,
 }
 
 /// Outcome of one successful substep.
@@ -254,7 +252,6 @@ impl Stepper {
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
             anderson: Anderson::new(nodes),
-            body_newton_iterations: 0,
         }
     }
 
@@ -735,7 +732,6 @@ impl Stepper {
         let v_old = self.old_vel[0];
         let speed = (v_old[0] * v_old[0] + v_old[1] * v_old[1] + v_old[2] * v_old[2]).sqrt();
         let inv_f = 1.0 / d.f_ref.max(t0_start.abs()).max(d.m_body * bdf.a0 * (speed + 1.0));
-        let mut iterations = 0;
         let mut converged = false;
         let mut res_norm = f64::NAN;
         // Drag terms at the body implicit in U₀, W₀ (see the interior update).
@@ -769,7 +765,6 @@ impl Stepper {
         };
         let mut b = self.beta[0];
         for _ in 0..MAX_NEWTON {
-            iterations += 1;
             let (r, jac, bz) = residual(&z, true);
             b = bz;
             res_norm = r.amax();
@@ -808,7 +803,6 @@ impl Stepper {
                 break;
             }
         }
-        self.body_newton_iterations += iterations;
         let t0 = to_t(z[5]);
         if !converged {
             // T₀ → 0 is the slack singularity of the characteristics (c → 0): a solve that
