@@ -620,7 +620,7 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
         counts[1] += 1;
     }
     // wrong versions, re-sealed so that only the version is wrong
-    for v in [0u32, 1, 3, 0x0100_0002, u32::MAX] {
+    for v in [0u32, 1, 2, 4, 0x0100_0003, u32::MAX] {
         let mut b = blob.clone();
         b[VERSION_AT..VERSION_AT + 4].copy_from_slice(&v.to_le_bytes());
         reseal(&mut b);

@@ -13,8 +13,9 @@ use super::instance::{param_value, set_param_value, Mode};
 use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
-/// Version of the serialized FMU state.
-pub const STATE_VERSION: u32 = 2;
+/// Version of the serialized FMU state (3: the core snapshot carries the tension iteration's
+/// memory).
+pub const STATE_VERSION: u32 = 3;
 
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq)]

@@ -5,6 +5,8 @@
 
 use nalgebra::Vector3;
 
+use super::fastmath::sin_cos;
+
 /// Sines and cosines of (φ, θ) at one point, computed once and shared.
 #[derive(Clone, Copy, Debug)]
 pub struct Trig {
@@ -22,9 +24,9 @@ impl Trig {
     /// Evaluates the four functions.
     #[inline]
     pub fn new(phi: f64, theta: f64) -> Trig {
-        let (sp, cp) = phi.sin_cos();
-        // A line in the towing plane keeps θ exactly 0: skip the library call there.
-        let (st, ct) = if theta == 0.0 { (theta, 1.0) } else { theta.sin_cos() };
+        let (sp, cp) = sin_cos(phi);
+        // A line in the towing plane keeps θ exactly 0: skip the evaluation there.
+        let (st, ct) = if theta == 0.0 { (theta, 1.0) } else { sin_cos(theta) };
         Trig { sp, cp, st, ct }
     }
     /// In-plane normal e_x.
@@ -41,6 +43,21 @@ impl Trig {
     #[inline]
     pub fn ez(&self) -> Vector3<f64> {
         Vector3::new(-self.st * self.cp, -self.st * self.sp, self.ct)
+    }
+    /// e_x as an array.
+    #[inline(always)]
+    pub fn ex_arr(&self) -> [f64; 3] {
+        [self.sp, -self.cp, 0.0]
+    }
+    /// e_y as an array.
+    #[inline(always)]
+    pub fn ey_arr(&self) -> [f64; 3] {
+        [self.ct * self.cp, self.ct * self.sp, self.st]
+    }
+    /// e_z as an array.
+    #[inline(always)]
+    pub fn ez_arr(&self) -> [f64; 3] {
+        [-self.st * self.cp, -self.st * self.sp, self.ct]
     }
     /// Local components (e_x·a, e_y·a, e_z·a) of a global vector.
     #[inline]

@@ -8,7 +8,9 @@
 //! - [`sim`]: [`Simulation`], the facade that owns parameters, state and stepper;
 //! - [`snapshot`]: copies of the dynamic state, and their versioned byte form.
 
+pub mod anderson;
 pub mod error;
+pub mod fastmath;
 pub mod frame;
 pub mod hydro;
 pub mod params;

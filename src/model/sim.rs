@@ -216,7 +216,6 @@ impl Simulation {
     /// Runs `n` substeps on the work copy.
     fn try_step(&mut self, h: f64, n: u64, v0: [f64; 3], v1: [f64; 3]) -> Result<StepReport, StepError> {
         self.work.copy_from(&self.state);
-        self.stepper.reset_history();
         let t0 = self.state.time;
         let dt = h / n as f64;
         let mut passes = 0u32;

@@ -6,12 +6,14 @@
 
 use std::fmt;
 
+use super::anderson::{AndersonMemory, DEPTH};
 use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, WaterParams};
 use super::state::State;
 
 const MAGIC: &[u8; 6] = b"TOWSYS";
 /// Version of the byte form written by [`Snapshot::to_bytes`].
-pub const FORMAT_VERSION: u32 = 1;
+/// (2: the tension iteration's memory, [`State::anderson`], is part of the state.)
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
@@ -87,7 +89,7 @@ impl Reader<'_> {
 impl Snapshot {
     /// The versioned byte form.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * 9 * 8 + 256));
+        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH) * 8 + 512));
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         let p = &self.params;
@@ -125,6 +127,14 @@ impl Snapshot {
         w.u(st.last_substeps as u64);
         w.u(st.last_corrector_passes as u64);
         w.f(st.min_tension);
+        let a = &st.anderson;
+        w.u(a.len as u64);
+        w.u(a.head as u64);
+        for row in &a.gram {
+            w.fs(row);
+        }
+        w.fs(&a.df);
+        w.fs(&a.dg);
         let sum = fnv1a(&w.0);
         w.u(sum);
         w.0
@@ -206,6 +216,22 @@ impl Snapshot {
         let last_substeps = u32::try_from(r.u()?).map_err(|_| SnapshotError("substep count".into()))?;
         let last_corrector_passes = u32::try_from(r.u()?).map_err(|_| SnapshotError("pass count".into()))?;
         let min_tension = r.f()?;
+        let len = r.u()?;
+        let head = r.u()?;
+        if len > DEPTH as u64 || head >= DEPTH as u64 {
+            return Err(SnapshotError(format!("iteration memory of {len} slots at slot {head} (at most {DEPTH})")));
+        }
+        let mut gram = [[0.0; DEPTH]; DEPTH];
+        for row in gram.iter_mut() {
+            for x in row.iter_mut() {
+                *x = r.f()?;
+            }
+        }
+        let mem_need = nodes.checked_mul(2 * DEPTH * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        if body.len().saturating_sub(r.pos) < mem_need {
+            return Err(SnapshotError("truncated".into()));
+        }
+        let anderson = AndersonMemory { df: r.fs(DEPTH * nodes)?, dg: r.fs(DEPTH * nodes)?, gram, len: len as usize, head: head as usize };
         if r.pos != body.len() {
             return Err(SnapshotError("trailing bytes".into()));
         }
@@ -226,6 +252,7 @@ impl Snapshot {
             last_substeps,
             last_corrector_passes,
             min_tension,
+            anderson,
         };
         let snap = Snapshot { params, state };
         snap.check()?;
@@ -238,7 +265,8 @@ impl Snapshot {
         let s = &self.state;
         let nodes = self.params.cable.segments + 1;
         let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
-        if lens.iter().any(|&l| l != nodes) {
+        let a = &s.anderson;
+        if lens.iter().any(|&l| l != nodes) || a.df.len() != DEPTH * nodes || a.dg.len() != a.df.len() || a.len > DEPTH || a.head >= DEPTH {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
         }
         let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
@@ -246,7 +274,8 @@ impl Snapshot {
             && s.tow_position.iter().chain(s.tow_velocity.iter()).all(|x| x.is_finite())
             && s.time.is_finite()
             && s.prev_dt.is_finite()
-            && s.prev_dt >= 0.0;
+            && s.prev_dt >= 0.0
+            && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite());
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
         }

@@ -1,5 +1,7 @@
 //! The dynamic state of the towed system: structure of arrays over the mesh nodes.
 
+use super::anderson::AndersonMemory;
+
 /// The complete dynamic state. Node i sits at arc length s_i = i·δh, i = 0 the body,
 /// i = N the tow point. Everything needed to continue a run bit for bit is in here.
 #[derive(Clone, Debug, PartialEq)]
@@ -32,6 +34,9 @@ pub struct State {
     pub last_corrector_passes: u32,
     /// Smallest tension on the line at the end of the last step [N].
     pub min_tension: f64,
+    /// The tension iteration's remembered differences (a model of its Jacobian), carried from
+    /// substep to substep: part of the state so that a restored snapshot continues bit for bit.
+    pub anderson: AndersonMemory,
 }
 
 impl State {
@@ -52,6 +57,7 @@ impl State {
             last_substeps: 0,
             last_corrector_passes: 0,
             min_tension: 0.0,
+            anderson: AndersonMemory::new(nodes),
         }
     }
 
@@ -71,6 +77,7 @@ impl State {
         self.last_substeps = other.last_substeps;
         self.last_corrector_passes = other.last_corrector_passes;
         self.min_tension = other.min_tension;
+        self.anderson.copy_from(&other.anderson);
     }
 
     /// Heap bytes held by the arrays.
@@ -78,6 +85,7 @@ impl State {
         let f = std::mem::size_of::<f64>();
         (self.u.capacity() + self.v.capacity() + self.w.capacity() + self.phi.capacity() + self.theta.capacity() + self.tension.capacity()) * f
             + self.prev_velocity.capacity() * 3 * f
+            + self.anderson.heap_bytes()
     }
 
     /// Number of mesh nodes (segments + 1).
