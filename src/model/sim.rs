@@ -274,12 +274,18 @@ impl Simulation {
         out
     }
 
-    /// Position [m] of the point at arc length `s` (clamped to [0, L]) from the body.
-    pub fn position_at(&self, s: f64, nodes: &[[f64; 3]]) -> [f64; 3] {
+    /// The cell i and the fraction of it at arc length `s` (clamped to [0, L]).
+    fn cell_at(&self, s: f64) -> (usize, f64) {
         let n = self.derived.n;
         let x = (s / self.derived.h).clamp(0.0, n as f64);
         let i = (x.floor() as usize).min(n - 1);
-        let frac = x - i as f64;
+        (i, x - i as f64)
+    }
+
+    /// Position [m] of the point at arc length `s` (clamped to [0, L]) from the body, given
+    /// the node positions.
+    pub fn position_at(&self, s: f64, nodes: &[[f64; 3]]) -> [f64; 3] {
+        let (i, frac) = self.cell_at(s);
         if frac <= 0.0 {
             return nodes[i];
         }
@@ -312,23 +318,36 @@ impl Simulation {
         (kin, pot)
     }
 
-    /// All outputs at the current time.
+    /// All outputs at the current time. Called after every step by the FMU: the positions
+    /// are reconstructed downward from the tow point as in [`Simulation::node_positions`]
+    /// (the same operations, so the same bits), filling the stations on the way, without
+    /// allocating.
     pub fn outputs(&self) -> Outputs {
         let s = &self.state;
         let n = self.derived.n;
-        let nodes = self.node_positions();
         let top = Trig::new(s.phi[n], s.theta[n]).ey();
         let tl = s.tension[n];
-        let body = nodes[0];
         let tp = s.tow_position;
         let mut stations = [[0.0; 3]; STATIONS];
-        for (k, st) in stations.iter_mut().enumerate() {
-            *st = if k == STATIONS - 1 {
-                tp
-            } else {
-                self.position_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64, &nodes)
-            };
+        stations[STATIONS - 1] = tp;
+        let locate = |k: usize| self.cell_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64);
+        let mut next = STATIONS - 1; // stations below this one are still to fill
+        let mut r = tp;
+        for i in (0..n).rev() {
+            let d = self.cell_chord(i, 1.0);
+            r = [r[0] - d[0], r[1] - d[1], r[2] - d[2]];
+            while next > 0 && locate(next - 1).0 == i {
+                let frac = locate(next - 1).1;
+                stations[next - 1] = if frac <= 0.0 {
+                    r
+                } else {
+                    let c = self.cell_chord(i, frac);
+                    [r[0] + c[0], r[1] + c[1], r[2] + c[2]]
+                };
+                next -= 1;
+            }
         }
+        let body = r;
         Outputs {
             time: s.time,
             tow_tension: tl,
@@ -369,5 +388,33 @@ impl Simulation {
     pub fn restore(&mut self, snap: &super::Snapshot) -> Result<(), super::SnapshotError> {
         *self = Simulation::from_snapshot(snap)?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The allocation-free reconstruction in `outputs` gives exactly the positions of
+    /// `node_positions` and `position_at`, on a 3-D line in motion and on a mesh whose
+    /// stations fall inside cells (7 segments).
+    #[test]
+    fn outputs_positions_equal_the_node_reconstruction() {
+        for segments in [80, 7] {
+            let mut p = Params::default();
+            p.cable.segments = segments;
+            let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
+            for k in 0..20 {
+                let t = k as f64 * 0.1;
+                sim.step(0.1, [10.0, 0.3 * t.sin(), 0.5 * t.cos()], [10.0, 0.3 * (t + 0.1).sin(), 0.5 * (t + 0.1).cos()]).unwrap();
+            }
+            let o = sim.outputs();
+            let nodes = sim.node_positions();
+            assert_eq!(o.body_position, nodes[0]);
+            for (k, st) in o.stations.iter().enumerate() {
+                let want = if k == STATIONS - 1 { sim.state().tow_position } else { sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes) };
+                assert_eq!(*st, want, "station {k} of {segments} segments");
+            }
+        }
     }
 }
