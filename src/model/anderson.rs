@@ -12,7 +12,7 @@
 //! saves the passes that rebuilding the model at every communication step would cost.
 
 /// Differences remembered.
-pub const DEPTH: usize = 5;
+pub const DEPTH: usize = 3;
 
 /// The remembered differences ΔF, ΔG and their Gram matrix ΔFᵀΔF.
 #[derive(Clone, Debug, PartialEq)]
