@@ -4,6 +4,11 @@
 //! scaling with the number of segments, and the memory of an instance. Run:
 //! `cargo run --release --bin towed-bench` (`-- --quick` for a smoke run). Wall times are
 //! medians of several runs; the machine's other load shows in them, so compare ratios.
+//!
+//! `towed-bench --profile SCHEME COMM SECONDS` runs only the core on the default scenario
+//! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s) for a
+//! profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench --profile
+//! second-order 0.1 10`: instruction counts do not depend on the machine's load.
 
 use std::ffi::CString;
 use std::ptr::null;
@@ -86,8 +91,40 @@ fn instance_bytes(p: &Params) -> usize {
     sim.heap_bytes()
 }
 
+/// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
+fn profile(args: &[String]) {
+    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS";
+    let (Some(scheme), Some(comm), Some(duration)) = (args.first(), args.get(1).and_then(|x| x.parse::<f64>().ok()), args.get(2).and_then(|x| x.parse::<f64>().ok())) else {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    };
+    let mut p = Params::default();
+    match scheme.as_str() {
+        "second-order" => {}
+        "paper" => {
+            p.solver.scheme = Scheme::Paper;
+            p.solver.max_substep = 0.005;
+        }
+        _ => {
+            eprintln!("{usage}");
+            std::process::exit(2);
+        }
+    }
+    let m = run_once(&p, duration, comm);
+    println!(
+        "{scheme}: {} substeps, {:.3} corrector passes per substep, {:.1} ns per node per substep",
+        m.substeps,
+        m.passes as f64 / m.substeps as f64,
+        m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
+    );
+}
+
 fn main() {
-    let quick = std::env::args().any(|a| a == "--quick");
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--profile") {
+        return profile(&args[1..]);
+    }
+    let quick = args.iter().any(|a| a == "--quick");
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
     println!("TowedSystem core benchmark: paper experiment, {duration} s simulated, comm step 0.1 s, median of {repeats}");
     println!("{:<12} {:>9} {:>9} {:>10} {:>14} {:>12} {:>10}", "scheme", "segments", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime");
