@@ -282,6 +282,9 @@ pub struct Stepper {
     beta: Vec<Char>,
     /// Tension used for the wave speed in the current pass (the iterate x).
     t_in: Vec<f64>,
+    /// Coefficients of the V recursion V_i = va_i V_{i+1} + vb_i.
+    va: Vec<f64>,
+    vb: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
 }
@@ -309,6 +312,8 @@ impl Stepper {
             alpha: vec![Char::default(); nodes],
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
+            va: vec![0.0; nodes],
+            vb: vec![0.0; nodes],
             anderson: Anderson::new(nodes),
         }
     }
@@ -330,6 +335,8 @@ impl Stepper {
             + level(&self.new)
             + (self.alpha.capacity() + self.beta.capacity()) * std::mem::size_of::<Char>()
             + v(&self.t_in)
+            + v(&self.va)
+            + v(&self.vb)
             + a.heap_bytes()
     }
 
@@ -443,23 +450,28 @@ impl Stepper {
         // trapezoid rule of ∂_sV = Wθ_s − U cos θ φ_s to O(δh²), and, unlike the trapezoid,
         // exact for a rigidly translating line, so the steady tow is a fixed point. m need not
         // be normalised: it appears once in every term.
+        // Written as V_i = a_i V_{i+1} + b_i: the coefficients are independent from node to
+        // node, the recursion itself is one multiply-add per node.
         {
             let tr = &self.new_trig;
             let (sp, cp, st, ct) = (&tr.sp[..=n], &tr.cp[..=n], &tr.st[..=n], &tr.ct[..=n]);
             let nw = &mut self.new;
             let (nu, nv, nwv) = (&nw.u[..=n], &mut nw.v[..=n], &nw.w[..=n]);
-            let mut tj = Trig { sp: sp[n], cp: cp[n], st: st[n], ct: ct[n] };
-            let mut uj = tj.to_global([nu[n], nv[n], nwv[n]]);
-            for i in (1..n).rev() {
+            let (va, vb) = (&mut self.va[..=n], &mut self.vb[..=n]);
+            for i in 1..n {
                 let ti = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
+                let tj = Trig { sp: sp[i + 1], cp: cp[i + 1], st: st[i + 1], ct: ct[i + 1] };
                 let (ei, ej) = (ti.ey_arr(), tj.ey_arr());
                 let mv = [ei[0] + ej[0], ei[1] + ej[1], ei[2] + ej[2]];
-                let (ex, ez) = (ti.ex_arr(), ti.ez_arr());
                 let dot = |a: [f64; 3]| mv[0] * a[0] + mv[1] * a[1] + mv[2] * a[2];
-                let v = (dot(uj) - nu[i] * dot(ex) - nwv[i] * dot(ez)) / dot(ei);
+                let inv = 1.0 / dot(ei);
+                va[i] = dot(ej) * inv;
+                vb[i] = (dot(tj.ex_arr()) * nu[i + 1] + dot(tj.ez_arr()) * nwv[i + 1] - dot(ti.ex_arr()) * nu[i] - dot(ti.ez_arr()) * nwv[i]) * inv;
+            }
+            let mut v = nv[n];
+            for i in (1..n).rev() {
+                v = va[i] * v + vb[i];
                 nv[i] = v;
-                uj = ti.to_global([nu[i], v, nwv[i]]);
-                tj = ti;
             }
         }
         // 4. body
@@ -1038,10 +1050,16 @@ fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMe
 /// `tau` about the iterate's `u_in`, `w_in`. Returns (φ, U, θ, W).
 #[inline(always)]
 fn solve_node(a: &Char, b: &Char, dt: f64, sig: f64, tau: f64, u_in: f64, w_in: f64) -> (f64, f64, f64, f64) {
-    let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) / (a.g - b.g);
-    let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * u_in) / (1.0 + sig);
-    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi) - (a.ll - b.ll) * dt) / (a.j - b.j);
-    let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) / (1.0 + tau);
+    // The four denominators from one division (divisions were a quarter of the run time).
+    let (dg, dj, ds, dtau) = (a.g - b.g, a.j - b.j, 1.0 + sig, 1.0 + tau);
+    let (p1, p2) = (dg * dj, ds * dtau);
+    let inv = 1.0 / (p1 * p2);
+    let (inv_g, inv_j) = (inv * p2 * dj, inv * p2 * dg);
+    let (inv_s, inv_t) = (inv * p1 * dtau, inv * p1 * ds);
+    let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) * inv_g;
+    let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * u_in) * inv_s;
+    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi) - (a.ll - b.ll) * dt) * inv_j;
+    let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) * inv_t;
     (phi, u, theta, w)
 }
 
