@@ -19,3 +19,19 @@ fn benchmark_quick_mode_prints_all_sections() {
     assert_eq!(text.matches("x real time").count(), 2, "{text}");
     assert!(text.contains("bytes per node"), "{text}");
 }
+
+#[test]
+fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
+    let bin = env!("CARGO_BIN_EXE_towed-bench");
+    for scheme in ["second-order", "paper"] {
+        let out = Command::new(bin).args(["--profile", scheme, "0.1", "1"]).output().expect("run towed-bench");
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(text.starts_with(scheme) && text.contains("substeps") && text.contains("ns per node per substep"), "{text}");
+    }
+    for bad in [&["--profile"][..], &["--profile", "rk4", "0.1", "1"], &["--profile", "paper", "x", "1"]] {
+        let out = Command::new(bin).args(bad).output().expect("run towed-bench");
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains("usage"), "{bad:?}");
+    }
+}
