@@ -285,3 +285,40 @@ impl Snapshot {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::Simulation;
+
+    /// The tension iteration's memory travels with the state: a snapshot taken mid-run
+    /// round-trips through bytes with it, and one whose memory is inconsistent is refused.
+    #[test]
+    fn iteration_memory_round_trips_and_inconsistent_memory_is_refused() {
+        let p = Params { cable: CableParams { segments: 12, ..Default::default() }, ..Default::default() };
+        let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
+        for k in 0..5 {
+            let t = k as f64 * 0.1;
+            sim.step(0.1, [10.0, (3.0 * t).sin(), 0.0], [10.0, (3.0 * (t + 0.1)).sin(), 0.0]).unwrap();
+        }
+        let snap = sim.snapshot();
+        assert!(snap.state.anderson.len > 0, "a dynamic run fills the memory");
+        let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
+        assert_eq!(back, snap);
+        for bad in [
+            |s: &mut State| s.anderson.len = DEPTH + 1,
+            |s: &mut State| s.anderson.head = DEPTH,
+            |s: &mut State| s.anderson.df.pop().map(|_| ()).unwrap_or(()),
+            |s: &mut State| s.anderson.dg[3] = f64::NAN,
+            |s: &mut State| s.anderson.gram[0][1] = f64::INFINITY,
+        ] {
+            let mut wrong = snap.clone();
+            bad(&mut wrong.state);
+            assert!(wrong.check().is_err());
+            // the byte form of an inconsistent memory is refused as well
+            if wrong.state.anderson.df.len() == DEPTH * wrong.state.nodes() {
+                assert!(Snapshot::from_bytes(&wrong.to_bytes()).is_err());
+            }
+        }
+    }
+}
