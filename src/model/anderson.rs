@@ -142,9 +142,10 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 mod tests {
     use super::*;
 
-    /// A linear map with one strongly negative eigenvalue, like the tension iteration:
-    /// plain repetition diverges, Anderson mixing converges, and a second problem with the
-    /// same Jacobian converges faster from the remembered differences.
+    /// A linear map with one strongly negative eigenvalue and the rest small, like the
+    /// tension iteration: plain repetition diverges, Anderson mixing converges, and a second
+    /// problem with the same Jacobian converges in fewer passes from the remembered
+    /// differences than from none.
     #[test]
     fn converges_where_repetition_diverges_and_memory_helps_the_next_problem() {
         let n = 12;
@@ -152,7 +153,7 @@ mod tests {
         let vv: f64 = v.iter().map(|x| x * x).sum();
         let map = |x: &[f64], b: f64| -> Vec<f64> {
             let p: f64 = x.iter().zip(&v).map(|(a, c)| a * c).sum::<f64>() / vv;
-            (0..n).map(|i| -5.0 * p * v[i] + 0.02 * x[(i + 1) % n] + b * (1.0 + i as f64)).collect()
+            (0..n).map(|i| -5.0 * p * v[i] + 0.005 * x[(i + 1) % n] + b * (1.0 + i as f64)).collect()
         };
         let solve = |mem: &mut AndersonMemory, b: f64| -> usize {
             let mut acc = Anderson::new(n);
@@ -174,8 +175,10 @@ mod tests {
         }
         assert!(x.iter().any(|a| a.abs() > 1e6));
         let mut mem = AndersonMemory::new(n);
-        let first = solve(&mut mem, 1.0);
-        let second = solve(&mut mem, 1.1);
-        assert!(second < first, "first {first} passes, second {second}");
+        solve(&mut mem, 1.0);
+        let with_memory = solve(&mut mem, 1.1);
+        let fresh = solve(&mut AndersonMemory::new(n), 1.1);
+        println!("{with_memory} passes with the memory of a similar problem, {fresh} without");
+        assert!(with_memory < fresh, "{with_memory} passes with the memory of a similar problem, {fresh} without");
     }
 }
