@@ -7,9 +7,12 @@
 //! `STEPS.csv` has a header line and one row per communication step:
 //! `t,h,v0x,v0y,v0z,v1x,v1y,v1z` — the communication point and step size [s] as the importer
 //! passes them (the step taken is [`communication_step`], as in the FMU), and the tow-point
-//! velocity [m/s] at the start and at the end of the step (the FMU ramps from the previous
-//! step's end velocity to a newly set input when no input derivatives are given). The steady state is computed for the first row's start velocity
-//! with the built-in parameters (optionally another scheme or mesh), starting at t = 0.
+//! velocity [m/s] at the start and at the end of the step. Without input derivatives the FMU
+//! ramps from the simulation's tow-point velocity at the end of the last step to the newly set
+//! input: a start velocity of `NaN` asks for exactly that (the end velocity of the last
+//! substep, v0 + 1·(v1 − v0), can differ from v1 in the last bit). The steady state is
+//! computed for the first row's start velocity with the built-in parameters (optionally
+//! another scheme or mesh), starting at t = 0.
 //!
 //! Prints CSV to stdout: a header with the FMU's variable names, then one row at t = 0 and
 //! one after each step, every number in Rust's shortest round-trip form. The columns are
@@ -93,12 +96,16 @@ fn run() -> Result<(), String> {
         steps.push(v);
     }
     let first = steps.first().ok_or("no steps")?;
+    if first[2].is_nan() {
+        return Err("the first row needs a start velocity (the steady state's)".into());
+    }
     let mut sim = Simulation::new(params, [first[2], first[3], first[4]]).map_err(|e| e.to_string())?;
     println!("{}", columns().join(","));
     print(&row(&sim.outputs()));
     for s in &steps {
         let h = communication_step(sim.time(), s[0], s[1]);
-        sim.step(h, [s[2], s[3], s[4]], [s[5], s[6], s[7]]).map_err(|e| e.to_string())?;
+        let v0 = if s[2].is_nan() { sim.state().tow_velocity } else { [s[2], s[3], s[4]] };
+        sim.step(h, v0, [s[5], s[6], s[7]]).map_err(|e| e.to_string())?;
         print(&row(&sim.outputs()));
     }
     Ok(())

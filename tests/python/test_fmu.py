@@ -132,8 +132,11 @@ def test_simulate_fmu_equals_the_core_library(towed_fmu, outputs, core_reference
                        output=outputs + ["solver.substeps"])
     assert len(res) == len(t)
     # Without input derivatives the FMU ramps the velocity from the end of the last step
-    # (at t = 0: the initial input) to the newly set value.
-    steps = [(t[k], t[k + 1] - t[k], *v[max(k - 1, 0)], *v[k]) for k in range(len(t) - 1)]
+    # (at t = 0: the initial input) to the newly set value; NaN tells the reference to start
+    # from its own end-of-step velocity, as the FMU does (it can differ from the last input
+    # in the last bit, which the tension iteration's stopping point can amplify to 1e-7).
+    nan = [float("nan")] * 3
+    steps = [(t[k], t[k + 1] - t[k], *(v[0] if k == 0 else nan), *v[k]) for k in range(len(t) - 1)]
     ref = core_reference(steps)
     assert np.allclose(res["time"], ref["time"], rtol=0, atol=1e-9)
     for name in outputs + ["solver.substeps"]:
