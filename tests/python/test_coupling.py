@@ -40,6 +40,15 @@ STOP = 120.0  # the importer comparison runs the full documented system
 STOP_TWO_WAY = 30.0  # the two-way runs are shortened (0.01 s steps)
 STEP = 0.05
 RTOL = 1e-9
+# The tension is the implicit constraint force, solved to a relative tolerance of 1e-7
+# (stepper::TENSION_TOL): inputs that differ by an ulp between importers (the ship FMU's
+# outputs at t + h in two time arithmetics) can move the iteration's stopping point, so the
+# tension agrees to the solver tolerance, not to rounding. Ten times that is asked.
+RTOL_TENSION = 1e-6
+
+
+def _rtol(quantity):
+    return RTOL_TENSION if quantity == "towPoint.tension" else RTOL
 # head seas (sway = 0) for the default system, and an oblique heading so that
 # the lateral connection carries a signal too
 SHIP_CASES = {"head": {}, "oblique": {"wave.heading": 150.0}}
@@ -147,7 +156,8 @@ def test_importer_equals_fmpy_master(one_way, case, pair):
 
 @pytest.mark.parametrize("case", list(SHIP_CASES))
 def test_libcosim_agrees_with_ecos(one_way, case):
-    """libcosim vs ecos to 1e-9. They differ only in the step sizes passed to the FMUs:
+    """libcosim vs ecos to 1e-9 in the body position and to the solver tolerance in the
+    tension (see RTOL_TENSION). They differ only in the step sizes passed to the FMUs:
     libcosim's h_k = t_{k+1} - t_k from integer nanoseconds is 0.05 +- 1 ulp at many steps.
     TowedSystem rounds the end of each step to whole nanoseconds, so the two agree; the fmpy
     masters with the two time arithmetics are printed alongside."""
@@ -157,7 +167,7 @@ def test_libcosim_agrees_with_ecos(one_way, case):
     cross = {k[2]: v for k, v in diffs.items() if k[0] == "libcosim"}
     twins = {k[2]: v for k, v in diffs.items() if k[0] == "fmpy-ns"}
     print(f"\n{case}: libcosim/ecos {cross}\n{case}: fmpy-ns/fmpy {twins}")
-    bad = {q: v for q, v in cross.items() if not v <= RTOL}
+    bad = {q: v for q, v in cross.items() if not v <= _rtol(q)}
     assert not bad, f"libcosim and ecos disagree: {bad}"
 
 
