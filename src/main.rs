@@ -29,6 +29,7 @@ Options:
   --dt S            output (communication) step [s]     (default 0.05)
   --scheme NAME     second-order | paper                (default second-order)
   --max-substep S   largest substep [s]                 (default 0.02)
+  --tolerance E     relative tolerance of the implicit solve (default 1e-7)
   --output PATH     CSV time history                    (default out/default_run.csv)
   -h, --help        this text
 ";
@@ -63,6 +64,7 @@ fn parse(args: &[String]) -> Result<Option<Options>, String> {
             "--duration" => duration = num()?,
             "--dt" => dt = num()?,
             "--max-substep" => params.solver.max_substep = num()?,
+            "--tolerance" => params.solver.tolerance = num()?,
             "--scheme" => {
                 params.solver.scheme = match val.as_str() {
                     "second-order" | "2" => Scheme::SecondOrder,

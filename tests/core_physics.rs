@@ -329,3 +329,41 @@ fn failures_are_typed_and_atomic() {
     version[6] = 99;
     assert!(towed_system::model::Snapshot::from_bytes(&version).unwrap_err().to_string().contains("version"));
 }
+
+/// `solver.tolerance` controls the iteration error: against a run solved to 1e-12, the
+/// tension and body position errors fall with the tolerance (both schemes), tighter
+/// tolerances take more passes, and the default's error is far below the discretisation
+/// error of the default mesh (≈ 1 mm in the body position, ≈ 1 N in the tension).
+#[test]
+fn solver_tolerance_controls_the_iteration_error() {
+    use towed_system::scenario::ShipMotion;
+    for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+        let motion = ShipMotion::paper(20.0 * KNOT);
+        let run = |tol: f64| {
+            let mut p = Params::default();
+            p.solver.scheme = scheme;
+            p.solver.tolerance = tol;
+            let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
+            let mut passes = 0u64;
+            for k in 0..100 {
+                let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+                passes += sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap().corrector_passes as u64;
+            }
+            let o = sim.outputs();
+            (o.tow_tension, o.body_position, passes)
+        };
+        let (t_ref, x_ref, _) = run(1e-12);
+        let mut last = (f64::INFINITY, 0u64);
+        for tol in [1e-5, 1e-7, 1e-9] {
+            let (t, x, passes) = run(tol);
+            let dt = (t - t_ref).abs();
+            let dx = (0..3).map(|k| (x[k] - x_ref[k]).abs()).fold(0.0, f64::max);
+            println!("{scheme:?} tolerance {tol:e}: tension error {dt:.2e} N, body {dx:.2e} m, {passes} passes");
+            assert!(dt < last.0 && passes > last.1, "{scheme:?} {tol:e}: error {dt} after {}, passes {passes} after {}", last.0, last.1);
+            if tol == 1e-7 {
+                assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: default tolerance error {dt} N, {dx} m");
+            }
+            last = (dt, passes);
+        }
+    }
+}

@@ -571,11 +571,23 @@ fn eight_instances_in_eight_threads_equal_the_same_eight_run_one_after_another()
 // ---------------------------------------------------------------------------------------
 
 /// Offsets in the serialized FMU state (src/fmi2/state.rs): magic 6, version 4, GUID length 4,
-/// GUID 38, mode 1, 8 reals, flag 1, parameter count 4, 23 × (vr 4 + value 8), snapshot flag 1,
-/// snapshot length 8, snapshot, checksum 8.
+/// GUID 38, mode 1, 8 reals, flag 1, parameter count 4, one (vr 4 + value 8) per parameter,
+/// snapshot flag 1, snapshot length 8, snapshot, checksum 8.
 const VERSION_AT: usize = 6;
 const GUID_AT: usize = 14;
-const SNAPSHOT_AT: usize = 14 + 38 + 1 + 64 + 1 + 4 + 23 * 12 + 1 + 8;
+const SNAPSHOT_AT: usize = 14 + 38 + 1 + 64 + 1 + 4 + PARAMETERS * 12 + 1 + 8;
+/// Parameters in the description (24 with solver.tolerance).
+const PARAMETERS: usize = {
+    let mut n = 0;
+    let mut i = 0;
+    while i < vars::VARIABLES.len() {
+        if matches!(vars::VARIABLES[i].causality, vars::Causality::Parameter) {
+            n += 1;
+        }
+        i += 1;
+    }
+    n
+};
 
 fn refused(f: &Fmu, bytes: &[u8], words: &[&str]) -> bool {
     let n = f.count();

@@ -801,6 +801,7 @@ fn real_param(p: &mut Params, vr: u32) -> Option<&mut f64> {
         SOLVER_MAX_SUBSTEP => &mut p.solver.max_substep,
         SOLVER_COURANT_NUMBER => &mut p.solver.courant_number,
         SOLVER_MIN_TENSION => &mut p.solver.min_tension,
+        SOLVER_TOLERANCE => &mut p.solver.tolerance,
         _ => return None,
     })
 }

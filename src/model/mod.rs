@@ -30,6 +30,9 @@ pub use state::State;
 /// characteristic relations become singular (`EQUATIONS.md` §8).
 pub const THETA_LIMIT: f64 = 85.0 * std::f64::consts::PI / 180.0;
 
+/// The angles' tolerance is this multiple of `solver.tolerance` (see [`params::SolverParams::tolerance`]).
+pub const ANGLE_TOL_FACTOR: f64 = 1000.0;
+
 /// Values derived once from the parameters for the hot loop.
 #[derive(Clone, Debug)]
 pub struct Derived {
@@ -61,6 +64,10 @@ pub struct Derived {
     pub min_tension: f64,
     /// Force scale of the body residual [N].
     pub f_ref: f64,
+    /// Tolerance of the tension residual, relative to the largest tension.
+    pub tension_tol: f64,
+    /// Tolerance of the angles' change between passes, relative to their change over the substep.
+    pub angle_tol: f64,
 }
 
 impl Derived {
@@ -85,6 +92,8 @@ impl Derived {
             scheme: p.solver.scheme,
             min_tension: p.solver.min_tension,
             f_ref: p.body.weight_in_water.max(p.body_inertia() * 9.80665).max(1.0),
+            tension_tol: p.solver.tolerance,
+            angle_tol: ANGLE_TOL_FACTOR * p.solver.tolerance,
         }
     }
 }

@@ -111,6 +111,13 @@ pub struct SolverParams {
     /// Smallest tension T_min [N] allowed anywhere on the line; below it the step fails as slack;
     /// default 1; allowed (0, 1e9].
     pub min_tension: f64,
+    /// Relative tolerance ε of the implicit solve in each substep [-]: the tension residual
+    /// against the largest tension must be below ε, the angles' change between passes below
+    /// 1000·ε of their change over the substep. Default 1e-7 (the iteration error is then far
+    /// below the discretisation error of the default mesh); allowed [1e-12, 1e-4]. Tighter
+    /// values cost passes and make results depend more smoothly on the inputs (finite-
+    /// difference sensitivities, comparisons across importers).
+    pub tolerance: f64,
 }
 
 /// All parameters of the towed system.
@@ -171,6 +178,7 @@ impl Default for SolverParams {
             max_substep: 0.02,
             courant_number: 0.8,
             min_tension: 1.0,
+            tolerance: 1e-7,
         }
     }
 }
@@ -276,6 +284,7 @@ impl Params {
         check("solver.maxSubstep", s.max_substep, OpenClosed(0.0, 10.0), "(0, 10] s")?;
         check("solver.courantNumber", s.courant_number, OpenClosed(0.0, 1.0), "(0, 1]")?;
         check("solver.minTension", s.min_tension, OpenClosed(0.0, 1e9), "(0, 1e9] N")?;
+        check("solver.tolerance", s.tolerance, Closed(1e-12, 1e-4), "[1e-12, 1e-4]")?;
         Ok(())
     }
 
@@ -353,6 +362,7 @@ mod tests {
             ("solver.maxSubstep", |p, v| p.solver.max_substep = v, &[0.0, -0.01, 11.0]),
             ("solver.courantNumber", |p, v| p.solver.courant_number = v, &[0.0, 1.0001, f64::NAN]),
             ("solver.minTension", |p, v| p.solver.min_tension = v, &[0.0, -5.0]),
+            ("solver.tolerance", |p, v| p.solver.tolerance = v, &[0.0, 1e-13, 2e-4, f64::NAN]),
         ];
         for (name, set, values) in cases {
             for &v in values.iter() {

@@ -111,7 +111,7 @@ impl Snapshot {
         w.fs(&p.water.current);
         let s = &p.solver;
         w.u(s.scheme.code() as u64);
-        w.fs(&[s.max_substep, s.courant_number, s.min_tension]);
+        w.fs(&[s.max_substep, s.courant_number, s.min_tension, s.tolerance]);
         let st = &self.state;
         w.u(st.nodes() as u64);
         w.f(st.time);
@@ -168,7 +168,7 @@ impl Snapshot {
             .ok()
             .and_then(Scheme::from_code)
             .ok_or_else(|| SnapshotError(format!("unknown scheme code {scheme_code}")))?;
-        let sf = r.fs(3)?;
+        let sf = r.fs(4)?;
         let params = Params {
             cable: CableParams {
                 length: cf[0],
@@ -190,7 +190,7 @@ impl Snapshot {
                 lift_coefficient: bf[5],
             },
             water: WaterParams { density, current },
-            solver: SolverParams { scheme, max_substep: sf[0], courant_number: sf[1], min_tension: sf[2] },
+            solver: SolverParams { scheme, max_substep: sf[0], courant_number: sf[1], min_tension: sf[2], tolerance: sf[3] },
         };
         params.validate().map_err(|e| SnapshotError(e.to_string()))?;
         let nodes = r.u()? as usize;

@@ -14,7 +14,7 @@
 //! new one and linear foot interpolation. `Scheme::SecondOrder` does it once as a predictor
 //! (coefficients at the feet) and then repeats it as a corrector, with coefficients averaged
 //! between the foot and the new point, second-order foot locations, quadratic interpolation
-//! and BDF2 time derivatives, until the passes agree to [`CORRECTOR_TOL`].
+//! and BDF2 time derivatives, until the passes agree to `solver.tolerance`.
 //!
 //! The stepper owns only scratch memory, sized once: no allocation per substep.
 
@@ -27,17 +27,15 @@ use super::params::Scheme;
 use super::state::State;
 use super::{Derived, THETA_LIMIT};
 
-/// The iteration stops when the tension residual max|T_out − T_in|/T_max is below this and
-/// the angles changed between passes by less than [`ANGLE_TOL_REL`]·(their change over the
-/// substep + 1e-7 rad).
-///
-/// Both are far below the schemes' truncation errors: with the passes contracting by 0.01–0.1,
-/// the iteration error left is about a tenth of the last change, and tightening both by three
-/// orders of magnitude moves the default run's body by < 2e-8 m and its top tension by
-/// < 0.3 mN after 60 s, where the grid error of the default mesh is ~1 mm and ~1 N.
-pub const TENSION_TOL: f64 = 1e-7;
-/// Relative tolerance of the angles between passes (see [`TENSION_TOL`]).
-pub const ANGLE_TOL_REL: f64 = 1e-4;
+// The iteration stops when the tension residual max|T_out − T_in|/T_max is below
+// `solver.tolerance` (default 1e-7) and the angles changed between passes by less than
+// 1000·tolerance (1e-4) of their change over the substep (+ 1e-7 rad). With the passes
+// contracting by 0.01–0.1 the iteration error left is about a tenth of the last change;
+// tightening both by three orders of magnitude moves the default run's body by < 2e-8 m and
+// its top tension by < 0.3 mN after 60 s, where the grid error of the default mesh is ~1 mm
+// and ~1 N. (The tension is then reproducible to ~1e-7 under ulp-level input differences,
+// not to rounding; a tighter tolerance buys that back at ~0.3 passes per decade.)
+
 /// Most corrector passes per substep.
 pub const MAX_CORRECTOR_PASSES: u32 = 30;
 /// A corrector that has not reached its tolerances after the last pass is still accepted when
@@ -365,9 +363,9 @@ impl Stepper {
             // (SecondOrder compares its first pass with the old level, so it iterates at
             // least twice; the Paper scheme's angles follow the tension and are compared from
             // the second pass on.)
-            let mut change = m.res / m.tmax.max(1e-300) / TENSION_TOL;
+            let mut change = m.res / m.tmax.max(1e-300) / d.tension_tol;
             if passes > 0 || second {
-                change = change.max(m.dprev / (ANGLE_TOL_REL * (m.dstate + 1e-7)));
+                change = change.max(m.dprev / (d.angle_tol * (m.dstate + 1e-7)));
             }
             if !change.is_finite() {
                 return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));

@@ -41,7 +41,7 @@ STOP_TWO_WAY = 30.0  # the two-way runs are shortened (0.01 s steps)
 STEP = 0.05
 RTOL = 1e-9
 # The tension is the implicit constraint force, solved to a relative tolerance of 1e-7
-# (stepper::TENSION_TOL): inputs that differ by an ulp between importers (the ship FMU's
+# (solver.tolerance, default 1e-7): inputs that differ by an ulp between importers (the ship FMU's
 # outputs at t + h in two time arithmetics) can move the iteration's stopping point, so the
 # tension agrees to the solver tolerance, not to rounding. Ten times that is asked.
 RTOL_TENSION = 1e-6
