@@ -1079,7 +1079,7 @@ def write_report(R):
             mt = r.get("min_tension")
             w(f"| {lab} | {out} | {'' if mt is None else f'{mt:.0f}'} |")
         w("")
-        w(LIMITS_TEXT)
+        w(LIMITS_TEXT.format(heave=heave_text(lim)))
         w("")
         w("![limits](figures/limits.png)")
         w("")
@@ -1210,6 +1210,31 @@ def moordyn_dyn_text(m):
             f"time (its step is ~50× smaller, each step is cheaper).")
 
 
+def heave_text(lim):
+    """The heave bullet of section 6, from the runs themselves (shortest completed period, what
+    the next shorter one did), so that it cannot drift from the table."""
+    runs = sorted((r for r in lim if r["kind"] == "period"), key=lambda r: -r["period"])
+    acc = lambda T: 3.048 * (2 * math.pi / T) ** 2  # noqa: E731
+    done = [r for r in runs if not r["failed"]]
+    refused = [r for r in runs if r["failed"]]
+    text = "* **Short, violent heave.** With the paper's 10-ft heave"
+    if done:
+        last = done[-1]
+        text += (f" the runs complete down to a {last['period']:g}-s period\n  ({acc(last['period']):.0f} m/s² of "
+                 f"tow-point acceleration, more than the body's free sinking 8.7 m/s²: drag and the line's\n  own "
+                 f"inertia keep it taut; the smallest tension falls to {last['min_tension'] / 1e3:.1f} kN).")
+    for r in refused:
+        msg = r["failed"]["message"]
+        why = "as slack" if "slack" in msg else "because an iteration failed to converge"
+        text += (f" At {r['period']:g} s ({acc(r['period']):.0f} m/s²) the step at t = {r['failed']['t']:.2f} s "
+                 f"is refused {why}\n  (smallest tension before it {r['min_tension']:.0f} N).")
+    text += ("\n  (Builds before the performance work — tension tolerance 1e-10, iteration memory reset at every\n"
+             "  step — refused the 2-s case, and the 2.5-s case with the Paper scheme, as slack when the body\n"
+             "  solve lost convergence while the tension fell; the converged runs show the tension staying well\n"
+             "  above zero there (table): near slack, a refusal can also mean that the iteration gave up.)")
+    return text
+
+
 LIMITS_TEXT = """\
 * **Slack cable.** The model is an inextensible line under tension: a step whose solution has
   T < `solver.minTension` anywhere is refused (fmi2Discard/Error with a message naming the node), the
@@ -1217,14 +1242,7 @@ LIMITS_TEXT = """\
   happens when the tow point accelerates downward faster than the body can sink (W_B/M = 8.7 m/s²
   without drag), e.g. the plunge runs above. Near slack the results are not trustworthy even before
   the refusal: snap loads are outside the model (no axial elasticity).
-* **Short, violent heave.** With the paper's 10-ft heave the runs complete down to a 2.5-s period
-  (19 m/s² of tow-point acceleration, more than the body's free sinking 8.7 m/s²: drag and the line's
-  own inertia keep it taut; the smallest tension falls to a few kN). At 2 s (30 m/s²) the line goes
-  slack at the body and the step is refused as slack. At 1.5 s (53 m/s²) the body solve fails just
-  before the tension reaches zero (smallest tension a few hundred N) and the refusal is reported as a
-  Newton failure: the line is going slack there too. (An earlier build refused the 2.5-s case with a
-  Newton failure at several kN; solving the body equations in the wave speed instead of the tension
-  fixed that.)
+{heave}
 * **θ → ±90°.** The angle parametrisation (φ, θ) is singular when the tangent points along ±Z; the
   FMU refuses to initialise when |θ| > 85° (the light body towed sideways). Lateral towing with a
   heavy body is fine (θ_L ≈ 63° for the default body).

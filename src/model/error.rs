@@ -29,9 +29,11 @@ pub enum FailureKind {
         /// Final residual norm (scaled).
         residual: f64,
     },
-    /// The second-order corrector did not converge.
+    /// The implicit solve of a substep (the tension iteration, and the corrector of the
+    /// second-order scheme) did not converge.
     CorrectorDiverged {
-        /// Last change between passes (max of |ΔT|/T, |Δφ|, |Δθ|).
+        /// Last change between passes in units of its tolerance (`solver.tolerance` for the
+        /// tension residual, 1000 times that of the substep's change for the angles).
         change: f64,
     },
     /// A quantity became NaN or infinite.
@@ -92,7 +94,7 @@ impl fmt::Display for StepError {
                 write!(f, "the {boundary} Newton solve did not converge (residual {residual:.3e})")?
             }
             FailureKind::CorrectorDiverged { change } => {
-                write!(f, "the second-order corrector did not converge (last change {change:.3e})")?
+                write!(f, "the implicit solve of the substep did not converge (last change {change:.3e} times its tolerance, solver.tolerance)")?
             }
             FailureKind::NonFinite { quantity } => write!(f, "{quantity} became non-finite")?,
             FailureKind::ThetaSingular { theta } => write!(
