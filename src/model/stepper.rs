@@ -280,6 +280,8 @@ pub struct Stepper {
     beta: Vec<Char>,
     /// Tension used for the wave speed in the current pass (the iterate x).
     t_in: Vec<f64>,
+    /// The body Jacobian's factorisation from an earlier pass of the current substep.
+    body_lu: Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>,
     /// Coefficients of the V recursion V_i = va_i V_{i+1} + vb_i.
     va: Vec<f64>,
     vb: Vec<f64>,
@@ -310,6 +312,7 @@ impl Stepper {
             alpha: vec![Char::default(); nodes],
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
+            body_lu: None,
             va: vec![0.0; nodes],
             vb: vec![0.0; nodes],
             anderson: Anderson::new(nodes),
@@ -345,6 +348,7 @@ impl Stepper {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
         self.prepare_old_level(d, s, bdf);
+        self.body_lu = None;
         // The iterate x starts as the old level. Every pass maps x to G(x) with the wave
         // speed (and, for SecondOrder, all coefficients at the new point) taken from x, so
         // the tension — the constraint force of the inextensible line — is implicit. Plain
@@ -778,12 +782,13 @@ impl Stepper {
         // Drag terms at the body implicit in U₀, W₀ (see the interior update).
         let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_coef.hu[0], 0.5 * dt * self.new_coef.lw[0]) } else { (0.0, 0.0) };
         let (u_in, w_in) = (z[0], z[2]);
+        let mut lu = self.body_lu.take();
         // Residual and Jacobian in (U₀, V₀, W₀, φ₀, θ₀, q).
         let residual = |zq: &Vector6<f64>, with_jacobian: bool| {
             let mut zt = *zq;
             zt[5] = to_t(zq[5]);
             let b = self.beta_at_body(d, s, dt, mode, zt[5]);
-            let (mut r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &zt);
+            let (mut r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &zt, with_jacobian);
             r[0] += sig * (zt[0] - u_in);
             r[1] += tau * (zt[2] - w_in);
             if with_jacobian {
@@ -805,15 +810,28 @@ impl Stepper {
             (r, jac, b)
         };
         let mut b = self.beta[0];
+        // Chord Newton: the factorised Jacobian of an earlier pass of this substep (the body
+        // moves little from pass to pass) is reused while it reduces the residual at least
+        // fivefold per iteration; otherwise the Jacobian is formed afresh at the iterate.
+        let mut fresh = false;
+        let mut prev_res = f64::INFINITY;
         for _ in 0..MAX_NEWTON {
-            let (r, jac, bz) = residual(&z, true);
+            let (r, _, bz) = residual(&z, false);
             b = bz;
             res_norm = r.amax();
             if res_norm < 1e-12 {
                 converged = true;
                 break;
             }
-            let Some(mut dz) = jac.lu().solve(&r) else {
+            if lu.is_none() || (!fresh && !(res_norm <= 0.2 * prev_res)) {
+                lu = Some(residual(&z, true).1.lu());
+                fresh = true;
+            } else {
+                fresh = false;
+            }
+            prev_res = res_norm;
+            let Some(mut dz) = lu.as_ref().and_then(|f| f.solve(&r)) else {
+                lu = None;
                 break;
             };
             // Turn the angles by at most 0.3 rad per iteration, then backtrack on the merit
@@ -843,7 +861,13 @@ impl Stepper {
                 converged = true;
                 break;
             }
+            if lambda < 1.0 {
+                // A damped step: the next iteration forms the Jacobian afresh.
+                fresh = false;
+                prev_res = 0.0;
+            }
         }
+        self.body_lu = if converged { lu } else { None };
         let t0 = to_t(z[5]);
         if !converged {
             // T₀ → 0 is the slack singularity of the characteristics (c → 0): a solve that
@@ -916,7 +940,8 @@ fn beta_rows(b: &Char, z: &Vector6<f64>, dt: f64) -> (f64, f64) {
     )
 }
 
-/// Body residual R(z) (scaled) and its analytic Jacobian ∂R/∂z for fixed β values `b`.
+/// Body residual R(z) (scaled) and, when `with_jacobian`, its analytic Jacobian ∂R/∂z for
+/// fixed β values `b` (zeros otherwise).
 #[allow(clippy::too_many_arguments)]
 fn body_residual(
     d: &Derived,
@@ -928,6 +953,7 @@ fn body_residual(
     dt: f64,
     inv_f: f64,
     z: &Vector6<f64>,
+    with_jacobian: bool,
 ) -> (Vector6<f64>, Matrix6<f64>) {
     let (u0, v0, w0, phi0, th0, t0) = (z[0], z[1], z[2], z[3], z[4], z[5]);
     let tr = Trig::new(phi0, th0);
@@ -952,6 +978,9 @@ fn body_residual(
         body.y,
         body.z,
     );
+    if !with_jacobian {
+        return (r, Matrix6::zeros());
+    }
     let dub_dphi = ex * (w0 * tr.st - v0 * tr.ct) + ey * (u0 * tr.ct) - ez * (u0 * tr.st);
     let dub_dth = ez * v0 - ey * w0;
     let mut j = Matrix6::zeros();
@@ -1144,13 +1173,13 @@ mod tests {
         let hist = Vector3::new(-100.0, 3.0, 2.0);
         let cur = Vector3::from(p.water.current);
         let z = Vector6::new(1.2, 9.1, 0.15, 0.52, -0.09, 4.0e4);
-        let (_, j) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &z);
+        let (_, j) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &z, true);
         for c in 0..6 {
             let mut dz = Vector6::zeros();
             let eps = if c == 5 { 1e-2 } else { 1e-7 };
             dz[c] = eps;
-            let (rp, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z + dz));
-            let (rm, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z - dz));
+            let (rp, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z + dz), false);
+            let (rm, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z - dz), false);
             let fd = (rp - rm) / (2.0 * eps);
             for r in 0..6 {
                 assert!((fd[r] - j[(r, c)]).abs() < 1e-5 * (1.0 + j[(r, c)].abs()), "J[{r},{c}] = {} vs fd {}", j[(r, c)], fd[r]);
