@@ -32,17 +32,17 @@ impl Trig {
     /// In-plane normal e_x.
     #[inline]
     pub fn ex(&self) -> Vector3<f64> {
-        Vector3::new(self.sp, -self.cp, 0.0)
+        Vector3::from(self.ex_arr())
     }
     /// Tangent e_y.
     #[inline]
     pub fn ey(&self) -> Vector3<f64> {
-        Vector3::new(self.ct * self.cp, self.ct * self.sp, self.st)
+        Vector3::from(self.ey_arr())
     }
     /// Out-of-plane normal e_z.
     #[inline]
     pub fn ez(&self) -> Vector3<f64> {
-        Vector3::new(-self.st * self.cp, -self.st * self.sp, self.ct)
+        Vector3::from(self.ez_arr())
     }
     /// e_x as an array.
     #[inline(always)]

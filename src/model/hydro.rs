@@ -27,11 +27,30 @@ impl CableLoad {
     /// Force per unit length (f_x, f_y, f_z) [N/m] for the local relative velocity (U_r, V_r, W_r).
     #[inline]
     pub fn force(&self, ur: f64, vr: f64, wr: f64) -> [f64; 3] {
+        let ([fx, fz], _) = self.normal(ur, wr);
+        [fx, self.tangential(vr), fz]
+    }
+
+    /// Normal drag and lift (f_x, f_z) [N/m] for the normal relative velocity (U_r, W_r), and
+    /// the diagonal of their Jacobian (∂f_x/∂U_r, ∂f_z/∂W_r) [kg/(m·s)] (zero at rest).
+    #[inline(always)]
+    pub fn normal(&self, ur: f64, wr: f64) -> ([f64; 2], [f64; 2]) {
+        let (rn, rl) = (self.rn, self.rl);
         let vn = (ur * ur + wr * wr).sqrt();
-        let fx = -self.rn * vn * ur + self.rl * vn * wr;
-        let fz = -self.rn * vn * wr - self.rl * vn * ur;
-        let fy = -self.rt * vr.abs() * vr;
-        [fx, fy, fz]
+        let f = [-rn * vn * ur + rl * vn * wr, -rn * vn * wr - rl * vn * ur];
+        let df = if vn > 0.0 {
+            let iv = 1.0 / vn;
+            [-rn * (vn + ur * ur * iv) + rl * wr * ur * iv, -rn * (vn + wr * wr * iv) - rl * ur * wr * iv]
+        } else {
+            [0.0, 0.0]
+        };
+        (f, df)
+    }
+
+    /// Tangential friction f_y [N/m] for the tangential relative velocity V_r.
+    #[inline(always)]
+    pub fn tangential(&self, vr: f64) -> f64 {
+        -self.rt * vr.abs() * vr
     }
 }
 
@@ -82,6 +101,19 @@ mod tests {
         let lift = CableLoad { rn: 0.0, rl: 0.5, rt: 0.0 }.force(3.0, 0.0, 4.0);
         assert!((lift[0] * 3.0 + lift[2] * 4.0).abs() < 1e-12, "lift ⟂ v_n");
         assert!(((lift[0].hypot(lift[2])) - 0.5 * 25.0).abs() < 1e-12, "|lift| = ½ρwC_L|v_n|²");
+    }
+
+    #[test]
+    fn cable_normal_derivatives_match_finite_differences() {
+        let l = CableLoad { rn: 2.0, rl: 0.5, rt: 0.1 };
+        for (ur, wr) in [(3.0, 4.0), (-1.2, 0.3), (0.0, -2.0)] {
+            let (_, [dfx, dfz]) = l.normal(ur, wr);
+            let h = 1e-6;
+            let fdx = (l.normal(ur + h, wr).0[0] - l.normal(ur - h, wr).0[0]) / (2.0 * h);
+            let fdz = (l.normal(ur, wr + h).0[1] - l.normal(ur, wr - h).0[1]) / (2.0 * h);
+            assert!((dfx - fdx).abs() < 1e-6 && (dfz - fdz).abs() < 1e-6, "({ur}, {wr}): {dfx} vs {fdx}, {dfz} vs {fdz}");
+        }
+        assert_eq!(l.normal(0.0, 0.0), ([0.0, 0.0], [0.0, 0.0]));
     }
 
     #[test]

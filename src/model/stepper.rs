@@ -1011,17 +1011,7 @@ fn body_residual(
 fn coef(d: &Derived, tr: &Trig, u: f64, v: f64, w: f64, t: f64) -> Coef {
     let cw = (t.max(0.0) * d.inv_mu).sqrt();
     let cur = if d.still_water { [0.0; 3] } else { tr.to_local(d.current) };
-    let (ur, wr) = (u - cur[0], w - cur[2]);
-    let vn = (ur * ur + wr * wr).sqrt();
-    let (rn, rl) = (d.cable.rn, d.cable.rl);
-    // f_x, f_z of `CableLoad::force` and their derivatives, with √ and 1/vn once.
-    let (fx, fz) = (-rn * vn * ur + rl * vn * wr, -rn * vn * wr - rl * vn * ur);
-    let (dfx_du, dfz_dw) = if vn > 0.0 {
-        let iv = 1.0 / vn;
-        (-rn * (vn + ur * ur * iv) + rl * wr * ur * iv, -rn * (vn + wr * wr * iv) - rl * ur * wr * iv)
-    } else {
-        (0.0, 0.0)
-    };
+    let ([fx, fz], [dfx_du, dfz_dw]) = d.cable.normal(u - cur[0], w - cur[2]);
     let q = -v * tr.ct + w * tr.st;
     Coef {
         c: cw,
@@ -1097,7 +1087,7 @@ fn tangential_load(d: &Derived, tr: &Trig, uvw: [f64; 3], hist: &[f64; 3], bdf: 
     // a_y = e_y·(a0 u + hist) and e_y·u = V.
     let ay = bdf.a0 * uvw[1] + tr.ct * (tr.cp * hist[0] + tr.sp * hist[1]) + tr.st * hist[2];
     let vr = if d.still_water { uvw[1] } else { uvw[1] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2]) };
-    let fy = -d.cable.rt * vr.abs() * vr;
+    let fy = d.cable.tangential(vr);
     d.mu * ay + d.wt * tr.ct * tr.sp - fy
 }
 
