@@ -609,7 +609,8 @@ impl Stepper {
         courant(xn, n)?;
         self.alpha[n] = an;
         // The interior, written out (the same as `alpha_at`, `beta_at` with j0 = i − 1) so
-        // that the compiler sees every index in range.
+        // that the compiler sees every index in range: calling the closures here costs 9 %
+        // more instructions (callgrind, default run).
         for i in 1..n {
             let tr = Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] };
             let r = coef(d, &tr, nu[i], nv[i], nwv[i], nt[i]);
