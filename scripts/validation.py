@@ -52,6 +52,11 @@ KNOT = 1852.0 / 3600.0
 SPEED = 10.2889  # 20 kn, the default tow speed
 L_DEFAULT = 121.92  # 400 ft
 PAPER_AMP = (0.762, 3.048, 0.0)  # 2.5 ft along X, 10 ft along Y, in phase
+
+
+def heave_acceleration(period):
+    """Peak vertical acceleration [m/s²] of the tow point with the paper's heave at `period`."""
+    return PAPER_AMP[1] * (2 * math.pi / period) ** 2
 PAPER_PERIOD = 8.0
 COMM_DT = 0.05  # communication step of every FMU run (0.02 s changes the TF by 3e-5)
 PERIODS_RUN = 12  # run length in periods of the ship motion
@@ -1060,7 +1065,7 @@ def write_report(R):
         w("|---|---|---|")
         for r in lim:
             if r["kind"] == "period":
-                lab = f"default, paper amplitudes, period {r['period']:g} s (heave acceleration {3.048 * (2 * math.pi / r['period']) ** 2:.1f} m/s²)"
+                lab = f"default, paper amplitudes, period {r['period']:g} s (heave acceleration {heave_acceleration(r['period']):.1f} m/s²)"
             elif r["kind"] == "short":
                 lab = (f"default, paper amplitudes, period {r['period']:g} s, "
                        f"{'SecondOrder' if r['scheme'] == 2 else 'Paper'} scheme, communication step {r['dt']:g} s")
@@ -1214,19 +1219,18 @@ def heave_text(lim):
     """The heave bullet of section 6, from the runs themselves (shortest completed period, what
     the next shorter one did), so that it cannot drift from the table."""
     runs = sorted((r for r in lim if r["kind"] == "period"), key=lambda r: -r["period"])
-    acc = lambda T: 3.048 * (2 * math.pi / T) ** 2  # noqa: E731
     done = [r for r in runs if not r["failed"]]
     refused = [r for r in runs if r["failed"]]
     text = "* **Short, violent heave.** With the paper's 10-ft heave"
     if done:
         last = done[-1]
-        text += (f" the runs complete down to a {last['period']:g}-s period\n  ({acc(last['period']):.0f} m/s² of "
+        text += (f" the runs complete down to a {last['period']:g}-s period\n  ({heave_acceleration(last['period']):.0f} m/s² of "
                  f"tow-point acceleration, more than the body's free sinking 8.7 m/s²: drag and the line's\n  own "
                  f"inertia keep it taut; the smallest tension falls to {last['min_tension'] / 1e3:.1f} kN).")
     for r in refused:
         msg = r["failed"]["message"]
         why = "as slack" if "slack" in msg else "because an iteration failed to converge"
-        text += (f" At {r['period']:g} s ({acc(r['period']):.0f} m/s²) the step at t = {r['failed']['t']:.2f} s "
+        text += (f" At {r['period']:g} s ({heave_acceleration(r['period']):.0f} m/s²) the step at t = {r['failed']['t']:.2f} s "
                  f"is refused {why}\n  (smallest tension before it {r['min_tension']:.0f} N).")
     text += ("\n  (Builds before the performance work — tension tolerance 1e-10, iteration memory reset at every\n"
              "  step — refused the 2-s case, and the 2.5-s case with the Paper scheme, as slack when the body\n"
