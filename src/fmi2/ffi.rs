@@ -362,15 +362,19 @@ pub unsafe extern "C" fn fmi2Reset(c: fmi2Component) -> fmi2Status {
 // Getting and setting values
 // ---------------------------------------------------------------------------------------
 
-macro_rules! getter {
-    ($(#[$doc:meta])* $fname:ident, $ty:ty, $call:expr, |$inst:ident, $vrs:ident, $vals:ident| $body:expr) => {
+/// One `fmi2Get*`/`fmi2Set*` export: state check, null/alignment checks of both arrays,
+/// then `$body` with the instance and the two slices. `$value` is the value pointer's type
+/// and `$slice` the function that turns it into a slice (`slice_mut` for getters, `slice`
+/// for setters).
+macro_rules! accessor {
+    ($(#[$doc:meta])* $fname:ident, $value:ty, $slice:ident, $call:expr, |$inst:ident, $vrs:ident, $vals:ident| $body:expr) => {
         $(#[$doc])*
         ///
         /// # Safety
         /// `c` must be null or a live instance; `vr` and `value` must be null or point to
         /// `nvr` elements.
         #[no_mangle]
-        pub unsafe extern "C" fn $fname(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *mut $ty) -> fmi2Status {
+        pub unsafe extern "C" fn $fname(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: $value) -> fmi2Status {
             // SAFETY: forwarded contract; slices are built only after the checks.
             unsafe {
                 with(c, stringify!($fname), |comp| {
@@ -379,7 +383,7 @@ macro_rules! getter {
                         return s;
                     }
                     let Some($vrs) = slice(vr, nvr) else { return null(&mut comp.inst, call, "vr[]", nvr) };
-                    let Some($vals) = slice_mut(value, nvr) else { return null(&mut comp.inst, call, "value[]", nvr) };
+                    let Some($vals) = $slice(value, nvr) else { return null(&mut comp.inst, call, "value[]", nvr) };
                     let $inst = &mut comp.inst;
                     $body
                 })
@@ -388,29 +392,15 @@ macro_rules! getter {
     };
 }
 
+macro_rules! getter {
+    ($(#[$doc:meta])* $fname:ident, $ty:ty, $($rest:tt)*) => {
+        accessor!($(#[$doc])* $fname, *mut $ty, slice_mut, $($rest)*);
+    };
+}
+
 macro_rules! setter {
-    ($(#[$doc:meta])* $fname:ident, $ty:ty, $call:expr, |$inst:ident, $vrs:ident, $vals:ident| $body:expr) => {
-        $(#[$doc])*
-        ///
-        /// # Safety
-        /// `c` must be null or a live instance; `vr` and `value` must be null or point to
-        /// `nvr` elements.
-        #[no_mangle]
-        pub unsafe extern "C" fn $fname(c: fmi2Component, vr: *const fmi2ValueReference, nvr: usize, value: *const $ty) -> fmi2Status {
-            // SAFETY: forwarded contract; slices are built only after the checks.
-            unsafe {
-                with(c, stringify!($fname), |comp| {
-                    let call = $call;
-                    if let Err(s) = comp.inst.check(call) {
-                        return s;
-                    }
-                    let Some($vrs) = slice(vr, nvr) else { return null(&mut comp.inst, call, "vr[]", nvr) };
-                    let Some($vals) = slice(value, nvr) else { return null(&mut comp.inst, call, "value[]", nvr) };
-                    let $inst = &mut comp.inst;
-                    $body
-                })
-            }
-        }
+    ($(#[$doc:meta])* $fname:ident, $ty:ty, $($rest:tt)*) => {
+        accessor!($(#[$doc])* $fname, *const $ty, slice, $($rest)*);
     };
 }
 
