@@ -1,30 +1,16 @@
 //! The C boundary in-process: calls the exported `fmi2*` functions directly, with a logger
 //! callback that records every message, so that `cargo test` alone covers the ABI.
 
-use std::ffi::{c_char, c_int, c_void, CStr, CString};
+use std::ffi::{c_char, CStr, CString};
 use std::ptr::{null, null_mut};
 use std::sync::Mutex;
 
 use towed_system::fmi2::ffi::*;
 use towed_system::fmi2::instance::Status;
-use towed_system::fmi2::logger::LoggerFn;
 use towed_system::fmi2::vars::{self, GUID};
 
-/// Messages of one instance: (status, category, message).
-type Log = Mutex<Vec<(c_int, String, String)>>;
-
-/// The recording logger. Stable Rust cannot define a C-variadic function; the FMU never passes
-/// variadic arguments (its messages are pre-formatted), so a five-argument function is called
-/// exactly like the variadic prototype on the supported platforms (as ctypes loggers are).
-extern "C" fn record(env: *mut c_void, _name: *const c_char, status: c_int, cat: *const c_char, msg: *const c_char) {
-    // SAFETY: env is the &Log passed at instantiation; the strings are NUL-terminated.
-    unsafe {
-        let log = &*(env as *const Log);
-        let cat = CStr::from_ptr(cat).to_string_lossy().into_owned();
-        let msg = CStr::from_ptr(msg).to_string_lossy().into_owned();
-        log.lock().unwrap().push((status, cat, msg));
-    }
-}
+mod common;
+use common::{callbacks, Log};
 
 /// An instance with its log; freed on drop.
 struct Fmu {
@@ -40,16 +26,7 @@ impl Fmu {
 
     fn with_guid(name: &str, guid: &str) -> Result<Fmu, Box<Log>> {
         let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
-        let cb = Box::new(fmi2CallbackFunctions {
-            // SAFETY: see `record`.
-            logger: Some(unsafe {
-                std::mem::transmute::<extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char), LoggerFn>(record)
-            }),
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: &*log as *const Log as *mut c_void,
-        });
+        let cb = callbacks(&log);
         let name = CString::new(name).unwrap();
         let guid = CString::new(guid).unwrap();
         let res = CString::new("file:///tmp/some%20dir/resources").unwrap();

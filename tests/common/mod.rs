@@ -1,6 +1,6 @@
 //! Shared helpers of the robustness tests (`tests/fuzz_abi.rs`, `tests/robustness.rs`): an
 //! in-process instance driven through the exported C ABI, with a logger that records every
-//! message (as in `tests/fmi_abi.rs`).
+//! message (also used by `tests/fmi_abi.rs`).
 
 #![allow(dead_code)]
 
