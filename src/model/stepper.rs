@@ -275,7 +275,9 @@ pub struct Stepper {
     old_vel: Vec<[f64; 3]>,
     new: Level,
     new_trig: TrigArr,
-    new_coef: Coefs,
+    /// New-point coefficients at the body (0) and the tow point (1), for the boundary solves
+    /// of the second-order corrector (the interior's are computed in the loop and not kept).
+    new_end: [Coef; 2],
     alpha: Vec<Char>,
     beta: Vec<Char>,
     /// Tension used for the wave speed in the current pass (the iterate x).
@@ -308,7 +310,7 @@ impl Stepper {
             old_vel: vec![[0.0; 3]; nodes],
             new: Level::new(nodes),
             new_trig: TrigArr::new(nodes),
-            new_coef: Coefs::new(nodes),
+            new_end: [Coef::default(); 2],
             alpha: vec![Char::default(); nodes],
             beta: vec![Char::default(); nodes],
             t_in: vec![0.0; nodes],
@@ -330,7 +332,6 @@ impl Stepper {
         trig(&self.old_trig)
             + trig(&self.new_trig)
             + coefs(&self.old)
-            + coefs(&self.new_coef)
             + (self.pa.capacity() + self.pb.capacity()) * 9 * f
             + (self.hist.capacity() + self.old_vel.capacity()) * 3 * f
             + level(&self.new)
@@ -525,7 +526,6 @@ impl Stepper {
         let (tsp, tcp, tst, tct) = (&mut tr.sp[..=n], &mut tr.cp[..=n], &mut tr.st[..=n], &mut tr.ct[..=n]);
         let nw = &mut self.new;
         let (nphi, nu, ntheta, nwv, nt) = (&mut nw.phi[..=n], &mut nw.u[..=n], &mut nw.theta[..=n], &mut nw.w[..=n], &nw.t[..=n]);
-        let rc = &mut self.new_coef.c[..=n];
         let mut m = PassMeasure::default();
         let frozen = |x: f64, dc: f64, ct: f64, lo: &[f64; 9], at: &[f64; 9], sign: f64| Char {
             u: at[0] + x * (lo[0] - at[0]),
@@ -540,7 +540,6 @@ impl Stepper {
         };
         for i in 0..=n {
             let cr = (nt[i].max(0.0) * d.inv_mu).sqrt();
-            rc[i] = cr;
             let x = cr * k;
             if !(x <= 1.0) {
                 return Err(err(FailureKind::Courant { courant: x }, Some(i), t_new));
@@ -554,8 +553,8 @@ impl Stepper {
             let (phi, u, theta, w) = solve_node(&a, &b, dt, 0.0, 0.0, 0.0, 0.0);
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
         }
-        let x = rc[n] * k;
-        self.alpha[n] = frozen(x, rc[n] - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
+        let cr = (nt[n].max(0.0) * d.inv_mu).sqrt();
+        self.alpha[n] = frozen(cr * k, cr - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
         Ok(m)
     }
 
@@ -629,8 +628,7 @@ impl Stepper {
             let (phi, u, theta, w) = solve_node(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
         }
-        self.new_coef.store(0, &r0);
-        self.new_coef.store(n, &rn);
+        self.new_end = [r0, rn];
         Ok(m)
     }
 
@@ -639,8 +637,8 @@ impl Stepper {
     fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], implicit: f64, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
         let a = self.alpha[n];
-        let sig = implicit * self.new_coef.hu[n];
-        let tau = implicit * self.new_coef.lw[n];
+        let sig = implicit * self.new_end[1].hu;
+        let tau = implicit * self.new_end[1].lw;
         let nw = &mut self.new;
         let (u_in, w_in) = (nw.u[n], nw.w[n]);
         // F1(φ) = U_N(φ) − U_p + G_α(φ − φ_p) + H_α Δt, U_N = u_x sin φ − u_y cos φ.
@@ -745,13 +743,13 @@ impl Stepper {
                     ll: f.at(&o.ll),
                 };
                 if mode == Pass::Averaged {
-                    let r = &self.new_coef;
+                    let r = &self.new_end[0];
                     let ct = self.new_trig.ct[0];
-                    ch.g = 0.5 * (ch.g + r.gb[0] + (r.c[0] - c0) * ct);
-                    ch.j = 0.5 * (ch.j + r.jb[0] - r.c[0] + c0);
-                    ch.k = 0.5 * (ch.k + r.k[0]);
-                    ch.hh = 0.5 * (ch.hh + r.hh[0]);
-                    ch.ll = 0.5 * (ch.ll + r.ll[0]);
+                    ch.g = 0.5 * (ch.g + r.gb + (r.c - c0) * ct);
+                    ch.j = 0.5 * (ch.j + r.jb - r.c + c0);
+                    ch.k = 0.5 * (ch.k + r.k);
+                    ch.hh = 0.5 * (ch.hh + r.hh);
+                    ch.ll = 0.5 * (ch.ll + r.ll);
                 }
                 ch
             }
@@ -781,7 +779,7 @@ impl Stepper {
         let mut converged = false;
         let mut res_norm = f64::NAN;
         // Drag terms at the body implicit in U₀, W₀ (see the interior update).
-        let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_coef.hu[0], 0.5 * dt * self.new_coef.lw[0]) } else { (0.0, 0.0) };
+        let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_end[0].hu, 0.5 * dt * self.new_end[0].lw) } else { (0.0, 0.0) };
         let (u_in, w_in) = (z[0], z[2]);
         let mut lu = self.body_lu.take();
         // Residual and Jacobian in (U₀, V₀, W₀, φ₀, θ₀, q).
