@@ -278,8 +278,9 @@ pub struct Stepper {
     /// New-point coefficients at the body (0) and the tow point (1), for the boundary solves
     /// of the second-order corrector (the interior's are computed in the loop and not kept).
     new_end: [Coef; 2],
-    alpha: Vec<Char>,
-    beta: Vec<Char>,
+    /// The α characteristic arriving at the tow point (the β one at the body is formed by the
+    /// body solve itself, for each trial tension).
+    alpha_top: Char,
     /// Tension used for the wave speed in the current pass (the iterate x).
     t_in: Vec<f64>,
     /// The body Jacobian's factorisation from an earlier pass of the current substep.
@@ -311,8 +312,7 @@ impl Stepper {
             new: Level::new(nodes),
             new_trig: TrigArr::new(nodes),
             new_end: [Coef::default(); 2],
-            alpha: vec![Char::default(); nodes],
-            beta: vec![Char::default(); nodes],
+            alpha_top: Char::default(),
             t_in: vec![0.0; nodes],
             body_lu: None,
             va: vec![0.0; nodes],
@@ -335,7 +335,6 @@ impl Stepper {
             + (self.pa.capacity() + self.pb.capacity()) * 9 * f
             + (self.hist.capacity() + self.old_vel.capacity()) * 3 * f
             + level(&self.new)
-            + (self.alpha.capacity() + self.beta.capacity()) * std::mem::size_of::<Char>()
             + v(&self.t_in)
             + v(&self.va)
             + v(&self.vb)
@@ -554,7 +553,7 @@ impl Stepper {
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
         }
         let cr = (nt[n].max(0.0) * d.inv_mu).sqrt();
-        self.alpha[n] = frozen(cr * k, cr - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
+        self.alpha_top = frozen(cr * k, cr - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
         Ok(m)
     }
 
@@ -606,7 +605,7 @@ impl Stepper {
         courant(beta_at(0, &r0).1, 0)?;
         let (an, xn) = alpha_at(n, &rn);
         courant(xn, n)?;
-        self.alpha[n] = an;
+        self.alpha_top = an;
         // The interior, written out (the same as `alpha_at`, `beta_at` with j0 = i − 1) so
         // that the compiler sees every index in range: calling the closures here costs 9 %
         // more instructions (callgrind, default run).
@@ -636,7 +635,7 @@ impl Stepper {
     /// with the tow-point velocity prescribed (`EQUATIONS.md` §4.3).
     fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], implicit: f64, t_new: f64) -> Result<(), StepError> {
         let n = d.n;
-        let a = self.alpha[n];
+        let a = self.alpha_top;
         let sig = implicit * self.new_end[1].hu;
         let tau = implicit * self.new_end[1].lw;
         let nw = &mut self.new;
@@ -806,17 +805,15 @@ impl Stepper {
                 jac[(0, 5)] += (r0p - r0) / dq;
                 jac[(1, 5)] += (r1p - r1) / dq;
             }
-            (r, jac, b)
+            (r, jac)
         };
-        let mut b = self.beta[0];
         // Chord Newton: the factorised Jacobian of an earlier pass of this substep (the body
         // moves little from pass to pass) is reused while it reduces the residual at least
         // fivefold per iteration; otherwise the Jacobian is formed afresh at the iterate.
         let mut fresh = false;
         let mut prev_res = f64::INFINITY;
         for _ in 0..MAX_NEWTON {
-            let (r, _, bz) = residual(&z, false);
-            b = bz;
+            let (r, _) = residual(&z, false);
             res_norm = r.amax();
             if res_norm < 1e-12 {
                 converged = true;
@@ -856,7 +853,6 @@ impl Stepper {
             }
             let small = (0..6).all(|k| dz[k].abs() <= 1e-12 * (1.0 + z[k].abs()));
             if small && lambda == 1.0 {
-                b = residual(&z, false).2;
                 converged = true;
                 break;
             }
@@ -876,7 +872,6 @@ impl Stepper {
             }
             return Err(err(FailureKind::NewtonDiverged { boundary: "body", residual: res_norm }, Some(0), t_new));
         }
-        self.beta[0] = b;
         let nw = &mut self.new;
         nw.u[0] = z[0];
         nw.v[0] = z[1];
