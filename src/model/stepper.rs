@@ -44,7 +44,8 @@ const CORRECTOR_ACCEPT: f64 = 1000.0;
 /// Newton iterations at most, at either boundary.
 const MAX_NEWTON: usize = 40;
 
-/// Characteristic coefficients at every node of one time level (`EQUATIONS.md` §3.2).
+/// Characteristic coefficients at every node of the old time level (`EQUATIONS.md` §3.2).
+/// (The drag sensitivities of [`Coef`] are needed only at the new point.)
 #[derive(Clone, Debug, Default)]
 struct Coefs {
     c: Vec<f64>,
@@ -55,9 +56,6 @@ struct Coefs {
     k: Vec<f64>,
     hh: Vec<f64>,
     ll: Vec<f64>,
-    /// ∂H/∂U and ∂L/∂W: the drag terms' sensitivity, used to make them implicit at r.
-    hu: Vec<f64>,
-    lw: Vec<f64>,
 }
 
 impl Coefs {
@@ -71,14 +69,13 @@ impl Coefs {
             jb: z.clone(),
             k: z.clone(),
             hh: z.clone(),
-            ll: z.clone(),
-            hu: z.clone(),
-            lw: z,
+            ll: z,
         }
     }
 }
 
-/// The characteristic coefficients at one node (one element of [`Coefs`]).
+/// The characteristic coefficients at one node (an element of [`Coefs`], plus the drag
+/// sensitivities).
 #[derive(Clone, Copy, Debug, Default)]
 struct Coef {
     c: f64,
@@ -89,6 +86,8 @@ struct Coef {
     k: f64,
     hh: f64,
     ll: f64,
+    /// ∂H/∂U and ∂L/∂W: the drag terms' sensitivity, used to make them implicit at the new
+    /// point.
     hu: f64,
     lw: f64,
 }
@@ -104,8 +103,6 @@ impl Coefs {
         self.k[i] = r.k;
         self.hh[i] = r.hh;
         self.ll[i] = r.ll;
-        self.hu[i] = r.hu;
-        self.lw[i] = r.lw;
     }
 }
 
@@ -325,7 +322,7 @@ impl Stepper {
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let v = |x: &Vec<f64>| x.capacity() * f;
-        let coefs = |c: &Coefs| [&c.c, &c.ga, &c.gb, &c.ja, &c.jb, &c.k, &c.hh, &c.ll, &c.hu, &c.lw].iter().map(|x| v(x)).sum::<usize>();
+        let coefs = |c: &Coefs| [&c.c, &c.ga, &c.gb, &c.ja, &c.jb, &c.k, &c.hh, &c.ll].iter().map(|x| v(x)).sum::<usize>();
         let trig = |t: &TrigArr| v(&t.sp) + v(&t.cp) + v(&t.st) + v(&t.ct);
         let level = |l: &Level| v(&l.u) + v(&l.v) + v(&l.w) + v(&l.phi) + v(&l.theta) + v(&l.t);
         let a = &self.anderson;
