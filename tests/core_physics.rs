@@ -367,3 +367,49 @@ fn solver_tolerance_controls_the_iteration_error() {
         }
     }
 }
+
+/// The first iterate of a substep is extrapolated from the two previous time levels kept in
+/// the state. That only moves where the iteration starts: against runs that start every
+/// substep from the old level (the levels dropped from the state before each step), the
+/// results agree within the iteration's tolerance, and at 0.01-s steps SecondOrder saves
+/// about one pass per substep.
+#[test]
+fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
+    use towed_system::scenario::ShipMotion;
+    for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+        let motion = ShipMotion::paper(20.0 * KNOT);
+        let run = |extrapolate: bool| {
+            let mut p = Params::default();
+            p.solver.scheme = scheme;
+            if scheme == Scheme::Paper {
+                p.solver.max_substep = 0.005; // the paper's δK
+            }
+            let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
+            let (mut passes, mut substeps) = (0u64, 0u64);
+            for k in 0..2000 {
+                if !extrapolate {
+                    let mut snap = sim.snapshot();
+                    snap.state.lagged.count = 0;
+                    sim.restore(&snap).unwrap();
+                }
+                let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
+                let r = sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+                passes += r.corrector_passes as u64;
+                substeps += r.substeps as u64;
+            }
+            let o = sim.outputs();
+            (o.tow_tension, o.body_position, passes as f64 / substeps as f64, sim.state().lagged.count)
+        };
+        let (t_a, x_a, passes_a, count) = run(true);
+        let (t_b, x_b, passes_b, _) = run(false);
+        let dt = (t_a - t_b).abs();
+        let dx = (0..3).map(|k| (x_a[k] - x_b[k]).abs()).fold(0.0, f64::max);
+        println!("{scheme:?}: {passes_a:.3} passes per substep extrapolated, {passes_b:.3} from the old level; differences {dt:.2e} N, {dx:.2e} m");
+        assert_eq!(count, 2, "{scheme:?}: both previous levels are kept");
+        assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: the starting point moved the result by {dt} N, {dx} m");
+        // SecondOrder saves about 0.9 passes per substep; the Paper scheme, whose passes after
+        // the first iterate only the tension, a few hundredths (0.2 in the 60-s benchmark).
+        let saved = if scheme == Scheme::SecondOrder { 0.5 } else { 0.0 };
+        assert!(passes_a < passes_b - saved, "{scheme:?}: {passes_a} passes per substep against {passes_b}");
+    }
+}

@@ -12,6 +12,7 @@ use std::ptr::null_mut;
 use std::time::Instant;
 
 use common::*;
+use towed_system::fmi2::state::STATE_VERSION;
 use towed_system::fmi2::vars::{Causality, VarType};
 
 const V0: f64 = 10.2889;
@@ -632,7 +633,7 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
         counts[1] += 1;
     }
     // wrong versions, re-sealed so that only the version is wrong
-    for v in [0u32, 1, 2, 4, 0x0100_0003, u32::MAX] {
+    for v in [0u32, 1, STATE_VERSION - 1, STATE_VERSION + 1, 0x0100_0000 | STATE_VERSION, u32::MAX] {
         let mut b = blob.clone();
         b[VERSION_AT..VERSION_AT + 4].copy_from_slice(&v.to_le_bytes());
         reseal(&mut b);

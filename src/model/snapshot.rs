@@ -8,12 +8,13 @@ use std::fmt;
 
 use super::anderson::{AndersonMemory, DEPTH};
 use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, WaterParams};
-use super::state::State;
+use super::state::{Lagged, State, LAGGED_FIELDS};
 
 const MAGIC: &[u8; 6] = b"TOWSYS";
 /// Version of the byte form written by [`Snapshot::to_bytes`].
-/// (2: the tension iteration's memory, [`State::anderson`], is part of the state.)
-pub const FORMAT_VERSION: u32 = 2;
+/// (2: the tension iteration's memory, [`State::anderson`], is part of the state; 3: so are
+/// the two previous time levels, [`State::lagged`].)
+pub const FORMAT_VERSION: u32 = 3;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
@@ -89,7 +90,7 @@ impl Reader<'_> {
 impl Snapshot {
     /// The versioned byte form.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH) * 8 + 512));
+        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH + 2 * LAGGED_FIELDS) * 8 + 512));
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         let p = &self.params;
@@ -135,6 +136,8 @@ impl Snapshot {
         }
         w.fs(&a.df);
         w.fs(&a.dg);
+        w.u(st.lagged.count as u64);
+        w.fs(&st.lagged.values);
         let sum = fnv1a(&w.0);
         w.u(sum);
         w.0
@@ -232,6 +235,15 @@ impl Snapshot {
             return Err(SnapshotError("truncated".into()));
         }
         let anderson = AndersonMemory { df: r.fs(DEPTH * nodes)?, dg: r.fs(DEPTH * nodes)?, gram, len: len as usize, head: head as usize };
+        let count = r.u()?;
+        if count > 2 {
+            return Err(SnapshotError(format!("{count} previous time levels (at most 2)")));
+        }
+        let lag_need = nodes.checked_mul(2 * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        if body.len().saturating_sub(r.pos) < lag_need {
+            return Err(SnapshotError("truncated".into()));
+        }
+        let lagged = Lagged { values: r.fs(2 * LAGGED_FIELDS * nodes)?, count: count as u32 };
         if r.pos != body.len() {
             return Err(SnapshotError("trailing bytes".into()));
         }
@@ -253,6 +265,7 @@ impl Snapshot {
             last_corrector_passes,
             min_tension,
             anderson,
+            lagged,
         };
         let snap = Snapshot { params, state };
         snap.check()?;
@@ -266,7 +279,10 @@ impl Snapshot {
         let nodes = self.params.cable.segments + 1;
         let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
         let a = &s.anderson;
-        if lens.iter().any(|&l| l != nodes) || a.df.len() != DEPTH * nodes || a.dg.len() != a.df.len() || a.len > DEPTH || a.head >= DEPTH {
+        if lens.iter().any(|&l| l != nodes) || a.df.len() != DEPTH * nodes || a.dg.len() != a.df.len() || a.len > DEPTH || a.head >= DEPTH
+            || s.lagged.values.len() != 2 * LAGGED_FIELDS * nodes
+            || s.lagged.count > 2
+        {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
         }
         let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
@@ -275,7 +291,8 @@ impl Snapshot {
             && s.time.is_finite()
             && s.prev_dt.is_finite()
             && s.prev_dt >= 0.0
-            && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite());
+            && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite())
+            && s.lagged.values.iter().all(|x| x.is_finite());
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
         }
@@ -303,6 +320,7 @@ mod tests {
         }
         let snap = sim.snapshot();
         assert!(snap.state.anderson.len > 0, "a dynamic run fills the memory");
+        assert_eq!(snap.state.lagged.count, 2, "and keeps both previous levels");
         let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
         assert_eq!(back, snap);
         for bad in [
@@ -311,12 +329,15 @@ mod tests {
             |s: &mut State| s.anderson.df.pop().map(|_| ()).unwrap_or(()),
             |s: &mut State| s.anderson.dg[3] = f64::NAN,
             |s: &mut State| s.anderson.gram[0][1] = f64::INFINITY,
+            |s: &mut State| s.lagged.count = 3,
+            |s: &mut State| s.lagged.values[7] = f64::NAN,
+            |s: &mut State| s.lagged.values.truncate(5),
         ] {
             let mut wrong = snap.clone();
             bad(&mut wrong.state);
             assert!(wrong.check().is_err());
             // the byte form of an inconsistent memory is refused as well
-            if wrong.state.anderson.df.len() == DEPTH * wrong.state.nodes() {
+            if wrong.state.anderson.df.len() == DEPTH * wrong.state.nodes() && wrong.state.lagged.nodes() == wrong.state.nodes() {
                 assert!(Snapshot::from_bytes(&wrong.to_bytes()).is_err());
             }
         }

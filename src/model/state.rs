@@ -2,6 +2,61 @@
 
 use super::anderson::AndersonMemory;
 
+/// Fields of a time level kept in [`Lagged`], in this order.
+pub const LAGGED_FIELDS: usize = 6;
+
+/// The two time levels before the current one, n−1 and n−2, of (U, V, W, φ, θ, T): the
+/// stepper's first iterate of the next substep is extrapolated from them (`stepper.rs`). They
+/// steer only where the iteration starts, but they are state: a restored snapshot must start
+/// its next substep from the same iterate to continue bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Lagged {
+    /// Level-major, then field-major ([`LAGGED_FIELDS`] fields of one value per node): level
+    /// n−1 first, then n−2.
+    pub values: Vec<f64>,
+    /// How many of the two levels are valid (0, 1 or 2): valid levels are spaced by the
+    /// previous substep's length `State::prev_dt`.
+    pub count: u32,
+}
+
+impl Lagged {
+    /// No levels yet, for `n` nodes.
+    pub fn new(n: usize) -> Lagged {
+        Lagged { values: vec![0.0; 2 * LAGGED_FIELDS * n], count: 0 }
+    }
+
+    /// Nodes the levels are sized for.
+    pub fn nodes(&self) -> usize {
+        self.values.len() / (2 * LAGGED_FIELDS)
+    }
+
+    /// Field `f` of level n−1 (`back` = 1) or n−2 (`back` = 2).
+    pub fn field(&self, back: usize, f: usize) -> &[f64] {
+        let n = self.nodes();
+        let start = ((back - 1) * LAGGED_FIELDS + f) * n;
+        &self.values[start..start + n]
+    }
+
+    /// Shifts the levels back by one, with `current` (U, V, W, φ, θ, T) becoming level n−1;
+    /// `spaced` says whether the substep just taken had the length of the one before it (so
+    /// that the levels stay evenly spaced). No allocation.
+    pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], spaced: bool) {
+        let n = self.nodes();
+        let level = LAGGED_FIELDS * n;
+        self.values.copy_within(0..level, level);
+        for (f, a) in current.iter().enumerate() {
+            self.values[f * n..(f + 1) * n].copy_from_slice(a);
+        }
+        self.count = if spaced { (self.count + 1).min(2) } else { 1 };
+    }
+
+    /// Makes `self` equal to `o` without allocating when the sizes match.
+    pub fn copy_from(&mut self, o: &Lagged) {
+        self.values.clone_from(&o.values);
+        self.count = o.count;
+    }
+}
+
 /// The complete dynamic state. Node i sits at arc length s_i = i·δh, i = 0 the body,
 /// i = N the tow point. Everything needed to continue a run bit for bit is in here.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,6 +92,8 @@ pub struct State {
     /// The tension iteration's remembered differences (a model of its Jacobian), carried from
     /// substep to substep: part of the state so that a restored snapshot continues bit for bit.
     pub anderson: AndersonMemory,
+    /// The two previous time levels, for the first iterate of the next substep.
+    pub lagged: Lagged,
 }
 
 impl State {
@@ -58,6 +115,7 @@ impl State {
             last_corrector_passes: 0,
             min_tension: 0.0,
             anderson: AndersonMemory::new(nodes),
+            lagged: Lagged::new(nodes),
         }
     }
 
@@ -78,6 +136,7 @@ impl State {
         self.last_corrector_passes = other.last_corrector_passes;
         self.min_tension = other.min_tension;
         self.anderson.copy_from(&other.anderson);
+        self.lagged.copy_from(&other.lagged);
     }
 
     /// Heap bytes held by the arrays.
@@ -86,6 +145,7 @@ impl State {
         (self.u.capacity() + self.v.capacity() + self.w.capacity() + self.phi.capacity() + self.theta.capacity() + self.tension.capacity()) * f
             + self.prev_velocity.capacity() * 3 * f
             + self.anderson.heap_bytes()
+            + self.lagged.values.capacity() * f
     }
 
     /// Number of mesh nodes (segments + 1).

@@ -352,7 +352,11 @@ impl Stepper {
         // repetition of the map diverges (see `anderson`); Anderson mixing converges, with its
         // differences remembered in the state from one substep to the next.
         copy_level(&mut self.new, s);
-        self.new_trig.copy_from(&self.old_trig);
+        if extrapolate(s, dt) {
+            self.extrapolate_first_iterate(s, second);
+        } else {
+            self.new_trig.copy_from(&self.old_trig);
+        }
         self.t_in.copy_from_slice(&self.new.t);
         let mode = if second { Pass::Averaged } else { Pass::Frozen };
         let mut m = self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
@@ -390,6 +394,7 @@ impl Stepper {
         for i in 0..s.nodes() {
             s.prev_velocity[i] = self.old_vel[i];
         }
+        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], same_length(s.prev_dt, dt));
         s.prev_dt = dt;
         s.u.copy_from_slice(&self.new.u);
         s.v.copy_from_slice(&self.new.v);
@@ -403,6 +408,32 @@ impl Stepper {
         s.tow_velocity = tow_vel;
         s.time = t_new;
         Ok(SubstepInfo { passes })
+    }
+
+    /// The first iterate from the old level n and level n−2 (`State::lagged`, evenly
+    /// spaced by Δt): x = xⁿ + (xⁿ − xⁿ⁻²)/2, the mean slope of the last two substeps. Starting
+    /// from the old level leaves a first residual of the whole change over the substep;
+    /// this removes about one pass per substep at short communication steps (0.01 s). The
+    /// plain linear extrapolation 2xⁿ − xⁿ⁻¹ does as well there but costs passes after every
+    /// kink of the input ramp at long ones (0.1 s), where the SecondOrder tension rings from
+    /// substep to substep (ARCHITECTURE.md); the two-substep slope averages the ringing out.
+    fn extrapolate_first_iterate(&mut self, s: &State, second: bool) {
+        let lag = &s.lagged;
+        let nw = &mut self.new;
+        for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
+            for (x, &p) in x.iter_mut().zip(lag.field(2, f)) {
+                *x += 0.5 * (*x - p);
+            }
+        }
+        if second {
+            // The corrector takes its new-point coefficients from the iterate's frames (the
+            // Paper scheme's pass computes every frame it uses).
+            for i in 0..s.nodes() {
+                self.new_trig.set(i, nw.phi[i], nw.theta[i]);
+            }
+        } else {
+            self.new_trig.copy_from(&self.old_trig);
+        }
     }
 
     /// Coefficients, trigonometry and velocities of the old level, and the BDF history terms.
@@ -1111,6 +1142,19 @@ fn lerp_at(a: &[f64], i: usize, x: f64) -> f64 {
     } else {
         a[i]
     }
+}
+
+/// Whether the substep of length `dt` from state `s` starts from an extrapolated iterate:
+/// when the two previous levels are known and spaced by `dt` (equal substeps; the first
+/// substeps after the start, a restart of the history or a change of step size start from
+/// the old level).
+fn extrapolate(s: &State, dt: f64) -> bool {
+    s.lagged.count == 2 && same_length(s.prev_dt, dt)
+}
+
+/// Substep lengths equal up to rounding (a step of `t1 − t` has a last bit of its own).
+fn same_length(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-9 * b
 }
 
 fn copy_level(l: &mut Level, s: &State) {
