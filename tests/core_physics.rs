@@ -407,9 +407,9 @@ fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
         println!("{scheme:?}: {passes_a:.3} passes per substep extrapolated, {passes_b:.3} from the old level; differences {dt:.2e} N, {dx:.2e} m");
         assert_eq!(count, 2, "{scheme:?}: both previous levels are kept");
         assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: the starting point moved the result by {dt} N, {dx} m");
-        // SecondOrder saves about 0.9 passes per substep; the Paper scheme, whose passes after
-        // the first iterate only the tension, a few hundredths (0.2 in the 60-s benchmark).
-        let saved = if scheme == Scheme::SecondOrder { 0.5 } else { 0.0 };
+        // Measured: SecondOrder saves 0.87 passes per substep, the Paper scheme (whose passes
+        // after the first iterate only the tension) 0.12.
+        let saved = if scheme == Scheme::SecondOrder { 0.5 } else { 0.05 };
         assert!(passes_a < passes_b - saved, "{scheme:?}: {passes_a} passes per substep against {passes_b}");
     }
 }

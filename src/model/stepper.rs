@@ -410,19 +410,21 @@ impl Stepper {
         Ok(SubstepInfo { passes })
     }
 
-    /// The first iterate from the old level n and level n−2 (`State::lagged`, evenly
-    /// spaced by Δt): x = xⁿ + (xⁿ − xⁿ⁻²)/2, the mean slope of the last two substeps. Starting
-    /// from the old level leaves a first residual of the whole change over the substep;
-    /// this removes about one pass per substep at short communication steps (0.01 s). The
-    /// plain linear extrapolation 2xⁿ − xⁿ⁻¹ does as well there but costs passes after every
-    /// kink of the input ramp at long ones (0.1 s), where the SecondOrder tension rings from
-    /// substep to substep (ARCHITECTURE.md); the two-substep slope averages the ringing out.
+    /// The first iterate from the levels n, n−1 and n−2 (`State::lagged`, evenly spaced by
+    /// Δt): x = xⁿ + (xⁿ⁻¹ − xⁿ⁻²), the increment of two substeps back. Starting from the old
+    /// level leaves a first residual of the whole change over the substep. The rule is exact
+    /// for a linear trend and for a trend plus an alternation from substep to substep, the
+    /// SecondOrder tension's ringing after a kink of the input ramp (ARCHITECTURE.md). Over
+    /// the 60-s default run it saves 0.9 passes per substep at 0.01-s steps and 0.27 at
+    /// 0.1-s steps. The plain linear extrapolation 2xⁿ − xⁿ⁻¹ saves as much at 0.01 s but
+    /// costs 0.12 at 0.1 s, where it follows the ringing out of phase; the two-substep slope
+    /// xⁿ + (xⁿ − xⁿ⁻²)/2 saves nothing there.
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool) {
         let lag = &s.lagged;
         let nw = &mut self.new;
         for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
-            for (x, &p) in x.iter_mut().zip(lag.field(2, f)) {
-                *x += 0.5 * (*x - p);
+            for ((x, &p1), &p2) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)) {
+                *x += p1 - p2;
             }
         }
         if second {
