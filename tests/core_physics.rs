@@ -3,6 +3,7 @@
 //! self-convergence orders, 3-D mode coupling and the typed failures.
 
 use towed_system::model::params::KNOT;
+use towed_system::model::state::LAGGED_LEVELS;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
 
@@ -405,11 +406,14 @@ fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
         let dt = (t_a - t_b).abs();
         let dx = (0..3).map(|k| (x_a[k] - x_b[k]).abs()).fold(0.0, f64::max);
         println!("{scheme:?}: {passes_a:.3} passes per substep extrapolated, {passes_b:.3} from the old level; differences {dt:.2e} N, {dx:.2e} m");
-        assert_eq!(count, 2, "{scheme:?}: both previous levels are kept");
+        // (The Paper scheme's substep varies between 0.01/2 and 0.01/3 with the tension here,
+        // which restarts the history.)
+        let kept = if scheme == Scheme::SecondOrder { LAGGED_LEVELS } else { 1 };
+        assert!(count as usize >= kept, "{scheme:?}: {count} previous levels kept");
         assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: the starting point moved the result by {dt} N, {dx} m");
-        // Measured: SecondOrder saves 0.87 passes per substep, the Paper scheme (whose passes
-        // after the first iterate only the tension) 0.12.
-        let saved = if scheme == Scheme::SecondOrder { 0.5 } else { 0.05 };
+        // Measured: SecondOrder saves 1.8 passes per substep, the Paper scheme (whose passes
+        // after the first iterate only the tension) 0.18.
+        let saved = if scheme == Scheme::SecondOrder { 1.2 } else { 0.05 };
         assert!(passes_a < passes_b - saved, "{scheme:?}: {passes_a} passes per substep against {passes_b}");
     }
 }

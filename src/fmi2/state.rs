@@ -14,7 +14,7 @@ use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
 /// Version of the serialized FMU state (3: the core snapshot carries the tension iteration's
-/// memory; 4: and the two previous time levels).
+/// memory; 4: and the previous time levels).
 pub const STATE_VERSION: u32 = 4;
 
 /// Everything an instance needs to continue from a saved point.

@@ -8,12 +8,12 @@ use std::fmt;
 
 use super::anderson::{AndersonMemory, DEPTH};
 use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, WaterParams};
-use super::state::{Lagged, State, LAGGED_FIELDS};
+use super::state::{Lagged, State, LAGGED_FIELDS, LAGGED_LEVELS};
 
 const MAGIC: &[u8; 6] = b"TOWSYS";
 /// Version of the byte form written by [`Snapshot::to_bytes`].
 /// (2: the tension iteration's memory, [`State::anderson`], is part of the state; 3: so are
-/// the two previous time levels, [`State::lagged`].)
+/// the previous time levels, [`State::lagged`].)
 pub const FORMAT_VERSION: u32 = 3;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
@@ -90,7 +90,7 @@ impl Reader<'_> {
 impl Snapshot {
     /// The versioned byte form.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH + 2 * LAGGED_FIELDS) * 8 + 512));
+        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH + LAGGED_LEVELS * LAGGED_FIELDS) * 8 + 512));
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         let p = &self.params;
@@ -236,14 +236,14 @@ impl Snapshot {
         }
         let anderson = AndersonMemory { df: r.fs(DEPTH * nodes)?, dg: r.fs(DEPTH * nodes)?, gram, len: len as usize, head: head as usize };
         let count = r.u()?;
-        if count > 2 {
-            return Err(SnapshotError(format!("{count} previous time levels (at most 2)")));
+        if count > LAGGED_LEVELS as u64 {
+            return Err(SnapshotError(format!("{count} previous time levels (at most {LAGGED_LEVELS})")));
         }
-        let lag_need = nodes.checked_mul(2 * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let lag_need = nodes.checked_mul(LAGGED_LEVELS * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < lag_need {
             return Err(SnapshotError("truncated".into()));
         }
-        let lagged = Lagged { values: r.fs(2 * LAGGED_FIELDS * nodes)?, count: count as u32 };
+        let lagged = Lagged { values: r.fs(LAGGED_LEVELS * LAGGED_FIELDS * nodes)?, count: count as u32 };
         if r.pos != body.len() {
             return Err(SnapshotError("trailing bytes".into()));
         }
@@ -280,8 +280,8 @@ impl Snapshot {
         let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
         let a = &s.anderson;
         if lens.iter().any(|&l| l != nodes) || a.df.len() != DEPTH * nodes || a.dg.len() != a.df.len() || a.len > DEPTH || a.head >= DEPTH
-            || s.lagged.values.len() != 2 * LAGGED_FIELDS * nodes
-            || s.lagged.count > 2
+            || s.lagged.values.len() != LAGGED_LEVELS * LAGGED_FIELDS * nodes
+            || s.lagged.count > LAGGED_LEVELS as u32
         {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
         }
@@ -320,7 +320,7 @@ mod tests {
         }
         let snap = sim.snapshot();
         assert!(snap.state.anderson.len > 0, "a dynamic run fills the memory");
-        assert_eq!(snap.state.lagged.count, 2, "and keeps both previous levels");
+        assert_eq!(snap.state.lagged.count as usize, crate::model::state::LAGGED_LEVELS, "and keeps the previous levels");
         let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
         assert_eq!(back, snap);
         for bad in [
@@ -329,7 +329,7 @@ mod tests {
             |s: &mut State| s.anderson.df.pop().map(|_| ()).unwrap_or(()),
             |s: &mut State| s.anderson.dg[3] = f64::NAN,
             |s: &mut State| s.anderson.gram[0][1] = f64::INFINITY,
-            |s: &mut State| s.lagged.count = 3,
+            |s: &mut State| s.lagged.count = LAGGED_LEVELS as u32 + 1,
             |s: &mut State| s.lagged.values[7] = f64::NAN,
             |s: &mut State| s.lagged.values.truncate(5),
         ] {

@@ -4,33 +4,35 @@ use super::anderson::AndersonMemory;
 
 /// Fields of a time level kept in [`Lagged`], in this order.
 pub const LAGGED_FIELDS: usize = 6;
+/// Time levels kept in [`Lagged`].
+pub const LAGGED_LEVELS: usize = 4;
 
-/// The two time levels before the current one, n−1 and n−2, of (U, V, W, φ, θ, T): the
-/// stepper's first iterate of the next substep is extrapolated from them (`stepper.rs`). They
-/// steer only where the iteration starts, but they are state: a restored snapshot must start
-/// its next substep from the same iterate to continue bit for bit.
+/// The [`LAGGED_LEVELS`] time levels before the current one, n−1, n−2, …, of (U, V, W, φ, θ,
+/// T): the stepper's first iterate of the next substep is extrapolated from them
+/// (`stepper.rs`). They steer only where the iteration starts, but they are state: a restored
+/// snapshot must start its next substep from the same iterate to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Lagged {
     /// Level-major, then field-major ([`LAGGED_FIELDS`] fields of one value per node): level
-    /// n−1 first, then n−2.
+    /// n−1 first.
     pub values: Vec<f64>,
-    /// How many of the two levels are valid (0, 1 or 2): valid levels are spaced by the
-    /// previous substep's length `State::prev_dt`.
+    /// How many levels are valid (0 … [`LAGGED_LEVELS`], the most recent ones): valid levels
+    /// are spaced by the previous substep's length `State::prev_dt`.
     pub count: u32,
 }
 
 impl Lagged {
     /// No levels yet, for `n` nodes.
     pub fn new(n: usize) -> Lagged {
-        Lagged { values: vec![0.0; 2 * LAGGED_FIELDS * n], count: 0 }
+        Lagged { values: vec![0.0; LAGGED_LEVELS * LAGGED_FIELDS * n], count: 0 }
     }
 
     /// Nodes the levels are sized for.
     pub fn nodes(&self) -> usize {
-        self.values.len() / (2 * LAGGED_FIELDS)
+        self.values.len() / (LAGGED_LEVELS * LAGGED_FIELDS)
     }
 
-    /// Field `f` of level n−1 (`back` = 1) or n−2 (`back` = 2).
+    /// Field `f` of level n−`back` (`back` = 1 … [`LAGGED_LEVELS`]).
     pub fn field(&self, back: usize, f: usize) -> &[f64] {
         let n = self.nodes();
         let start = ((back - 1) * LAGGED_FIELDS + f) * n;
@@ -43,11 +45,11 @@ impl Lagged {
     pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], spaced: bool) {
         let n = self.nodes();
         let level = LAGGED_FIELDS * n;
-        self.values.copy_within(0..level, level);
+        self.values.copy_within(0..(LAGGED_LEVELS - 1) * level, level);
         for (f, a) in current.iter().enumerate() {
             self.values[f * n..(f + 1) * n].copy_from_slice(a);
         }
-        self.count = if spaced { (self.count + 1).min(2) } else { 1 };
+        self.count = if spaced { (self.count + 1).min(LAGGED_LEVELS as u32) } else { 1 };
     }
 
     /// Makes `self` equal to `o` without allocating when the sizes match.
@@ -92,7 +94,7 @@ pub struct State {
     /// The tension iteration's remembered differences (a model of its Jacobian), carried from
     /// substep to substep: part of the state so that a restored snapshot continues bit for bit.
     pub anderson: AndersonMemory,
-    /// The two previous time levels, for the first iterate of the next substep.
+    /// The previous time levels, for the first iterate of the next substep.
     pub lagged: Lagged,
 }
 

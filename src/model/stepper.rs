@@ -24,7 +24,7 @@ use super::anderson::Anderson;
 use super::error::{FailureKind, StepError};
 use super::frame::Trig;
 use super::params::Scheme;
-use super::state::State;
+use super::state::{State, LAGGED_LEVELS};
 use super::{Derived, THETA_LIMIT};
 
 // The iteration stops when the tension residual max|T_out − T_in|/T_max is below
@@ -360,6 +360,7 @@ impl Stepper {
         self.t_in.copy_from_slice(&self.new.t);
         let mode = if second { Pass::Averaged } else { Pass::Frozen };
         let mut m = self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
+        let first_res = m.res / m.tmax;
         let mut passes = 0;
         self.anderson.restart();
         loop {
@@ -390,6 +391,7 @@ impl Stepper {
             passes += 1;
         }
         self.check_new_level(d, t_new)?;
+        if std::env::var_os("TOWED_DBG").is_some() && t_new > 20.0 && t_new < 20.3 { eprintln!("{t_new:.4} {passes} res0={:.3e} T0={:.2}", first_res, self.new.t[0]); }
         // Commit: history, state, tow point (trapezoid: exact for linear velocity).
         for i in 0..s.nodes() {
             s.prev_velocity[i] = self.old_vel[i];
@@ -410,21 +412,23 @@ impl Stepper {
         Ok(SubstepInfo { passes })
     }
 
-    /// The first iterate from the levels n, n−1 and n−2 (`State::lagged`, evenly spaced by
-    /// Δt): x = xⁿ + (xⁿ⁻¹ − xⁿ⁻²), the increment of two substeps back. Starting from the old
-    /// level leaves a first residual of the whole change over the substep. The rule is exact
-    /// for a linear trend and for a trend plus an alternation from substep to substep, the
-    /// SecondOrder tension's ringing after a kink of the input ramp (ARCHITECTURE.md). Over
-    /// the 60-s default run it saves 0.9 passes per substep at 0.01-s steps and 0.27 at
-    /// 0.1-s steps. The plain linear extrapolation 2xⁿ − xⁿ⁻¹ saves as much at 0.01 s but
-    /// costs 0.12 at 0.1 s, where it follows the ringing out of phase; the two-substep slope
-    /// xⁿ + (xⁿ − xⁿ⁻²)/2 saves nothing there.
+    /// The first iterate, extrapolated from the levels n … n−3 (`State::lagged`, evenly
+    /// spaced by Δt) by whichever rule of [`EXTRAPOLATION`] would have predicted level n's
+    /// tension best from the levels before it (a backtest; level n−4 is kept for it).
+    /// Starting from the old level leaves a first residual of the whole change over the
+    /// substep. Which rule predicts best depends on the input: a smooth one (one substep per
+    /// communication step) favours the polynomial rules, a ramp of many substeps with a kink
+    /// at every communication point makes the SecondOrder tension ring from substep to
+    /// substep (ARCHITECTURE.md), which the rules that carry an alternation follow. Over the
+    /// 60-s default run the choice saves 0.9 passes per substep (SecondOrder, 0.01-s steps)
+    /// and 0.8 (Paper at δK = 0.005 s, 0.1-s steps); SecondOrder at 0.1-s steps gains 0.2.
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool) {
         let lag = &s.lagged;
+        let rule = &EXTRAPOLATION[backtest(s)];
         let nw = &mut self.new;
         for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
-            for ((x, &p1), &p2) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)) {
-                *x += p1 - p2;
+            for (((x, &p1), &p2), &p3) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)).zip(lag.field(3, f)) {
+                *x = rule[0] * *x + rule[1] * p1 + rule[2] * p2 + rule[3] * p3;
             }
         }
         if second {
@@ -1146,12 +1150,37 @@ fn lerp_at(a: &[f64], i: usize, x: f64) -> f64 {
     }
 }
 
+/// Extrapolation rules for the first iterate: x^{n+1} ≈ Σ_k r_k x^{n−k}, k = 0 … 3. Hold the
+/// old level; add the increment of two substeps back (exact for a linear trend plus an
+/// alternation); quadratic plus an alternation; quadratic.
+const EXTRAPOLATION: [[f64; 4]; 4] = [[1.0, 0.0, 0.0, 0.0], [1.0, 1.0, -1.0, 0.0], [2.0, 0.0, -2.0, 1.0], [3.0, -3.0, 1.0, 0.0]];
+
 /// Whether the substep of length `dt` from state `s` starts from an extrapolated iterate:
-/// when the two previous levels are known and spaced by `dt` (equal substeps; the first
-/// substeps after the start, a restart of the history or a change of step size start from
-/// the old level).
+/// when the four previous levels are known and spaced by `dt` (equal substeps; the first
+/// substeps after the start, a restart of the history or a change of substep length start
+/// from the old level).
 fn extrapolate(s: &State, dt: f64) -> bool {
-    s.lagged.count == 2 && same_length(s.prev_dt, dt)
+    s.lagged.count as usize == LAGGED_LEVELS && same_length(s.prev_dt, dt)
+}
+
+/// The rule of [`EXTRAPOLATION`] that predicts level n's tension from levels n−1 … n−4 with
+/// the smallest largest error (the first of equals).
+fn backtest(s: &State) -> usize {
+    let lag = &s.lagged;
+    let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, 5), lag.field(2, 5), lag.field(3, 5), lag.field(4, 5));
+    let mut err = [0.0f64; EXTRAPOLATION.len()];
+    for i in 0..x0.len() {
+        for (e, r) in err.iter_mut().zip(&EXTRAPOLATION) {
+            *e = e.max((x0[i] - (r[0] * x1[i] + r[1] * x2[i] + r[2] * x3[i] + r[3] * x4[i])).abs());
+        }
+    }
+    let mut best = 0;
+    for (k, e) in err.iter().enumerate() {
+        if *e < err[best] {
+            best = k;
+        }
+    }
+    best
 }
 
 /// Substep lengths equal up to rounding (a step of `t1 − t` has a last bit of its own).
@@ -1186,6 +1215,39 @@ mod tests {
             assert!((f.at(&a) - (1.0 + 2.0 * x - 0.3 * x * x)).abs() < 1e-12);
             let l: Vec<f64> = (0..5).map(|j| 3.0 - j as f64).collect();
             assert!((Foot::new(1, xi, false).at(&l) - (3.0 - x)).abs() < 1e-12);
+        }
+    }
+
+    /// Each extrapolation rule is exact for its family of sequences, and the backtest picks
+    /// the first rule that is exact for the history it is given.
+    #[test]
+    fn extrapolation_rules_are_exact_for_their_families_and_the_backtest_finds_them() {
+        let families: [(&str, fn(f64) -> f64, usize); 5] = [
+            ("constant", |_| 5.0, 0),
+            ("linear", |k| 3.0 + 2.0 * k, 1),
+            ("linear + alternation", |k| 3.0 + 2.0 * k + 0.7 * (std::f64::consts::PI * k).cos(), 1),
+            ("quadratic + alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (std::f64::consts::PI * k).cos(), 2),
+            ("quadratic", |k| 1.0 - k + 0.25 * k * k, 2),
+        ];
+        for (name, f, expected) in families {
+            let mut s = State::zeros(3);
+            // levels n = 10 (the state), n−1 … n−4 (lagged); node i scales the sequence
+            for i in 0..3 {
+                s.tension[i] = (i + 1) as f64 * f(10.0);
+            }
+            let n = s.nodes();
+            for back in 1..=LAGGED_LEVELS {
+                for i in 0..n {
+                    s.lagged.values[((back - 1) * crate::model::state::LAGGED_FIELDS + 5) * n + i] = (i + 1) as f64 * f(10.0 - back as f64);
+                }
+            }
+            s.lagged.count = LAGGED_LEVELS as u32;
+            let rule = backtest(&s);
+            assert_eq!(rule, expected, "{name}");
+            let r = &EXTRAPOLATION[rule];
+            let lag = |b: usize| s.lagged.field(b, 5)[2];
+            let pred = r[0] * s.tension[2] + r[1] * lag(1) + r[2] * lag(2) + r[3] * lag(3);
+            assert!((pred - 3.0 * f(11.0)).abs() < 1e-9, "{name}: {pred} against {}", 3.0 * f(11.0));
         }
     }
 
