@@ -1222,7 +1222,8 @@ mod tests {
     /// the first rule that is exact for the history it is given.
     #[test]
     fn extrapolation_rules_are_exact_for_their_families_and_the_backtest_finds_them() {
-        let families: [(&str, fn(f64) -> f64, usize); 5] = [
+        type Family = (&'static str, fn(f64) -> f64, usize);
+        let families: [Family; 5] = [
             ("constant", |_| 5.0, 0),
             ("linear", |k| 3.0 + 2.0 * k, 1),
             ("linear + alternation", |k| 3.0 + 2.0 * k + 0.7 * (std::f64::consts::PI * k).cos(), 1),
