@@ -360,7 +360,6 @@ impl Stepper {
         self.t_in.copy_from_slice(&self.new.t);
         let mode = if second { Pass::Averaged } else { Pass::Frozen };
         let mut m = self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
-        let first_res = m.res / m.tmax;
         let mut passes = 0;
         self.anderson.restart();
         loop {
@@ -391,7 +390,6 @@ impl Stepper {
             passes += 1;
         }
         self.check_new_level(d, t_new)?;
-        if std::env::var_os("TOWED_DBG").is_some() && t_new > 20.0 && t_new < 20.3 { eprintln!("{t_new:.4} {passes} res0={:.3e} T0={:.2}", first_res, self.new.t[0]); }
         // Commit: history, state, tow point (trapezoid: exact for linear velocity).
         for i in 0..s.nodes() {
             s.prev_velocity[i] = self.old_vel[i];
