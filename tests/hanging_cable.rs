@@ -548,12 +548,16 @@ fn tip_mass_frequencies_match_bessel_equation() {
 // 3. Convergence orders.
 // ---------------------------------------------------------------------------------------
 
-/// Mode 1, in plane, amplitude 1e-4 m, 2 periods, on N = 50, 100, 200 at fixed Courant
+/// Mode 1, in plane, amplitude 1e-2 m, 2 periods, on N = 50, 100, 200 at fixed Courant
 /// number (δt ∝ δh): relative period error and profile error, and the observed orders
-/// log2(e_N / e_2N).
+/// log2(e_N / e_2N). (At 1e-4 m the slope amplitude is 1.2e-6 rad and the N = 200 profile
+/// error 1.8e-12 rad, within reach of rounding and of the iteration's tolerance on angles
+/// near π/2: starting the substeps from another first iterate doubled it. At 1e-2 m the
+/// errors are 100 times larger and the relative ones unchanged, the motion still linear to
+/// 1e-8.)
 fn convergence_study(scheme: Scheme) -> (Vec<f64>, Vec<f64>) {
     let om = frequency_roots(1)[0];
-    let mode = Mode::new(om, 1e-4);
+    let mode = Mode::new(om, 1e-2);
     let order = |e: &[f64]| -> Vec<f64> { e.windows(2).map(|w| (w[0] / w[1]).log2()).collect() };
     let mut period_err = Vec::new();
     let mut profile_err = Vec::new();

@@ -365,9 +365,13 @@ impl Stepper {
         loop {
             // Change between passes in units of the tolerances: the tension residual
             // |G(x) − x| against T_max, the angles against their change over the substep.
-            // (SecondOrder compares its first pass with the old level, so it iterates at
-            // least twice; the Paper scheme's angles follow the tension and are compared from
-            // the second pass on.)
+            // (The Paper scheme's angles follow the tension and are compared from the second
+            // pass on. SecondOrder compares its first pass's angles with the first iterate but
+            // never accepts that pass: its new-point coefficients came from the iterate's
+            // U, V, W, which the test does not compare; from the second pass on they are the
+            // previous pass's, and their error shows in the angles. Accepting first passes
+            // moved the relative profile error of a hanging-cable mode at N = 100 from 5.04e-6
+            // to 4.66e-6, against 5.04e-6 at a 1e-12 tolerance.)
             let mut change = m.res / m.tmax.max(1e-300) / d.tension_tol;
             if passes > 0 || second {
                 change = change.max(m.dprev / (d.angle_tol * (m.dstate + 1e-7)));
@@ -375,7 +379,7 @@ impl Stepper {
             if !change.is_finite() {
                 return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));
             }
-            if change < 1.0 {
+            if change < 1.0 && (passes > 0 || !second) {
                 break;
             }
             if passes >= MAX_CORRECTOR_PASSES {
