@@ -13,7 +13,7 @@ fn benchmark_quick_mode_prints_all_sections() {
     assert!(rows.len() >= 4, "{text}");
     for row in rows {
         let nums: Vec<f64> = row.split_whitespace().skip(1).map(|x| x.parse::<f64>().expect(row)).collect();
-        assert_eq!(nums.len(), 6, "{row}");
+        assert_eq!(nums.len(), 7, "{row}");
         assert!(nums.iter().all(|x| x.is_finite() && *x > 0.0), "{row}");
     }
     assert_eq!(text.matches("x real time").count(), 2, "{text}");

@@ -126,25 +126,39 @@ fn main() {
     }
     let quick = args.iter().any(|a| a == "--quick");
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
-    println!("TowedSystem core benchmark: paper experiment, {duration} s simulated, comm step 0.1 s, median of {repeats}");
-    println!("{:<12} {:>9} {:>9} {:>10} {:>14} {:>12} {:>10}", "scheme", "segments", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime");
-    let mut cases: Vec<(Scheme, usize, f64)> = vec![(Scheme::SecondOrder, 80, 0.02), (Scheme::Paper, 80, 0.005), (Scheme::SecondOrder, 80, 0.005)];
+    println!("TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}");
+    println!(
+        "{:<12} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
+        "scheme", "segments", "comm", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime"
+    );
+    // (scheme, segments, largest substep, communication step): the default scenario, the
+    // Paper scheme at the paper's δK, both at 0.1-s and 0.01-s communication steps (the
+    // first iterate is extrapolated from the previous substeps, which a ramp of many
+    // substeps with a kink at every communication point makes harder), then the scaling.
+    let mut cases: Vec<(Scheme, usize, f64, f64)> = vec![
+        (Scheme::SecondOrder, 80, 0.02, 0.1),
+        (Scheme::SecondOrder, 80, 0.02, 0.01),
+        (Scheme::Paper, 80, 0.005, 0.1),
+        (Scheme::Paper, 80, 0.005, 0.01),
+        (Scheme::SecondOrder, 80, 0.005, 0.1),
+    ];
     let scaling: &[usize] = if quick { &[20, 40] } else { &[20, 40, 80, 160, 320, 640, 1280] };
     for &n in scaling {
-        cases.push((Scheme::SecondOrder, n, 1.0));
+        cases.push((Scheme::SecondOrder, n, 1.0, 0.1));
     }
-    for (scheme, n, max_substep) in cases {
+    for (scheme, n, max_substep, comm) in cases {
         let mut p = Params::default();
         p.solver.scheme = scheme;
         p.cable.segments = n;
         p.solver.max_substep = max_substep;
         let dur = if n >= 640 && !quick { 10.0 } else { duration };
-        let m = median(&p, dur, 0.1, repeats);
+        let m = median(&p, dur, comm, repeats);
         let ns = m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64);
         println!(
-            "{:<12} {:>9} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
+            "{:<12} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
             format!("{scheme:?}"),
             n,
+            comm,
             dur / m.substeps as f64,
             m.substeps,
             m.passes as f64 / m.substeps as f64,
