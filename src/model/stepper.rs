@@ -423,8 +423,9 @@ impl Stepper {
     /// communication step) favours the polynomial rules, a ramp of many substeps with a kink
     /// at every communication point makes the SecondOrder tension ring from substep to
     /// substep (ARCHITECTURE.md), which the rules that carry an alternation follow. Over the
-    /// 60-s default run the choice saves 0.9 passes per substep (SecondOrder, 0.01-s steps)
-    /// and 0.8 (Paper at δK = 0.005 s, 0.1-s steps); SecondOrder at 0.1-s steps gains 0.2.
+    /// 60-s default run the choice saves 1.9 passes per substep (SecondOrder, 0.01-s steps:
+    /// 2.92 → 1.04 after the first), 0.85 (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.27)
+    /// and 0.46 (SecondOrder, 0.1-s steps: 3.02 → 2.56).
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool) {
         let lag = &s.lagged;
         let rule = &EXTRAPOLATION[backtest(s)];
@@ -1153,10 +1154,20 @@ fn lerp_at(a: &[f64], i: usize, x: f64) -> f64 {
     }
 }
 
-/// Extrapolation rules for the first iterate: x^{n+1} ≈ Σ_k r_k x^{n−k}, k = 0 … 3. Hold the
-/// old level; add the increment of two substeps back (exact for a linear trend plus an
-/// alternation); quadratic plus an alternation; quadratic.
-const EXTRAPOLATION: [[f64; 4]; 4] = [[1.0, 0.0, 0.0, 0.0], [1.0, 1.0, -1.0, 0.0], [2.0, 0.0, -2.0, 1.0], [3.0, -3.0, 1.0, 0.0]];
+/// Extrapolation rules for the first iterate: x^{n+1} ≈ Σ_k r_k x^{n−k}, k = 0 … 3, each exact
+/// for a family of sequences x_k: hold the old level (constant); add the increment of two
+/// substeps back (a + b·k + c·(−1)^k); a + b·k + e·k² + c·(−1)^k; quadratic; and the linear and
+/// quadratic trends with an alternation that decays by 0.9 per substep, c·(−0.9)^k (the
+/// SecondOrder tension's ringing decays by about 0.93 per substep; of 0.85, 0.9 and 0.93, and
+/// of 0.8 and 0.9 together, 0.9 alone saved the most passes).
+const EXTRAPOLATION: [[f64; 4]; 6] = [
+    [1.0, 0.0, 0.0, 0.0],
+    [1.0, 1.0, -1.0, 0.0],
+    [2.0, 0.0, -2.0, 1.0],
+    [3.0, -3.0, 1.0, 0.0],
+    [1.1, 0.8, -0.9, 0.0],
+    [2.1, -0.3, -1.7, 0.9],
+];
 
 /// Whether the substep of length `dt` from state `s` starts from an extrapolated iterate:
 /// when the four previous levels are known and spaced by `dt` (equal substeps; the first
@@ -1226,12 +1237,14 @@ mod tests {
     #[test]
     fn extrapolation_rules_are_exact_for_their_families_and_the_backtest_finds_them() {
         type Family = (&'static str, fn(f64) -> f64, usize);
-        let families: [Family; 5] = [
+        let families: [Family; 7] = [
             ("constant", |_| 5.0, 0),
             ("linear", |k| 3.0 + 2.0 * k, 1),
             ("linear + alternation", |k| 3.0 + 2.0 * k + 0.7 * (std::f64::consts::PI * k).cos(), 1),
             ("quadratic + alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (std::f64::consts::PI * k).cos(), 2),
             ("quadratic", |k| 1.0 - k + 0.25 * k * k, 2),
+            ("linear + decaying alternation", |k| 3.0 + 2.0 * k + 0.7 * (-0.9f64).powf(k), 4),
+            ("quadratic + decaying alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (-0.9f64).powf(k), 5),
         ];
         for (name, f, expected) in families {
             let mut s = State::zeros(3);
