@@ -137,6 +137,7 @@ impl Snapshot {
         w.fs(&a.df);
         w.fs(&a.dg);
         w.u(st.lagged.count as u64);
+        w.fs(&st.lagged.times);
         w.fs(&st.lagged.values);
         let sum = fnv1a(&w.0);
         w.u(sum);
@@ -239,11 +240,15 @@ impl Snapshot {
         if count > LAGGED_LEVELS as u64 {
             return Err(SnapshotError(format!("{count} previous time levels (at most {LAGGED_LEVELS})")));
         }
+        let mut times = [0.0; LAGGED_LEVELS];
+        for t in times.iter_mut() {
+            *t = r.f()?;
+        }
         let lag_need = nodes.checked_mul(LAGGED_LEVELS * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < lag_need {
             return Err(SnapshotError("truncated".into()));
         }
-        let lagged = Lagged { values: r.fs(LAGGED_LEVELS * LAGGED_FIELDS * nodes)?, count: count as u32 };
+        let lagged = Lagged { values: r.fs(LAGGED_LEVELS * LAGGED_FIELDS * nodes)?, times, count: count as u32 };
         if r.pos != body.len() {
             return Err(SnapshotError("trailing bytes".into()));
         }
@@ -292,9 +297,17 @@ impl Snapshot {
             && s.prev_dt.is_finite()
             && s.prev_dt >= 0.0
             && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite())
-            && s.lagged.values.iter().all(|x| x.is_finite());
+            && s.lagged.values.iter().chain(&s.lagged.times).all(|x| x.is_finite());
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
+        }
+        let lag = &s.lagged;
+        let mut later = s.time;
+        for &t in &lag.times[..(lag.count as usize).min(LAGGED_LEVELS)] {
+            if !(t < later) {
+                return Err(SnapshotError("previous time levels out of order".into()));
+            }
+            later = t;
         }
         if s.tension.iter().any(|&t| !(t > 0.0)) {
             return Err(SnapshotError("non-positive tension".into()));
@@ -332,6 +345,8 @@ mod tests {
             |s: &mut State| s.lagged.count = LAGGED_LEVELS as u32 + 1,
             |s: &mut State| s.lagged.values[7] = f64::NAN,
             |s: &mut State| s.lagged.values.truncate(5),
+            |s: &mut State| s.lagged.times[1] = s.lagged.times[0],
+            |s: &mut State| s.lagged.times[0] = s.time,
         ] {
             let mut wrong = snap.clone();
             bad(&mut wrong.state);

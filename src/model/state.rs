@@ -16,15 +16,16 @@ pub struct Lagged {
     /// Level-major, then field-major ([`LAGGED_FIELDS`] fields of one value per node): level
     /// n−1 first.
     pub values: Vec<f64>,
-    /// How many levels are valid (0 … [`LAGGED_LEVELS`], the most recent ones): valid levels
-    /// are spaced by the previous substep's length `State::prev_dt`.
+    /// Times of the levels [s], level n−1 first.
+    pub times: [f64; LAGGED_LEVELS],
+    /// How many levels are valid (0 … [`LAGGED_LEVELS`], the most recent ones).
     pub count: u32,
 }
 
 impl Lagged {
     /// No levels yet, for `n` nodes.
     pub fn new(n: usize) -> Lagged {
-        Lagged { values: vec![0.0; LAGGED_LEVELS * LAGGED_FIELDS * n], count: 0 }
+        Lagged { values: vec![0.0; LAGGED_LEVELS * LAGGED_FIELDS * n], times: [0.0; LAGGED_LEVELS], count: 0 }
     }
 
     /// Nodes the levels are sized for.
@@ -39,22 +40,24 @@ impl Lagged {
         &self.values[start..start + n]
     }
 
-    /// Shifts the levels back by one, with `current` (U, V, W, φ, θ, T) becoming level n−1;
-    /// `spaced` says whether the substep just taken had the length of the one before it (so
-    /// that the levels stay evenly spaced). No allocation.
-    pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], spaced: bool) {
+    /// Shifts the levels back by one, with `current` (U, V, W, φ, θ, T) at `time` becoming
+    /// level n−1. No allocation.
+    pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], time: f64) {
         let n = self.nodes();
         let level = LAGGED_FIELDS * n;
         self.values.copy_within(0..(LAGGED_LEVELS - 1) * level, level);
         for (f, a) in current.iter().enumerate() {
             self.values[f * n..(f + 1) * n].copy_from_slice(a);
         }
-        self.count = if spaced { (self.count + 1).min(LAGGED_LEVELS as u32) } else { 1 };
+        self.times.copy_within(0..LAGGED_LEVELS - 1, 1);
+        self.times[0] = time;
+        self.count = (self.count + 1).min(LAGGED_LEVELS as u32);
     }
 
     /// Makes `self` equal to `o` without allocating when the sizes match.
     pub fn copy_from(&mut self, o: &Lagged) {
         self.values.clone_from(&o.values);
+        self.times = o.times;
         self.count = o.count;
     }
 }

@@ -353,8 +353,8 @@ impl Stepper {
         // repetition of the map diverges (see `anderson`); Anderson mixing converges, with its
         // differences remembered in the state from one substep to the next.
         copy_level(&mut self.new, s);
-        if extrapolate(s, dt) {
-            self.extrapolate_first_iterate(s, second);
+        if let Some(rule) = extrapolation(s, dt) {
+            self.extrapolate_first_iterate(s, second, &rule);
         } else {
             self.new_trig.copy_from(&self.old_trig);
         }
@@ -399,7 +399,7 @@ impl Stepper {
         for i in 0..s.nodes() {
             s.prev_velocity[i] = self.old_vel[i];
         }
-        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], same_length(s.prev_dt, dt));
+        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time);
         s.prev_dt = dt;
         s.u.copy_from_slice(&self.new.u);
         s.v.copy_from_slice(&self.new.v);
@@ -415,20 +415,18 @@ impl Stepper {
         Ok(SubstepInfo { passes })
     }
 
-    /// The first iterate, extrapolated from the levels n … n−3 (`State::lagged`, evenly
-    /// spaced by Δt) by whichever rule of [`EXTRAPOLATION`] would have predicted level n's
-    /// tension best from the levels before it (a backtest; level n−4 is kept for it).
-    /// Starting from the old level leaves a first residual of the whole change over the
-    /// substep. Which rule predicts best depends on the input: a smooth one (one substep per
-    /// communication step) favours the polynomial rules, a ramp of many substeps with a kink
-    /// at every communication point makes the SecondOrder tension ring from substep to
-    /// substep (ARCHITECTURE.md), which the rules that carry an alternation follow. Over the
-    /// 60-s default run the choice saves 1.9 passes per substep (SecondOrder, 0.01-s steps:
-    /// 2.92 → 1.04 after the first), 0.85 (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.27)
-    /// and 0.46 (SecondOrder, 0.1-s steps: 3.02 → 2.56).
-    fn extrapolate_first_iterate(&mut self, s: &State, second: bool) {
+    /// The first iterate, extrapolated from the levels n … n−3 (`State::lagged`) with the
+    /// weights `rule` of [`extrapolation`]. Starting from the old level leaves a first
+    /// residual of the whole change over the substep. Which rule predicts best depends on the
+    /// input: a smooth one (one substep per communication step) favours the polynomial
+    /// rules, a ramp of many substeps with a kink at every communication point makes the
+    /// SecondOrder tension ring from substep to substep (ARCHITECTURE.md), which the rules
+    /// that carry an alternation follow. Over the 60-s default run the choice saves 1.9
+    /// passes per substep (SecondOrder, 0.01-s steps: 2.92 → 1.04 after the first), 0.85
+    /// (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.27) and 0.46 (SecondOrder, 0.1-s
+    /// steps: 3.02 → 2.56).
+    fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &[f64; 4]) {
         let lag = &s.lagged;
-        let rule = &EXTRAPOLATION[backtest(s)];
         let nw = &mut self.new;
         for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
             for (((x, &p1), &p2), &p3) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)).zip(lag.field(3, f)) {
@@ -1169,22 +1167,51 @@ const EXTRAPOLATION: [[f64; 4]; 6] = [
     [2.1, -0.3, -1.7, 0.9],
 ];
 
-/// Whether the substep of length `dt` from state `s` starts from an extrapolated iterate:
-/// when the four previous levels are known and spaced by `dt` (equal substeps; the first
-/// substeps after the start, a restart of the history or a change of substep length start
-/// from the old level).
-fn extrapolate(s: &State, dt: f64) -> bool {
-    s.lagged.count as usize == LAGGED_LEVELS && same_length(s.prev_dt, dt)
+/// The weights (over levels n, n−1, n−2, n−3) of the first iterate of a substep of length
+/// `dt` from state `s`, or `None` (start from the old level) until [`LAGGED_LEVELS`] previous
+/// levels are known. With equal substeps the candidates are the rules of [`EXTRAPOLATION`];
+/// with unequal ones (the substep count of a step changing with the Courant limit, or
+/// communication steps of varying length) Lagrange extrapolation of degree 0 … 3 in time. The
+/// candidate chosen is the one that predicts level n's tension from the levels before it with
+/// the smallest largest error (a backtest; the first of equals).
+fn extrapolation(s: &State, dt: f64) -> Option<[f64; 4]> {
+    let lag = &s.lagged;
+    if (lag.count as usize) < LAGGED_LEVELS {
+        return None;
+    }
+    let t = [s.time, lag.times[0], lag.times[1], lag.times[2], lag.times[3]];
+    if (0..4).all(|k| same_length(t[k] - t[k + 1], dt)) {
+        // Uniform levels: a rule predicts level n from n−1 … n−4 with its own weights.
+        return Some(EXTRAPOLATION[backtest(s, &EXTRAPOLATION)]);
+    }
+    let mut ahead = [[0.0; 4]; 4];
+    let mut back = [[0.0; 4]; 4];
+    for m in 0..4 {
+        ahead[m] = lagrange(&t[..=m], t[0] + dt);
+        back[m] = lagrange(&t[1..=m + 1], t[0]);
+    }
+    Some(ahead[backtest(s, &back)])
 }
 
-/// The rule of [`EXTRAPOLATION`] that predicts level n's tension from levels n−1 … n−4 with
-/// the smallest largest error (the first of equals).
-fn backtest(s: &State) -> usize {
+/// Lagrange weights at `tau` of the polynomial through the values at `nodes` (at most 4;
+/// the rest zero).
+fn lagrange(nodes: &[f64], tau: f64) -> [f64; 4] {
+    let mut w = [0.0; 4];
+    for (j, wj) in w.iter_mut().enumerate().take(nodes.len()) {
+        *wj = nodes.iter().enumerate().filter(|&(k, _)| k != j).map(|(_, &tk)| (tau - tk) / (nodes[j] - tk)).product();
+    }
+    w
+}
+
+/// The index of the rule (weights over levels n−1 … n−4) that predicts level n's tension
+/// with the smallest largest error (the first of equals).
+fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
     let lag = &s.lagged;
     let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, 5), lag.field(2, 5), lag.field(3, 5), lag.field(4, 5));
-    let mut err = [0.0f64; EXTRAPOLATION.len()];
+    let mut err = [0.0f64; 8];
+    let err = &mut err[..rules.len()];
     for i in 0..x0.len() {
-        for (e, r) in err.iter_mut().zip(&EXTRAPOLATION) {
+        for (e, r) in err.iter_mut().zip(rules) {
             *e = e.max((x0[i] - (r[0] * x1[i] + r[1] * x2[i] + r[2] * x3[i] + r[3] * x4[i])).abs());
         }
     }
@@ -1232,6 +1259,31 @@ mod tests {
         }
     }
 
+    /// A state whose tension at node i is (i + 1)·f(t) at the times `times` (level n first,
+    /// then n−1 … n−4).
+    fn history(f: fn(f64) -> f64, times: [f64; 5]) -> State {
+        let mut s = State::zeros(3);
+        let n = s.nodes();
+        s.time = times[0];
+        for i in 0..n {
+            s.tension[i] = (i + 1) as f64 * f(times[0]);
+        }
+        for back in 1..=LAGGED_LEVELS {
+            s.lagged.times[back - 1] = times[back];
+            for i in 0..n {
+                s.lagged.values[((back - 1) * crate::model::state::LAGGED_FIELDS + 5) * n + i] = (i + 1) as f64 * f(times[back]);
+            }
+        }
+        s.lagged.count = LAGGED_LEVELS as u32;
+        s
+    }
+
+    /// The first iterate's prediction of node 2's tension at `t` from `rule`.
+    fn predicted(s: &State, rule: &[f64; 4]) -> f64 {
+        let lag = |b: usize| s.lagged.field(b, 5)[2];
+        rule[0] * s.tension[2] + rule[1] * lag(1) + rule[2] * lag(2) + rule[3] * lag(3)
+    }
+
     /// Each extrapolation rule is exact for its family of sequences, and the backtest picks
     /// the first rule that is exact for the history it is given.
     #[test]
@@ -1247,24 +1299,31 @@ mod tests {
             ("quadratic + decaying alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (-0.9f64).powf(k), 5),
         ];
         for (name, f, expected) in families {
-            let mut s = State::zeros(3);
-            // levels n = 10 (the state), n−1 … n−4 (lagged); node i scales the sequence
-            for i in 0..3 {
-                s.tension[i] = (i + 1) as f64 * f(10.0);
-            }
-            let n = s.nodes();
-            for back in 1..=LAGGED_LEVELS {
-                for i in 0..n {
-                    s.lagged.values[((back - 1) * crate::model::state::LAGGED_FIELDS + 5) * n + i] = (i + 1) as f64 * f(10.0 - back as f64);
-                }
-            }
-            s.lagged.count = LAGGED_LEVELS as u32;
-            let rule = backtest(&s);
-            assert_eq!(rule, expected, "{name}");
-            let r = &EXTRAPOLATION[rule];
-            let lag = |b: usize| s.lagged.field(b, 5)[2];
-            let pred = r[0] * s.tension[2] + r[1] * lag(1) + r[2] * lag(2) + r[3] * lag(3);
+            let s = history(f, [10.0, 9.0, 8.0, 7.0, 6.0]);
+            let rule = extrapolation(&s, 1.0).expect("four levels known");
+            assert_eq!(rule, EXTRAPOLATION[expected], "{name}");
+            let pred = predicted(&s, &rule);
             assert!((pred - 3.0 * f(11.0)).abs() < 1e-9, "{name}: {pred} against {}", 3.0 * f(11.0));
+        }
+        // fewer levels: no extrapolation
+        let mut s = history(|k| k, [10.0, 9.0, 8.0, 7.0, 6.0]);
+        s.lagged.count = 3;
+        assert_eq!(extrapolation(&s, 1.0), None);
+    }
+
+    /// With unequal substeps the extrapolation is Lagrange's in time, of the lowest degree
+    /// that is exact for the history.
+    #[test]
+    fn unequal_substeps_extrapolate_by_the_lowest_exact_degree() {
+        let times = [10.0, 9.5, 8.75, 8.25, 7.5];
+        type Case = (fn(f64) -> f64, usize);
+        let cases: [Case; 3] = [(|t| 2.0 - 0.3 * t, 1), (|t| 1.0 - t + 0.25 * t * t, 2), (|t| 0.1 * t * t * t - t, 3)];
+        for (f, degree) in cases {
+            let s = history(f, times);
+            let rule = extrapolation(&s, 0.4).expect("four levels known");
+            assert!(rule[degree] != 0.0 && rule[degree + 1..].iter().all(|&w| w == 0.0), "degree {degree}: {rule:?}");
+            let pred = predicted(&s, &rule);
+            assert!((pred - 3.0 * f(10.4)).abs() < 1e-9, "degree {degree}: {pred} against {}", 3.0 * f(10.4));
         }
     }
 
