@@ -1203,14 +1203,21 @@ fn lagrange(nodes: &[f64], tau: f64) -> [f64; 4] {
     w
 }
 
+/// Nodes apart at which [`backtest`] compares (and always at the tow point): the tension's
+/// prediction error varies smoothly along the line; comparing at every node cost 100
+/// instructions per node per substep.
+const BACKTEST_STRIDE: usize = 8;
+
 /// The index of the rule (weights over levels n−1 … n−4) that predicts level n's tension
-/// with the smallest largest error (the first of equals).
+/// with the smallest largest error over every [`BACKTEST_STRIDE`]-th node and the tow point
+/// (the first of equals).
 fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
     let lag = &s.lagged;
     let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, 5), lag.field(2, 5), lag.field(3, 5), lag.field(4, 5));
     let mut err = [0.0f64; 8];
     let err = &mut err[..rules.len()];
-    for i in 0..x0.len() {
+    let top = x0.len() - 1;
+    for i in (0..top).step_by(BACKTEST_STRIDE).chain([top]) {
         for (e, r) in err.iter_mut().zip(rules) {
             *e = e.max((x0[i] - (r[0] * x1[i] + r[1] * x2[i] + r[2] * x3[i] + r[3] * x4[i])).abs());
         }
