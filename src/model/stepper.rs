@@ -93,20 +93,6 @@ struct Coef {
     lw: f64,
 }
 
-impl Coefs {
-    #[inline]
-    fn store(&mut self, i: usize, r: &Coef) {
-        self.c[i] = r.c;
-        self.ga[i] = r.ga;
-        self.gb[i] = r.gb;
-        self.ja[i] = r.ja;
-        self.jb[i] = r.jb;
-        self.k[i] = r.k;
-        self.hh[i] = r.hh;
-        self.ll[i] = r.ll;
-    }
-}
-
 /// What a pass measured for the convergence test.
 #[derive(Clone, Copy, Debug, Default)]
 struct PassMeasure {
@@ -143,7 +129,7 @@ impl TrigArr {
     fn new(n: usize) -> TrigArr {
         TrigArr { sp: vec![0.0; n], cp: vec![0.0; n], st: vec![0.0; n], ct: vec![0.0; n] }
     }
-    #[inline]
+    #[inline(always)]
     fn set(&mut self, i: usize, phi: f64, theta: f64) {
         let t = Trig::new(phi, theta);
         self.sp[i] = t.sp;
@@ -157,10 +143,6 @@ impl TrigArr {
         self.cp.copy_from_slice(&o.cp);
         self.st.copy_from_slice(&o.st);
         self.ct.copy_from_slice(&o.ct);
-    }
-    #[inline]
-    fn get(&self, i: usize) -> Trig {
-        Trig { sp: self.sp[i], cp: self.cp[i], st: self.st[i], ct: self.ct[i] }
     }
 }
 
@@ -262,6 +244,12 @@ impl Bdf {
 #[derive(Clone, Debug, Default)]
 pub struct Stepper {
     old_trig: TrigArr,
+    /// The angles (φ, θ) `old_trig` was computed for: the frames of a committed level are
+    /// kept for the next substep and reused when its state has exactly these angles (the
+    /// result is bit for bit the same as evaluating them again; a restored or discarded state
+    /// has other angles and is evaluated).
+    trig_phi: Vec<f64>,
+    trig_theta: Vec<f64>,
     old: Coefs,
     /// Old level packed per node for the α feet: U, W, φ, θ, G_α, J_α, K, H, L.
     pa: Vec<[f64; 9]>,
@@ -302,6 +290,8 @@ impl Stepper {
     pub fn new(nodes: usize) -> Stepper {
         Stepper {
             old_trig: TrigArr::new(nodes),
+            trig_phi: vec![f64::NAN; nodes],
+            trig_theta: vec![f64::NAN; nodes],
             old: Coefs::new(nodes),
             pa: vec![[0.0; 9]; nodes],
             pb: vec![[0.0; 9]; nodes],
@@ -334,6 +324,8 @@ impl Stepper {
             + (self.hist.capacity() + self.old_vel.capacity()) * 3 * f
             + level(&self.new)
             + v(&self.t_in)
+            + v(&self.trig_phi)
+            + v(&self.trig_theta)
             + v(&self.va)
             + v(&self.vb)
             + a.heap_bytes()
@@ -407,6 +399,10 @@ impl Stepper {
         s.phi.copy_from_slice(&self.new.phi);
         s.theta.copy_from_slice(&self.new.theta);
         s.tension.copy_from_slice(&self.new.t);
+        // The last pass left the frames of exactly these angles in `new_trig`.
+        std::mem::swap(&mut self.old_trig, &mut self.new_trig);
+        self.trig_phi.copy_from_slice(&s.phi);
+        self.trig_theta.copy_from_slice(&s.theta);
         for k in 0..3 {
             s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
         }
@@ -447,21 +443,31 @@ impl Stepper {
     /// Coefficients, trigonometry and velocities of the old level, and the BDF history terms.
     fn prepare_old_level(&mut self, d: &Derived, s: &State, bdf: Bdf) {
         let n = s.nodes();
+        let (su, sv, sw, sphi, stheta, st) = (&s.u[..n], &s.v[..n], &s.w[..n], &s.phi[..n], &s.theta[..n], &s.tension[..n]);
+        let prev = &s.prev_velocity[..n];
+        let (pa, pb, hist, old_vel) = (&mut self.pa[..n], &mut self.pb[..n], &mut self.hist[..n], &mut self.old_vel[..n]);
+        let tr = &mut self.old_trig;
+        let (tsp, tcp, tst, tct) = (&mut tr.sp[..n], &mut tr.cp[..n], &mut tr.st[..n], &mut tr.ct[..n]);
+        let o = &mut self.old;
+        let (oc, oga, ogb, oja, ojb, ok, ohh, oll) = (&mut o.c[..n], &mut o.ga[..n], &mut o.gb[..n], &mut o.ja[..n], &mut o.jb[..n], &mut o.k[..n], &mut o.hh[..n], &mut o.ll[..n]);
+        let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+        let known = same(sphi, &self.trig_phi[..n]) && same(stheta, &self.trig_theta[..n]);
         for i in 0..n {
-            self.old_trig.set(i, s.phi[i], s.theta[i]);
-            let tr = self.old_trig.get(i);
-            self.old.store(i, &coef(d, &tr, s.u[i], s.v[i], s.w[i], s.tension[i]));
-            let o = &self.old;
-            self.pa[i] = [s.u[i], s.w[i], s.phi[i], s.theta[i], o.ga[i], o.ja[i], o.k[i], o.hh[i], o.ll[i]];
-            self.pb[i] = [s.u[i], s.w[i], s.phi[i], s.theta[i], o.gb[i], o.jb[i], o.k[i], o.hh[i], o.ll[i]];
-            let g = tr.to_global([s.u[i], s.v[i], s.w[i]]);
-            self.old_vel[i] = g;
-            let p = if bdf.a2 != 0.0 { s.prev_velocity[i] } else { [0.0; 3] };
-            self.hist[i] = [
-                bdf.a1 * g[0] + bdf.a2 * p[0],
-                bdf.a1 * g[1] + bdf.a2 * p[1],
-                bdf.a1 * g[2] + bdf.a2 * p[2],
-            ];
+            let t = if known {
+                Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] }
+            } else {
+                let t = Trig::new(sphi[i], stheta[i]);
+                (tsp[i], tcp[i], tst[i], tct[i]) = (t.sp, t.cp, t.st, t.ct);
+                t
+            };
+            let r = coef(d, &t, su[i], sv[i], sw[i], st[i]);
+            (oc[i], oga[i], ogb[i], oja[i], ojb[i], ok[i], ohh[i], oll[i]) = (r.c, r.ga, r.gb, r.ja, r.jb, r.k, r.hh, r.ll);
+            pa[i] = [su[i], sw[i], sphi[i], stheta[i], r.ga, r.ja, r.k, r.hh, r.ll];
+            pb[i] = [su[i], sw[i], sphi[i], stheta[i], r.gb, r.jb, r.k, r.hh, r.ll];
+            let g = t.to_global([su[i], sv[i], sw[i]]);
+            old_vel[i] = g;
+            let p = if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] };
+            hist[i] = [bdf.a1 * g[0] + bdf.a2 * p[0], bdf.a1 * g[1] + bdf.a2 * p[1], bdf.a1 * g[2] + bdf.a2 * p[2]];
         }
     }
 
