@@ -284,11 +284,17 @@ impl Snapshot {
         let nodes = self.params.cable.segments + 1;
         let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
         let a = &s.anderson;
-        if lens.iter().any(|&l| l != nodes) || a.df.len() != DEPTH * nodes || a.dg.len() != a.df.len() || a.len > DEPTH || a.head >= DEPTH
+        if lens.iter().any(|&l| l != nodes)
+            || a.df.len() != DEPTH * nodes
+            || a.dg.len() != a.df.len()
+            || a.len > DEPTH
+            || a.head >= DEPTH
             || s.lagged.values.len() != LAGGED_LEVELS * LAGGED_FIELDS * nodes
-            || s.lagged.count > LAGGED_LEVELS as u32
         {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
+        }
+        if s.lagged.count > LAGGED_LEVELS as u32 {
+            return Err(SnapshotError(format!("{} previous time levels (at most {LAGGED_LEVELS})", s.lagged.count)));
         }
         let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
             && s.prev_velocity.iter().all(|v| v.iter().all(|x| x.is_finite()))

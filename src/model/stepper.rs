@@ -418,8 +418,8 @@ impl Stepper {
     /// rules, a ramp of many substeps with a kink at every communication point makes the
     /// SecondOrder tension ring from substep to substep (ARCHITECTURE.md), which the rules
     /// that carry an alternation follow. Over the 60-s default run the choice saves 1.9
-    /// passes per substep (SecondOrder, 0.01-s steps: 2.92 → 1.04 after the first), 0.85
-    /// (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.27) and 0.46 (SecondOrder, 0.1-s
+    /// passes per substep (SecondOrder, 0.01-s steps: 2.92 → 1.03 after the first), 0.87
+    /// (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.25) and 0.46 (SecondOrder, 0.1-s
     /// steps: 3.02 → 2.56).
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &[f64; 4]) {
         let lag = &s.lagged;
@@ -1237,9 +1237,11 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
     best
 }
 
-/// Substep lengths equal up to rounding (a step of `t1 − t` has a last bit of its own).
+/// Substep lengths equal for the extrapolation's purpose: to 1e-6 relative, far above the
+/// rounding of differences of level times (a step of `t1 − t` has a last bit of its own, and
+/// at t = 1e6 s a time is only known to 1e-10 s), far below what would change a prediction.
 fn same_length(a: f64, b: f64) -> bool {
-    (a - b).abs() <= 1e-9 * b
+    (a - b).abs() <= 1e-6 * b
 }
 
 fn copy_level(l: &mut Level, s: &State) {
@@ -1322,6 +1324,16 @@ mod tests {
         let mut s = history(|k| k, [10.0, 9.0, 8.0, 7.0, 6.0]);
         s.lagged.count = 3;
         assert_eq!(extrapolation(&s, 1.0), None);
+    }
+
+    /// Equal substeps far from t = 0 are still recognised as equal (the level times' rounding
+    /// is far below the tolerance), so the fixed rules apply.
+    #[test]
+    fn equal_substeps_at_large_times_use_the_fixed_rules() {
+        let (t0, h) = (1e6, 0.01);
+        let times = [t0 + 10.0 * h, t0 + 9.0 * h, t0 + 8.0 * h, t0 + 7.0 * h, t0 + 6.0 * h];
+        let s = history(|t| 3.0 + 2.0 * ((t - 1e6) / 0.01) + 0.7 * (std::f64::consts::PI * ((t - 1e6) / 0.01).round()).cos(), times);
+        assert_eq!(extrapolation(&s, h), Some(EXTRAPOLATION[1]));
     }
 
     /// With unequal substeps the extrapolation is Lagrange's in time, of the lowest degree
