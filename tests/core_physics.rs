@@ -412,7 +412,7 @@ fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
         assert!(count as usize >= kept, "{scheme:?}: {count} previous levels kept");
         assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: the starting point moved the result by {dt} N, {dx} m");
         // Measured: SecondOrder saves 1.8 passes per substep, the Paper scheme (whose passes
-        // after the first iterate only the tension) 0.18.
+        // after the first iterate only the tension) 0.26.
         let saved = if scheme == Scheme::SecondOrder { 1.2 } else { 0.05 };
         assert!(passes_a < passes_b - saved, "{scheme:?}: {passes_a} passes per substep against {passes_b}");
     }
