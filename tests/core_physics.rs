@@ -369,6 +369,43 @@ fn solver_tolerance_controls_the_iteration_error() {
     }
 }
 
+/// A first iterate extrapolated far off (here a history that puts the next tension 200 kN
+/// higher, past the Courant limit) costs a failed attempt, not the step: the substep is
+/// solved again from the old level, bit for bit as if nothing had been extrapolated.
+#[test]
+fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
+    use towed_system::model::state::LAGGED_FIELDS;
+    use towed_system::scenario::ShipMotion;
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
+    for k in 0..20 {
+        let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
+        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+    }
+    let mut wild = sim.snapshot();
+    assert_eq!(wild.state.lagged.count as usize, LAGGED_LEVELS);
+    let n = wild.state.nodes();
+    for back in 1..=LAGGED_LEVELS {
+        for i in 0..n {
+            wild.state.lagged.values[((back - 1) * LAGGED_FIELDS + 5) * n + i] = wild.state.tension[i] - 2e5 * back as f64;
+        }
+    }
+    let mut plain = wild.clone();
+    plain.state.lagged.count = 0;
+    let (t0, t1) = (0.2, 0.21);
+    let mut a = Simulation::from_snapshot(&wild).unwrap();
+    let mut b = Simulation::from_snapshot(&plain).unwrap();
+    let ra = a.step(t1 - a.time(), motion.velocity(t0), motion.velocity(t1)).expect("the step survives the wild extrapolation");
+    let rb = b.step(t1 - b.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+    let (sa, sb) = (a.state(), b.state());
+    for (x, y) in [(&sa.u, &sb.u), (&sa.v, &sb.v), (&sa.w, &sb.w), (&sa.phi, &sb.phi), (&sa.theta, &sb.theta), (&sa.tension, &sb.tension)] {
+        assert!(x.iter().zip(y.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "the repeated solve differs from a plain one");
+    }
+    assert_eq!(sa.anderson, sb.anderson, "the iteration's memory was restored before the repeat");
+    println!("passes after the first: {} with the failed attempt, {} without", ra.corrector_passes, rb.corrector_passes);
+    assert!(ra.corrector_passes > rb.corrector_passes, "the failed attempt's passes are counted");
+}
+
 /// The first iterate of a substep is extrapolated from the two previous time levels kept in
 /// the state. That only moves where the iteration starts: against runs that start every
 /// substep from the old level (the levels dropped from the state before each step), the

@@ -15,7 +15,7 @@
 pub const DEPTH: usize = 3;
 
 /// The remembered differences ΔF, ΔG and their Gram matrix ΔFᵀΔF.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct AndersonMemory {
     /// ΔF, `DEPTH` slots of one value per node, slot-major.
     pub df: Vec<f64>,

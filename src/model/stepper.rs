@@ -20,7 +20,7 @@
 
 use nalgebra::{Matrix6, Vector3, Vector6};
 
-use super::anderson::Anderson;
+use super::anderson::{Anderson, AndersonMemory};
 use super::error::{FailureKind, StepError};
 use super::frame::Trig;
 use super::params::Scheme;
@@ -276,6 +276,10 @@ pub struct Stepper {
     vb: Vec<f64>,
     /// Anderson mixing of the tension iterate.
     anderson: Anderson,
+    /// The iteration's memory at the start of a substep, for a repeated solve.
+    memory_backup: AndersonMemory,
+    /// Passes run by this stepper (a counter for the substep's report).
+    passes_run: u64,
 }
 
 /// Outcome of one successful substep.
@@ -306,6 +310,8 @@ impl Stepper {
             va: vec![0.0; nodes],
             vb: vec![0.0; nodes],
             anderson: Anderson::new(nodes),
+            memory_backup: AndersonMemory::new(nodes),
+            passes_run: 0,
         }
     }
 
@@ -329,6 +335,7 @@ impl Stepper {
             + v(&self.va)
             + v(&self.vb)
             + a.heap_bytes()
+            + self.memory_backup.heap_bytes()
     }
 
     /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
@@ -338,17 +345,62 @@ impl Stepper {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
         self.prepare_old_level(d, s, bdf);
+        // The iterate x starts from an extrapolation of the previous levels. Should the solve
+        // fail from there (an extrapolation across a sharp change can start the body's Newton
+        // solve out of its reach), it is repeated from the old level, with the iteration's
+        // memory as it was: the extrapolation can cost a failed attempt, never a step.
+        let start = self.passes_run;
+        match extrapolation(s, dt) {
+            Some(rule) => {
+                self.memory_backup.copy_from(&s.anderson);
+                if self.solve(d, s, dt, tow_vel, bdf, t_new, Some(&rule)).is_err() {
+                    s.anderson.copy_from(&self.memory_backup);
+                    self.solve(d, s, dt, tow_vel, bdf, t_new, None)?;
+                }
+            }
+            None => self.solve(d, s, dt, tow_vel, bdf, t_new, None)?,
+        }
+        // Passes after the first, a failed attempt's included.
+        let passes = (self.passes_run - start - 1) as u32;
+        // Commit: history, state, tow point (trapezoid: exact for linear velocity).
+        for i in 0..s.nodes() {
+            s.prev_velocity[i] = self.old_vel[i];
+        }
+        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time);
+        s.prev_dt = dt;
+        s.u.copy_from_slice(&self.new.u);
+        s.v.copy_from_slice(&self.new.v);
+        s.w.copy_from_slice(&self.new.w);
+        s.phi.copy_from_slice(&self.new.phi);
+        s.theta.copy_from_slice(&self.new.theta);
+        s.tension.copy_from_slice(&self.new.t);
+        // The last pass left the frames of exactly these angles in `new_trig`.
+        std::mem::swap(&mut self.old_trig, &mut self.new_trig);
+        self.trig_phi.copy_from_slice(&s.phi);
+        self.trig_theta.copy_from_slice(&s.theta);
+        for k in 0..3 {
+            s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
+        }
+        s.tow_velocity = tow_vel;
+        s.time = t_new;
+        Ok(SubstepInfo { passes })
+    }
+
+    /// The new level's fixed point, from the first iterate `rule` extrapolates (or the old
+    /// level), into `self.new`. Changes only the iteration's memory in `s`.
+    #[allow(clippy::too_many_arguments)]
+    fn solve(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, t_new: f64, rule: Option<&[f64; 4]>) -> Result<(), StepError> {
+        let second = d.scheme == Scheme::SecondOrder;
         self.body_lu = None;
-        // The iterate x starts as the old level. Every pass maps x to G(x) with the wave
-        // speed (and, for SecondOrder, all coefficients at the new point) taken from x, so
-        // the tension — the constraint force of the inextensible line — is implicit. Plain
-        // repetition of the map diverges (see `anderson`); Anderson mixing converges, with its
-        // differences remembered in the state from one substep to the next.
+        // Every pass maps x to G(x) with the wave speed (and, for SecondOrder, all
+        // coefficients at the new point) taken from x, so the tension — the constraint force
+        // of the inextensible line — is implicit. Plain repetition of the map diverges (see
+        // `anderson`); Anderson mixing converges, with its differences remembered in the state
+        // from one substep to the next.
         copy_level(&mut self.new, s);
-        if let Some(rule) = extrapolation(s, dt) {
-            self.extrapolate_first_iterate(s, second, &rule);
-        } else {
-            self.new_trig.copy_from(&self.old_trig);
+        match rule {
+            Some(rule) => self.extrapolate_first_iterate(s, second, rule),
+            None => self.new_trig.copy_from(&self.old_trig),
         }
         self.t_in.copy_from_slice(&self.new.t);
         let mode = if second { Pass::Averaged } else { Pass::Frozen };
@@ -386,29 +438,7 @@ impl Stepper {
             m = self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
             passes += 1;
         }
-        self.check_new_level(d, t_new)?;
-        // Commit: history, state, tow point (trapezoid: exact for linear velocity).
-        for i in 0..s.nodes() {
-            s.prev_velocity[i] = self.old_vel[i];
-        }
-        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time);
-        s.prev_dt = dt;
-        s.u.copy_from_slice(&self.new.u);
-        s.v.copy_from_slice(&self.new.v);
-        s.w.copy_from_slice(&self.new.w);
-        s.phi.copy_from_slice(&self.new.phi);
-        s.theta.copy_from_slice(&self.new.theta);
-        s.tension.copy_from_slice(&self.new.t);
-        // The last pass left the frames of exactly these angles in `new_trig`.
-        std::mem::swap(&mut self.old_trig, &mut self.new_trig);
-        self.trig_phi.copy_from_slice(&s.phi);
-        self.trig_theta.copy_from_slice(&s.theta);
-        for k in 0..3 {
-            s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
-        }
-        s.tow_velocity = tow_vel;
-        s.time = t_new;
-        Ok(SubstepInfo { passes })
+        self.check_new_level(d, t_new)
     }
 
     /// The first iterate, extrapolated from the levels n … n−3 (`State::lagged`) with the
@@ -475,6 +505,7 @@ impl Stepper {
     /// the convergence test needs, gathered on the way.
     #[allow(clippy::too_many_arguments)]
     fn pass(&mut self, d: &Derived, s: &State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, mode: Pass, t_new: f64) -> Result<PassMeasure, StepError> {
+        self.passes_run += 1;
         let n = d.n;
         // 1. interior nodes (with the foot points, the coefficients and the new frames).
         let mut m = match mode {
