@@ -374,7 +374,7 @@ fn solver_tolerance_controls_the_iteration_error() {
 /// solved again from the old level, bit for bit as if nothing had been extrapolated.
 #[test]
 fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
-    use towed_system::model::state::LAGGED_FIELDS;
+    use towed_system::model::state::LAGGED_TENSION;
     use towed_system::scenario::ShipMotion;
     let motion = ShipMotion::paper(20.0 * KNOT);
     let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
@@ -384,10 +384,10 @@ fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
     }
     let mut wild = sim.snapshot();
     assert_eq!(wild.state.lagged.count as usize, LAGGED_LEVELS);
-    let n = wild.state.nodes();
     for back in 1..=LAGGED_LEVELS {
-        for i in 0..n {
-            wild.state.lagged.values[((back - 1) * LAGGED_FIELDS + 5) * n + i] = wild.state.tension[i] - 2e5 * back as f64;
+        let st = &mut wild.state;
+        for (x, t) in st.lagged.field_mut(back, LAGGED_TENSION).iter_mut().zip(&st.tension) {
+            *x = t - 2e5 * back as f64;
         }
     }
     let mut plain = wild.clone();
@@ -406,11 +406,11 @@ fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
     assert!(ra.corrector_passes > rb.corrector_passes, "the failed attempt's passes are counted");
 }
 
-/// The first iterate of a substep is extrapolated from the two previous time levels kept in
-/// the state. That only moves where the iteration starts: against runs that start every
-/// substep from the old level (the levels dropped from the state before each step), the
-/// results agree within the iteration's tolerance, and at 0.01-s steps SecondOrder saves
-/// about one pass per substep.
+/// The first iterate of a substep is extrapolated from the previous time levels kept in the
+/// state. That only moves where the iteration starts: against runs that start every substep
+/// from the old level (the levels dropped from the state before each step), the results
+/// agree within the iteration's tolerance, and at 0.01-s steps SecondOrder saves about 1.8
+/// passes per substep.
 #[test]
 fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
     use towed_system::scenario::ShipMotion;

@@ -2,8 +2,10 @@
 
 use super::anderson::AndersonMemory;
 
-/// Fields of a time level kept in [`Lagged`], in this order.
+/// Fields of a time level kept in [`Lagged`]: U, V, W, φ, θ, T, in this order.
 pub const LAGGED_FIELDS: usize = 6;
+/// The index of the tension among the [`LAGGED_FIELDS`].
+pub const LAGGED_TENSION: usize = 5;
 /// Time levels kept in [`Lagged`].
 pub const LAGGED_LEVELS: usize = 4;
 
@@ -35,9 +37,21 @@ impl Lagged {
 
     /// Field `f` of level n−`back` (`back` = 1 … [`LAGGED_LEVELS`]).
     pub fn field(&self, back: usize, f: usize) -> &[f64] {
+        let r = self.range(back, f);
+        &self.values[r]
+    }
+
+    /// Field `f` of level n−`back`, to write.
+    pub fn field_mut(&mut self, back: usize, f: usize) -> &mut [f64] {
+        let r = self.range(back, f);
+        &mut self.values[r]
+    }
+
+    /// Where field `f` of level n−`back` lies in `values`.
+    fn range(&self, back: usize, f: usize) -> std::ops::Range<usize> {
         let n = self.nodes();
         let start = ((back - 1) * LAGGED_FIELDS + f) * n;
-        &self.values[start..start + n]
+        start..start + n
     }
 
     /// Shifts the levels back by one, with `current` (U, V, W, φ, θ, T) at `time` becoming
@@ -47,7 +61,7 @@ impl Lagged {
         let level = LAGGED_FIELDS * n;
         self.values.copy_within(0..(LAGGED_LEVELS - 1) * level, level);
         for (f, a) in current.iter().enumerate() {
-            self.values[f * n..(f + 1) * n].copy_from_slice(a);
+            self.field_mut(1, f).copy_from_slice(a);
         }
         self.times.copy_within(0..LAGGED_LEVELS - 1, 1);
         self.times[0] = time;

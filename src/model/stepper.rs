@@ -24,7 +24,7 @@ use super::anderson::{Anderson, AndersonMemory};
 use super::error::{FailureKind, StepError};
 use super::frame::Trig;
 use super::params::Scheme;
-use super::state::{State, LAGGED_LEVELS};
+use super::state::{State, LAGGED_LEVELS, LAGGED_TENSION};
 use super::{Derived, THETA_LIMIT};
 
 // The iteration stops when the tension residual max|T_out − T_in|/T_max is below
@@ -1250,7 +1250,8 @@ const BACKTEST_STRIDE: usize = 8;
 /// (the first of equals).
 fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
     let lag = &s.lagged;
-    let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, 5), lag.field(2, 5), lag.field(3, 5), lag.field(4, 5));
+    let f = LAGGED_TENSION;
+    let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(3, f), lag.field(4, f));
     let mut err = [0.0f64; 8];
     let err = &mut err[..rules.len()];
     let top = x0.len() - 1;
@@ -1316,8 +1317,8 @@ mod tests {
         }
         for back in 1..=LAGGED_LEVELS {
             s.lagged.times[back - 1] = times[back];
-            for i in 0..n {
-                s.lagged.values[((back - 1) * crate::model::state::LAGGED_FIELDS + 5) * n + i] = (i + 1) as f64 * f(times[back]);
+            for (i, x) in s.lagged.field_mut(back, LAGGED_TENSION).iter_mut().enumerate() {
+                *x = (i + 1) as f64 * f(times[back]);
             }
         }
         s.lagged.count = LAGGED_LEVELS as u32;
@@ -1326,7 +1327,7 @@ mod tests {
 
     /// The first iterate's prediction of node 2's tension at `t` from `rule`.
     fn predicted(s: &State, rule: &[f64; 4]) -> f64 {
-        let lag = |b: usize| s.lagged.field(b, 5)[2];
+        let lag = |b: usize| s.lagged.field(b, LAGGED_TENSION)[2];
         rule[0] * s.tension[2] + rule[1] * lag(1) + rule[2] * lag(2) + rule[3] * lag(3)
     }
 
