@@ -1252,7 +1252,8 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
     let lag = &s.lagged;
     let f = LAGGED_TENSION;
     let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(3, f), lag.field(4, f));
-    let mut err = [0.0f64; 8];
+    // (At most as many candidates as the fixed rules: the unequal-substep ones are four.)
+    let mut err = [0.0f64; EXTRAPOLATION.len()];
     let err = &mut err[..rules.len()];
     let top = x0.len() - 1;
     for i in (0..top).step_by(BACKTEST_STRIDE).chain([top]) {
