@@ -394,6 +394,61 @@ impl Simulation {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::Scheme;
+
+    /// Runs `steps` steps of `h` with the tow point heaving (and, if `lateral` from `t_lateral`
+    /// on, swaying), on the planar fast path where it applies or always on the general path.
+    fn heave_run(scheme: Scheme, h: f64, steps: usize, lateral: Option<f64>, fast: bool) -> (Simulation, u64) {
+        let mut p = Params::default();
+        p.solver.scheme = scheme;
+        let vel = |t: f64| {
+            let z = match lateral {
+                Some(t0) if t >= t0 => 0.4 * (t - t0).sin(),
+                _ => 0.0,
+            };
+            [10.0 + 0.2 * (0.8 * t).cos(), 1.5 * (0.8 * t).cos() - 1.5, z]
+        };
+        let mut sim = Simulation::new(p, vel(0.0)).unwrap();
+        sim.stepper.planar_fast_path = fast;
+        let mut substeps = 0;
+        for k in 0..steps {
+            let t = k as f64 * h;
+            substeps += sim.step(h, vel(t), vel(t + h)).unwrap().substeps as u64;
+        }
+        (sim, substeps)
+    }
+
+    /// The planar fast path (`Stepper::is_planar`) is the general path without its exactly-zero
+    /// out-of-plane half: the same values (up to the sign of a zero, which `==` ignores) for
+    /// both schemes and communication steps; it serves every substep of a planar run and none
+    /// once the tow point moves sideways, and a run that turns 3-D continues as the general
+    /// path does.
+    #[test]
+    fn planar_fast_path_gives_the_general_paths_values() {
+        for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+            for (h, steps) in [(0.1, 60), (0.01, 300)] {
+                for lateral in [None, Some(2.0)] {
+                    let (fast, substeps) = heave_run(scheme, h, steps, lateral, true);
+                    let (general, _) = heave_run(scheme, h, steps, lateral, false);
+                    let (a, b) = (fast.state(), general.state());
+                    let what = format!("{scheme:?}, h = {h}, lateral from {lateral:?}");
+                    for (x, y, name) in [(&a.u, &b.u, "U"), (&a.v, &b.v, "V"), (&a.w, &b.w, "W"), (&a.phi, &b.phi, "phi"), (&a.theta, &b.theta, "theta"), (&a.tension, &b.tension, "T")] {
+                        assert!(x == y, "{name} differs: {what}");
+                    }
+                    assert!(a.lagged.values == b.lagged.values && a.anderson == b.anderson, "{what}");
+                    assert_eq!(fast.outputs(), general.outputs(), "{what}");
+                    assert_eq!(general.stepper.planar_substeps, 0);
+                    match lateral {
+                        None => assert_eq!(fast.stepper.planar_substeps, substeps, "{what}"),
+                        Some(_) => {
+                            assert!(fast.stepper.planar_substeps > 0 && fast.stepper.planar_substeps < substeps, "{what}");
+                            assert!(a.w.iter().chain(&a.theta).any(|&x| x != 0.0), "{what}: the run did turn 3-D");
+                        }
+                    }
+                }
+            }
+        }
+    }
 
     /// The allocation-free reconstruction in `outputs` gives exactly the positions of
     /// `node_positions` and `position_at`, on a 3-D line in motion and on a mesh whose

@@ -6,6 +6,10 @@ use super::anderson::AndersonMemory;
 pub const LAGGED_FIELDS: usize = 6;
 /// The index of the tension among the [`LAGGED_FIELDS`].
 pub const LAGGED_TENSION: usize = 5;
+/// The index of W among the [`LAGGED_FIELDS`].
+pub const LAGGED_W: usize = 2;
+/// The index of θ among the [`LAGGED_FIELDS`].
+pub const LAGGED_THETA: usize = 4;
 /// Time levels kept in [`Lagged`].
 pub const LAGGED_LEVELS: usize = 4;
 

@@ -24,7 +24,7 @@ use super::anderson::{Anderson, AndersonMemory};
 use super::error::{FailureKind, StepError};
 use super::frame::Trig;
 use super::params::Scheme;
-use super::state::{State, LAGGED_LEVELS, LAGGED_TENSION};
+use super::state::{State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W};
 use super::{Derived, THETA_LIMIT};
 
 // The iteration stops when the tension residual max|T_out − T_in|/T_max is below
@@ -280,6 +280,13 @@ pub struct Stepper {
     memory_backup: AndersonMemory,
     /// Passes run by this stepper (a counter for the substep's report).
     passes_run: u64,
+    /// The current substep is planar (see [`Stepper::is_planar`]): the interior skips the
+    /// out-of-plane relations, whose solution is then exactly zero.
+    planar: bool,
+    /// Whether the planar fast path may be taken (off only to test it against the general path).
+    pub(crate) planar_fast_path: bool,
+    /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
+    pub(crate) planar_substeps: u64,
 }
 
 /// Outcome of one successful substep.
@@ -312,6 +319,9 @@ impl Stepper {
             anderson: Anderson::new(nodes),
             memory_backup: AndersonMemory::new(nodes),
             passes_run: 0,
+            planar: false,
+            planar_fast_path: true,
+            planar_substeps: 0,
         }
     }
 
@@ -344,6 +354,8 @@ impl Stepper {
         let t_new = s.time + dt;
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
+        self.planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
+        self.planar_substeps += self.planar as u64;
         self.prepare_old_level(d, s, bdf);
         // The iterate x starts from an extrapolation of the previous levels. Should the solve
         // fail from there (an extrapolation across a sharp change can start the body's Newton
@@ -384,6 +396,25 @@ impl Stepper {
         s.tow_velocity = tow_vel;
         s.time = t_new;
         Ok(SubstepInfo { passes })
+    }
+
+    /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in the
+    /// towing plane Z = 0: the line, its stored levels and the tow point have θ = W = 0, and
+    /// nothing pushes out of the plane (no lateral current, no fairing lift, whose force is
+    /// normal to the cross-flow). Then the out-of-plane (W, θ) relations of every node have
+    /// all-zero data, and their solution is exactly zero (up to the sign of a zero); the
+    /// planar interior skips them, a third of its work. The tow point and the body are solved
+    /// as always (they come out exactly planar too).
+    fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
+        let zero = |a: &[f64]| a.iter().all(|&x| x == 0.0);
+        let lag = &s.lagged;
+        d.current[2] == 0.0
+            && d.cable.rl == 0.0
+            && tow_vel[2] == 0.0
+            && s.tow_velocity[2] == 0.0
+            && zero(&s.theta)
+            && zero(&s.w)
+            && (1..=lag.count as usize).all(|b| zero(lag.field(b, LAGGED_W)) && zero(lag.field(b, LAGGED_THETA)))
     }
 
     /// The new level's fixed point, from the first iterate `rule` extrapolates (or the old
@@ -509,8 +540,10 @@ impl Stepper {
         let n = d.n;
         // 1. interior nodes (with the foot points, the coefficients and the new frames).
         let mut m = match mode {
-            Pass::Frozen => self.interior_frozen(d, s, dt, t_new)?,
-            Pass::Averaged => self.interior_averaged(d, s, dt, t_new)?,
+            Pass::Frozen if self.planar => self.interior_frozen::<true>(d, s, dt, t_new)?,
+            Pass::Frozen => self.interior_frozen::<false>(d, s, dt, t_new)?,
+            Pass::Averaged if self.planar => self.interior_averaged::<true>(d, s, dt, t_new)?,
+            Pass::Averaged => self.interior_averaged::<false>(d, s, dt, t_new)?,
         };
         // In the corrector the drag terms at the new point are linearised about the iterate
         // (see `interior_averaged`); the tow point and the body do the same.
@@ -587,7 +620,7 @@ impl Stepper {
     /// Paper scheme, interior nodes: state linearly interpolated at the feet, coefficients at
     /// the old node i, the wave speed from the latest tension iterate. Also prepares α at the
     /// tow point (β at the body is formed by the body solve).
-    fn interior_frozen(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
+    fn interior_frozen<const PLANAR: bool>(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
         let n = d.n;
         let k = dt / d.h; // cells per (m/s) of wave speed
         let c = &self.old.c[..=n];
@@ -622,7 +655,7 @@ impl Stepper {
             let (dc, ct) = (cr - c[i], oct[i]);
             let a = frozen(x, dc, ct, &pa[i - 1], &pa[i], 1.0);
             let b = frozen(x, dc, ct, &pb[i + 1], &pb[i], -1.0);
-            let (phi, u, theta, w) = solve_node(&a, &b, dt, 0.0, 0.0, 0.0, 0.0);
+            let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, 0.0, 0.0, 0.0, 0.0);
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
         }
         let cr = (nt[n].max(0.0) * d.inv_mu).sqrt();
@@ -637,7 +670,7 @@ impl Stepper {
     /// iterate (H_r(U) ≈ H_r + ∂H/∂U·(U − U_in), likewise L_r(W)): otherwise the iteration
     /// contracts only by about dt·R_n|U|/μ per pass (−0.17 at 20 kn). Also prepares α at the
     /// tow point and the new-point coefficients at both ends for the boundary solves.
-    fn interior_averaged(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
+    fn interior_averaged<const PLANAR: bool>(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
         let n = d.n;
         let k = dt / d.h;
         let half_dt = 0.5 * dt;
@@ -695,9 +728,9 @@ impl Stepper {
             if !(xa.max(xb) <= 1.0) {
                 return Err(err(FailureKind::Courant { courant: xa.max(xb) }, Some(i), t_new));
             }
-            let a = averaged(&interp_rows(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga, r.ja, &r);
-            let b = averaged(&interp_rows(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb, r.jb, &r);
-            let (phi, u, theta, w) = solve_node(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
+            let a = averaged(&interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga, r.ja, &r);
+            let b = averaged(&interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb, r.jb, &r);
+            let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
         }
         self.new_end = [r0, rn];
@@ -1131,19 +1164,23 @@ fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMe
 
 /// The interior update (`EQUATIONS.md` §4.2): (φ, U) from the two (U, φ) relations, then
 /// (θ, W) from the two (W, θ) relations, with the drag at the new point implicit by `sig`,
-/// `tau` about the iterate's `u_in`, `w_in`. Returns (φ, U, θ, W).
+/// `tau` about the iterate's `u_in`, `w_in`. Returns (φ, U, θ, W). `PLANAR`: only (φ, U); the
+/// (W, θ) relations' data are all zero then, and so is their solution.
 #[inline(always)]
-fn solve_node(a: &Char, b: &Char, dt: f64, sig: f64, tau: f64, u_in: f64, w_in: f64) -> (f64, f64, f64, f64) {
-    // The four denominators from one division (divisions were a quarter of the run time).
-    let (dg, dj, ds, dtau) = (a.g - b.g, a.j - b.j, 1.0 + sig, 1.0 + tau);
-    let (p1, p2) = (dg * dj, ds * dtau);
-    let inv = 1.0 / (p1 * p2);
-    let (inv_g, inv_j) = (inv * p2 * dj, inv * p2 * dg);
-    let (inv_s, inv_t) = (inv * p1 * dtau, inv * p1 * ds);
-    let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) * inv_g;
-    let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * u_in) * inv_s;
-    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi) - (a.ll - b.ll) * dt) * inv_j;
-    let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) * inv_t;
+fn solve_node<const PLANAR: bool>(a: &Char, b: &Char, dt: f64, sig: f64, tau: f64, u_in: f64, w_in: f64) -> (f64, f64, f64, f64) {
+    // Each pair's two denominators from one division (the in-plane pair's arithmetic does not
+    // depend on the out-of-plane data, so the planar path gives the same bits).
+    let (dg, ds) = (a.g - b.g, 1.0 + sig);
+    let inv = 1.0 / (dg * ds);
+    let phi = (a.u - b.u + a.g * a.phi - b.g * b.phi - (a.hh - b.hh) * dt) * (inv * ds);
+    let u = (a.u - a.g * (phi - a.phi) - a.hh * dt + sig * u_in) * (inv * dg);
+    if PLANAR {
+        return (phi, u, 0.0, 0.0);
+    }
+    let (dj, dtau) = (a.j - b.j, 1.0 + tau);
+    let inv = 1.0 / (dj * dtau);
+    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi) - (a.ll - b.ll) * dt) * (inv * dtau);
+    let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) * (inv * dj);
     (phi, u, theta, w)
 }
 
@@ -1161,18 +1198,28 @@ fn tangential_load(d: &Derived, tr: &Trig, uvw: [f64; 3], hist: &[f64; 3], bdf: 
 /// Quadratic Lagrange interpolation of packed rows j0, j0+1, j0+2 at `xi` cells above j0.
 #[inline(always)]
 fn interp3(rows: &[[f64; 9]], j0: usize, xi: f64) -> [f64; 9] {
-    interp_rows(&rows[j0], &rows[j0 + 1], &rows[j0 + 2], xi)
+    interp_rows::<false>(&rows[j0], &rows[j0 + 1], &rows[j0 + 2], xi)
 }
 
-/// Quadratic Lagrange interpolation through rows `a`, `b`, `c` (at 0, 1, 2 cells) at `xi`.
+/// The packed rows' in-plane values: U, φ, G, H (the others feed only the (W, θ) relations).
+const IN_PLANE: [usize; 4] = [0, 2, 4, 7];
+
+/// Quadratic Lagrange interpolation through rows `a`, `b`, `c` (at 0, 1, 2 cells) at `xi`;
+/// `PLANAR`: the in-plane values only, the others left zero.
 #[inline(always)]
-fn interp_rows(a: &[f64; 9], b: &[f64; 9], c: &[f64; 9], xi: f64) -> [f64; 9] {
+fn interp_rows<const PLANAR: bool>(a: &[f64; 9], b: &[f64; 9], c: &[f64; 9], xi: f64) -> [f64; 9] {
     let w0 = 0.5 * (xi - 1.0) * (xi - 2.0);
     let w1 = -xi * (xi - 2.0);
     let w2 = 0.5 * xi * (xi - 1.0);
     let mut out = [0.0; 9];
-    for f in 0..9 {
-        out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
+    if PLANAR {
+        for f in IN_PLANE {
+            out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
+        }
+    } else {
+        for f in 0..9 {
+            out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
+        }
     }
     out
 }
