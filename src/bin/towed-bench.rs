@@ -5,10 +5,14 @@
 //! `cargo run --release --bin towed-bench` (`-- --quick` for a smoke run). Wall times are
 //! medians of several runs; the machine's other load shows in them, so compare ratios.
 //!
-//! `towed-bench --profile SCHEME COMM SECONDS` runs only the core on the default scenario
-//! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s) for a
-//! profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench --profile
-//! second-order 0.1 10`: instruction counts do not depend on the machine's load.
+//! The default scenario is planar (the paper's experiment moves the tow point in X and Y only),
+//! which the stepper solves on its planar fast path; the `3-D` rows add a lateral tow-point
+//! motion of 1.524 m (5 ft) amplitude in phase, which takes the general path.
+//!
+//! `towed-bench --profile SCHEME COMM SECONDS [3d]` runs only the core on the default scenario
+//! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s; `3d` adds
+//! the lateral motion) for a profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench
+//! --profile second-order 0.1 10`: instruction counts do not depend on the machine's load.
 
 use std::ffi::CString;
 use std::ptr::null;
@@ -29,8 +33,20 @@ struct Measure {
     nodes: usize,
 }
 
-fn run_once(p: &Params, duration: f64, comm: f64) -> Measure {
-    let motion = ShipMotion::paper(20.0 * KNOT);
+/// Lateral (Z) tow-point amplitude of the 3-D cases [m].
+const LATERAL_AMPLITUDE: f64 = 1.524;
+
+/// The tow-point motion: the paper's experiment, with the lateral motion when `lateral`.
+fn motion(lateral: bool) -> ShipMotion {
+    let mut m = ShipMotion::paper(20.0 * KNOT);
+    if lateral {
+        m.amplitude[2] = LATERAL_AMPLITUDE;
+    }
+    m
+}
+
+fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
+    let motion = motion(lateral);
     let mut sim = Simulation::new(p.clone(), motion.velocity(0.0)).expect("steady state");
     let steps = (duration / comm).round() as usize;
     let (mut substeps, mut passes) = (0u64, 0u64);
@@ -44,8 +60,8 @@ fn run_once(p: &Params, duration: f64, comm: f64) -> Measure {
     Measure { wall: start.elapsed().as_secs_f64(), substeps, passes, nodes: p.cable.segments + 1 }
 }
 
-fn median(p: &Params, duration: f64, comm: f64, repeats: usize) -> Measure {
-    let mut runs: Vec<Measure> = (0..repeats).map(|_| run_once(p, duration, comm)).collect();
+fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -> Measure {
+    let mut runs: Vec<Measure> = (0..repeats).map(|_| run_once(p, duration, comm, lateral)).collect();
     runs.sort_by(|a, b| a.wall.total_cmp(&b.wall));
     runs.swap_remove(repeats / 2)
 }
@@ -93,7 +109,7 @@ fn instance_bytes(p: &Params) -> usize {
 
 /// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
 fn profile(args: &[String]) {
-    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS";
+    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d]";
     let (Some(scheme), Some(comm), Some(duration)) = (args.first(), args.get(1).and_then(|x| x.parse::<f64>().ok()), args.get(2).and_then(|x| x.parse::<f64>().ok())) else {
         eprintln!("{usage}");
         std::process::exit(2);
@@ -110,7 +126,15 @@ fn profile(args: &[String]) {
             std::process::exit(2);
         }
     }
-    let m = run_once(&p, duration, comm);
+    let lateral = match args.get(3).map(String::as_str) {
+        None => false,
+        Some("3d") => true,
+        Some(_) => {
+            eprintln!("{usage}");
+            std::process::exit(2);
+        }
+    };
+    let m = run_once(&p, duration, comm, lateral);
     println!(
         "{scheme}: {} substeps, {:.3} corrector passes per substep, {:.1} ns per node per substep",
         m.substeps,
@@ -128,35 +152,40 @@ fn main() {
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
     println!("TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}");
     println!(
-        "{:<12} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
-        "scheme", "segments", "comm", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime"
+        "{:<12} {:>6} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
+        "scheme", "motion", "segments", "comm", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime"
     );
     // (scheme, segments, largest substep, communication step): the default scenario, the
     // Paper scheme at the paper's δK, both at 0.1-s and 0.01-s communication steps (the
     // first iterate is extrapolated from the previous substeps, which a ramp of many
-    // substeps with a kink at every communication point makes harder), then the scaling.
-    let mut cases: Vec<(Scheme, usize, f64, f64)> = vec![
-        (Scheme::SecondOrder, 80, 0.02, 0.1),
-        (Scheme::SecondOrder, 80, 0.02, 0.01),
-        (Scheme::Paper, 80, 0.005, 0.1),
-        (Scheme::Paper, 80, 0.005, 0.01),
-        (Scheme::SecondOrder, 80, 0.005, 0.1),
-    ];
+    // substeps with a kink at every communication point makes harder), the same with lateral
+    // motion (3-D), then the scaling.
+    let mut cases: Vec<(Scheme, usize, f64, f64, bool)> = vec![];
+    for lateral in [false, true] {
+        cases.extend([
+            (Scheme::SecondOrder, 80, 0.02, 0.1, lateral),
+            (Scheme::SecondOrder, 80, 0.02, 0.01, lateral),
+            (Scheme::Paper, 80, 0.005, 0.1, lateral),
+            (Scheme::Paper, 80, 0.005, 0.01, lateral),
+        ]);
+    }
+    cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false));
     let scaling: &[usize] = if quick { &[20, 40] } else { &[20, 40, 80, 160, 320, 640, 1280] };
     for &n in scaling {
-        cases.push((Scheme::SecondOrder, n, 1.0, 0.1));
+        cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false));
     }
-    for (scheme, n, max_substep, comm) in cases {
+    for (scheme, n, max_substep, comm, lateral) in cases {
         let mut p = Params::default();
         p.solver.scheme = scheme;
         p.cable.segments = n;
         p.solver.max_substep = max_substep;
         let dur = if n >= 640 && !quick { 10.0 } else { duration };
-        let m = median(&p, dur, comm, repeats);
+        let m = median(&p, dur, comm, lateral, repeats);
         let ns = m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64);
         println!(
-            "{:<12} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
+            "{:<12} {:>6} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
             format!("{scheme:?}"),
+            if lateral { "3-D" } else { "2-D" },
             n,
             comm,
             dur / m.substeps as f64,
