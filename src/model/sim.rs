@@ -15,6 +15,10 @@ pub const STATIONS: usize = 11;
 /// minutes): at the default substep of about 0.012 s this is a step of about 3 hours.
 pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 
+/// Relative slack on the target substep when counting substeps: covers the rounding of the
+/// step length, never a real excess (the Courant number then stays below ν·(1 + 1e-9)).
+const SUBSTEP_ROUNDING: f64 = 1e-9;
+
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
 /// Courant condition inside it, or an iteration inside a substep fails to converge.
 const COURANT_RETRIES: u32 = 4;
@@ -178,7 +182,8 @@ impl Simulation {
         }
     }
 
-    /// Advances by `h` [s] (any positive length) in n = ceil(h/δK) equal substeps, the
+    /// Advances by `h` [s] (any positive length) in n = ceil(h/δK) equal substeps (δK the
+    /// [`Simulation::target_substep`], with a slack of 1e-9 for the rounding of `h`), the
     /// tow-point velocity varying linearly from `v_start` to `v_end` [m/s] over the step.
     /// Atomic: on error the state is exactly what it was before the call.
     pub fn step(&mut self, h: f64, v_start: [f64; 3], v_end: [f64; 3]) -> Result<StepReport, StepError> {
@@ -190,7 +195,12 @@ impl Simulation {
         if !v_start.iter().chain(v_end.iter()).all(|x| x.is_finite()) {
             return Err(invalid("tow-point velocity is not finite".into()));
         }
-        let wanted = (h / self.target_substep()).ceil().max(1.0);
+        // The fewest equal substeps no longer than the target, where a step that is a whole
+        // number of target substeps up to rounding (0.1 s at δK = 0.005 s arrives as
+        // 0.1000000000000014 s from the importer's time arithmetic) takes that number: one
+        // more would make its substeps a different length from the neighbouring steps', and
+        // the first iterate's extrapolation and the iteration's memory work best on equal ones.
+        let wanted = ((h / self.target_substep()) * (1.0 - SUBSTEP_ROUNDING)).ceil().max(1.0);
         if wanted > MAX_SUBSTEPS_PER_STEP as f64 {
             return Err(invalid(format!(
                 "step size {h} s needs {wanted:.0} substeps, more than the {MAX_SUBSTEPS_PER_STEP} one step may take"
@@ -416,6 +426,21 @@ mod tests {
             substeps += sim.step(h, vel(t), vel(t + h)).unwrap().substeps as u64;
         }
         (sim, substeps)
+    }
+
+    /// A step that is a whole number of largest substeps up to the rounding of importers' time
+    /// arithmetic takes that number, as the exact step does; a real excess takes one more.
+    #[test]
+    fn a_step_rounded_off_a_whole_number_of_substeps_takes_that_number() {
+        let mut p = Params::default();
+        p.solver.scheme = Scheme::Paper;
+        p.solver.max_substep = 0.005;
+        let v = [10.0, 0.0, 0.0];
+        for (h, want) in [(0.1, 20), (20.1 - 20.0, 20), (0.1 * (1.0 - 1e-15), 20), (0.1 * (1.0 + 1e-7), 21), (0.01, 2), (0.0100000000000016, 2), (0.0101, 3)] {
+            let mut sim = Simulation::new(p.clone(), v).unwrap();
+            assert!(sim.target_substep() == 0.005, "the Courant limit must not bind here");
+            assert_eq!(sim.step(h, v, v).unwrap().substeps, want, "h = {h:e}");
+        }
     }
 
     /// The planar fast path (`Stepper::is_planar`) is the general path without its exactly-zero
