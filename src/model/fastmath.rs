@@ -4,9 +4,10 @@
 //! library's `sincos` is accurate but is an opaque call the compiler cannot inline or
 //! vectorise (it was 11 % of the run time). This is the classic fdlibm construction: a
 //! Cody–Waite reduction by π/2 in three parts and the fdlibm minimax kernels on [−π/4, π/4],
-//! evaluated for both functions at once, without branches on the data except the quadrant
-//! selection. Error ≤ 1 ulp-ish on |x| ≤ 1e5 (tested against the library to 2 ulp); outside
-//! that range, and for non-finite x, it defers to the library.
+//! evaluated for both functions at once, without branches on the data (the quadrant is
+//! selected by bit arithmetic, so that a loop over [`sin_cos_slices`] vectorises). Error ≤ 1
+//! ulp-ish on |x| ≤ 1e5 (tested against the library to 2 ulp); outside that range, and for
+//! non-finite x, it defers to the library.
 
 // The constants are written as fdlibm publishes them (more digits than an f64 holds).
 #![allow(clippy::excessive_precision)]
@@ -44,21 +45,46 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() <= LIMIT) {
         return x.sin_cos();
     }
+    kernel(x)
+}
+
+/// (sin x, cos x) of every element of `x` into `s`, `c` (equal lengths): the values of
+/// [`sin_cos`], with the range check hoisted out of the loop so that the compiler can
+/// vectorise it.
+#[inline]
+pub fn sin_cos_slices(x: &[f64], s: &mut [f64], c: &mut [f64]) {
+    let (s, c) = (&mut s[..x.len()], &mut c[..x.len()]);
+    if x.iter().fold(true, |ok, v| ok & (v.abs() <= LIMIT)) {
+        for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
+            (*s, *c) = kernel(*x);
+        }
+    } else {
+        for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
+            (*s, *c) = sin_cos(*x);
+        }
+    }
+}
+
+/// The reduction and the kernels for |x| ≤ [`LIMIT`], without branches: the quadrant is
+/// selected by bit arithmetic.
+#[inline(always)]
+fn kernel(x: f64) -> (f64, f64) {
     // Round to nearest by the 1.5·2⁵² trick (baseline x86-64 has no rounding instruction:
-    // `f64::round` is a library call there).
-    let k = (x * std::f64::consts::FRAC_2_PI + ROUNDER) - ROUNDER;
+    // `f64::round` is a library call there). y's last mantissa bits hold k mod 4.
+    let y = x * std::f64::consts::FRAC_2_PI + ROUNDER;
+    let k = y - ROUNDER;
     let r = ((x - k * PIO2_1) - k * PIO2_2) - k * PIO2_2T;
     let z = r * r;
     let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
     let c = w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
-    match (k as i64) & 3 {
-        0 => (s, c),
-        1 => (c, -s),
-        2 => (-s, -c),
-        _ => (-c, s),
-    }
+    // Quadrant q: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s) for q = 0, 1, 2, 3.
+    let q = y.to_bits();
+    let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
+    let sign_sin = (q & 2) << 62;
+    let sign_cos = ((q + 1) & 2) << 62;
+    (f64::from_bits(a.to_bits() ^ sign_sin), f64::from_bits(b.to_bits() ^ sign_cos))
 }
 
 #[cfg(test)]
@@ -86,6 +112,17 @@ mod tests {
             assert!((s * s + c * c - 1.0).abs() < 4.0 * f64::EPSILON, "x = {x}");
         }
         assert!(worst <= 2.0, "worst error {worst} ulp");
+        // The slice form gives the scalar form's bits, also when some element is out of range.
+        for extra in [0.0, 1e7, f64::NAN] {
+            let mut x: Vec<f64> = xs.iter().step_by(97).cloned().collect();
+            x.push(extra);
+            let (mut s, mut c) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            sin_cos_slices(&x, &mut s, &mut c);
+            for (i, &xi) in x.iter().enumerate() {
+                let (ss, cc) = sin_cos(xi);
+                assert!(s[i].to_bits() == ss.to_bits() && c[i].to_bits() == cc.to_bits(), "x = {xi}");
+            }
+        }
         // Outside the reduction range and for non-finite input: the library's answer.
         assert_eq!(sin_cos(1e7), 1e7f64.sin_cos());
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());

@@ -22,6 +22,7 @@ use nalgebra::{Matrix6, Vector3, Vector6};
 
 use super::anderson::{Anderson, AndersonMemory};
 use super::error::{FailureKind, StepError};
+use super::fastmath::sin_cos_slices;
 use super::frame::Trig;
 use super::params::Scheme;
 use super::state::{State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W};
@@ -493,9 +494,8 @@ impl Stepper {
         if second {
             // The corrector takes its new-point coefficients from the iterate's frames (the
             // Paper scheme's pass computes every frame it uses).
-            for i in 0..s.nodes() {
-                self.new_trig.set(i, nw.phi[i], nw.theta[i]);
-            }
+            let tr = &mut self.new_trig;
+            frames(&nw.phi, &nw.theta, [&mut tr.sp, &mut tr.cp, &mut tr.st, &mut tr.ct], self.planar);
         } else {
             self.new_trig.copy_from(&self.old_trig);
         }
@@ -656,8 +656,9 @@ impl Stepper {
             let a = frozen(x, dc, ct, &pa[i - 1], &pa[i], 1.0);
             let b = frozen(x, dc, ct, &pb[i + 1], &pb[i], -1.0);
             let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, 0.0, 0.0, 0.0, 0.0);
-            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
+            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv]);
         }
+        frames(&nphi[1..n], &ntheta[1..n], [&mut tsp[1..n], &mut tcp[1..n], &mut tst[1..n], &mut tct[1..n]], PLANAR);
         let cr = (nt[n].max(0.0) * d.inv_mu).sqrt();
         self.alpha_top = frozen(cr * k, cr - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
         Ok(m)
@@ -731,8 +732,9 @@ impl Stepper {
             let a = averaged(&interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga, r.ja, &r);
             let b = averaged(&interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb, r.jb, &r);
             let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
-            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv], [&mut *tsp, &mut *tcp, &mut *tst, &mut *tct]);
+            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv]);
         }
+        frames(&nphi[1..n], &ntheta[1..n], [&mut tsp[1..n], &mut tcp[1..n], &mut tst[1..n], &mut tct[1..n]], PLANAR);
         self.new_end = [r0, rn];
         Ok(m)
     }
@@ -1146,10 +1148,10 @@ fn averaged(v: &[f64; 9], g: f64, j: f64, r: &Coef) -> Char {
 }
 
 /// Stores the interior update (φ, U, θ, W) of node `i` into the new level `out` (φ, U, θ, W)
-/// and its frame `trig` (sin φ, cos φ, sin θ, cos θ), and accounts for its angle changes
-/// against the pass's input and the old level's angles `old`.
+/// and accounts for its angle changes against the pass's input and the old level's angles
+/// `old`. (Its frame is evaluated after the loop, by [`frames`].)
 #[inline(always)]
-fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMeasure, out: [&mut [f64]; 4], trig: [&mut [f64]; 4]) {
+fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMeasure, out: [&mut [f64]; 4]) {
     let (phi, u, theta, w) = new;
     let [nphi, nu, ntheta, nw] = out;
     m.angles(nphi[i], ntheta[i], old.0, old.1, phi, theta);
@@ -1157,9 +1159,22 @@ fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMe
     nu[i] = u;
     ntheta[i] = theta;
     nw[i] = w;
-    let t = Trig::new(phi, theta);
+}
+
+/// The frames (sin φ, cos φ, sin θ, cos θ) of the angles `phi`, `theta` into `trig`: the values
+/// of [`Trig::new`], in loops the compiler can vectorise. `planar`: every θ is zero (and the
+/// sine of a zero is that zero, its cosine 1, as `Trig::new` has it).
+#[inline(always)]
+fn frames(phi: &[f64], theta: &[f64], trig: [&mut [f64]; 4], planar: bool) {
     let [sp, cp, st, ct] = trig;
-    (sp[i], cp[i], st[i], ct[i]) = (t.sp, t.cp, t.st, t.ct);
+    let n = phi.len();
+    sin_cos_slices(phi, sp, cp);
+    if planar {
+        st[..n].copy_from_slice(&theta[..n]);
+        ct[..n].fill(1.0);
+    } else {
+        sin_cos_slices(&theta[..n], st, ct);
+    }
 }
 
 /// The interior update (`EQUATIONS.md` §4.2): (φ, U) from the two (U, φ) relations, then
