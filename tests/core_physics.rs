@@ -6,6 +6,7 @@ use towed_system::model::params::KNOT;
 use towed_system::model::state::LAGGED_LEVELS;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
+use towed_system::scenario::ShipMotion;
 
 /// Test 1: at zero speed T(s) = W_B + W_t·s and the body hangs straight below the tow point.
 #[test]
@@ -143,16 +144,21 @@ fn smooth_motion(t: f64) -> [f64; 3] {
 
 /// Runs the smooth motion to `t_end` and samples φ, θ, T/T_ref at s = k·L/8 and the body position.
 fn smooth_run(scheme: Scheme, n: usize, t_end: f64) -> Vec<f64> {
+    sampled_run(scheme, n, t_end, 0.05, &smooth_motion)
+}
+
+/// Runs `motion` to `t_end` in communication steps `h` (the input ramped linearly over each,
+/// as an importer's does) at a fixed Courant number and samples as `smooth_run` does.
+fn sampled_run(scheme: Scheme, n: usize, t_end: f64, h: f64, motion: &dyn Fn(f64) -> [f64; 3]) -> Vec<f64> {
     let mut p = Params::default();
     p.solver.scheme = scheme;
     p.cable.segments = n;
     p.solver.max_substep = 1.0;
-    let mut sim = Simulation::new(p, smooth_motion(0.0)).unwrap();
-    let h = 0.05;
+    let mut sim = Simulation::new(p, motion(0.0)).unwrap();
     let steps = (t_end / h).round() as usize;
     for k in 0..steps {
         let (t0, t1) = (k as f64 * h, (k + 1) as f64 * h);
-        if let Err(e) = sim.step(t1 - sim.time(), smooth_motion(t0), smooth_motion(t1)) {
+        if let Err(e) = sim.step(t1 - sim.time(), motion(t0), motion(t1)) {
             panic!("{scheme:?} N={n}: {e}");
         }
     }
@@ -182,6 +188,56 @@ fn self_convergence_orders() {
         let last = *orders.last().unwrap();
         assert!(last >= lo && last <= hi, "{scheme:?} order {last}");
     }
+}
+
+/// Test 6b: self-convergence of SecondOrder when the input has a kink every few substeps: the
+/// paper's experiment at 0.1-s communication steps, ramped over each step. The trapezoid's
+/// odd-even mode of the tension, excited at every kink, made this first order (0.95, 0.83)
+/// before the corrector damped it (`RING_DAMPING` in `stepper.rs`).
+#[test]
+fn kinked_input_converges_at_second_order() {
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let vel = |t: f64| motion.velocity(t);
+    let runs: Vec<Vec<f64>> = [20, 40, 80, 160, 320].iter().map(|&n| sampled_run(Scheme::SecondOrder, n, 12.0, 0.1, &vel)).collect();
+    let e: Vec<f64> = runs.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
+    let orders: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
+    println!("kinked input, 0.1-s steps: differences {e:?}, orders {orders:?}");
+    for &o in &orders[1..] {
+        assert!((1.8..3.0).contains(&o), "orders {orders:?}");
+    }
+}
+
+/// The tension inside a communication step follows the input, without the odd-even mode: the
+/// default run at 0.1-s steps, driven one substep per call along the same ramps (9 substeps per
+/// step, as the Courant limit gives), the body tension's increments inside each step after the
+/// first two substeps (the kink's physical jump) alternate by less than 25 N; they alternated
+/// by 205 N before the damping, against a trend of about 35 N per substep.
+#[test]
+fn tension_does_not_ring_after_an_input_kink() {
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
+    let (comm, per) = (0.1, 9);
+    let mut worst: f64 = 0.0;
+    for k in 0..210 {
+        let (v0, v1) = (motion.velocity(k as f64 * comm), motion.velocity((k + 1) as f64 * comm));
+        let mut t0 = Vec::with_capacity(per + 1);
+        t0.push(sim.state().tension[0]);
+        for j in 0..per {
+            let lerp = |f: f64| [v0[0] + f * (v1[0] - v0[0]), v0[1] + f * (v1[1] - v0[1]), v0[2] + f * (v1[2] - v0[2])];
+            let t_end = k as f64 * comm + (j + 1) as f64 * comm / per as f64;
+            let r = sim.step(t_end - sim.time(), lerp(j as f64 / per as f64), lerp((j + 1) as f64 / per as f64)).unwrap();
+            assert_eq!(r.substeps, 1);
+            t0.push(sim.state().tension[0]);
+        }
+        if k >= 100 {
+            let inc: Vec<f64> = t0.windows(2).map(|w| w[1] - w[0]).collect();
+            for m in 2..inc.len() - 1 {
+                worst = worst.max((inc[m] - 0.5 * (inc[m - 1] + inc[m + 1])).abs());
+            }
+        }
+    }
+    println!("largest alternation of the body tension's increments inside a step: {worst:.1} N");
+    assert!(worst < 25.0, "{worst} N");
 }
 
 /// Harmonic amplitude vectors (cos, sin) of the body displacement over t ≥ `from`.

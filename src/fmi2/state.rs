@@ -14,8 +14,8 @@ use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
 /// Version of the serialized FMU state (3: the core snapshot carries the tension iteration's
-/// memory; 4: and the previous time levels).
-pub const STATE_VERSION: u32 = 4;
+/// memory; 4: and the previous time levels; 5: and the previous level's tension).
+pub const STATE_VERSION: u32 = 5;
 
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq)]

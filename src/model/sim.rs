@@ -133,6 +133,7 @@ impl Simulation {
             state.theta[i] = line.theta[i];
             state.tension[i] = line.tension[i];
             state.prev_velocity[i] = tow_velocity;
+            state.prev_tension[i] = line.tension[i];
         }
         state.min_tension = line.tension.iter().cloned().fold(f64::INFINITY, f64::min);
         let derived = Derived::new(&params);

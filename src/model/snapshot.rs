@@ -13,8 +13,9 @@ use super::state::{Lagged, State, LAGGED_FIELDS, LAGGED_LEVELS};
 const MAGIC: &[u8; 6] = b"TOWSYS";
 /// Version of the byte form written by [`Snapshot::to_bytes`].
 /// (2: the tension iteration's memory, [`State::anderson`], is part of the state; 3: so are
-/// the previous time levels, [`State::lagged`].)
-pub const FORMAT_VERSION: u32 = 3;
+/// the previous time levels, [`State::lagged`]; 4: the previous level's tension,
+/// [`State::prev_tension`].)
+pub const FORMAT_VERSION: u32 = 4;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
@@ -122,6 +123,7 @@ impl Snapshot {
         for v in &st.prev_velocity {
             w.fs(v);
         }
+        w.fs(&st.prev_tension);
         w.f(st.prev_dt);
         w.fs(&st.tow_position);
         w.fs(&st.tow_velocity);
@@ -201,7 +203,7 @@ impl Snapshot {
         if nodes != segments + 1 {
             return Err(SnapshotError(format!("{nodes} nodes for {segments} segments")));
         }
-        let need = nodes.checked_mul(9 * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let need = nodes.checked_mul(10 * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < need {
             return Err(SnapshotError("truncated".into()));
         }
@@ -214,6 +216,7 @@ impl Snapshot {
         for _ in 0..nodes {
             prev_velocity.push([r.f()?, r.f()?, r.f()?]);
         }
+        let prev_tension = r.fs(nodes)?;
         let prev_dt = r.f()?;
         let tow_position = [r.f()?, r.f()?, r.f()?];
         let tow_velocity = [r.f()?, r.f()?, r.f()?];
@@ -263,6 +266,7 @@ impl Snapshot {
             theta: next(),
             tension: next(),
             prev_velocity,
+            prev_tension,
             prev_dt,
             tow_position,
             tow_velocity,
@@ -282,7 +286,7 @@ impl Snapshot {
         self.params.validate().map_err(|e| SnapshotError(e.to_string()))?;
         let s = &self.state;
         let nodes = self.params.cable.segments + 1;
-        let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len()];
+        let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len(), s.prev_tension.len()];
         let a = &s.anderson;
         if lens.iter().any(|&l| l != nodes)
             || a.df.len() != DEPTH * nodes
@@ -298,6 +302,7 @@ impl Snapshot {
         }
         let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
             && s.prev_velocity.iter().all(|v| v.iter().all(|x| x.is_finite()))
+            && s.prev_tension.iter().all(|x| x.is_finite())
             && s.tow_position.iter().chain(s.tow_velocity.iter()).all(|x| x.is_finite())
             && s.time.is_finite()
             && s.prev_dt.is_finite()

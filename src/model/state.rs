@@ -100,6 +100,9 @@ pub struct State {
     pub tension: Vec<f64>,
     /// Global velocity (X, Y, Z) of each node at the previous time level [m/s] (BDF2 history).
     pub prev_velocity: Vec<[f64; 3]>,
+    /// Tension of each node at the previous time level [N] (the wave speed's history in the
+    /// SecondOrder corrector's averaged coefficients); used only when `prev_dt` > 0.
+    pub prev_tension: Vec<f64>,
     /// Length of the previous substep [s]; 0 when there is no history yet (backward Euler next).
     pub prev_dt: f64,
     /// Position of the tow point (X, Y, Z) [m].
@@ -131,6 +134,7 @@ impl State {
             theta: vec![0.0; nodes],
             tension: vec![0.0; nodes],
             prev_velocity: vec![[0.0; 3]; nodes],
+            prev_tension: vec![0.0; nodes],
             prev_dt: 0.0,
             tow_position: [0.0; 3],
             tow_velocity: [0.0; 3],
@@ -152,6 +156,7 @@ impl State {
         self.theta.clone_from(&other.theta);
         self.tension.clone_from(&other.tension);
         self.prev_velocity.clone_from(&other.prev_velocity);
+        self.prev_tension.clone_from(&other.prev_tension);
         self.prev_dt = other.prev_dt;
         self.tow_position = other.tow_position;
         self.tow_velocity = other.tow_velocity;
@@ -167,6 +172,7 @@ impl State {
         let f = std::mem::size_of::<f64>();
         (self.u.capacity() + self.v.capacity() + self.w.capacity() + self.phi.capacity() + self.theta.capacity() + self.tension.capacity()) * f
             + self.prev_velocity.capacity() * 3 * f
+            + self.prev_tension.capacity() * f
             + self.anderson.heap_bytes()
             + self.lagged.values.capacity() * f
     }

@@ -45,6 +45,20 @@ pub const MAX_CORRECTOR_PASSES: u32 = 30;
 const CORRECTOR_ACCEPT: f64 = 1000.0;
 /// Newton iterations at most, at either boundary.
 const MAX_NEWTON: usize = 40;
+/// Weight γ of the wave speed's second time difference in the SecondOrder corrector's averaged
+/// G and J (`interior_averaged`): the wave speed of a characteristic is
+/// ½(c_foot^n + c_r^{n+1}) + γ·(c_r^{n+1} − c_lin), with c_lin the linear extrapolation of the
+/// node's wave speed from levels n−1, n. The term is O(Δt²) (second order kept) and zero when
+/// the wave speed does not change (the steady tow keeps its fixed point); it damps the
+/// trapezoid's odd-even mode of the tension. Of 1/16, 1/8, 1/4 and 3/8, 1/4 left the smallest
+/// alternation of the body tension's increments inside a 0.1-s step of the default run (205 N
+/// without, 36, 16, 6 and 10 N).
+const RING_DAMPING: f64 = 0.25;
+/// The correction is capped smoothly at `RING_DAMPING` times this fraction of the wave speed:
+/// it is meant for a second difference of a few 0.1 % (a kink of the input), not for a jump
+/// of the tension (the 40-m/s plunge of the failure tests, which it turned from the line
+/// going slack into a diverging iteration).
+const RING_CAP: f64 = 0.05;
 
 /// Characteristic coefficients at every node of the old time level (`EQUATIONS.md` §3.2).
 /// (The drag sensitivities of [`Coef`] are needed only at the new point.)
@@ -260,6 +274,11 @@ pub struct Stepper {
     hist: Vec<[f64; 3]>,
     /// Global velocity at level n per node.
     old_vel: Vec<[f64; 3]>,
+    /// Wave speed per node extrapolated linearly in time from levels n−1 and n to n+1, for
+    /// the SecondOrder corrector's damping of the tension's odd-even mode (`interior_averaged`).
+    c_lin: Vec<f64>,
+    /// Whether `c_lin` holds for this substep (SecondOrder with a previous level known).
+    damp: bool,
     new: Level,
     new_trig: TrigArr,
     /// New-point coefficients at the body (0) and the tow point (1), for the boundary solves
@@ -309,6 +328,8 @@ impl Stepper {
             pb: vec![[0.0; 9]; nodes],
             hist: vec![[0.0; 3]; nodes],
             old_vel: vec![[0.0; 3]; nodes],
+            c_lin: vec![0.0; nodes],
+            damp: false,
             new: Level::new(nodes),
             new_trig: TrigArr::new(nodes),
             new_end: [Coef::default(); 2],
@@ -345,6 +366,7 @@ impl Stepper {
             + v(&self.trig_theta)
             + v(&self.va)
             + v(&self.vb)
+            + v(&self.c_lin)
             + a.heap_bytes()
             + self.memory_backup.heap_bytes()
     }
@@ -357,7 +379,7 @@ impl Stepper {
         let bdf = Bdf::new(dt, s.prev_dt, second);
         self.planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
         self.planar_substeps += self.planar as u64;
-        self.prepare_old_level(d, s, bdf);
+        self.prepare_old_level(d, s, dt, bdf);
         // The iterate x starts from an extrapolation of the previous levels. Should the solve
         // fail from there (an extrapolation across a sharp change can start the body's Newton
         // solve out of its reach), it is repeated from the old level, with the iteration's
@@ -379,6 +401,7 @@ impl Stepper {
         for i in 0..s.nodes() {
             s.prev_velocity[i] = self.old_vel[i];
         }
+        s.prev_tension.copy_from_slice(&s.tension);
         s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time);
         s.prev_dt = dt;
         s.u.copy_from_slice(&self.new.u);
@@ -502,7 +525,7 @@ impl Stepper {
     }
 
     /// Coefficients, trigonometry and velocities of the old level, and the BDF history terms.
-    fn prepare_old_level(&mut self, d: &Derived, s: &State, bdf: Bdf) {
+    fn prepare_old_level(&mut self, d: &Derived, s: &State, dt: f64, bdf: Bdf) {
         let n = s.nodes();
         let (su, sv, sw, sphi, stheta, st) = (&s.u[..n], &s.v[..n], &s.w[..n], &s.phi[..n], &s.theta[..n], &s.tension[..n]);
         let prev = &s.prev_velocity[..n];
@@ -529,6 +552,17 @@ impl Stepper {
             old_vel[i] = g;
             let p = if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] };
             hist[i] = [bdf.a1 * g[0] + bdf.a2 * p[0], bdf.a1 * g[1] + bdf.a2 * p[1], bdf.a1 * g[2] + bdf.a2 * p[2]];
+        }
+        // The wave speed's linear extrapolation to the new level from levels n−1 and n (for
+        // the damping in `interior_averaged`).
+        self.damp = d.scheme == Scheme::SecondOrder && s.prev_dt > 0.0;
+        if self.damp {
+            let om = dt / s.prev_dt;
+            let (prev_t, c, c_lin) = (&s.prev_tension[..n], &self.old.c[..n], &mut self.c_lin[..n]);
+            for i in 0..n {
+                let cp = (prev_t[i].max(0.0) * d.inv_mu).sqrt();
+                c_lin[i] = c[i] + om * (c[i] - cp);
+            }
         }
     }
 
@@ -671,11 +705,21 @@ impl Stepper {
     /// iterate (H_r(U) ≈ H_r + ∂H/∂U·(U − U_in), likewise L_r(W)): otherwise the iteration
     /// contracts only by about dt·R_n|U|/μ per pass (−0.17 at 20 kn). Also prepares α at the
     /// tow point and the new-point coefficients at both ends for the boundary solves.
+    ///
+    /// The wave speed in G and J, ½(c_foot^n + c_r^{n+1}) alone, would make the inextensibility
+    /// constraint fix the mean of two consecutive tensions, the trapezoid rule's undamped mode
+    /// of a constraint force: a kink of the input (every communication point of a ramp) made
+    /// the tension ring by −0.93 per substep, and at 0.1-s steps the scheme converged at first
+    /// order only. It is corrected by [`RING_DAMPING`] times the new wave speed's departure from
+    /// its linear extrapolation (in a scalar model the mode's multipliers z then solve
+    /// (½ + γ)z² + (½ − 2γ)z + γ = 0: |z| = 1/√3 at γ = 1/4).
     fn interior_averaged<const PLANAR: bool>(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
         let n = d.n;
         let k = dt / d.h;
         let half_dt = 0.5 * dt;
         let c = &self.old.c[..=n];
+        let c_lin = &self.c_lin[..=n];
+        let damp = if self.damp { 1.0 } else { 0.0 };
         let (pa, pb) = (&self.pa[..=n], &self.pb[..=n]);
         let (sphi, stheta) = (&s.phi[..=n], &s.theta[..=n]);
         let tr = &mut self.new_trig;
@@ -685,21 +729,23 @@ impl Stepper {
         let mut m = PassMeasure::default();
         // Each returns the characteristic's values and its Courant number (checked by the
         // caller: an error value built in here would be copied around on every call).
-        let alpha_at = |i: usize, r: &Coef| -> (Char, f64) {
+        let alpha_at = |i: usize, r: &Coef, ct: f64| -> (Char, f64) {
+            let dc = damp * ring_correction(r.c, c_lin[i]);
             let mut x = c[i] * k;
             for _ in 0..2 {
                 x = 0.5 * k * (c[i] - x * (c[i] - c[i - 1]) + r.c);
             }
             let j0 = if i == n { n - 2 } else { i - 1 };
-            (averaged(&interp3(pa, j0, (i - j0) as f64 - x), r.ga, r.ja, r), x)
+            (averaged(&interp3(pa, j0, (i - j0) as f64 - x), r.ga + 2.0 * dc * ct, r.ja - 2.0 * dc, r), x)
         };
-        let beta_at = |i: usize, r: &Coef| -> (Char, f64) {
+        let beta_at = |i: usize, r: &Coef, ct: f64| -> (Char, f64) {
+            let dc = damp * ring_correction(r.c, c_lin[i]);
             let mut x = c[i] * k;
             for _ in 0..2 {
                 x = 0.5 * k * (c[i] + x * (c[i + 1] - c[i]) + r.c);
             }
             let j0 = if i == 0 { 0 } else { i - 1 };
-            (averaged(&interp3(pb, j0, (i - j0) as f64 + x), r.gb, r.jb, r), x)
+            (averaged(&interp3(pb, j0, (i - j0) as f64 + x), r.gb - 2.0 * dc * ct, r.jb + 2.0 * dc, r), x)
         };
         let courant = |x: f64, i: usize| if x <= 1.0 { Ok(()) } else { Err(err(FailureKind::Courant { courant: x }, Some(i), t_new)) };
         let coef_i = |i: usize, tsp: &[f64], tcp: &[f64], tst: &[f64], tct: &[f64], nu: &[f64], nwv: &[f64]| {
@@ -709,8 +755,8 @@ impl Stepper {
         // The ends first (their coefficients use the iterate, as the interior's do).
         let r0 = coef_i(0, tsp, tcp, tst, tct, nu, nwv);
         let rn = coef_i(n, tsp, tcp, tst, tct, nu, nwv);
-        courant(beta_at(0, &r0).1, 0)?;
-        let (an, xn) = alpha_at(n, &rn);
+        courant(beta_at(0, &r0, tct[0]).1, 0)?;
+        let (an, xn) = alpha_at(n, &rn, tct[n]);
         courant(xn, n)?;
         self.alpha_top = an;
         // The interior, written out (the same as `alpha_at`, `beta_at` with j0 = i − 1) so
@@ -720,6 +766,7 @@ impl Stepper {
             let tr = Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] };
             let r = coef(d, &tr, nu[i], nv[i], nwv[i], nt[i]);
             let (cm, c0, cq) = (c[i - 1], c[i], c[i + 1]);
+            let dc = damp * ring_correction(r.c, c_lin[i]);
             let mut xa = c0 * k;
             let mut xb = xa;
             for _ in 0..2 {
@@ -729,8 +776,9 @@ impl Stepper {
             if !(xa.max(xb) <= 1.0) {
                 return Err(err(FailureKind::Courant { courant: xa.max(xb) }, Some(i), t_new));
             }
-            let a = averaged(&interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga, r.ja, &r);
-            let b = averaged(&interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb, r.jb, &r);
+            let (dg, dj) = (2.0 * dc * tr.ct, 2.0 * dc);
+            let a = averaged(&interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga + dg, r.ja - dj, &r);
+            let b = averaged(&interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb - dg, r.jb + dj, &r);
             let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
             put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv]);
         }
@@ -832,6 +880,7 @@ impl Stepper {
                 }
             }
             Pass::Averaged => {
+                let dc = if self.damp { ring_correction(c0, self.c_lin[0]) } else { 0.0 };
                 let mut x = c0 * dt * inv_h;
                 for _ in 0..2 {
                     let cq = lerp_at(&o.c, 0, x.clamp(0.0, 1.0));
@@ -852,8 +901,8 @@ impl Stepper {
                 if mode == Pass::Averaged {
                     let r = &self.new_end[0];
                     let ct = self.new_trig.ct[0];
-                    ch.g = 0.5 * (ch.g + r.gb + (r.c - c0) * ct);
-                    ch.j = 0.5 * (ch.j + r.jb - r.c + c0);
+                    ch.g = 0.5 * (ch.g + r.gb + (r.c - c0) * ct) - dc * ct;
+                    ch.j = 0.5 * (ch.j + r.jb - r.c + c0) + dc;
                     ch.k = 0.5 * (ch.k + r.k);
                     ch.hh = 0.5 * (ch.hh + r.hh);
                     ch.ll = 0.5 * (ch.ll + r.ll);
@@ -1255,15 +1304,19 @@ fn lerp_at(a: &[f64], i: usize, x: f64) -> f64 {
 /// for a family of sequences x_k: hold the old level (constant); add the increment of two
 /// substeps back (a + b·k + c·(−1)^k); a + b·k + e·k² + c·(−1)^k; quadratic; and the linear and
 /// quadratic trends with an alternation that decays by 0.9 per substep, c·(−0.9)^k (the
-/// SecondOrder tension's ringing decays by about 0.93 per substep; of 0.85, 0.9 and 0.93, and
-/// of 0.8 and 0.9 together, 0.9 alone saved the most passes).
-const EXTRAPOLATION: [[f64; 4]; 6] = [
+/// SecondOrder tension's ringing decayed by about 0.93 per substep before `RING_DAMPING`; of
+/// 0.85, 0.9 and 0.93, and of 0.8 and 0.9 together, 0.9 alone saved the most passes); and the
+/// linear trend from the last two levels (the first to fit again after a kink of the input
+/// now that the tension no longer rings: 2.65 → 2.58 passes after the first per substep over
+/// 21 s of the default run at 0.1-s steps).
+const EXTRAPOLATION: [[f64; 4]; 7] = [
     [1.0, 0.0, 0.0, 0.0],
     [1.0, 1.0, -1.0, 0.0],
     [2.0, 0.0, -2.0, 1.0],
     [3.0, -3.0, 1.0, 0.0],
     [1.1, 0.8, -0.9, 0.0],
     [2.1, -0.3, -1.7, 0.9],
+    [2.0, -1.0, 0.0, 0.0],
 ];
 
 /// The weights (over levels n, n−1, n−2, n−3) of the first iterate of a substep of length
@@ -1337,6 +1390,15 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
 /// at t = 1e6 s a time is only known to 1e-10 s), far below what would change a prediction.
 fn same_length(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-6 * b
+}
+
+/// The correction of the averaged coefficients' wave speed for its second difference in time
+/// (see `interior_averaged`): `RING_DAMPING` times the new wave speed `cr`'s departure from
+/// its linear extrapolation `c_lin`, smoothly capped at `RING_DAMPING · RING_CAP · c_lin`.
+#[inline(always)]
+fn ring_correction(cr: f64, c_lin: f64) -> f64 {
+    let dc = cr - c_lin;
+    RING_DAMPING * dc / (1.0 + dc.abs() / (RING_CAP * c_lin.max(1e-300)))
 }
 
 fn copy_level(l: &mut Level, s: &State) {
