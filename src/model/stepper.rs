@@ -55,10 +55,12 @@ const MAX_NEWTON: usize = 40;
 /// without, 36, 16, 6 and 10 N).
 const RING_DAMPING: f64 = 0.25;
 /// The correction is capped smoothly at `RING_DAMPING` times this fraction of the wave speed:
-/// it is meant for a second difference of a few 0.1 % (a kink of the input), not for a jump
-/// of the tension (the 40-m/s plunge of the failure tests, which it turned from the line
-/// going slack into a diverging iteration).
-const RING_CAP: f64 = 0.05;
+/// it is meant for a second difference of about 0.1 % of c (a kink of the input; the cap
+/// takes 5 % of that), not for a tension that jumps or collapses. Uncapped it turned the 40-m/s
+/// plunge of the failure tests from the line going slack into a diverging iteration; capped at
+/// 5 % it still made the light body of VALIDATION.md at 4 kn fail to converge at t = 10.95 s,
+/// where without the damping, and with the cap at 2 % or 1 %, the line goes slack at 11.1 s.
+const RING_CAP: f64 = 0.02;
 
 /// Characteristic coefficients at every node of the old time level (`EQUATIONS.md` §3.2).
 /// (The drag sensitivities of [`Coef`] are needed only at the new point.)
