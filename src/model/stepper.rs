@@ -33,7 +33,7 @@ use super::{Derived, THETA_LIMIT};
 // 1000·tolerance (1e-4) of their change over the substep (+ 1e-7 rad). With the passes
 // contracting by 0.01–0.1 the iteration error left is about a tenth of the last change;
 // tightening both by three orders of magnitude moves the default run's body by at most
-// 1.8e-7 m and its top tension by at most 0.02 N over 60 s (0.01-s and 0.1-s communication
+// 3.3e-7 m and its tensions by at most 0.006 N over 60 s (0.01-s and 0.1-s communication
 // steps), where the grid error of the default mesh is ~1 mm and ~1 N. (The tension is then
 // reproducible to ~1e-7 under ulp-level input differences, not to rounding; a tighter
 // tolerance buys that back at ~0.3 passes per decade.)
