@@ -14,8 +14,9 @@ use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
 /// Version of the serialized FMU state (3: the core snapshot carries the tension iteration's
-/// memory; 4: and the previous time levels; 5: and the previous level's tension).
-pub const STATE_VERSION: u32 = 5;
+/// memory; 4: and the previous time levels; 5: and the previous level's tension; 6: and up to
+/// 26 previous levels with their phases in the communication step).
+pub const STATE_VERSION: u32 = 6;
 
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq)]

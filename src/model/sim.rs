@@ -3,7 +3,7 @@
 use super::error::{FailureKind, InitError, StepError};
 use super::frame::Trig;
 use super::params::Params;
-use super::state::State;
+use super::state::{Phase, State};
 use super::steady::steady_line;
 use super::stepper::Stepper;
 use super::Derived;
@@ -238,7 +238,8 @@ impl Simulation {
                 // the first substep then starts from v_start.
                 self.work.tow_velocity = v0;
             }
-            let info = self.stepper.substep(&self.derived, &mut self.work, dt, vel)?;
+            let phase = Phase { k: k as u32, n: n as u32 };
+            let info = self.stepper.substep(&self.derived, &mut self.work, dt, vel, phase)?;
             passes = passes.saturating_add(info.passes);
         }
         self.work.time = t0 + h;
@@ -442,6 +443,34 @@ mod tests {
             assert!(sim.target_substep() == 0.005, "the Courant limit must not bind here");
             assert_eq!(sim.step(h, v, v).unwrap().substeps, want, "h = {h:e}");
         }
+    }
+
+    /// The phase rule of the first iterate (`stepper::Rule::Phase`) saves passes at 0.1-s
+    /// steps, where the ramp's kink at every step's start left the polynomial rules' history
+    /// straddling it, and moves the results only within the iteration's tolerance.
+    #[test]
+    fn the_phase_rule_saves_passes_at_long_steps_within_the_tolerance() {
+        use crate::model::params::KNOT;
+        use crate::scenario::ShipMotion;
+        let motion = ShipMotion::paper(20.0 * KNOT);
+        let run = |phase_rule: bool| {
+            let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
+            sim.stepper.phase_rule = phase_rule;
+            let (mut passes, mut substeps) = (0u64, 0u64);
+            for k in 0..300 {
+                let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+                let r = sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+                passes += r.corrector_passes as u64;
+                substeps += r.substeps as u64;
+            }
+            (sim.outputs(), passes as f64 / substeps as f64)
+        };
+        let ((with, p_with), (without, p_without)) = (run(true), run(false));
+        let dx = (0..3).map(|k| (with.body_position[k] - without.body_position[k]).abs()).fold(0.0, f64::max);
+        let dt = (with.tow_tension - without.tow_tension).abs().max((with.body_tension - without.body_tension).abs());
+        println!("phase rule: {p_with:.3} passes after the first per substep, without {p_without:.3}; differences {dt:.2e} N, {dx:.2e} m");
+        assert!(p_with < p_without - 0.3, "{p_with} against {p_without}");
+        assert!(dt < 0.05 && dx < 1e-5, "{dt} N, {dx} m");
     }
 
     /// The planar fast path (`Stepper::is_planar`) is the general path without its exactly-zero

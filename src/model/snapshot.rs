@@ -8,14 +8,15 @@ use std::fmt;
 
 use super::anderson::{AndersonMemory, DEPTH};
 use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, WaterParams};
-use super::state::{Lagged, State, LAGGED_FIELDS, LAGGED_LEVELS};
+use super::state::{Lagged, Phase, State, LAGGED_CAPACITY, LAGGED_FIELDS};
 
 const MAGIC: &[u8; 6] = b"TOWSYS";
 /// Version of the byte form written by [`Snapshot::to_bytes`].
 /// (2: the tension iteration's memory, [`State::anderson`], is part of the state; 3: so are
 /// the previous time levels, [`State::lagged`]; 4: the previous level's tension,
-/// [`State::prev_tension`].)
-pub const FORMAT_VERSION: u32 = 4;
+/// [`State::prev_tension`]; 5: up to [`LAGGED_CAPACITY`] previous levels with their phases in
+/// the communication step, and the current level's, [`State::phase`].)
+pub const FORMAT_VERSION: u32 = 5;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
@@ -91,7 +92,8 @@ impl Reader<'_> {
 impl Snapshot {
     /// The versioned byte form.
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (9 + 2 * DEPTH + LAGGED_LEVELS * LAGGED_FIELDS) * 8 + 512));
+        let levels = self.state.lagged.count as usize;
+        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (10 + 2 * DEPTH + levels * LAGGED_FIELDS) * 8 + 24 * levels + 512));
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         let p = &self.params;
@@ -138,9 +140,20 @@ impl Snapshot {
         }
         w.fs(&a.df);
         w.fs(&a.dg);
-        w.u(st.lagged.count as u64);
-        w.fs(&st.lagged.times);
-        w.fs(&st.lagged.values);
+        // The valid previous levels, n−1 first: time, phase, then the fields.
+        let lag = &st.lagged;
+        w.u(lag.count as u64);
+        for back in 1..=lag.count as usize {
+            w.f(lag.time(back));
+            let ph = lag.phase(back);
+            w.u(ph.k as u64);
+            w.u(ph.n as u64);
+            for f in 0..LAGGED_FIELDS {
+                w.fs(lag.field(back, f));
+            }
+        }
+        w.u(st.phase.k as u64);
+        w.u(st.phase.n as u64);
         let sum = fnv1a(&w.0);
         w.u(sum);
         w.0
@@ -240,18 +253,32 @@ impl Snapshot {
         }
         let anderson = AndersonMemory { df: r.fs(DEPTH * nodes)?, dg: r.fs(DEPTH * nodes)?, gram, len: len as usize, head: head as usize };
         let count = r.u()?;
-        if count > LAGGED_LEVELS as u64 {
-            return Err(SnapshotError(format!("{count} previous time levels (at most {LAGGED_LEVELS})")));
+        if count > LAGGED_CAPACITY as u64 {
+            return Err(SnapshotError(format!("{count} previous time levels (at most {LAGGED_CAPACITY})")));
         }
-        let mut times = [0.0; LAGGED_LEVELS];
-        for t in times.iter_mut() {
-            *t = r.f()?;
-        }
-        let lag_need = nodes.checked_mul(LAGGED_LEVELS * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let lag_need = nodes.checked_mul(count as usize * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < lag_need {
             return Err(SnapshotError("truncated".into()));
         }
-        let lagged = Lagged { values: r.fs(LAGGED_LEVELS * LAGGED_FIELDS * nodes)?, times, count: count as u32 };
+        let phase = |r: &mut Reader| -> Result<Phase, SnapshotError> {
+            let (k, n) = (r.u()?, r.u()?);
+            if k > n || n > u32::MAX as u64 {
+                return Err(SnapshotError(format!("phase {k} of {n} substeps")));
+            }
+            Ok(Phase { k: k as u32, n: n as u32 })
+        };
+        let mut lagged = Lagged::new(nodes);
+        lagged.count = count as u32;
+        for back in 1..=count as usize {
+            let (t, ph) = (r.f()?, phase(&mut r)?);
+            lagged.set_meta(back, t, ph);
+            for f in 0..LAGGED_FIELDS {
+                for (x, v) in lagged.field_mut(back, f).iter_mut().zip(r.fs(nodes)?) {
+                    *x = v;
+                }
+            }
+        }
+        let current_phase = phase(&mut r)?;
         if r.pos != body.len() {
             return Err(SnapshotError("trailing bytes".into()));
         }
@@ -275,6 +302,7 @@ impl Snapshot {
             min_tension,
             anderson,
             lagged,
+            phase: current_phase,
         };
         let snap = Snapshot { params, state };
         snap.check()?;
@@ -293,12 +321,15 @@ impl Snapshot {
             || a.dg.len() != a.df.len()
             || a.len > DEPTH
             || a.head >= DEPTH
-            || s.lagged.values.len() != LAGGED_LEVELS * LAGGED_FIELDS * nodes
+            || s.lagged.values.len() != LAGGED_CAPACITY * LAGGED_FIELDS * nodes
         {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
         }
-        if s.lagged.count > LAGGED_LEVELS as u32 {
-            return Err(SnapshotError(format!("{} previous time levels (at most {LAGGED_LEVELS})", s.lagged.count)));
+        if s.lagged.head >= LAGGED_CAPACITY {
+            return Err(SnapshotError(format!("previous levels start at slot {} of {LAGGED_CAPACITY}", s.lagged.head)));
+        }
+        if s.lagged.count > LAGGED_CAPACITY as u32 {
+            return Err(SnapshotError(format!("{} previous time levels (at most {LAGGED_CAPACITY})", s.lagged.count)));
         }
         let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
             && s.prev_velocity.iter().all(|v| v.iter().all(|x| x.is_finite()))
@@ -308,17 +339,21 @@ impl Snapshot {
             && s.prev_dt.is_finite()
             && s.prev_dt >= 0.0
             && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite())
-            && s.lagged.values.iter().chain(&s.lagged.times).all(|x| x.is_finite());
+            && (1..=s.lagged.count as usize).all(|b| s.lagged.time(b).is_finite() && (0..LAGGED_FIELDS).all(|f| s.lagged.field(b, f).iter().all(|x| x.is_finite())));
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
         }
         let lag = &s.lagged;
         let mut later = s.time;
-        for &t in &lag.times[..(lag.count as usize).min(LAGGED_LEVELS)] {
+        for back in 1..=lag.count as usize {
+            let t = lag.time(back);
             if !(t < later) {
                 return Err(SnapshotError("previous time levels out of order".into()));
             }
             later = t;
+        }
+        if (1..=lag.count as usize).map(|b| lag.phase(b)).chain([s.phase]).any(|p| p.k > p.n) {
+            return Err(SnapshotError("a time level's phase is past its step's substeps".into()));
         }
         if s.tension.iter().any(|&t| !(t > 0.0)) {
             return Err(SnapshotError("non-positive tension".into()));
@@ -332,19 +367,25 @@ mod tests {
     use super::*;
     use crate::model::Simulation;
 
+    /// A snapshot after `steps` 0.1-s steps of a heaving tow point on a line of `segments`.
+    fn heaved(segments: usize, steps: usize) -> Snapshot {
+        let p = Params { cable: CableParams { segments, ..Default::default() }, ..Default::default() };
+        let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
+        for k in 0..steps {
+            let t = k as f64 * 0.1;
+            sim.step(0.1, [10.0, (3.0 * t).sin(), 0.0], [10.0, (3.0 * (t + 0.1)).sin(), 0.0]).unwrap();
+        }
+        sim.snapshot()
+    }
+
     /// The tension iteration's memory travels with the state: a snapshot taken mid-run
     /// round-trips through bytes with it, and one whose memory is inconsistent is refused.
     #[test]
     fn iteration_memory_round_trips_and_inconsistent_memory_is_refused() {
-        let p = Params { cable: CableParams { segments: 12, ..Default::default() }, ..Default::default() };
-        let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
-        for k in 0..5 {
-            let t = k as f64 * 0.1;
-            sim.step(0.1, [10.0, (3.0 * t).sin(), 0.0], [10.0, (3.0 * (t + 0.1)).sin(), 0.0]).unwrap();
-        }
-        let snap = sim.snapshot();
+        let snap = heaved(12, 5);
         assert!(snap.state.anderson.len > 0, "a dynamic run fills the memory");
-        assert_eq!(snap.state.lagged.count as usize, crate::model::state::LAGGED_LEVELS, "and keeps the previous levels");
+        assert!(snap.state.lagged.count as usize >= crate::model::state::LAGGED_LEVELS, "and keeps the previous levels");
+        assert!(snap.state.phase.n > 0 && snap.state.lagged.phase(1).n > 0, "with their phases");
         let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
         assert_eq!(back, snap);
         for bad in [
@@ -353,11 +394,22 @@ mod tests {
             |s: &mut State| s.anderson.df.pop().map(|_| ()).unwrap_or(()),
             |s: &mut State| s.anderson.dg[3] = f64::NAN,
             |s: &mut State| s.anderson.gram[0][1] = f64::INFINITY,
-            |s: &mut State| s.lagged.count = LAGGED_LEVELS as u32 + 1,
-            |s: &mut State| s.lagged.values[7] = f64::NAN,
+            |s: &mut State| s.lagged.count = LAGGED_CAPACITY as u32 + 1,
+            |s: &mut State| s.lagged.field_mut(1, 0)[7] = f64::NAN,
             |s: &mut State| s.lagged.values.truncate(5),
-            |s: &mut State| s.lagged.times[1] = s.lagged.times[0],
-            |s: &mut State| s.lagged.times[0] = s.time,
+            |s: &mut State| {
+                let (t, ph) = (s.lagged.time(1), s.lagged.phase(2));
+                s.lagged.set_meta(2, t, ph)
+            },
+            |s: &mut State| {
+                let ph = s.lagged.phase(1);
+                s.lagged.set_meta(1, s.time, ph)
+            },
+            |s: &mut State| s.phase = Phase { k: 3, n: 2 },
+            |s: &mut State| {
+                let t = s.lagged.time(1);
+                s.lagged.set_meta(1, t, Phase { k: 2, n: 1 })
+            },
         ] {
             let mut wrong = snap.clone();
             bad(&mut wrong.state);
@@ -367,5 +419,23 @@ mod tests {
                 assert!(Snapshot::from_bytes(&wrong.to_bytes()).is_err());
             }
         }
+        // A slot index out of the ring has no byte form (the bytes hold the levels in order).
+        let mut wrong = snap.clone();
+        wrong.state.lagged.head = LAGGED_CAPACITY;
+        assert!(wrong.check().is_err());
+    }
+
+    /// The ring of previous levels compares and round-trips by its valid levels, whichever
+    /// slots hold them: a restored snapshot fills the slots from the first.
+    #[test]
+    fn previous_levels_round_trip_wherever_their_slots_are() {
+        let snap = heaved(6, 40);
+        assert!(snap.state.lagged.head != 0, "the ring has turned");
+        let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
+        assert_eq!(back.state.lagged.head, 0);
+        assert_eq!(back, snap);
+        let mut other = back.clone();
+        other.state.lagged.field_mut(2, 5)[3] += 1e-9;
+        assert_ne!(other, snap);
     }
 }

@@ -10,73 +10,148 @@ pub const LAGGED_TENSION: usize = 5;
 pub const LAGGED_W: usize = 2;
 /// The index of θ among the [`LAGGED_FIELDS`].
 pub const LAGGED_THETA: usize = 4;
-/// Time levels kept in [`Lagged`].
+/// Previous levels the polynomial extrapolation rules and their backtest use (n−1 … n−4).
 pub const LAGGED_LEVELS: usize = 4;
+/// The largest number of substeps per communication step whose pattern the phase rule of the
+/// first iterate follows (`stepper.rs`): it needs levels n−1 … n−P−1.
+pub const SEASON_MAX: usize = 24;
+/// Time levels [`Lagged`] can hold.
+pub const LAGGED_CAPACITY: usize = SEASON_MAX + 2;
 
-/// The [`LAGGED_LEVELS`] time levels before the current one, n−1, n−2, …, of (U, V, W, φ, θ,
-/// T): the stepper's first iterate of the next substep is extrapolated from them
-/// (`stepper.rs`). They steer only where the iteration starts, but they are state: a restored
-/// snapshot must start its next substep from the same iterate to continue bit for bit.
-#[derive(Clone, Debug, PartialEq)]
+/// Where a time level sits in its communication step: substep `k` of `n` (from 1). A level
+/// not made by a step (the initial state) has `n` = 0.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Phase {
+    /// Index of the substep in its step, 1 … `n`.
+    pub k: u32,
+    /// Substeps of its step.
+    pub n: u32,
+}
+
+/// Up to [`LAGGED_CAPACITY`] time levels before the current one, n−1, n−2, …, of (U, V, W, φ,
+/// θ, T), with their times and phases: the stepper's first iterate of the next substep is
+/// extrapolated from them (`stepper.rs`). They steer only where the iteration starts, but they
+/// are state: a restored snapshot must start its next substep from the same iterate to continue
+/// bit for bit. A ring of slots: a new level overwrites the oldest slot, nothing is shifted;
+/// only the `count` most recent levels are valid (and copied, and compared).
+#[derive(Clone, Debug)]
 pub struct Lagged {
-    /// Level-major, then field-major ([`LAGGED_FIELDS`] fields of one value per node): level
-    /// n−1 first.
+    /// Slot-major, then field-major ([`LAGGED_FIELDS`] fields of one value per node).
     pub values: Vec<f64>,
-    /// Times of the levels [s], level n−1 first.
-    pub times: [f64; LAGGED_LEVELS],
-    /// How many levels are valid (0 … [`LAGGED_LEVELS`], the most recent ones).
+    /// Times of the slots' levels [s].
+    pub times: [f64; LAGGED_CAPACITY],
+    /// Phases of the slots' levels.
+    pub phases: [Phase; LAGGED_CAPACITY],
+    /// The slot of level n−1.
+    pub head: usize,
+    /// How many levels are valid (0 … [`LAGGED_CAPACITY`], the most recent ones).
     pub count: u32,
 }
 
 impl Lagged {
     /// No levels yet, for `n` nodes.
     pub fn new(n: usize) -> Lagged {
-        Lagged { values: vec![0.0; LAGGED_LEVELS * LAGGED_FIELDS * n], times: [0.0; LAGGED_LEVELS], count: 0 }
+        Lagged {
+            values: vec![0.0; LAGGED_CAPACITY * LAGGED_FIELDS * n],
+            times: [0.0; LAGGED_CAPACITY],
+            phases: [Phase::default(); LAGGED_CAPACITY],
+            head: 0,
+            count: 0,
+        }
     }
 
     /// Nodes the levels are sized for.
     pub fn nodes(&self) -> usize {
-        self.values.len() / (LAGGED_LEVELS * LAGGED_FIELDS)
+        self.values.len() / (LAGGED_CAPACITY * LAGGED_FIELDS)
     }
 
-    /// Field `f` of level n−`back` (`back` = 1 … [`LAGGED_LEVELS`]).
+    /// The slot of level n−`back` (`back` = 1 … [`LAGGED_CAPACITY`]).
+    pub fn slot(&self, back: usize) -> usize {
+        (self.head + back - 1) % LAGGED_CAPACITY
+    }
+
+    /// Field `f` of level n−`back`.
     pub fn field(&self, back: usize, f: usize) -> &[f64] {
-        let r = self.range(back, f);
+        let r = self.range(self.slot(back), f);
         &self.values[r]
     }
 
     /// Field `f` of level n−`back`, to write.
     pub fn field_mut(&mut self, back: usize, f: usize) -> &mut [f64] {
-        let r = self.range(back, f);
+        let r = self.range(self.slot(back), f);
         &mut self.values[r]
     }
 
-    /// Where field `f` of level n−`back` lies in `values`.
-    fn range(&self, back: usize, f: usize) -> std::ops::Range<usize> {
+    /// Time of level n−`back` [s].
+    pub fn time(&self, back: usize) -> f64 {
+        self.times[self.slot(back)]
+    }
+
+    /// Phase of level n−`back`.
+    pub fn phase(&self, back: usize) -> Phase {
+        self.phases[self.slot(back)]
+    }
+
+    /// Sets the time and phase of level n−`back`.
+    pub fn set_meta(&mut self, back: usize, time: f64, phase: Phase) {
+        let k = self.slot(back);
+        self.times[k] = time;
+        self.phases[k] = phase;
+    }
+
+    /// Where field `f` of slot `slot` lies in `values`.
+    fn range(&self, slot: usize, f: usize) -> std::ops::Range<usize> {
         let n = self.nodes();
-        let start = ((back - 1) * LAGGED_FIELDS + f) * n;
+        let start = (slot * LAGGED_FIELDS + f) * n;
         start..start + n
     }
 
-    /// Shifts the levels back by one, with `current` (U, V, W, φ, θ, T) at `time` becoming
-    /// level n−1. No allocation.
-    pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], time: f64) {
-        let n = self.nodes();
-        let level = LAGGED_FIELDS * n;
-        self.values.copy_within(0..(LAGGED_LEVELS - 1) * level, level);
+    /// Adds `current` (U, V, W, φ, θ, T) at `time` and `phase` as level n−1, keeping at most
+    /// `keep` levels (1 … [`LAGGED_CAPACITY`]). No allocation, no shift.
+    pub fn push(&mut self, current: [&[f64]; LAGGED_FIELDS], time: f64, phase: Phase, keep: usize) {
+        self.head = (self.head + LAGGED_CAPACITY - 1) % LAGGED_CAPACITY;
         for (f, a) in current.iter().enumerate() {
             self.field_mut(1, f).copy_from_slice(a);
         }
-        self.times.copy_within(0..LAGGED_LEVELS - 1, 1);
-        self.times[0] = time;
-        self.count = (self.count + 1).min(LAGGED_LEVELS as u32);
+        self.set_meta(1, time, phase);
+        self.count = (self.count as usize + 1).min(keep.clamp(1, LAGGED_CAPACITY)) as u32;
     }
 
-    /// Makes `self` equal to `o` without allocating when the sizes match.
+    /// Forgets every level.
+    pub fn clear(&mut self) {
+        self.count = 0;
+    }
+
+    /// Makes `self` equal to `o` (its valid levels, in the same slots) without allocating when
+    /// the sizes match.
     pub fn copy_from(&mut self, o: &Lagged) {
-        self.values.clone_from(&o.values);
+        if self.values.len() != o.values.len() {
+            self.values.clone_from(&o.values);
+        } else {
+            let level = LAGGED_FIELDS * o.nodes();
+            for back in 1..=o.count as usize {
+                let r = o.slot(back) * level..(o.slot(back) + 1) * level;
+                self.values[r.clone()].copy_from_slice(&o.values[r]);
+            }
+        }
         self.times = o.times;
+        self.phases = o.phases;
+        self.head = o.head;
         self.count = o.count;
+    }
+}
+
+/// Equal when the valid levels are: the same count, times, phases and values, wherever their
+/// slots are (a restored snapshot fills the slots from the first).
+impl PartialEq for Lagged {
+    fn eq(&self, o: &Lagged) -> bool {
+        self.nodes() == o.nodes()
+            && self.count == o.count
+            && (1..=self.count as usize).all(|b| {
+                self.time(b).to_bits() == o.time(b).to_bits()
+                    && self.phase(b) == o.phase(b)
+                    && (0..LAGGED_FIELDS).all(|f| self.field(b, f) == o.field(b, f))
+            })
     }
 }
 
@@ -120,6 +195,8 @@ pub struct State {
     pub anderson: AndersonMemory,
     /// The previous time levels, for the first iterate of the next substep.
     pub lagged: Lagged,
+    /// Where the current level sits in its communication step.
+    pub phase: Phase,
 }
 
 impl State {
@@ -143,6 +220,7 @@ impl State {
             min_tension: 0.0,
             anderson: AndersonMemory::new(nodes),
             lagged: Lagged::new(nodes),
+            phase: Phase::default(),
         }
     }
 
@@ -165,6 +243,7 @@ impl State {
         self.min_tension = other.min_tension;
         self.anderson.copy_from(&other.anderson);
         self.lagged.copy_from(&other.lagged);
+        self.phase = other.phase;
     }
 
     /// Heap bytes held by the arrays.

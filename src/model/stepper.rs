@@ -25,7 +25,7 @@ use super::error::{FailureKind, StepError};
 use super::fastmath::sin_cos_slices;
 use super::frame::Trig;
 use super::params::Scheme;
-use super::state::{State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W};
+use super::state::{Phase, State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W, SEASON_MAX};
 use super::{Derived, THETA_LIMIT};
 
 // The iteration stops when the tension residual max|T_out − T_in|/T_max is below
@@ -309,6 +309,9 @@ pub struct Stepper {
     pub(crate) planar_fast_path: bool,
     /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
     pub(crate) planar_substeps: u64,
+    /// Whether the first iterate may follow the step's pattern ([`Rule::Phase`]; off only to
+    /// test it against the polynomial rules alone).
+    pub(crate) phase_rule: bool,
 }
 
 /// Outcome of one successful substep.
@@ -346,6 +349,7 @@ impl Stepper {
             planar: false,
             planar_fast_path: true,
             planar_substeps: 0,
+            phase_rule: true,
         }
     }
 
@@ -374,12 +378,16 @@ impl Stepper {
     }
 
     /// Advances `s` by one substep of length `dt`, the tow point moving at `tow_vel` at the
-    /// new time level. On error `s` may be partly updated: the caller works on a copy.
-    pub fn substep(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) -> Result<SubstepInfo, StepError> {
+    /// new time level; `phase` says which substep of its communication step this is (the input
+    /// ramp has a kink at every step's start, and the first iterate follows the pattern that
+    /// repeats from step to step). On error `s` may be partly updated: the caller works on a
+    /// copy.
+    pub fn substep(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], phase: Phase) -> Result<SubstepInfo, StepError> {
         let t_new = s.time + dt;
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
-        self.planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
+        let rule = extrapolation(s, dt, if self.phase_rule { phase } else { Phase::default() });
+        self.planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel, rule.as_ref());
         self.planar_substeps += self.planar as u64;
         self.prepare_old_level(d, s, dt, bdf);
         // The iterate x starts from an extrapolation of the previous levels. Should the solve
@@ -387,7 +395,7 @@ impl Stepper {
         // solve out of its reach), it is repeated from the old level, with the iteration's
         // memory as it was: the extrapolation can cost a failed attempt, never a step.
         let start = self.passes_run;
-        match extrapolation(s, dt) {
+        match rule {
             Some(rule) => {
                 self.memory_backup.copy_from(&s.anderson);
                 if self.solve(d, s, dt, tow_vel, bdf, t_new, Some(&rule)).is_err() {
@@ -404,7 +412,11 @@ impl Stepper {
             s.prev_velocity[i] = self.old_vel[i];
         }
         s.prev_tension.copy_from_slice(&s.tension);
-        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time);
+        // Keep the levels the next substeps' rules can use: four, or P + 1 for the phase rule
+        // of P substeps per step.
+        let keep = if (3..=SEASON_MAX).contains(&(phase.n as usize)) { LAGGED_LEVELS.max(phase.n as usize + 2) } else { LAGGED_LEVELS };
+        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time, s.phase, keep);
+        s.phase = phase;
         s.prev_dt = dt;
         s.u.copy_from_slice(&self.new.u);
         s.v.copy_from_slice(&self.new.v);
@@ -425,28 +437,34 @@ impl Stepper {
     }
 
     /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in the
-    /// towing plane Z = 0: the line, its stored levels and the tow point have θ = W = 0, and
+    /// towing plane Z = 0: the line, the stored levels its first iterate is extrapolated from
+    /// by `rule`, and the tow point have θ = W = 0, and
     /// nothing pushes out of the plane (no lateral current, no fairing lift, whose force is
     /// normal to the cross-flow). Then the out-of-plane (W, θ) relations of every node have
     /// all-zero data, and their solution is exactly zero (up to the sign of a zero); the
     /// planar interior skips them, a third of its work. The tow point and the body are solved
     /// as always (they come out exactly planar too).
-    fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
+    fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3], rule: Option<&Rule>) -> bool {
         let zero = |a: &[f64]| a.iter().all(|&x| x == 0.0);
         let lag = &s.lagged;
+        let level = |b: usize| zero(lag.field(b, LAGGED_W)) && zero(lag.field(b, LAGGED_THETA));
         d.current[2] == 0.0
             && d.cable.rl == 0.0
             && tow_vel[2] == 0.0
             && s.tow_velocity[2] == 0.0
             && zero(&s.theta)
             && zero(&s.w)
-            && (1..=lag.count as usize).all(|b| zero(lag.field(b, LAGGED_W)) && zero(lag.field(b, LAGGED_THETA)))
+            && match rule {
+                None => true,
+                Some(Rule::Weights(_)) => (1..=3).all(level),
+                Some(&Rule::Phase(p)) => [1, p - 1, p, p + 1].into_iter().all(level),
+            }
     }
 
     /// The new level's fixed point, from the first iterate `rule` extrapolates (or the old
     /// level), into `self.new`. Changes only the iteration's memory in `s`.
     #[allow(clippy::too_many_arguments)]
-    fn solve(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, t_new: f64, rule: Option<&[f64; 4]>) -> Result<(), StepError> {
+    fn solve(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, t_new: f64, rule: Option<&Rule>) -> Result<(), StepError> {
         let second = d.scheme == Scheme::SecondOrder;
         self.body_lu = None;
         // Every pass maps x to G(x) with the wave speed (and, for SecondOrder, all
@@ -508,12 +526,23 @@ impl Stepper {
     /// passes per substep (SecondOrder, 0.01-s steps: 2.92 → 1.03 after the first), 0.87
     /// (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.25) and 0.46 (SecondOrder, 0.1-s
     /// steps: 3.02 → 2.56).
-    fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &[f64; 4]) {
+    fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &Rule) {
         let lag = &s.lagged;
         let nw = &mut self.new;
         for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
-            for (((x, &p1), &p2), &p3) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)).zip(lag.field(3, f)) {
-                *x = rule[0] * *x + rule[1] * p1 + rule[2] * p2 + rule[3] * p3;
+            match *rule {
+                Rule::Weights(r) => {
+                    for (((x, &p1), &p2), &p3) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)).zip(lag.field(3, f)) {
+                        *x = r[0] * *x + r[1] * p1 + r[2] * p2 + r[3] * p3;
+                    }
+                }
+                Rule::Phase(p) => {
+                    // x^{n+1} = 2xⁿ − x^{n−1} + x^{n+1−P} − 2x^{n−P} + x^{n−P−1} (see `Rule`).
+                    let (a, b, c, e) = (lag.field(1, f), lag.field(p - 1, f), lag.field(p, f), lag.field(p + 1, f));
+                    for i in 0..x.len() {
+                        x[i] = 2.0 * x[i] - a[i] + b[i] - 2.0 * c[i] + e[i];
+                    }
+                }
             }
         }
         if second {
@@ -1321,22 +1350,62 @@ const EXTRAPOLATION: [[f64; 4]; 7] = [
     [2.0, -1.0, 0.0, 0.0],
 ];
 
-/// The weights (over levels n, n−1, n−2, n−3) of the first iterate of a substep of length
-/// `dt` from state `s`, or `None` (start from the old level) until [`LAGGED_LEVELS`] previous
-/// levels are known. With equal substeps the candidates are the rules of [`EXTRAPOLATION`];
-/// with unequal ones (the substep count of a step changing with the Courant limit, or
-/// communication steps of varying length) Lagrange extrapolation of degree 0 … 3 in time. The
-/// candidate chosen is the one that predicts level n's tension from the levels before it with
-/// the smallest largest error (a backtest; the first of equals).
-fn extrapolation(s: &State, dt: f64) -> Option<[f64; 4]> {
+/// How the first iterate of a substep is extrapolated from the previous levels.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Rule {
+    /// Weights over levels n, n−1, n−2, n−3.
+    Weights([f64; 4]),
+    /// The phase rule for P substeps per communication step: x^{n+1} = xⁿ + Δ^{n+1−P} +
+    /// (Δⁿ − Δ^{n−P}) with Δᵏ = xᵏ − x^{k−1}, the increment of the same substep one step back
+    /// corrected by how the increments have drifted since: exact for a quadratic trend plus any
+    /// pattern that repeats every P substeps. The input ramp of a step is linear with a kink
+    /// at the step's start, so the line's response after a kink repeats from step to step; the
+    /// polynomial rules, whose history straddles the kink, missed the tension by −55, +9, −35,
+    /// −5 N on the four substeps after it (t = 20 s, 0.1-s steps), this rule by 0.01 … 0.4 N.
+    Phase(usize),
+}
+
+/// The first iterate's rule for a substep of length `dt` and phase `phase` from state `s`, or
+/// `None` (start from the old level) until [`LAGGED_LEVELS`] previous levels are known. When
+/// the last P + 1 levels and the current one came from steps of the same P = `phase.n` (2 …
+/// [`SEASON_MAX`]) equal substeps, the phase rule ([`Rule::Phase`]). Otherwise, with equal
+/// substeps the candidates are the rules of [`EXTRAPOLATION`]; with unequal ones (the substep
+/// count of a step changing with the Courant limit, or communication steps of varying length)
+/// Lagrange extrapolation of degree 0 … 3 in time. The candidate chosen is the one that
+/// predicts level n's tension from the levels before it with the smallest largest error (a
+/// backtest; the first of equals).
+fn extrapolation(s: &State, dt: f64, phase: Phase) -> Option<Rule> {
     let lag = &s.lagged;
-    if (lag.count as usize) < LAGGED_LEVELS {
+    let count = lag.count as usize;
+    let p = phase.n as usize;
+    // The last `levels` levels and the current one come from steps of the same P equal
+    // substeps as this one.
+    let in_pattern = |levels: usize| {
+        (3..=SEASON_MAX).contains(&p)
+            && count >= levels
+            && s.phase.n == phase.n
+            && same_length(s.time - lag.time(1), dt)
+            && (1..=levels).all(|b| lag.phase(b).n == phase.n)
+            && (1..levels).all(|b| same_length(lag.time(b) - lag.time(b + 1), dt))
+    };
+    if in_pattern(p + 1) {
+        // At the kink (the step's first substep) a backtest on level n, before the kink,
+        // cannot see it coming: the phase rule. Later in the step the history may have left the
+        // kink behind, and the backtest chooses (the polynomial rules then win at large P,
+        // where a pattern's drift over a whole step exceeds their error).
+        if phase.k == 1 || !in_pattern(p + 2) {
+            return Some(Rule::Phase(p));
+        }
+        let (best, e_poly) = backtest(s, &EXTRAPOLATION);
+        return Some(if backtest_phase(s, p) <= e_poly { Rule::Phase(p) } else { Rule::Weights(EXTRAPOLATION[best]) });
+    }
+    if count < LAGGED_LEVELS {
         return None;
     }
-    let t = [s.time, lag.times[0], lag.times[1], lag.times[2], lag.times[3]];
+    let t = [s.time, lag.time(1), lag.time(2), lag.time(3), lag.time(4)];
     if (0..4).all(|k| same_length(t[k] - t[k + 1], dt)) {
         // Uniform levels: a rule predicts level n from n−1 … n−4 with its own weights.
-        return Some(EXTRAPOLATION[backtest(s, &EXTRAPOLATION)]);
+        return Some(Rule::Weights(EXTRAPOLATION[backtest(s, &EXTRAPOLATION).0]));
     }
     let mut ahead = [[0.0; 4]; 4];
     let mut back = [[0.0; 4]; 4];
@@ -1344,7 +1413,7 @@ fn extrapolation(s: &State, dt: f64) -> Option<[f64; 4]> {
         ahead[m] = lagrange(&t[..=m], t[0] + dt);
         back[m] = lagrange(&t[1..=m + 1], t[0]);
     }
-    Some(ahead[backtest(s, &back)])
+    Some(Rule::Weights(ahead[backtest(s, &back).0]))
 }
 
 /// Lagrange weights at `tau` of the polynomial through the values at `nodes` (at most 4;
@@ -1364,8 +1433,8 @@ const BACKTEST_STRIDE: usize = 8;
 
 /// The index of the rule (weights over levels n−1 … n−4) that predicts level n's tension
 /// with the smallest largest error over every [`BACKTEST_STRIDE`]-th node and the tow point
-/// (the first of equals).
-fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
+/// (the first of equals), and that error [N].
+fn backtest(s: &State, rules: &[[f64; 4]]) -> (usize, f64) {
     let lag = &s.lagged;
     let f = LAGGED_TENSION;
     let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(3, f), lag.field(4, f));
@@ -1384,7 +1453,22 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> usize {
             best = k;
         }
     }
-    best
+    (best, err[best])
+}
+
+/// The largest error [N] with which the phase rule of period `p` ([`Rule::Phase`]) predicts
+/// level n's tension from levels n−1 … n−P−2, at the nodes of [`backtest`].
+fn backtest_phase(s: &State, p: usize) -> f64 {
+    let lag = &s.lagged;
+    let f = LAGGED_TENSION;
+    let (x0, a, b, c, e) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(p, f), lag.field(p + 1, f));
+    let g = lag.field(p + 2, f);
+    let top = x0.len() - 1;
+    (0..top)
+        .step_by(BACKTEST_STRIDE)
+        .chain([top])
+        .map(|i| (x0[i] - (2.0 * a[i] - b[i] + c[i] - 2.0 * e[i] + g[i])).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Substep lengths equal for the extrapolation's purpose: to 1e-6 relative, far above the
@@ -1443,7 +1527,7 @@ mod tests {
             s.tension[i] = (i + 1) as f64 * f(times[0]);
         }
         for back in 1..=LAGGED_LEVELS {
-            s.lagged.times[back - 1] = times[back];
+            s.lagged.set_meta(back, times[back], Phase::default());
             for (i, x) in s.lagged.field_mut(back, LAGGED_TENSION).iter_mut().enumerate() {
                 *x = (i + 1) as f64 * f(times[back]);
             }
@@ -1452,10 +1536,87 @@ mod tests {
         s
     }
 
-    /// The first iterate's prediction of node 2's tension at `t` from `rule`.
-    fn predicted(s: &State, rule: &[f64; 4]) -> f64 {
+    /// The first iterate's prediction of node 2's tension from `rule`.
+    fn predicted(s: &State, rule: &Rule) -> f64 {
         let lag = |b: usize| s.lagged.field(b, LAGGED_TENSION)[2];
-        rule[0] * s.tension[2] + rule[1] * lag(1) + rule[2] * lag(2) + rule[3] * lag(3)
+        match *rule {
+            Rule::Weights(r) => r[0] * s.tension[2] + r[1] * lag(1) + r[2] * lag(2) + r[3] * lag(3),
+            Rule::Phase(p) => 2.0 * s.tension[2] - lag(1) + lag(p - 1) - 2.0 * lag(p) + lag(p + 1),
+        }
+    }
+
+    /// The weights of a polynomial rule.
+    fn weights(rule: Rule) -> [f64; 4] {
+        match rule {
+            Rule::Weights(r) => r,
+            Rule::Phase(p) => panic!("the phase rule of period {p}"),
+        }
+    }
+
+    /// A state whose tension at node i is (i + 1)·f(k) at substep k = 0 (level n), −1 (n−1), …
+    /// of length `dt`, with `levels` previous levels, all from steps of `p` substeps, level n
+    /// being substep `k_now` of its step.
+    fn pattern_history(f: &dyn Fn(f64) -> f64, dt: f64, p: u32, k_now: u32, levels: usize) -> State {
+        let mut s = State::zeros(3);
+        let n = s.nodes();
+        s.time = 100.0;
+        let phase_of = |back: usize| Phase { k: ((k_now as i64 - 1 - back as i64).rem_euclid(p as i64) + 1) as u32, n: p };
+        s.phase = phase_of(0);
+        for i in 0..n {
+            s.tension[i] = (i + 1) as f64 * f(0.0);
+        }
+        for back in 1..=levels {
+            s.lagged.set_meta(back, 100.0 - back as f64 * dt, phase_of(back));
+            for (i, x) in s.lagged.field_mut(back, LAGGED_TENSION).iter_mut().enumerate() {
+                *x = (i + 1) as f64 * f(-(back as f64));
+            }
+        }
+        s.lagged.count = levels as u32;
+        s
+    }
+
+    /// The phase rule is exact for a quadratic trend plus a pattern of period P (the line's
+    /// response to a ramp with a kink every P substeps) and is taken at a step's first substep
+    /// whenever the last P + 1 levels come from steps of P equal substeps; later in a step the
+    /// backtest chooses between it and the polynomial rules; a history of other steps, other
+    /// substep lengths, or P outside 3 … SEASON_MAX falls back to the polynomial rules.
+    #[test]
+    fn the_phase_rule_follows_a_pattern_that_repeats_every_step() {
+        let p = 5u32;
+        // A kink response repeating every 5 substeps on a quadratic trend.
+        let pattern = [0.0, 3.0, -1.0, 0.5, 0.2];
+        let f = move |k: f64| 2.0 + 0.3 * k + 0.01 * k * k + pattern[k.rem_euclid(5.0) as usize];
+        let next = 3.0 * f(1.0);
+        for k_now in 1..=p {
+            let phase = Phase { k: k_now % p + 1, n: p };
+            let s = pattern_history(&f, 0.01, p, k_now, p as usize + 2);
+            let rule = extrapolation(&s, 0.01, phase).expect("levels known");
+            assert_eq!(rule, Rule::Phase(5), "substep {} of the step", phase.k);
+            assert!((predicted(&s, &rule) - next).abs() < 1e-9, "substep {}: {} against {next}", phase.k, predicted(&s, &rule));
+            // Only P + 1 levels: no backtest, the phase rule.
+            let s = pattern_history(&f, 0.01, p, k_now, p as usize + 1);
+            assert_eq!(extrapolation(&s, 0.01, phase), Some(Rule::Phase(5)));
+        }
+        // A smooth history but for a bump a step back: after the kink the backtest sees the
+        // phase rule miss level n and takes the exact polynomial rule; at the kink it is the phase
+        // rule regardless.
+        let broken = |k: f64| 2.0 + 0.3 * k + 0.01 * k * k + if k <= -5.0 { 0.5 } else { 0.0 };
+        let s = pattern_history(&broken, 0.01, p, 3, p as usize + 2);
+        assert!(matches!(extrapolation(&s, 0.01, Phase { k: 4, n: p }), Some(Rule::Weights(_))));
+        let s = pattern_history(&broken, 0.01, p, p, p as usize + 2);
+        assert_eq!(extrapolation(&s, 0.01, Phase { k: 1, n: p }), Some(Rule::Phase(5)));
+        // Not the pattern of this step: another substep count, another substep length, a level
+        // from a step of other substeps, P out of range.
+        let s = pattern_history(&f, 0.01, p, 2, p as usize + 2);
+        assert!(matches!(extrapolation(&s, 0.01, Phase { k: 3, n: 6 }), Some(Rule::Weights(_))));
+        assert!(matches!(extrapolation(&s, 0.02, Phase { k: 3, n: p }), Some(Rule::Weights(_))));
+        let mut mixed = s.clone();
+        mixed.lagged.set_meta(4, mixed.lagged.time(4), Phase { k: 1, n: 4 });
+        assert!(matches!(extrapolation(&mixed, 0.01, Phase { k: 3, n: p }), Some(Rule::Weights(_))));
+        for p in [2u32, SEASON_MAX as u32 + 1] {
+            let s = pattern_history(&f, 0.01, p, 1, crate::model::state::LAGGED_CAPACITY);
+            assert!(matches!(extrapolation(&s, 0.01, Phase { k: 2, n: p }), Some(Rule::Weights(_))), "P = {p}");
+        }
     }
 
     /// Each extrapolation rule is exact for its family of sequences, and the backtest picks
@@ -1474,15 +1635,15 @@ mod tests {
         ];
         for (name, f, expected) in families {
             let s = history(f, [10.0, 9.0, 8.0, 7.0, 6.0]);
-            let rule = extrapolation(&s, 1.0).expect("four levels known");
-            assert_eq!(rule, EXTRAPOLATION[expected], "{name}");
+            let rule = extrapolation(&s, 1.0, Phase::default()).expect("four levels known");
+            assert_eq!(rule, Rule::Weights(EXTRAPOLATION[expected]), "{name}");
             let pred = predicted(&s, &rule);
             assert!((pred - 3.0 * f(11.0)).abs() < 1e-9, "{name}: {pred} against {}", 3.0 * f(11.0));
         }
         // fewer levels: no extrapolation
         let mut s = history(|k| k, [10.0, 9.0, 8.0, 7.0, 6.0]);
         s.lagged.count = 3;
-        assert_eq!(extrapolation(&s, 1.0), None);
+        assert_eq!(extrapolation(&s, 1.0, Phase::default()), None);
     }
 
     /// Equal substeps far from t = 0 are still recognised as equal (the level times' rounding
@@ -1492,7 +1653,7 @@ mod tests {
         let (t0, h) = (1e6, 0.01);
         let times = [t0 + 10.0 * h, t0 + 9.0 * h, t0 + 8.0 * h, t0 + 7.0 * h, t0 + 6.0 * h];
         let s = history(|t| 3.0 + 2.0 * ((t - 1e6) / 0.01) + 0.7 * (std::f64::consts::PI * ((t - 1e6) / 0.01).round()).cos(), times);
-        assert_eq!(extrapolation(&s, h), Some(EXTRAPOLATION[1]));
+        assert_eq!(extrapolation(&s, h, Phase::default()), Some(Rule::Weights(EXTRAPOLATION[1])));
     }
 
     /// With unequal substeps the extrapolation is Lagrange's in time, of the lowest degree
@@ -1504,8 +1665,9 @@ mod tests {
         let cases: [Case; 3] = [(|t| 2.0 - 0.3 * t, 1), (|t| 1.0 - t + 0.25 * t * t, 2), (|t| 0.1 * t * t * t - t, 3)];
         for (f, degree) in cases {
             let s = history(f, times);
-            let rule = extrapolation(&s, 0.4).expect("four levels known");
-            assert!(rule[degree] != 0.0 && rule[degree + 1..].iter().all(|&w| w == 0.0), "degree {degree}: {rule:?}");
+            let rule = extrapolation(&s, 0.4, Phase::default()).expect("four levels known");
+            let w = weights(rule);
+            assert!(w[degree] != 0.0 && w[degree + 1..].iter().all(|&x| x == 0.0), "degree {degree}: {w:?}");
             let pred = predicted(&s, &rule);
             assert!((pred - 3.0 * f(10.4)).abs() < 1e-9, "degree {degree}: {pred} against {}", 3.0 * f(10.4));
         }
