@@ -516,16 +516,14 @@ impl Stepper {
         self.check_new_level(d, t_new)
     }
 
-    /// The first iterate, extrapolated from the levels n … n−3 (`State::lagged`) with the
-    /// weights `rule` of [`extrapolation`]. Starting from the old level leaves a first
-    /// residual of the whole change over the substep. Which rule predicts best depends on the
-    /// input: a smooth one (one substep per communication step) favours the polynomial
-    /// rules, a ramp of many substeps with a kink at every communication point makes the
-    /// SecondOrder tension ring from substep to substep (ARCHITECTURE.md), which the rules
-    /// that carry an alternation follow. Over the 60-s default run the choice saves 1.9
-    /// passes per substep (SecondOrder, 0.01-s steps: 2.92 → 1.03 after the first), 0.87
-    /// (Paper at δK = 0.005 s, 0.1-s steps: 2.12 → 1.25) and 0.46 (SecondOrder, 0.1-s
-    /// steps: 3.02 → 2.56).
+    /// The first iterate, extrapolated from the previous levels (`State::lagged`) by the
+    /// `rule` of [`extrapolation`]. Starting from the old level leaves a first residual of the
+    /// whole change over the substep. Which rule predicts best depends on the input: a smooth
+    /// one (one substep per communication step) favours the polynomial rules, a ramp of many
+    /// substeps with a kink at every communication point the phase rule after each kink
+    /// (ARCHITECTURE.md). Over the 60-s default run the rules save 1.9 passes per substep
+    /// (SecondOrder, 0.01-s steps: 2.92 → 1.03 after the first), 0.95 (Paper at δK = 0.005 s,
+    /// 0.1-s steps: 2.12 → 1.17) and 0.83 (SecondOrder, 0.1-s steps: 3.02 → 2.19).
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &Rule) {
         let lag = &s.lagged;
         let nw = &mut self.new;
