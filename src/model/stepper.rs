@@ -293,6 +293,8 @@ pub struct Stepper {
     t_in: Vec<f64>,
     /// The body Jacobian's factorisation from an earlier pass of the current substep.
     body_lu: Option<nalgebra::LU<f64, nalgebra::U6, nalgebra::U6>>,
+    /// The tangential load g of the T sweep per node.
+    load: Vec<f64>,
     /// Coefficients of the V recursion V_i = va_i V_{i+1} + vb_i.
     va: Vec<f64>,
     vb: Vec<f64>,
@@ -341,6 +343,7 @@ impl Stepper {
             alpha_top: Char::default(),
             t_in: vec![0.0; nodes],
             body_lu: None,
+            load: vec![0.0; nodes],
             va: vec![0.0; nodes],
             vb: vec![0.0; nodes],
             anderson: Anderson::new(nodes),
@@ -370,6 +373,7 @@ impl Stepper {
             + v(&self.t_in)
             + v(&self.trig_phi)
             + v(&self.trig_theta)
+            + v(&self.load)
             + v(&self.va)
             + v(&self.vb)
             + v(&self.c_lin)
@@ -418,12 +422,13 @@ impl Stepper {
         s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time, s.phase, keep);
         s.phase = phase;
         s.prev_dt = dt;
-        s.u.copy_from_slice(&self.new.u);
-        s.v.copy_from_slice(&self.new.v);
-        s.w.copy_from_slice(&self.new.w);
-        s.phi.copy_from_slice(&self.new.phi);
-        s.theta.copy_from_slice(&self.new.theta);
-        s.tension.copy_from_slice(&self.new.t);
+        // (The buffers change places: `new` is filled afresh by the next substep.)
+        std::mem::swap(&mut s.u, &mut self.new.u);
+        std::mem::swap(&mut s.v, &mut self.new.v);
+        std::mem::swap(&mut s.w, &mut self.new.w);
+        std::mem::swap(&mut s.phi, &mut self.new.phi);
+        std::mem::swap(&mut s.theta, &mut self.new.theta);
+        std::mem::swap(&mut s.tension, &mut self.new.t);
         // The last pass left the frames of exactly these angles in `new_trig`.
         std::mem::swap(&mut self.old_trig, &mut self.new_trig);
         self.trig_phi.copy_from_slice(&s.phi);
@@ -658,21 +663,20 @@ impl Stepper {
             let t_in = &self.t_in[..=n];
             let nw = &mut self.new;
             let (nu, nv, nwv, nt) = (&nw.u[..=n], &nw.v[..=n], &nw.w[..=n], &mut nw.t[..=n]);
-            let g = |i: usize| {
+            // The loads first, in a loop of independent nodes (it vectorises), then the sum.
+            let g = &mut self.load[..=n];
+            for i in 0..=n {
                 let tr = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
-                tangential_load(d, &tr, [nu[i], nv[i], nwv[i]], &hist[i], bdf)
-            };
+                g[i] = tangential_load(d, &tr, [nu[i], nv[i], nwv[i]], &hist[i], bdf);
+            }
             let half_h = 0.5 * d.h;
-            let mut g_prev = g(0);
             let mut t = nt[0];
             let (mut res, mut tmax) = ((t - t_in[0]).abs(), t.abs());
             for i in 0..n {
-                let gi = g(i + 1);
-                t += half_h * (g_prev + gi);
+                t += half_h * (g[i] + g[i + 1]);
                 nt[i + 1] = t;
                 res = res.max((t - t_in[i + 1]).abs());
                 tmax = tmax.max(t.abs());
-                g_prev = gi;
             }
             m.res = res;
             m.tmax = tmax;
