@@ -542,8 +542,8 @@ impl Stepper {
                 Rule::Phase(p) => {
                     // x^{n+1} = 2xⁿ − x^{n−1} + x^{n+1−P} − 2x^{n−P} + x^{n−P−1} (see `Rule`).
                     let (a, b, c, e) = (lag.field(1, f), lag.field(p - 1, f), lag.field(p, f), lag.field(p + 1, f));
-                    for i in 0..x.len() {
-                        x[i] = 2.0 * x[i] - a[i] + b[i] - 2.0 * c[i] + e[i];
+                    for ((((x, &a), &b), &c), &e) in x.iter_mut().zip(a).zip(b).zip(c).zip(e) {
+                        *x = 2.0 * *x - a + b - 2.0 * c + e;
                     }
                 }
             }
@@ -1075,6 +1075,19 @@ impl Stepper {
     /// Tension, angle and finiteness checks on the new level.
     fn check_new_level(&self, d: &Derived, t_new: f64) -> Result<(), StepError> {
         let nw = &self.new;
+        // The common case in one branch-free sweep (a NaN fails every comparison); the node
+        // and the quantity of a failure are looked up only then.
+        let n = d.n;
+        let finite = |a: &[f64]| a[..=n].iter().fold(true, |ok, x| ok & (x.abs() < f64::INFINITY));
+        let fine = finite(&nw.u)
+            && finite(&nw.v)
+            && finite(&nw.w)
+            && finite(&nw.phi)
+            && nw.theta[..=n].iter().fold(true, |ok, x| ok & (x.abs() <= THETA_LIMIT))
+            && nw.t[..=n].iter().fold(true, |ok, &x| ok & (x >= d.min_tension) & (x < f64::INFINITY));
+        if fine {
+            return Ok(());
+        }
         for i in 0..=d.n {
             let vals = [
                 (nw.u[i], "U"),
