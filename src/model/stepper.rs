@@ -450,7 +450,8 @@ impl Stepper {
     /// planar interior skips them, a third of its work. The tow point and the body are solved
     /// as always (they come out exactly planar too).
     fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3], rule: Option<&Rule>) -> bool {
-        let zero = |a: &[f64]| a.iter().all(|&x| x == 0.0);
+        // Every element ±0: no bit set but the sign (a branch-free sweep that vectorises).
+        let zero = |a: &[f64]| a.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
         let lag = &s.lagged;
         let level = |b: usize| zero(lag.field(b, LAGGED_W)) && zero(lag.field(b, LAGGED_THETA));
         d.current[2] == 0.0
