@@ -52,7 +52,7 @@ const MAX_NEWTON: usize = 40;
 /// the wave speed does not change (the steady tow keeps its fixed point); it damps the
 /// trapezoid's odd-even mode of the tension. Of 1/16, 1/8, 1/4 and 3/8, 1/4 left the smallest
 /// alternation of the body tension's increments inside a 0.1-s step of the default run (205 N
-/// without, 36, 16, 6 and 10 N).
+/// without, 36, 16, 6 and 10 N, with the cap below at 5 %; 12 N at 2 %).
 const RING_DAMPING: f64 = 0.25;
 /// The correction is capped smoothly at `RING_DAMPING` times this fraction of the wave speed:
 /// it is meant for a second difference of about 0.1 % of c (a kink of the input; the cap
@@ -416,8 +416,8 @@ impl Stepper {
             s.prev_velocity[i] = self.old_vel[i];
         }
         s.prev_tension.copy_from_slice(&s.tension);
-        // Keep the levels the next substeps' rules can use: four, or P + 1 for the phase rule
-        // of P substeps per step.
+        // Keep the levels the next substeps' rules can use: four, or P + 2 for the phase rule
+        // of P substeps per step (it reads P + 1, its backtest one more).
         let keep = if (3..=SEASON_MAX).contains(&(phase.n as usize)) { LAGGED_LEVELS.max(phase.n as usize + 2) } else { LAGGED_LEVELS };
         s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time, s.phase, keep);
         s.phase = phase;
@@ -443,9 +443,8 @@ impl Stepper {
 
     /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in the
     /// towing plane Z = 0: the line, the stored levels its first iterate is extrapolated from
-    /// by `rule`, and the tow point have θ = W = 0, and
-    /// nothing pushes out of the plane (no lateral current, no fairing lift, whose force is
-    /// normal to the cross-flow). Then the out-of-plane (W, θ) relations of every node have
+    /// by `rule`, and the tow point have θ = W = 0, and nothing pushes out of the plane (no
+    /// lateral current, no fairing lift, whose force is normal to the cross-flow). Then the out-of-plane (W, θ) relations of every node have
     /// all-zero data, and their solution is exactly zero (up to the sign of a zero); the
     /// planar interior skips them, a third of its work. The tow point and the body are solved
     /// as always (they come out exactly planar too).
@@ -1383,8 +1382,9 @@ enum Rule {
 
 /// The first iterate's rule for a substep of length `dt` and phase `phase` from state `s`, or
 /// `None` (start from the old level) until [`LAGGED_LEVELS`] previous levels are known. When
-/// the last P + 1 levels and the current one came from steps of the same P = `phase.n` (2 …
-/// [`SEASON_MAX`]) equal substeps, the phase rule ([`Rule::Phase`]). Otherwise, with equal
+/// the last P + 1 levels and the current one came from steps of the same P = `phase.n` (3 …
+/// [`SEASON_MAX`]) equal substeps, the phase rule ([`Rule::Phase`]) at a step's first substep,
+/// and later in the step whichever of it and the fixed rules backtests best. Otherwise, with equal
 /// substeps the candidates are the rules of [`EXTRAPOLATION`]; with unequal ones (the substep
 /// count of a step changing with the Courant limit, or communication steps of varying length)
 /// Lagrange extrapolation of degree 0 … 3 in time. The candidate chosen is the one that
