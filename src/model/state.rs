@@ -13,7 +13,7 @@ pub const LAGGED_THETA: usize = 4;
 /// Previous levels the polynomial extrapolation rules and their backtest use (n−1 … n−4).
 pub const LAGGED_LEVELS: usize = 4;
 /// The largest number of substeps per communication step whose pattern the phase rule of the
-/// first iterate follows (`stepper.rs`): it needs levels n−1 … n−P−1.
+/// first iterate follows (`stepper.rs`): it needs levels n−1 … n−P−1, its backtest n−P−2.
 pub const SEASON_MAX: usize = 24;
 /// Time levels [`Lagged`] can hold.
 pub const LAGGED_CAPACITY: usize = SEASON_MAX + 2;
