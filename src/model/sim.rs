@@ -408,8 +408,9 @@ mod tests {
     use super::*;
     use crate::model::Scheme;
 
-    /// Runs `steps` steps of `h` with the tow point heaving (and, if `lateral` from `t_lateral`
-    /// on, swaying), on the planar fast path where it applies or always on the general path.
+    /// Runs `steps` steps of `h` with the tow point heaving (and, when `lateral` is Some(t₀),
+    /// swaying from t₀ on), on the planar fast path where it applies (`fast`) or always on the
+    /// general path.
     fn heave_run(scheme: Scheme, h: f64, steps: usize, lateral: Option<f64>, fast: bool) -> (Simulation, u64) {
         let mut p = Params::default();
         p.solver.scheme = scheme;
