@@ -1457,8 +1457,7 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> (usize, f64) {
     // (At most as many candidates as the fixed rules: the unequal-substep ones are four.)
     let mut err = [0.0f64; EXTRAPOLATION.len()];
     let err = &mut err[..rules.len()];
-    let top = x0.len() - 1;
-    for i in (0..top).step_by(BACKTEST_STRIDE).chain([top]) {
+    for i in backtest_nodes(x0.len()) {
         for (e, r) in err.iter_mut().zip(rules) {
             *e = e.max((x0[i] - (r[0] * x1[i] + r[1] * x2[i] + r[2] * x3[i] + r[3] * x4[i])).abs());
         }
@@ -1472,6 +1471,12 @@ fn backtest(s: &State, rules: &[[f64; 4]]) -> (usize, f64) {
     (best, err[best])
 }
 
+/// The nodes a backtest compares at, of `nodes`: every [`BACKTEST_STRIDE`]-th and the tow point.
+fn backtest_nodes(nodes: usize) -> impl Iterator<Item = usize> {
+    let top = nodes - 1;
+    (0..top).step_by(BACKTEST_STRIDE).chain([top])
+}
+
 /// The largest error [N] with which the phase rule of period `p` ([`Rule::Phase`]) predicts
 /// level n's tension from levels n−1 … n−P−2, at the nodes of [`backtest`].
 fn backtest_phase(s: &State, p: usize) -> f64 {
@@ -1479,10 +1484,7 @@ fn backtest_phase(s: &State, p: usize) -> f64 {
     let f = LAGGED_TENSION;
     let (x0, a, b, c, e) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(p, f), lag.field(p + 1, f));
     let g = lag.field(p + 2, f);
-    let top = x0.len() - 1;
-    (0..top)
-        .step_by(BACKTEST_STRIDE)
-        .chain([top])
+    backtest_nodes(x0.len())
         .map(|i| (x0[i] - (2.0 * a[i] - b[i] + c[i] - 2.0 * e[i] + g[i])).abs())
         .fold(0.0, f64::max)
 }
