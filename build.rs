@@ -55,7 +55,8 @@ fn main() {
     println!("cargo:rerun-if-env-changed={GUARD}");
     println!("cargo:rerun-if-env-changed={SKIP}");
 
-    let text = fs::read_to_string(root.join(XML)).unwrap_or_else(|e| panic!("cannot read {XML}: {e}"));
+    let text =
+        fs::read_to_string(root.join(XML)).unwrap_or_else(|e| panic!("cannot read {XML}: {e}"));
     let guid = guid_of(&text);
     let vars = parse(&text).unwrap_or_else(|e| panic!("{XML}: {e}"));
     let code = generate(&vars, &guid);
@@ -67,7 +68,10 @@ fn main() {
     // The archive depends on every source of the library (not on src/main.rs or src/bin).
     let inputs = archive_inputs(&root);
     for f in &inputs {
-        println!("cargo:rerun-if-changed={}", f.strip_prefix(&root).unwrap_or(f).display());
+        println!(
+            "cargo:rerun-if-changed={}",
+            f.strip_prefix(&root).unwrap_or(f).display()
+        );
     }
     let stamp = format!("towed_system sources {}", sources_hash(&root, &inputs));
     if env::var_os(SKIP).is_some() {
@@ -84,12 +88,15 @@ fn main() {
     let _ = fs::remove_file(&fmu);
     let so = nested_build(&root, &out);
     let xml = text.replace("@GUID@", &guid);
-    let doc = fs::read_to_string(root.join(DOC)).unwrap_or_else(|e| panic!("cannot read {DOC}: {e}"));
+    let doc =
+        fs::read_to_string(root.join(DOC)).unwrap_or_else(|e| panic!("cannot read {DOC}: {e}"));
     let doc = doc.replace("<!-- VARIABLES -->", &variables_html(&vars));
     package(&fmu, &xml, &so, &doc, &stamp);
     // Date the archive before this run started, so that cargo's rerun-if-changed check
     // (file newer than the start of the last run) does not see our own output as a change.
-    let earlier = started.checked_sub(Duration::from_secs(2)).unwrap_or(started);
+    let earlier = started
+        .checked_sub(Duration::from_secs(2))
+        .unwrap_or(started);
     if let Ok(f) = fs::File::options().write(true).open(&fmu) {
         let _ = f.set_modified(earlier);
     }
@@ -108,7 +115,14 @@ fn guid_of(text: &str) -> String {
     };
     let (a, b) = (fnv(0xcbf2_9ce4_8422_2325), fnv(0x6c62_272e_07bb_0142));
     let hex = format!("{a:016x}{b:016x}");
-    format!("{{{}-{}-{}-{}-{}}}", &hex[0..8], &hex[8..12], &hex[12..16], &hex[16..20], &hex[20..32])
+    format!(
+        "{{{}-{}-{}-{}-{}}}",
+        &hex[0..8],
+        &hex[8..12],
+        &hex[12..16],
+        &hex[16..20],
+        &hex[20..32]
+    )
 }
 
 fn attrs(e: &BytesStart) -> Result<Vec<(String, String)>, String> {
@@ -136,7 +150,9 @@ fn parse(text: &str) -> Result<Vec<Var>, String> {
     let mut outputs: Vec<usize> = Vec::new();
     let mut initial_unknowns: Vec<usize> = Vec::new();
     loop {
-        let ev = reader.read_event().map_err(|e| format!("XML error at {}: {e}", reader.buffer_position()))?;
+        let ev = reader
+            .read_event()
+            .map_err(|e| format!("XML error at {}: {e}", reader.buffer_position()))?;
         let (e, empty) = match &ev {
             Event::Start(e) => (e.clone(), false),
             Event::Empty(e) => (e.clone(), true),
@@ -159,7 +175,9 @@ fn parse(text: &str) -> Result<Vec<Var>, String> {
             "ScalarVariable" => {
                 let req = |k: &str| get(&a, k).ok_or_else(|| format!("a ScalarVariable lacks {k}"));
                 let vname = req("name")?;
-                let vr = req("valueReference")?.parse::<u32>().map_err(|e| format!("{vname}: valueReference: {e}"))?;
+                let vr = req("valueReference")?
+                    .parse::<u32>()
+                    .map_err(|e| format!("{vname}: valueReference: {e}"))?;
                 let v = Var {
                     name: vname,
                     vr,
@@ -192,13 +210,16 @@ fn parse(text: &str) -> Result<Vec<Var>, String> {
                 v.min = get(&a, "min");
                 v.max = get(&a, "max");
                 for s in [&v.start, &v.min, &v.max].into_iter().flatten() {
-                    s.parse::<f64>().map_err(|e| format!("{}: number {s}: {e}", v.name))?;
+                    s.parse::<f64>()
+                        .map_err(|e| format!("{}: number {s}: {e}", v.name))?;
                 }
             }
             "Outputs" | "InitialUnknowns" | "Derivatives" => section = name.clone(),
             "Unknown" => {
                 let idx = get(&a, "index").ok_or("Unknown without index")?;
-                let idx = idx.parse::<usize>().map_err(|e| format!("Unknown index {idx}: {e}"))?;
+                let idx = idx
+                    .parse::<usize>()
+                    .map_err(|e| format!("Unknown index {idx}: {e}"))?;
                 match section.as_str() {
                     "Outputs" => outputs.push(idx),
                     "InitialUnknowns" => initial_unknowns.push(idx),
@@ -218,9 +239,16 @@ fn parse(text: &str) -> Result<Vec<Var>, String> {
             return Err(format!("duplicate valueReference {} ({})", v.vr, v.name));
         }
     }
-    let expect: Vec<usize> = vars.iter().enumerate().filter(|(_, v)| v.causality == "output").map(|(i, _)| i + 1).collect();
+    let expect: Vec<usize> = vars
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| v.causality == "output")
+        .map(|(i, _)| i + 1)
+        .collect();
     if outputs != expect {
-        return Err(format!("ModelStructure/Outputs {outputs:?} must list every output, in order: {expect:?}"));
+        return Err(format!(
+            "ModelStructure/Outputs {outputs:?} must list every output, in order: {expect:?}"
+        ));
     }
     let expect_init: Vec<usize> = vars
         .iter()
@@ -229,7 +257,9 @@ fn parse(text: &str) -> Result<Vec<Var>, String> {
         .map(|(i, _)| i + 1)
         .collect();
     if initial_unknowns != expect_init {
-        return Err(format!("ModelStructure/InitialUnknowns {initial_unknowns:?} must be {expect_init:?}"));
+        return Err(format!(
+            "ModelStructure/InitialUnknowns {initial_unknowns:?} must be {expect_init:?}"
+        ));
     }
     Ok(vars)
 }
@@ -265,10 +295,17 @@ fn opt(v: &Option<String>) -> String {
 fn generate(vars: &[Var], guid: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "// Generated by build.rs from {XML}. Do not edit.\n");
-    let _ = writeln!(s, "/// The GUID of this FMU: a hash of the model description.");
+    let _ = writeln!(
+        s,
+        "/// The GUID of this FMU: a hash of the model description."
+    );
     let _ = writeln!(s, "pub const GUID: &str = {guid:?};\n");
     for v in vars {
-        let _ = writeln!(s, "/// Value reference of `{}` ({}, {}).", v.name, v.ty, v.causality);
+        let _ = writeln!(
+            s,
+            "/// Value reference of `{}` ({}, {}).",
+            v.name, v.ty, v.causality
+        );
         let _ = writeln!(s, "pub const {}: u32 = {};", ident(&v.name), v.vr);
     }
     // Indexed names (`a.b[k].c`) also get an array constant `A_B_C: [u32; n]`.
@@ -285,12 +322,26 @@ fn generate(vars: &[Var], guid: &str) -> String {
     }
     for (key, mut list) in groups {
         list.sort();
-        assert!(list.iter().enumerate().all(|(i, (k, _))| i == *k), "indices of {key} must be 0..n");
+        assert!(
+            list.iter().enumerate().all(|(i, (k, _))| i == *k),
+            "indices of {key} must be 0..n"
+        );
         let vrs: Vec<String> = list.iter().map(|(_, vr)| vr.to_string()).collect();
-        let _ = writeln!(s, "/// Value references of the indexed variables `{key}`, by index.");
-        let _ = writeln!(s, "pub const {key}: [u32; {}] = [{}];", list.len(), vrs.join(", "));
+        let _ = writeln!(
+            s,
+            "/// Value references of the indexed variables `{key}`, by index."
+        );
+        let _ = writeln!(
+            s,
+            "pub const {key}: [u32; {}] = [{}];",
+            list.len(),
+            vrs.join(", ")
+        );
     }
-    let _ = writeln!(s, "\n/// Every variable of the model description, sorted by value reference.");
+    let _ = writeln!(
+        s,
+        "\n/// Every variable of the model description, sorted by value reference."
+    );
     let _ = writeln!(s, "pub const VARIABLES: &[Variable] = &[");
     let mut sorted: Vec<&Var> = vars.iter().collect();
     sorted.sort_by_key(|v| v.vr);
@@ -299,14 +350,20 @@ fn generate(vars: &[Var], guid: &str) -> String {
             "input" => "Input",
             "output" => "Output",
             "parameter" => "Parameter",
-            other => panic!("{}: causality {other} is not supported by the FMI layer", v.name),
+            other => panic!(
+                "{}: causality {other} is not supported by the FMI layer",
+                v.name
+            ),
         };
         let variability = match v.variability.as_str() {
             "fixed" => "Fixed",
             "tunable" => "Tunable",
             "discrete" => "Discrete",
             "continuous" => "Continuous",
-            other => panic!("{}: variability {other} is not supported by the FMI layer", v.name),
+            other => panic!(
+                "{}: variability {other} is not supported by the FMI layer",
+                v.name
+            ),
         };
         let _ = writeln!(
             s,
@@ -324,7 +381,9 @@ fn generate(vars: &[Var], guid: &str) -> String {
 }
 
 fn html_escape(s: &str) -> String {
-    s.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
 }
 
 /// The variable table of the documentation, from the description.
@@ -373,8 +432,17 @@ fn archive_inputs(root: &Path) -> Vec<PathBuf> {
 fn sources_hash(root: &Path, files: &[PathBuf]) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for f in files {
-        let rel = f.strip_prefix(root).unwrap_or(f).to_string_lossy().into_owned();
-        for &b in rel.as_bytes().iter().chain(&[0u8]).chain(fs::read(f).unwrap_or_default().iter()) {
+        let rel = f
+            .strip_prefix(root)
+            .unwrap_or(f)
+            .to_string_lossy()
+            .into_owned();
+        for &b in rel
+            .as_bytes()
+            .iter()
+            .chain(&[0u8])
+            .chain(fs::read(f).unwrap_or_default().iter())
+        {
             h ^= b as u64;
             h = h.wrapping_mul(0x0000_0100_0000_01b3);
         }
@@ -415,12 +483,23 @@ fn lib_sources(dir: &Path) -> Vec<PathBuf> {
 fn nested_build(root: &Path, out_dir: &Path) -> PathBuf {
     // OUT_DIR = <target>/[<triple>/]<profile>/build/<pkg>-<hash>/out: put the nested target
     // directory next to the outer profile directories.
-    let target = out_dir.ancestors().nth(4).map(Path::to_path_buf).unwrap_or_else(|| root.join("target"));
+    let target = out_dir
+        .ancestors()
+        .nth(4)
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| root.join("target"));
     let nested = target.join("fmu-nested");
     let cargo = env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let mut cmd = Command::new(cargo);
     cmd.current_dir(root)
-        .args(["build", "--lib", "--release", "--locked", "--offline", "--manifest-path"])
+        .args([
+            "build",
+            "--lib",
+            "--release",
+            "--locked",
+            "--offline",
+            "--manifest-path",
+        ])
         .arg(root.join("Cargo.toml"))
         .arg("--target-dir")
         .arg(&nested)
@@ -429,7 +508,9 @@ fn nested_build(root: &Path, out_dir: &Path) -> PathBuf {
         .env_remove("CARGO_BUILD_BUILD_DIR")
         .env_remove("CARGO_BUILD_TARGET_DIR")
         .env_remove("RUSTC_WORKSPACE_WRAPPER");
-    let status = cmd.status().unwrap_or_else(|e| panic!("cannot run the nested cargo build: {e}"));
+    let status = cmd
+        .status()
+        .unwrap_or_else(|e| panic!("cannot run the nested cargo build: {e}"));
     if !status.success() {
         panic!("the nested `cargo build --lib --release` for the FMU binary failed ({status})");
     }
@@ -448,19 +529,25 @@ fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
         fs::create_dir_all(d).unwrap_or_else(|e| panic!("cannot create {}: {e}", d.display()));
     }
     let binary = fs::read(so).unwrap_or_else(|e| panic!("cannot read {}: {e}", so.display()));
-    let file = fs::File::create(&tmp).unwrap_or_else(|e| panic!("cannot create {}: {e}", tmp.display()));
+    let file =
+        fs::File::create(&tmp).unwrap_or_else(|e| panic!("cannot create {}: {e}", tmp.display()));
     let mut z = zip::ZipWriter::new(file);
-    let opts = SimpleFileOptions::default().compression_method(zip::CompressionMethod::Deflated).unix_permissions(0o644);
+    let opts = SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated)
+        .unix_permissions(0o644);
     let entries: [(&str, &[u8], u32); 3] = [
         ("modelDescription.xml", xml.as_bytes(), 0o644),
         ("binaries/linux64/TowedSystem.so", &binary, 0o755),
         ("documentation/index.html", doc.as_bytes(), 0o644),
     ];
     for (name, bytes, mode) in entries {
-        z.start_file(name, opts.unix_permissions(mode)).unwrap_or_else(|e| panic!("zip {name}: {e}"));
-        z.write_all(bytes).unwrap_or_else(|e| panic!("zip {name}: {e}"));
+        z.start_file(name, opts.unix_permissions(mode))
+            .unwrap_or_else(|e| panic!("zip {name}: {e}"));
+        z.write_all(bytes)
+            .unwrap_or_else(|e| panic!("zip {name}: {e}"));
     }
     z.set_comment(stamp.to_string());
     z.finish().unwrap_or_else(|e| panic!("zip: {e}"));
-    fs::rename(&tmp, fmu).unwrap_or_else(|e| panic!("cannot rename {} to {}: {e}", tmp.display(), fmu.display()));
+    fs::rename(&tmp, fmu)
+        .unwrap_or_else(|e| panic!("cannot rename {} to {}: {e}", tmp.display(), fmu.display()));
 }

@@ -23,7 +23,10 @@ use std::process::ExitCode;
 use towed_system::model::{communication_step, Outputs, Params, Scheme, Simulation};
 
 fn columns() -> Vec<String> {
-    let mut c: Vec<String> = ["time", "towPoint.tension"].iter().map(|s| s.to_string()).collect();
+    let mut c: Vec<String> = ["time", "towPoint.tension"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     for group in ["towPoint.force", "towPoint.position"] {
         for a in ["x", "y", "z"] {
             c.push(format!("{group}.{a}"));
@@ -77,10 +80,18 @@ fn run() -> Result<(), String> {
     while let Some(a) = it.next() {
         match a.as_str() {
             "--scheme" => {
-                let code: i32 = it.next().and_then(|s| s.parse().ok()).ok_or("--scheme needs 1 or 2")?;
+                let code: i32 = it
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or("--scheme needs 1 or 2")?;
                 params.solver.scheme = Scheme::from_code(code).ok_or("--scheme needs 1 or 2")?;
             }
-            "--segments" => params.cable.segments = it.next().and_then(|s| s.parse().ok()).ok_or("--segments needs N")?,
+            "--segments" => {
+                params.cable.segments = it
+                    .next()
+                    .and_then(|s| s.parse().ok())
+                    .ok_or("--segments needs N")?
+            }
             _ if file.is_none() => file = Some(a.clone()),
             _ => return Err(format!("unexpected argument {a}")),
         }
@@ -89,7 +100,11 @@ fn run() -> Result<(), String> {
     let text = std::fs::read_to_string(&file).map_err(|e| format!("{file}: {e}"))?;
     let mut steps = Vec::new();
     for (i, line) in text.lines().enumerate().skip(1) {
-        let v: Vec<f64> = line.split(',').map(|s| s.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|e| format!("{file}:{}: {e}", i + 1))?;
+        let v: Vec<f64> = line
+            .split(',')
+            .map(|s| s.trim().parse::<f64>())
+            .collect::<Result<_, _>>()
+            .map_err(|e| format!("{file}:{}: {e}", i + 1))?;
         if v.len() != 8 {
             return Err(format!("{file}:{}: expected 8 numbers", i + 1));
         }
@@ -99,13 +114,19 @@ fn run() -> Result<(), String> {
     if first[2].is_nan() {
         return Err("the first row needs a start velocity (the steady state's)".into());
     }
-    let mut sim = Simulation::new(params, [first[2], first[3], first[4]]).map_err(|e| e.to_string())?;
+    let mut sim =
+        Simulation::new(params, [first[2], first[3], first[4]]).map_err(|e| e.to_string())?;
     println!("{}", columns().join(","));
     print(&row(&sim.outputs()));
     for s in &steps {
         let h = communication_step(sim.time(), s[0], s[1]);
-        let v0 = if s[2].is_nan() { sim.state().tow_velocity } else { [s[2], s[3], s[4]] };
-        sim.step(h, v0, [s[5], s[6], s[7]]).map_err(|e| e.to_string())?;
+        let v0 = if s[2].is_nan() {
+            sim.state().tow_velocity
+        } else {
+            [s[2], s[3], s[4]]
+        };
+        sim.step(h, v0, [s[5], s[6], s[7]])
+            .map_err(|e| e.to_string())?;
         print(&row(&sim.outputs()));
     }
     Ok(())

@@ -51,11 +51,20 @@ fn parse(args: &[String]) -> Result<Option<Options>, String> {
         if a == "-h" || a == "--help" {
             return Ok(None);
         }
-        let val = it.next().ok_or_else(|| format!("option {a} needs a value"))?;
-        let num = || val.parse::<f64>().map_err(|_| format!("option {a}: '{val}' is not a number"));
+        let val = it
+            .next()
+            .ok_or_else(|| format!("option {a} needs a value"))?;
+        let num = || {
+            val.parse::<f64>()
+                .map_err(|_| format!("option {a}: '{val}' is not a number"))
+        };
         match a.as_str() {
             "--length" => params.cable.length = num()?,
-            "--segments" => params.cable.segments = val.parse().map_err(|_| format!("option {a}: '{val}' is not a whole number"))?,
+            "--segments" => {
+                params.cable.segments = val
+                    .parse()
+                    .map_err(|_| format!("option {a}: '{val}' is not a whole number"))?
+            }
             "--speed" => motion.speed = num()? * KNOT,
             "--period" => motion.period = num()?,
             "--ax" => motion.amplitude[0] = num()?,
@@ -83,7 +92,13 @@ fn parse(args: &[String]) -> Result<Option<Options>, String> {
         return Err("--period must be positive".into());
     }
     params.validate().map_err(|e| e.to_string())?;
-    Ok(Some(Options { params, motion, duration, dt, output }))
+    Ok(Some(Options {
+        params,
+        motion,
+        duration,
+        dt,
+        output,
+    }))
 }
 
 fn main() -> ExitCode {
@@ -112,13 +127,33 @@ fn main_job(o: &Options) -> Result<(), Box<dyn std::error::Error>> {
     let p = &o.params;
     let sim = Simulation::new(p.clone(), [o.motion.speed, 0.0, 0.0])?;
     let out = sim.outputs();
-    println!("TowedSystem — steady towing ({} m line, {} segments, {:.2} kn, scheme {:?})", p.cable.length, p.cable.segments, o.motion.speed / KNOT, p.solver.scheme);
+    println!(
+        "TowedSystem — steady towing ({} m line, {} segments, {:.2} kn, scheme {:?})",
+        p.cable.length,
+        p.cable.segments,
+        o.motion.speed / KNOT,
+        p.solver.scheme
+    );
     println!("  top tension        {:>12.1} N", out.tow_tension);
-    println!("  top angle phi      {:>12.3} deg", out.tow_elevation_angle.to_degrees());
-    println!("  body depth         {:>12.3} m  ({:.1} ft)", out.body_depth, out.body_depth / FOOT);
-    println!("  layback            {:>12.3} m  ({:.1} ft)", out.body_layback, out.body_layback / FOOT);
+    println!(
+        "  top angle phi      {:>12.3} deg",
+        out.tow_elevation_angle.to_degrees()
+    );
+    println!(
+        "  body depth         {:>12.3} m  ({:.1} ft)",
+        out.body_depth,
+        out.body_depth / FOOT
+    );
+    println!(
+        "  layback            {:>12.3} m  ({:.1} ft)",
+        out.body_layback,
+        out.body_layback / FOOT
+    );
     println!("  tension at body    {:>12.1} N", out.body_tension);
-    println!("  body angle phi     {:>12.3} deg", sim.state().phi[0].to_degrees());
+    println!(
+        "  body angle phi     {:>12.3} deg",
+        sim.state().phi[0].to_degrees()
+    );
     println!(
         "Dynamic run: tow point X {:.3} m, Y {:.3} m, Z {:.3} m, period {} s, {} s simulated, output every {} s",
         o.motion.amplitude[0], o.motion.amplitude[1], o.motion.amplitude[2], o.motion.period, o.duration, o.dt
@@ -143,9 +178,16 @@ fn main_job(o: &Options) -> Result<(), Box<dyn std::error::Error>> {
     // Skip the start-up transient: fit over the last half of the run (at least 2 periods).
     let from = (o.duration - (0.5 * o.duration).max(2.0 * o.motion.period)).max(0.0);
     let (ship, body, tf) = transfer_function(&samples, omega, from);
-    println!("  wall time          {:>12.3} s  ({:.0}x real time)", wall, o.duration / wall);
+    println!(
+        "  wall time          {:>12.3} s  ({:.0}x real time)",
+        wall,
+        o.duration / wall
+    );
     println!("  ship amplitude     {:>12.4} m  (resultant)", ship);
-    println!("  body amplitude     {:>12.4} m  (resultant, fitted from t = {from} s)", body);
+    println!(
+        "  body amplitude     {:>12.4} m  (resultant, fitted from t = {from} s)",
+        body
+    );
     println!("  transfer function  {:>12.4}", tf);
     if let Some(dir) = std::path::Path::new(&o.output).parent() {
         if !dir.as_os_str().is_empty() {
@@ -158,7 +200,19 @@ fn main_job(o: &Options) -> Result<(), Box<dyn std::error::Error>> {
         writeln!(
             f,
             "{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            s.t, s.tow[0], s.tow[1], s.tow[2], s.body[0], s.body[1], s.body[2], s.body_velocity[0], s.body_velocity[1], s.body_velocity[2], s.tow_tension, s.body_tension, s.tow_phi
+            s.t,
+            s.tow[0],
+            s.tow[1],
+            s.tow[2],
+            s.body[0],
+            s.body[1],
+            s.body[2],
+            s.body_velocity[0],
+            s.body_velocity[1],
+            s.body_velocity[2],
+            s.tow_tension,
+            s.body_tension,
+            s.tow_phi
         )?;
     }
     println!("  time history       {}", o.output);

@@ -21,7 +21,11 @@ pub struct ShipMotion {
 impl ShipMotion {
     /// The paper's experiment: X 2.5 ft, Y 10 ft (vertical four times horizontal), in phase, 8 s.
     pub fn paper(speed: f64) -> ShipMotion {
-        ShipMotion { speed, amplitude: [0.762, 3.048, 0.0], period: 8.0 }
+        ShipMotion {
+            speed,
+            amplitude: [0.762, 3.048, 0.0],
+            period: 8.0,
+        }
     }
 
     /// Tow-point velocity at time t [m/s].
@@ -29,7 +33,11 @@ impl ShipMotion {
         let om = 2.0 * std::f64::consts::PI / self.period;
         let ramp = 1.0 - (-(t / self.period).powi(2)).exp();
         let f = om * (om * t).cos() * ramp;
-        [self.speed + self.amplitude[0] * f, self.amplitude[1] * f, self.amplitude[2] * f]
+        [
+            self.speed + self.amplitude[0] * f,
+            self.amplitude[1] * f,
+            self.amplitude[2] * f,
+        ]
     }
 }
 
@@ -74,7 +82,13 @@ impl std::error::Error for RunError {}
 
 /// Runs `motion` for `duration` [s] with communication step `dt` [s], sampling every step;
 /// `progress` is called with the fraction done.
-pub fn run(params: &Params, motion: &ShipMotion, duration: f64, dt: f64, mut progress: impl FnMut(f64)) -> Result<Vec<Sample>, RunError> {
+pub fn run(
+    params: &Params,
+    motion: &ShipMotion,
+    duration: f64,
+    dt: f64,
+    mut progress: impl FnMut(f64),
+) -> Result<Vec<Sample>, RunError> {
     let mut sim = Simulation::new(params.clone(), motion.velocity(0.0)).map_err(RunError::Init)?;
     let steps = (duration / dt).round() as usize;
     let mut out = Vec::with_capacity(steps + 1);
@@ -94,7 +108,8 @@ pub fn run(params: &Params, motion: &ShipMotion, duration: f64, dt: f64, mut pro
     for k in 0..steps {
         let t0 = k as f64 * dt;
         let t1 = (k + 1) as f64 * dt;
-        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).map_err(RunError::Step)?;
+        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+            .map_err(RunError::Step)?;
         out.push(sample(&sim));
         progress((k + 1) as f64 / steps as f64);
     }

@@ -5,17 +5,31 @@ use std::process::Command;
 
 #[test]
 fn benchmark_quick_mode_prints_all_sections() {
-    let out = Command::new(env!("CARGO_BIN_EXE_towed-bench")).arg("--quick").output().expect("run towed-bench");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
+        .arg("--quick")
+        .output()
+        .expect("run towed-bench");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8_lossy(&out.stdout);
     println!("{text}");
-    let rows: Vec<&str> = text.lines().filter(|l| l.starts_with("SecondOrder") || l.starts_with("Paper")).collect();
+    let rows: Vec<&str> = text
+        .lines()
+        .filter(|l| l.starts_with("SecondOrder") || l.starts_with("Paper"))
+        .collect();
     assert!(rows.len() >= 8, "{text}");
     assert!(rows.iter().any(|r| r.contains(" 3-D ")), "{text}");
     for row in rows {
         let motion = row.split_whitespace().nth(1);
         assert!(matches!(motion, Some("2-D" | "3-D")), "{row}");
-        let nums: Vec<f64> = row.split_whitespace().skip(2).map(|x| x.parse::<f64>().expect(row)).collect();
+        let nums: Vec<f64> = row
+            .split_whitespace()
+            .skip(2)
+            .map(|x| x.parse::<f64>().expect(row))
+            .collect();
         assert_eq!(nums.len(), 7, "{row}");
         assert!(nums.iter().all(|x| x.is_finite() && *x > 0.0), "{row}");
     }
@@ -27,16 +41,46 @@ fn benchmark_quick_mode_prints_all_sections() {
 fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
     let bin = env!("CARGO_BIN_EXE_towed-bench");
     for scheme in ["second-order", "paper"] {
-        let out = Command::new(bin).args(["--profile", scheme, "0.1", "1"]).output().expect("run towed-bench");
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let out = Command::new(bin)
+            .args(["--profile", scheme, "0.1", "1"])
+            .output()
+            .expect("run towed-bench");
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         let text = String::from_utf8_lossy(&out.stdout);
-        assert!(text.starts_with(scheme) && text.contains("substeps") && text.contains("ns per node per substep"), "{text}");
+        assert!(
+            text.starts_with(scheme)
+                && text.contains("substeps")
+                && text.contains("ns per node per substep"),
+            "{text}"
+        );
     }
-    let out = Command::new(bin).args(["--profile", "second-order", "0.1", "1", "3d"]).output().expect("run towed-bench");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    for bad in [&["--profile"][..], &["--profile", "rk4", "0.1", "1"], &["--profile", "paper", "x", "1"], &["--profile", "paper", "0.1", "1", "4d"]] {
-        let out = Command::new(bin).args(bad).output().expect("run towed-bench");
+    let out = Command::new(bin)
+        .args(["--profile", "second-order", "0.1", "1", "3d"])
+        .output()
+        .expect("run towed-bench");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for bad in [
+        &["--profile"][..],
+        &["--profile", "rk4", "0.1", "1"],
+        &["--profile", "paper", "x", "1"],
+        &["--profile", "paper", "0.1", "1", "4d"],
+    ] {
+        let out = Command::new(bin)
+            .args(bad)
+            .output()
+            .expect("run towed-bench");
         assert_eq!(out.status.code(), Some(2), "{bad:?}");
-        assert!(String::from_utf8_lossy(&out.stderr).contains("usage"), "{bad:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("usage"),
+            "{bad:?}"
+        );
     }
 }

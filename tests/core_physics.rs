@@ -18,13 +18,26 @@ fn hanging_cable_tension_is_linear_and_vertical() {
         let sim = Simulation::new(p.clone(), [0.0; 3]).unwrap();
         let s = sim.state();
         for i in 0..=n {
-            let want = p.body.weight_in_water + p.cable.weight_per_length * i as f64 * len / n as f64;
-            assert!((s.tension[i] / want - 1.0).abs() < 1e-9, "T[{i}] = {} vs {want}", s.tension[i]);
+            let want =
+                p.body.weight_in_water + p.cable.weight_per_length * i as f64 * len / n as f64;
+            assert!(
+                (s.tension[i] / want - 1.0).abs() < 1e-9,
+                "T[{i}] = {} vs {want}",
+                s.tension[i]
+            );
             assert!((s.phi[i] - std::f64::consts::FRAC_PI_2).abs() < 1e-12);
         }
         let o = sim.outputs();
-        assert!(o.body_layback.abs() < 1e-9 * len, "layback {}", o.body_layback);
-        assert!((o.body_depth / len - 1.0).abs() < 1e-9, "depth {}", o.body_depth);
+        assert!(
+            o.body_layback.abs() < 1e-9 * len,
+            "layback {}",
+            o.body_layback
+        );
+        assert!(
+            (o.body_depth / len - 1.0).abs() < 1e-9,
+            "depth {}",
+            o.body_depth
+        );
     }
 }
 
@@ -33,7 +46,12 @@ fn hanging_cable_tension_is_linear_and_vertical() {
 /// Y(s) = [asinh(a + b s) − asinh a]/b, X(s) = [√(1+(a+bs)²) − √(1+a²)]/b, a = cot φ₀, b = R_n C²/T₀.
 #[test]
 fn weightless_cable_with_normal_drag_matches_closed_form() {
-    for (speed, len) in [(5.0 * KNOT, 121.92), (20.0 * KNOT, 121.92), (30.0 * KNOT, 2000.0), (10.0 * KNOT, 10.0)] {
+    for (speed, len) in [
+        (5.0 * KNOT, 121.92),
+        (20.0 * KNOT, 121.92),
+        (30.0 * KNOT, 2000.0),
+        (10.0 * KNOT, 10.0),
+    ] {
         let mut p = Params::default();
         p.cable.length = len;
         p.cable.segments = ((len / 1.0) as usize).max(100);
@@ -57,7 +75,11 @@ fn weightless_cable_with_normal_drag_matches_closed_form() {
         // The outputs reconstruct positions from the nodal angles (O(δh²)); check them too.
         let sim = Simulation::new(p, [speed, 0.0, 0.0]).unwrap();
         let o = sim.outputs();
-        assert!((o.body_depth / depth - 1.0).abs() < 1e-4, "{} vs {depth}", o.body_depth);
+        assert!(
+            (o.body_depth / depth - 1.0).abs() < 1e-4,
+            "{} vs {depth}",
+            o.body_depth
+        );
         assert!((o.body_layback / layback - 1.0).abs() < 1e-4);
     }
 }
@@ -79,9 +101,15 @@ fn weightless_cable_with_tangential_drag_matches_closed_form() {
             let want = t0 * (k * (f(line.phi[i]) - f(phi0))).exp();
             worst = worst.max((line.tension[i] / want - 1.0).abs());
         }
-        println!("C={speed:.3}: worst relative tension error {worst:e}, T_L/T_0 = {}", line.tension[p.cable.segments] / t0);
+        println!(
+            "C={speed:.3}: worst relative tension error {worst:e}, T_L/T_0 = {}",
+            line.tension[p.cable.segments] / t0
+        );
         assert!(worst < 1e-6);
-        assert!(line.tension[p.cable.segments] > (1.0 + 1e-5) * t0, "tangential drag must raise the tension");
+        assert!(
+            line.tension[p.cable.segments] > (1.0 + 1e-5) * t0,
+            "tangential drag must raise the tension"
+        );
     }
 }
 
@@ -90,7 +118,11 @@ fn equilibrium_drift(p: &Params, vel: [f64; 3], duration: f64) -> (f64, f64) {
     let mut sim = Simulation::new(p.clone(), vel).unwrap();
     let rel = |s: &Simulation| {
         let o = s.outputs();
-        [o.body_position[0] - o.tow_position[0], o.body_position[1] - o.tow_position[1], o.body_position[2] - o.tow_position[2]]
+        [
+            o.body_position[0] - o.tow_position[0],
+            o.body_position[1] - o.tow_position[1],
+            o.body_position[2] - o.tow_position[2],
+        ]
     };
     let (r0, t0) = (rel(&sim), sim.outputs().tow_tension);
     let (mut dpos, mut dten) = (0.0f64, 0.0f64);
@@ -149,7 +181,13 @@ fn smooth_run(scheme: Scheme, n: usize, t_end: f64) -> Vec<f64> {
 
 /// Runs `motion` to `t_end` in communication steps `h` (the input ramped linearly over each,
 /// as an importer's does) at a fixed Courant number and samples as `smooth_run` does.
-fn sampled_run(scheme: Scheme, n: usize, t_end: f64, h: f64, motion: &dyn Fn(f64) -> [f64; 3]) -> Vec<f64> {
+fn sampled_run(
+    scheme: Scheme,
+    n: usize,
+    t_end: f64,
+    h: f64,
+    motion: &dyn Fn(f64) -> [f64; 3],
+) -> Vec<f64> {
     let mut p = Params::default();
     p.solver.scheme = scheme;
     p.cable.segments = n;
@@ -180,7 +218,10 @@ fn max_diff(a: &[f64], b: &[f64]) -> f64 {
 /// Test 6: self-convergence on a smooth 3-D dynamic case with drag and ship motion.
 #[test]
 fn self_convergence_orders() {
-    for (scheme, lo, hi, grids) in [(Scheme::SecondOrder, 1.8, 3.0, [20, 40, 80, 160]), (Scheme::Paper, 0.85, 1.2, [40, 80, 160, 320])] {
+    for (scheme, lo, hi, grids) in [
+        (Scheme::SecondOrder, 1.8, 3.0, [20, 40, 80, 160]),
+        (Scheme::Paper, 0.85, 1.2, [40, 80, 160, 320]),
+    ] {
         let runs: Vec<Vec<f64>> = grids.iter().map(|&n| smooth_run(scheme, n, 12.0)).collect();
         let e: Vec<f64> = runs.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
         let orders: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
@@ -198,7 +239,10 @@ fn self_convergence_orders() {
 fn kinked_input_converges_at_second_order() {
     let motion = ShipMotion::paper(20.0 * KNOT);
     let vel = |t: f64| motion.velocity(t);
-    let runs: Vec<Vec<f64>> = [20, 40, 80, 160, 320].iter().map(|&n| sampled_run(Scheme::SecondOrder, n, 12.0, 0.1, &vel)).collect();
+    let runs: Vec<Vec<f64>> = [20, 40, 80, 160, 320]
+        .iter()
+        .map(|&n| sampled_run(Scheme::SecondOrder, n, 12.0, 0.1, &vel))
+        .collect();
     let e: Vec<f64> = runs.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
     let orders: Vec<f64> = e.windows(2).map(|w| (w[0] / w[1]).log2()).collect();
     println!("kinked input, 0.1-s steps: differences {e:?}, orders {orders:?}");
@@ -219,13 +263,28 @@ fn tension_does_not_ring_after_an_input_kink() {
     let (comm, per) = (0.1, 9);
     let mut worst: f64 = 0.0;
     for k in 0..210 {
-        let (v0, v1) = (motion.velocity(k as f64 * comm), motion.velocity((k + 1) as f64 * comm));
+        let (v0, v1) = (
+            motion.velocity(k as f64 * comm),
+            motion.velocity((k + 1) as f64 * comm),
+        );
         let mut t0 = Vec::with_capacity(per + 1);
         t0.push(sim.state().tension[0]);
         for j in 0..per {
-            let lerp = |f: f64| [v0[0] + f * (v1[0] - v0[0]), v0[1] + f * (v1[1] - v0[1]), v0[2] + f * (v1[2] - v0[2])];
+            let lerp = |f: f64| {
+                [
+                    v0[0] + f * (v1[0] - v0[0]),
+                    v0[1] + f * (v1[1] - v0[1]),
+                    v0[2] + f * (v1[2] - v0[2]),
+                ]
+            };
             let t_end = k as f64 * comm + (j + 1) as f64 * comm / per as f64;
-            let r = sim.step(t_end - sim.time(), lerp(j as f64 / per as f64), lerp((j + 1) as f64 / per as f64)).unwrap();
+            let r = sim
+                .step(
+                    t_end - sim.time(),
+                    lerp(j as f64 / per as f64),
+                    lerp((j + 1) as f64 / per as f64),
+                )
+                .unwrap();
             assert_eq!(r.substeps, 1);
             t0.push(sim.state().tension[0]);
         }
@@ -241,7 +300,13 @@ fn tension_does_not_ring_after_an_input_kink() {
 }
 
 /// Harmonic amplitude vectors (cos, sin) of the body displacement over t ≥ `from`.
-fn body_harmonics(sim: &mut Simulation, vel: &dyn Fn(f64) -> [f64; 3], t_end: f64, from: f64, omega: f64) -> ([f64; 3], [f64; 3], f64) {
+fn body_harmonics(
+    sim: &mut Simulation,
+    vel: &dyn Fn(f64) -> [f64; 3],
+    t_end: f64,
+    from: f64,
+    omega: f64,
+) -> ([f64; 3], [f64; 3], f64) {
     let h = 0.05;
     let (mut ts, mut xs) = (Vec::new(), vec![Vec::new(); 3]);
     let mut max_theta = 0.0f64;
@@ -255,7 +320,11 @@ fn body_harmonics(sim: &mut Simulation, vel: &dyn Fn(f64) -> [f64; 3], t_end: f6
             for c in 0..3 {
                 xs[c].push(b[c]);
             }
-            max_theta = sim.state().theta.iter().fold(max_theta, |m, t| m.max(t.abs()));
+            max_theta = sim
+                .state()
+                .theta
+                .iter()
+                .fold(max_theta, |m, t| m.max(t.abs()));
         }
     }
     let mut a = [0.0; 3];
@@ -298,9 +367,16 @@ fn three_dimensional_mode_coupling() {
         };
         let (along, transverse) = (proj(&ey_body), proj(&ex_body));
         println!("tow point moved {name} the towline by {amp} m: body along {along:.4} m, transverse {transverse:.4} m");
-        let (driven, coupled) = if name == "along" { (along, transverse) } else { (transverse, along) };
+        let (driven, coupled) = if name == "along" {
+            (along, transverse)
+        } else {
+            (transverse, along)
+        };
         assert!(driven > 0.05 * amp, "{name}: driven response {driven}");
-        assert!(coupled > 0.05 * driven, "{name}: coupled response {coupled} vs driven {driven}");
+        assert!(
+            coupled > 0.05 * driven,
+            "{name}: coupled response {coupled} vs driven {driven}"
+        );
     }
     let vel = move |t: f64| {
         let f = amp * om * (om * t).cos() * (1.0 - (-(t / period).powi(2)).exp());
@@ -329,7 +405,9 @@ fn failures_are_typed_and_atomic() {
     let mut side = Params::default();
     side.body.weight_in_water = 500.0;
     match Simulation::new(side, [0.0, 0.0, 10.0]) {
-        Err(InitError::Steady(e)) => assert!(matches!(e.kind, FailureKind::ThetaSingular { .. }), "{e}"),
+        Err(InitError::Steady(e)) => {
+            assert!(matches!(e.kind, FailureKind::ThetaSingular { .. }), "{e}")
+        }
         Err(e) => panic!("expected a theta error, got {e}"),
         Ok(_) => panic!("expected a theta error"),
     }
@@ -346,8 +424,16 @@ fn failures_are_typed_and_atomic() {
     let mut sim = Simulation::new(Params::default(), v).unwrap();
     sim.step(1.0, v, v).unwrap();
     let before = sim.snapshot();
-    let check_atomic = |sim: &Simulation| assert_eq!(sim.snapshot(), before, "a failed step changed the state");
-    for (h, vel) in [(0.0, v), (-0.1, v), (f64::NAN, v), (f64::INFINITY, v), (0.1, [f64::NAN, 0.0, 0.0]), (0.1, [0.0, f64::INFINITY, 0.0])] {
+    let check_atomic =
+        |sim: &Simulation| assert_eq!(sim.snapshot(), before, "a failed step changed the state");
+    for (h, vel) in [
+        (0.0, v),
+        (-0.1, v),
+        (f64::NAN, v),
+        (f64::INFINITY, v),
+        (0.1, [f64::NAN, 0.0, 0.0]),
+        (0.1, [0.0, f64::INFINITY, 0.0]),
+    ] {
         let e = sim.step(h, vel, vel).unwrap_err();
         assert!(matches!(e.kind, FailureKind::InvalidInput { .. }), "{e}");
         check_atomic(&sim);
@@ -377,14 +463,20 @@ fn failures_are_typed_and_atomic() {
     assert_eq!(sim.snapshot(), twin.snapshot());
     // Bytes round trip and refusal of damaged blobs.
     let bytes = before.to_bytes();
-    assert_eq!(towed_system::model::Snapshot::from_bytes(&bytes).unwrap(), before);
+    assert_eq!(
+        towed_system::model::Snapshot::from_bytes(&bytes).unwrap(),
+        before
+    );
     assert!(towed_system::model::Snapshot::from_bytes(&bytes[..bytes.len() - 3]).is_err());
     let mut flipped = bytes.clone();
     flipped[100] ^= 0x10;
     assert!(towed_system::model::Snapshot::from_bytes(&flipped).is_err());
     let mut version = bytes.clone();
     version[6] = 99;
-    assert!(towed_system::model::Snapshot::from_bytes(&version).unwrap_err().to_string().contains("version"));
+    assert!(towed_system::model::Snapshot::from_bytes(&version)
+        .unwrap_err()
+        .to_string()
+        .contains("version"));
 }
 
 /// `solver.tolerance` controls the iteration error: against a run solved to 1e-12, the
@@ -404,7 +496,10 @@ fn solver_tolerance_controls_the_iteration_error() {
             let mut passes = 0u64;
             for k in 0..100 {
                 let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
-                passes += sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap().corrector_passes as u64;
+                passes += sim
+                    .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+                    .unwrap()
+                    .corrector_passes as u64;
             }
             let o = sim.outputs();
             (o.tow_tension, o.body_position, passes)
@@ -416,9 +511,17 @@ fn solver_tolerance_controls_the_iteration_error() {
             let dt = (t - t_ref).abs();
             let dx = (0..3).map(|k| (x[k] - x_ref[k]).abs()).fold(0.0, f64::max);
             println!("{scheme:?} tolerance {tol:e}: tension error {dt:.2e} N, body {dx:.2e} m, {passes} passes");
-            assert!(dt < last.0 && passes > last.1, "{scheme:?} {tol:e}: error {dt} after {}, passes {passes} after {}", last.0, last.1);
+            assert!(
+                dt < last.0 && passes > last.1,
+                "{scheme:?} {tol:e}: error {dt} after {}, passes {passes} after {}",
+                last.0,
+                last.1
+            );
             if tol == 1e-7 {
-                assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: default tolerance error {dt} N, {dx} m");
+                assert!(
+                    dt < 0.05 && dx < 1e-5,
+                    "{scheme:?}: default tolerance error {dt} N, {dx} m"
+                );
             }
             last = (dt, passes);
         }
@@ -436,13 +539,19 @@ fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
     let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
     for k in 0..20 {
         let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
-        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+            .unwrap();
     }
     let mut wild = sim.snapshot();
     assert_eq!(wild.state.lagged.count as usize, LAGGED_LEVELS);
     for back in 1..=LAGGED_LEVELS {
         let st = &mut wild.state;
-        for (x, t) in st.lagged.field_mut(back, LAGGED_TENSION).iter_mut().zip(&st.tension) {
+        for (x, t) in st
+            .lagged
+            .field_mut(back, LAGGED_TENSION)
+            .iter_mut()
+            .zip(&st.tension)
+        {
             *x = t - 2e5 * back as f64;
         }
     }
@@ -451,15 +560,40 @@ fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
     let (t0, t1) = (0.2, 0.21);
     let mut a = Simulation::from_snapshot(&wild).unwrap();
     let mut b = Simulation::from_snapshot(&plain).unwrap();
-    let ra = a.step(t1 - a.time(), motion.velocity(t0), motion.velocity(t1)).expect("the step survives the wild extrapolation");
-    let rb = b.step(t1 - b.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+    let ra = a
+        .step(t1 - a.time(), motion.velocity(t0), motion.velocity(t1))
+        .expect("the step survives the wild extrapolation");
+    let rb = b
+        .step(t1 - b.time(), motion.velocity(t0), motion.velocity(t1))
+        .unwrap();
     let (sa, sb) = (a.state(), b.state());
-    for (x, y) in [(&sa.u, &sb.u), (&sa.v, &sb.v), (&sa.w, &sb.w), (&sa.phi, &sb.phi), (&sa.theta, &sb.theta), (&sa.tension, &sb.tension)] {
-        assert!(x.iter().zip(y.iter()).all(|(p, q)| p.to_bits() == q.to_bits()), "the repeated solve differs from a plain one");
+    for (x, y) in [
+        (&sa.u, &sb.u),
+        (&sa.v, &sb.v),
+        (&sa.w, &sb.w),
+        (&sa.phi, &sb.phi),
+        (&sa.theta, &sb.theta),
+        (&sa.tension, &sb.tension),
+    ] {
+        assert!(
+            x.iter()
+                .zip(y.iter())
+                .all(|(p, q)| p.to_bits() == q.to_bits()),
+            "the repeated solve differs from a plain one"
+        );
     }
-    assert_eq!(sa.anderson, sb.anderson, "the iteration's memory was restored before the repeat");
-    println!("passes after the first: {} with the failed attempt, {} without", ra.corrector_passes, rb.corrector_passes);
-    assert!(ra.corrector_passes > rb.corrector_passes, "the failed attempt's passes are counted");
+    assert_eq!(
+        sa.anderson, sb.anderson,
+        "the iteration's memory was restored before the repeat"
+    );
+    println!(
+        "passes after the first: {} with the failed attempt, {} without",
+        ra.corrector_passes, rb.corrector_passes
+    );
+    assert!(
+        ra.corrector_passes > rb.corrector_passes,
+        "the failed attempt's passes are counted"
+    );
 }
 
 /// The first iterate of a substep is extrapolated from the previous time levels kept in the
@@ -487,12 +621,19 @@ fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
                     sim.restore(&snap).unwrap();
                 }
                 let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
-                let r = sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+                let r = sim
+                    .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+                    .unwrap();
                 passes += r.corrector_passes as u64;
                 substeps += r.substeps as u64;
             }
             let o = sim.outputs();
-            (o.tow_tension, o.body_position, passes as f64 / substeps as f64, sim.state().lagged.count)
+            (
+                o.tow_tension,
+                o.body_position,
+                passes as f64 / substeps as f64,
+                sim.state().lagged.count,
+            )
         };
         let (t_a, x_a, passes_a, count) = run(true);
         let (t_b, x_b, passes_b, _) = run(false);
@@ -501,12 +642,29 @@ fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
         println!("{scheme:?}: {passes_a:.3} passes per substep extrapolated, {passes_b:.3} from the old level; differences {dt:.2e} N, {dx:.2e} m");
         // (The Paper scheme's substep varies between 0.01/2 and 0.01/3 with the tension here,
         // which restarts the history.)
-        let kept = if scheme == Scheme::SecondOrder { LAGGED_LEVELS } else { 1 };
-        assert!(count as usize >= kept, "{scheme:?}: {count} previous levels kept");
-        assert!(dt < 0.05 && dx < 1e-5, "{scheme:?}: the starting point moved the result by {dt} N, {dx} m");
+        let kept = if scheme == Scheme::SecondOrder {
+            LAGGED_LEVELS
+        } else {
+            1
+        };
+        assert!(
+            count as usize >= kept,
+            "{scheme:?}: {count} previous levels kept"
+        );
+        assert!(
+            dt < 0.05 && dx < 1e-5,
+            "{scheme:?}: the starting point moved the result by {dt} N, {dx} m"
+        );
         // Measured: SecondOrder saves 1.8 passes per substep, the Paper scheme (whose passes
         // after the first iterate only the tension) 0.26.
-        let saved = if scheme == Scheme::SecondOrder { 1.2 } else { 0.05 };
-        assert!(passes_a < passes_b - saved, "{scheme:?}: {passes_a} passes per substep against {passes_b}");
+        let saved = if scheme == Scheme::SecondOrder {
+            1.2
+        } else {
+            0.05
+        };
+        assert!(
+            passes_a < passes_b - saved,
+            "{scheme:?}: {passes_a} passes per substep against {passes_b}"
+        );
     }
 }

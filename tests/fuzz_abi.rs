@@ -38,17 +38,28 @@ enum M {
 fn allowed(call: &str, m: M) -> bool {
     use M::*;
     let ok: &[M] = match call {
-        "SetDebugLogging" | "Reset" | "GetFMUstate" | "SetFMUstate" | "FreeFMUstate" | "SerializedFMUstateSize" | "SerializeFMUstate"
+        "SetDebugLogging"
+        | "Reset"
+        | "GetFMUstate"
+        | "SetFMUstate"
+        | "FreeFMUstate"
+        | "SerializedFMUstateSize"
+        | "SerializeFMUstate"
         | "DeSerializeFMUstate" => &[I, N, C, F, T, E],
         "SetupExperiment" | "EnterInitializationMode" => &[I],
         "ExitInitializationMode" => &[N],
         "Terminate" => &[C, F],
-        "GetReal" | "GetInteger" | "GetBoolean" | "GetString" | "GetDirectionalDerivative" => &[N, C, F, T, E],
-        "SetReal" | "SetInteger" | "SetBoolean" | "SetString" | "SetRealInputDerivatives" => &[I, N, C],
+        "GetReal" | "GetInteger" | "GetBoolean" | "GetString" | "GetDirectionalDerivative" => {
+            &[N, C, F, T, E]
+        }
+        "SetReal" | "SetInteger" | "SetBoolean" | "SetString" | "SetRealInputDerivatives" => {
+            &[I, N, C]
+        }
         "GetRealOutputDerivatives" => &[C, F, T, E],
         "DoStep" => &[C],
         "CancelStep" => &[],
-        "GetStatus" | "GetRealStatus" | "GetIntegerStatus" | "GetBooleanStatus" | "GetStringStatus" => &[C, F, T],
+        "GetStatus" | "GetRealStatus" | "GetIntegerStatus" | "GetBooleanStatus"
+        | "GetStringStatus" => &[C, F, T],
         _ => unreachable!("{call}"),
     };
     ok.contains(&m)
@@ -92,7 +103,10 @@ fn now_ms(t0: Instant) -> u64 {
 fn normalize(m: &str) -> String {
     let mut out = String::new();
     let mut in_num = false;
-    let s = m.replace("NaN", "#").replace("-inf", "#").replace("inf", "#");
+    let s = m
+        .replace("NaN", "#")
+        .replace("-inf", "#")
+        .replace("inf", "#");
     // GUIDs and instance-specific text
     let s = match (s.find('{'), s.rfind('}')) {
         (Some(a), Some(b)) if b > a => format!("{}GUID{}", &s[..a], &s[b + 1..]),
@@ -113,8 +127,47 @@ fn normalize(m: &str) -> String {
     out.replace("-#", "#")
 }
 
-const REALS: &[f64] = &[0.0, -0.0, -1.0, 1.0, 1e-300, 5e-324, 1e300, -1e300, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, f64::MAX, f64::MIN_POSITIVE];
-const STEPS: &[f64] = &[0.1, 0.1, 0.1, 0.05, 0.2, 0.5, 1.0, 0.01, 1e-3, 3.0, 10.0, 100.0, 0.0, -0.0, -0.1, 1e-7, 5e-324, 1e300, 1e6, 1e12, f64::NAN, f64::INFINITY, f64::NEG_INFINITY, -1e300];
+const REALS: &[f64] = &[
+    0.0,
+    -0.0,
+    -1.0,
+    1.0,
+    1e-300,
+    5e-324,
+    1e300,
+    -1e300,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    f64::MAX,
+    f64::MIN_POSITIVE,
+];
+const STEPS: &[f64] = &[
+    0.1,
+    0.1,
+    0.1,
+    0.05,
+    0.2,
+    0.5,
+    1.0,
+    0.01,
+    1e-3,
+    3.0,
+    10.0,
+    100.0,
+    0.0,
+    -0.0,
+    -0.1,
+    1e-7,
+    5e-324,
+    1e300,
+    1e6,
+    1e12,
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    -1e300,
+];
 
 struct Fuzz {
     rng: Rng,
@@ -174,10 +227,20 @@ impl Fuzz {
         let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
         let cb = callbacks(&log);
         let k = self.rng.below(20);
-        let guid = CString::new(if k == 0 { "{00000000-0000-0000-0000-000000000000}" } else { GUID }).unwrap();
+        let guid = CString::new(if k == 0 {
+            "{00000000-0000-0000-0000-000000000000}"
+        } else {
+            GUID
+        })
+        .unwrap();
         let name = CString::new(format!("fz{}%s", self.stats.calls)).unwrap();
         let ty = if k == 1 { 0 } else { FMI2_CO_SIMULATION };
-        let res = CString::new(*self.rng.pick(&["file:///tmp/x%20y", "http://no", "", "file:"])).unwrap();
+        let res = CString::new(
+            *self
+                .rng
+                .pick(&["file:///tmp/x%20y", "http://no", "", "file:"]),
+        )
+        .unwrap();
         let logging = self.rng.chance(0.3) as i32;
         let c = unsafe {
             fmi2Instantiate(
@@ -196,12 +259,21 @@ impl Fuzz {
             assert!(c.is_null(), "a wrong instantiation returned an instance");
             let l = log.lock().unwrap();
             assert!(!l.is_empty(), "refused instantiation without a message");
-            self.stats.refusal_paths.insert(format!("Instantiate: {}", normalize(&l.last().unwrap().2)));
+            self.stats
+                .refusal_paths
+                .insert(format!("Instantiate: {}", normalize(&l.last().unwrap().2)));
             return None;
         }
         assert!(!c.is_null());
         let fmu = Fmu::from_parts(c, log, cb);
-        let mut inst = Inst { fmu, mode: Some(M::I), resume: None, cats: [true, true, logging != 0], states: Vec::new(), freed: Vec::new() };
+        let mut inst = Inst {
+            fmu,
+            mode: Some(M::I),
+            resume: None,
+            cats: [true, true, logging != 0],
+            states: Vec::new(),
+            freed: Vec::new(),
+        };
         self.coarse(&mut inst);
         Some(inst)
     }
@@ -217,12 +289,45 @@ impl Fuzz {
     /// One random call on `insts[i]`, checked.
     fn call(&mut self, insts: &mut [Inst], i: usize) {
         let ops: &[&'static str] = &[
-            "SetDebugLogging", "SetupExperiment", "EnterInitializationMode", "ExitInitializationMode", "ExitInitializationMode",
-            "Terminate", "Reset", "GetReal", "GetReal", "GetInteger", "GetBoolean", "GetString", "SetReal", "SetReal", "SetReal",
-            "SetInteger", "SetBoolean", "SetString", "GetFMUstate", "SetFMUstate", "FreeFMUstate", "SerializedFMUstateSize",
-            "SerializeFMUstate", "DeSerializeFMUstate", "GetDirectionalDerivative", "SetRealInputDerivatives",
-            "GetRealOutputDerivatives", "DoStep", "DoStep", "DoStep", "DoStep", "DoStep", "DoStep", "CancelStep", "GetStatus",
-            "GetRealStatus", "GetIntegerStatus", "GetBooleanStatus", "GetStringStatus",
+            "SetDebugLogging",
+            "SetupExperiment",
+            "EnterInitializationMode",
+            "ExitInitializationMode",
+            "ExitInitializationMode",
+            "Terminate",
+            "Reset",
+            "GetReal",
+            "GetReal",
+            "GetInteger",
+            "GetBoolean",
+            "GetString",
+            "SetReal",
+            "SetReal",
+            "SetReal",
+            "SetInteger",
+            "SetBoolean",
+            "SetString",
+            "GetFMUstate",
+            "SetFMUstate",
+            "FreeFMUstate",
+            "SerializedFMUstateSize",
+            "SerializeFMUstate",
+            "DeSerializeFMUstate",
+            "GetDirectionalDerivative",
+            "SetRealInputDerivatives",
+            "GetRealOutputDerivatives",
+            "DoStep",
+            "DoStep",
+            "DoStep",
+            "DoStep",
+            "DoStep",
+            "DoStep",
+            "CancelStep",
+            "GetStatus",
+            "GetRealStatus",
+            "GetIntegerStatus",
+            "GetBooleanStatus",
+            "GetStringStatus",
         ];
         let op = *self.rng.pick(ops);
         let (before, c) = (insts[i].fmu.count(), insts[i].fmu.c);
@@ -239,7 +344,11 @@ impl Fuzz {
         if self.rng.chance(0.3) {
             vrs.truncate(n); // nvr may be zero
         }
-        let nvr = if self.rng.chance(0.2) && !vrs.is_empty() { self.rng.below(vrs.len() as u64) as usize } else { vrs.len() };
+        let nvr = if self.rng.chance(0.2) && !vrs.is_empty() {
+            self.rng.below(vrs.len() as u64) as usize
+        } else {
+            vrs.len()
+        };
         let ptr_kind = self.rng.below(12); // 0: null vr, 1: null value, 2: misaligned value
         let vrp = if ptr_kind == 0 { null() } else { vrs.as_ptr() };
         let label = format!("fmi2{op} on instance {i} in {:?}", insts[i].mode);
@@ -249,20 +358,44 @@ impl Fuzz {
         let status: Status = unsafe {
             match op {
                 "SetDebugLogging" => {
-                    let names = ["logStatusError", "logStatusWarning", "logAll", "logNothing", "log%s"];
-                    let picks: Vec<usize> = (0..self.rng.below(3)).map(|_| self.rng.below(5) as usize).collect();
-                    let cs: Vec<CString> = picks.iter().map(|&k| CString::new(names[k]).unwrap()).collect();
+                    let names = [
+                        "logStatusError",
+                        "logStatusWarning",
+                        "logAll",
+                        "logNothing",
+                        "log%s",
+                    ];
+                    let picks: Vec<usize> = (0..self.rng.below(3))
+                        .map(|_| self.rng.below(5) as usize)
+                        .collect();
+                    let cs: Vec<CString> = picks
+                        .iter()
+                        .map(|&k| CString::new(names[k]).unwrap())
+                        .collect();
                     let mut ps: Vec<*const c_char> = cs.iter().map(|s| s.as_ptr()).collect();
                     if ptr_kind == 1 && !ps.is_empty() {
                         ps[0] = null();
                     }
                     let on = self.rng.chance(0.6);
-                    let r = fmi2SetDebugLogging(c, on as i32, ps.len(), if ptr_kind == 0 && !ps.is_empty() { null() } else { ps.as_ptr() });
+                    let r = fmi2SetDebugLogging(
+                        c,
+                        on as i32,
+                        ps.len(),
+                        if ptr_kind == 0 && !ps.is_empty() {
+                            null()
+                        } else {
+                            ps.as_ptr()
+                        },
+                    );
                     cats_change = Some((on, picks));
                     r
                 }
                 "SetupExperiment" => {
-                    let start = if self.rng.chance(0.7) { 0.0 } else { *self.rng.pick(REALS) };
+                    let start = if self.rng.chance(0.7) {
+                        0.0
+                    } else {
+                        *self.rng.pick(REALS)
+                    };
                     let stop = *self.rng.pick(&[10.0, -1.0, f64::NAN, 1e300]);
                     fmi2SetupExperiment(c, 1, 1e-6, start, self.rng.chance(0.5) as i32, stop)
                 }
@@ -290,17 +423,54 @@ impl Fuzz {
                 }
                 "SetReal" => {
                     let vals: Vec<f64> = vrs.clone().into_iter().map(|v| self.real(v)).collect();
-                    fmi2SetReal(c, vrp, nvr, if ptr_kind == 1 { null() } else { vals.as_ptr() })
+                    fmi2SetReal(
+                        c,
+                        vrp,
+                        nvr,
+                        if ptr_kind == 1 { null() } else { vals.as_ptr() },
+                    )
                 }
                 "SetInteger" => {
-                    let vrs2: Vec<u32> = vrs.iter().map(|&v| if self.rng.chance(0.6) { *self.rng.pick(&[vars::CABLE_SEGMENTS, vars::SOLVER_SCHEME]) } else { v }).collect();
+                    let vrs2: Vec<u32> = vrs
+                        .iter()
+                        .map(|&v| {
+                            if self.rng.chance(0.6) {
+                                *self.rng.pick(&[vars::CABLE_SEGMENTS, vars::SOLVER_SCHEME])
+                            } else {
+                                v
+                            }
+                        })
+                        .collect();
                     let vals: Vec<i32> = vrs2.iter().map(|&v| self.int(v)).collect();
-                    fmi2SetInteger(c, if ptr_kind == 0 { null() } else { vrs2.as_ptr() }, nvr, if ptr_kind == 1 { null() } else { vals.as_ptr() })
+                    fmi2SetInteger(
+                        c,
+                        if ptr_kind == 0 { null() } else { vrs2.as_ptr() },
+                        nvr,
+                        if ptr_kind == 1 { null() } else { vals.as_ptr() },
+                    )
                 }
-                "SetBoolean" => fmi2SetBoolean(c, vrp, nvr, if ptr_kind == 1 { null() } else { [1i32; 8].as_ptr() }),
+                "SetBoolean" => fmi2SetBoolean(
+                    c,
+                    vrp,
+                    nvr,
+                    if ptr_kind == 1 {
+                        null()
+                    } else {
+                        [1i32; 8].as_ptr()
+                    },
+                ),
                 "SetString" => {
                     let s = c"x".as_ptr();
-                    fmi2SetString(c, vrp, nvr, if ptr_kind == 1 { null() } else { [s; 8].as_ptr() })
+                    fmi2SetString(
+                        c,
+                        vrp,
+                        nvr,
+                        if ptr_kind == 1 {
+                            null()
+                        } else {
+                            [s; 8].as_ptr()
+                        },
+                    )
                 }
                 "GetFMUstate" => {
                     let mut s: fmi2FMUstate = match self.rng.below(4) {
@@ -311,7 +481,11 @@ impl Fuzz {
                     let prev = s;
                     let r = fmi2GetFMUstate(c, if ptr_kind == 0 { null_mut() } else { &mut s });
                     if r == Status::Ok {
-                        let m = if insts[i].mode == Some(M::E) { insts[i].resume } else { insts[i].mode };
+                        let m = if insts[i].mode == Some(M::E) {
+                            insts[i].resume
+                        } else {
+                            insts[i].mode
+                        };
                         if s != prev || !insts[i].states.iter().any(|x| x.0 == s) {
                             new_state = Some((s, m));
                         } else {
@@ -324,22 +498,37 @@ impl Fuzz {
                     let k = self.rng.below(6);
                     let (s, m) = match k {
                         0..=2 if !insts[i].states.is_empty() => *self.rng.pick(&insts[i].states),
-                        3 if !insts[other].states.is_empty() && other != i => (insts[other].states[0].0, None),
+                        3 if !insts[other].states.is_empty() && other != i => {
+                            (insts[other].states[0].0, None)
+                        }
                         4 if !insts[i].freed.is_empty() => (*self.rng.pick(&insts[i].freed), None),
-                        _ => (if self.rng.chance(0.5) { null_mut() } else { [0u64; 4].as_mut_ptr() as fmi2FMUstate }, None),
+                        _ => (
+                            if self.rng.chance(0.5) {
+                                null_mut()
+                            } else {
+                                [0u64; 4].as_mut_ptr() as fmi2FMUstate
+                            },
+                            None,
+                        ),
                     };
                     let mine = insts[i].states.iter().any(|x| x.0 == s);
                     let r = fmi2SetFMUstate(c, s);
                     if mine {
                         restored = Some(m);
                     } else {
-                        assert_ne!(r, Status::Ok, "a state of another instance / freed / foreign was accepted");
+                        assert_ne!(
+                            r,
+                            Status::Ok,
+                            "a state of another instance / freed / foreign was accepted"
+                        );
                     }
                     r
                 }
                 "FreeFMUstate" => {
                     let mut s = match self.rng.below(4) {
-                        0 | 1 if !insts[i].states.is_empty() => insts[i].states[self.rng.below(insts[i].states.len() as u64) as usize].0,
+                        0 | 1 if !insts[i].states.is_empty() => {
+                            insts[i].states[self.rng.below(insts[i].states.len() as u64) as usize].0
+                        }
                         2 if !insts[i].freed.is_empty() => *self.rng.pick(&insts[i].freed),
                         _ => null_mut(),
                     };
@@ -352,18 +541,37 @@ impl Fuzz {
                     r
                 }
                 "SerializedFMUstateSize" | "SerializeFMUstate" => {
-                    let s = if !insts[i].states.is_empty() && self.rng.chance(0.8) { insts[i].states[0].0 } else { null_mut() };
+                    let s = if !insts[i].states.is_empty() && self.rng.chance(0.8) {
+                        insts[i].states[0].0
+                    } else {
+                        null_mut()
+                    };
                     let mut size = 0usize;
                     if op == "SerializedFMUstateSize" {
-                        fmi2SerializedFMUstateSize(c, s, if ptr_kind == 0 { null_mut() } else { &mut size })
+                        fmi2SerializedFMUstateSize(
+                            c,
+                            s,
+                            if ptr_kind == 0 { null_mut() } else { &mut size },
+                        )
                     } else {
-                        let want = if s.is_null() { 64 } else {
+                        let want = if s.is_null() {
+                            64
+                        } else {
                             let _ = fmi2SerializedFMUstateSize(c, s, &mut size);
                             size
                         };
                         let len = if self.rng.chance(0.2) { want / 2 } else { want };
                         let mut buf = vec![0u8; len.max(1)];
-                        let r = fmi2SerializeFMUstate(c, s, if ptr_kind == 1 { null_mut() } else { buf.as_mut_ptr() as *mut c_char }, len);
+                        let r = fmi2SerializeFMUstate(
+                            c,
+                            s,
+                            if ptr_kind == 1 {
+                                null_mut()
+                            } else {
+                                buf.as_mut_ptr() as *mut c_char
+                            },
+                            len,
+                        );
                         if r == Status::Ok {
                             saved_blob = Some(buf[..len].to_vec());
                         }
@@ -372,7 +580,12 @@ impl Fuzz {
                 }
                 "DeSerializeFMUstate" => {
                     let (mut b, mut m) = if self.blobs.is_empty() || self.rng.chance(0.1) {
-                        ((0..self.rng.below(300)).map(|_| self.rng.next() as u8).collect::<Vec<u8>>(), None)
+                        (
+                            (0..self.rng.below(300))
+                                .map(|_| self.rng.next() as u8)
+                                .collect::<Vec<u8>>(),
+                            None,
+                        )
                     } else {
                         self.blobs[self.rng.below(self.blobs.len() as u64) as usize].clone()
                     };
@@ -398,9 +611,22 @@ impl Fuzz {
                         _ => {}
                     }
                     let mut s: fmi2FMUstate = null_mut();
-                    let r = fmi2DeSerializeFMUstate(c, if ptr_kind == 1 && !b.is_empty() { null() } else { b.as_ptr() as *const c_char }, b.len(), if ptr_kind == 0 { null_mut() } else { &mut s });
+                    let r = fmi2DeSerializeFMUstate(
+                        c,
+                        if ptr_kind == 1 && !b.is_empty() {
+                            null()
+                        } else {
+                            b.as_ptr() as *const c_char
+                        },
+                        b.len(),
+                        if ptr_kind == 0 { null_mut() } else { &mut s },
+                    );
                     if corrupt {
-                        assert_ne!(r, Status::Ok, "a truncated or bit-flipped blob was accepted");
+                        assert_ne!(
+                            r,
+                            Status::Ok,
+                            "a truncated or bit-flipped blob was accepted"
+                        );
                     }
                     if r == Status::Ok {
                         new_state = Some((s, m));
@@ -409,13 +635,48 @@ impl Fuzz {
                 }
                 "GetDirectionalDerivative" => {
                     let mut out = [0.0; 4];
-                    fmi2GetDirectionalDerivative(c, vrp, nvr, vrs.as_ptr(), nvr, [1.0; 8].as_ptr(), out.as_mut_ptr())
+                    fmi2GetDirectionalDerivative(
+                        c,
+                        vrp,
+                        nvr,
+                        vrs.as_ptr(),
+                        nvr,
+                        [1.0; 8].as_ptr(),
+                        out.as_mut_ptr(),
+                    )
                 }
                 "SetRealInputDerivatives" => {
-                    let orders: Vec<i32> = vrs.iter().map(|_| *self.rng.pick(&[1, 1, 1, 0, 2, -1])).collect();
-                    let vals: Vec<f64> = vrs.iter().map(|_| if self.rng.chance(0.8) { self.rng.range(-1.0, 1.0) } else { *self.rng.pick(REALS) }).collect();
-                    let vrs2: Vec<u32> = vrs.iter().map(|&v| if self.rng.chance(0.7) { *self.rng.pick(&VEL) } else { v }).collect();
-                    fmi2SetRealInputDerivatives(c, if ptr_kind == 0 { null() } else { vrs2.as_ptr() }, nvr, orders.as_ptr(), if ptr_kind == 1 { null() } else { vals.as_ptr() })
+                    let orders: Vec<i32> = vrs
+                        .iter()
+                        .map(|_| *self.rng.pick(&[1, 1, 1, 0, 2, -1]))
+                        .collect();
+                    let vals: Vec<f64> = vrs
+                        .iter()
+                        .map(|_| {
+                            if self.rng.chance(0.8) {
+                                self.rng.range(-1.0, 1.0)
+                            } else {
+                                *self.rng.pick(REALS)
+                            }
+                        })
+                        .collect();
+                    let vrs2: Vec<u32> = vrs
+                        .iter()
+                        .map(|&v| {
+                            if self.rng.chance(0.7) {
+                                *self.rng.pick(&VEL)
+                            } else {
+                                v
+                            }
+                        })
+                        .collect();
+                    fmi2SetRealInputDerivatives(
+                        c,
+                        if ptr_kind == 0 { null() } else { vrs2.as_ptr() },
+                        nvr,
+                        orders.as_ptr(),
+                        if ptr_kind == 1 { null() } else { vals.as_ptr() },
+                    )
                 }
                 "GetRealOutputDerivatives" => {
                     let mut out = [0.0; 8];
@@ -430,9 +691,17 @@ impl Fuzz {
                         1 => *self.rng.pick(REALS),
                         _ => t,
                     };
-                    let h = if self.rng.chance(0.7) { *self.rng.pick(&[0.1, 0.05, 0.2, 0.5, 1.0]) } else { *self.rng.pick(STEPS) };
+                    let h = if self.rng.chance(0.7) {
+                        *self.rng.pick(&[0.1, 0.05, 0.2, 0.5, 1.0])
+                    } else {
+                        *self.rng.pick(STEPS)
+                    };
                     if self.rng.chance(0.5) {
-                        let v = [self.rng.range(5.0, 15.0), self.rng.range(-1.0, 1.0), self.rng.range(-1.0, 1.0)];
+                        let v = [
+                            self.rng.range(5.0, 15.0),
+                            self.rng.range(-1.0, 1.0),
+                            self.rng.range(-1.0, 1.0),
+                        ];
                         insts[i].fmu.set_velocity(v);
                         self.stats.calls += 1;
                     }
@@ -442,7 +711,11 @@ impl Fuzz {
                 _ => {
                     let kind = *self.rng.pick(&[0, 1, 2, 3, 4, -1]);
                     let mut buf = [0u64; 2];
-                    let vp = if ptr_kind == 1 { null_mut() } else { buf.as_mut_ptr() };
+                    let vp = if ptr_kind == 1 {
+                        null_mut()
+                    } else {
+                        buf.as_mut_ptr()
+                    };
                     match op {
                         "GetStatus" => fmi2GetStatus(c, kind, vp as *mut Status),
                         "GetRealStatus" => fmi2GetRealStatus(c, kind, vp as *mut f64),
@@ -468,7 +741,11 @@ impl Fuzz {
         }
         if let Some(m) = inst.mode {
             if !allowed(op, m) {
-                assert_eq!(status, Status::Error, "{label}: forbidden call returned {status:?}");
+                assert_eq!(
+                    status,
+                    Status::Error,
+                    "{label}: forbidden call returned {status:?}"
+                );
             }
         }
         match status {
@@ -481,17 +758,28 @@ impl Fuzz {
             let cat = if status == Status::Error { 0 } else { 1 };
             let on = inst.cats[cat] || inst.cats[2];
             if on {
-                assert!(log.len() > before, "{label}: {status:?} without a log message");
+                assert!(
+                    log.len() > before,
+                    "{label}: {status:?} without a log message"
+                );
             }
             if log.len() > before {
-                self.stats.refusal_paths.insert(normalize(&log.last().unwrap().2));
+                self.stats
+                    .refusal_paths
+                    .insert(normalize(&log.last().unwrap().2));
             }
             if status == Status::Discard {
-                assert!(is_step || op.ends_with("Status"), "{label}: fmi2Discard from a call that cannot discard");
+                assert!(
+                    is_step || op.ends_with("Status"),
+                    "{label}: fmi2Discard from a call that cannot discard"
+                );
             }
         }
         drop(log);
-        assert!(outputs_to_check.iter().all(|x| x.is_finite()), "{label}: non-finite value with fmi2OK: {outputs_to_check:?}");
+        assert!(
+            outputs_to_check.iter().all(|x| x.is_finite()),
+            "{label}: non-finite value with fmi2OK: {outputs_to_check:?}"
+        );
         // -- model update --
         let prev = inst.mode;
         match status {
@@ -552,10 +840,18 @@ impl Fuzz {
                 self.stats.steps_ok += 1;
                 let outs = outputs();
                 let mut y = vec![0.0; outs.len()];
-                let r = unsafe { fmi2GetReal(inst.fmu.c, outs.as_ptr(), outs.len(), y.as_mut_ptr()) };
+                let r =
+                    unsafe { fmi2GetReal(inst.fmu.c, outs.as_ptr(), outs.len(), y.as_mut_ptr()) };
                 self.stats.calls += 1;
-                assert_eq!(r, Status::Ok, "{label}: outputs not readable after an OK step");
-                assert!(y.iter().all(|x| x.is_finite()), "{label}: non-finite output after an OK step");
+                assert_eq!(
+                    r,
+                    Status::Ok,
+                    "{label}: outputs not readable after an OK step"
+                );
+                assert!(
+                    y.iter().all(|x| x.is_finite()),
+                    "{label}: non-finite output after an OK step"
+                );
             }
             if op == "Reset" {
                 self.coarse(inst);
@@ -565,7 +861,9 @@ impl Fuzz {
 
     fn sequence(&mut self) {
         self.stats.sequences += 1;
-        let mut insts: Vec<Inst> = (0..1 + self.rng.below(3)).filter_map(|_| self.instantiate()).collect();
+        let mut insts: Vec<Inst> = (0..1 + self.rng.below(3))
+            .filter_map(|_| self.instantiate())
+            .collect();
         if insts.is_empty() {
             return;
         }
@@ -575,14 +873,29 @@ impl Fuzz {
             // now and then drive the instance the normal way into step mode, to reach deep states
             if insts[i].mode != Some(M::C) && self.rng.chance(0.2) {
                 let c = insts[i].fmu.c;
-                assert_eq!(unsafe { fmi2Reset(c) }, Status::Ok, "{}", insts[i].fmu.last());
+                assert_eq!(
+                    unsafe { fmi2Reset(c) },
+                    Status::Ok,
+                    "{}",
+                    insts[i].fmu.last()
+                );
                 self.stats.calls += 1;
                 self.coarse(&mut insts[i]);
                 unsafe {
                     assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
                     assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
-                    assert_eq!(insts[i].fmu.set_velocity([self.rng.range(6.0, 14.0), 0.0, 0.0]), Status::Ok);
-                    assert_eq!(fmi2ExitInitializationMode(c), Status::Ok, "{}", insts[i].fmu.last());
+                    assert_eq!(
+                        insts[i]
+                            .fmu
+                            .set_velocity([self.rng.range(6.0, 14.0), 0.0, 0.0]),
+                        Status::Ok
+                    );
+                    assert_eq!(
+                        fmi2ExitInitializationMode(c),
+                        Status::Ok,
+                        "{}",
+                        insts[i].fmu.last()
+                    );
                 }
                 self.stats.calls += 4;
                 insts[i].mode = Some(M::C);
@@ -606,21 +919,40 @@ impl Fmu {
 
 #[test]
 fn random_call_sequences_never_crash_hang_or_lie() {
-    let sequences: u64 = std::env::var("FUZZ_SEQUENCES").ok().and_then(|s| s.parse().ok()).unwrap_or(15_000);
-    let seconds: Option<f64> = std::env::var("FUZZ_SECONDS").ok().and_then(|s| s.parse().ok());
-    let seed: u64 = std::env::var("FUZZ_SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0x7057_ed15);
-    let limit: u64 = std::env::var("FUZZ_CALL_LIMIT_S").ok().and_then(|s| s.parse().ok()).unwrap_or(60);
+    let sequences: u64 = std::env::var("FUZZ_SEQUENCES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(15_000);
+    let seconds: Option<f64> = std::env::var("FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok());
+    let seed: u64 = std::env::var("FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0x7057_ed15);
+    let limit: u64 = std::env::var("FUZZ_CALL_LIMIT_S")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60);
     let t0 = Instant::now();
     // the watchdog: a call that does not return within the limit aborts the process
     std::thread::spawn(move || loop {
         std::thread::sleep(Duration::from_millis(200));
         let s = WATCH_START.load(Ordering::SeqCst);
         if s != 0 && now_ms(t0).saturating_sub(s) > limit * 1000 {
-            eprintln!("HANG: {} did not return within {limit} s", WATCH_WHAT.lock().unwrap());
+            eprintln!(
+                "HANG: {} did not return within {limit} s",
+                WATCH_WHAT.lock().unwrap()
+            );
             std::process::abort();
         }
     });
-    let mut fz = Fuzz { rng: Rng(seed), stats: Stats::default(), t0, blobs: Vec::new() };
+    let mut fz = Fuzz {
+        rng: Rng(seed),
+        stats: Stats::default(),
+        t0,
+        blobs: Vec::new(),
+    };
     let rss0 = rss_bytes();
     loop {
         let done = match seconds {
@@ -654,5 +986,9 @@ fn random_call_sequences_never_crash_hang_or_lie() {
             println!("  {p}");
         }
     }
-    assert!(s.refusal_paths.len() > 40, "the fuzzer reached only {} refusal paths", s.refusal_paths.len());
+    assert!(
+        s.refusal_paths.len() > 40,
+        "the fuzzer reached only {} refusal paths",
+        s.refusal_paths.len()
+    );
 }

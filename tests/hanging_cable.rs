@@ -109,7 +109,12 @@ fn bessel01_asymptotic(x: f64) -> (f64, f64, f64, f64) {
 fn bessel_functions_match_tabulated_values() {
     // Tabulated (A&S Table 9.1 / mpmath) values at x = 1.
     let (j0, j1, y0, y1) = bessel01(1.0);
-    let tab = [(j0, 0.765_197_686_557_966_6), (j1, 0.440_050_585_744_933_5), (y0, 0.088_256_964_215_676_96), (y1, -0.781_212_821_300_288_7)];
+    let tab = [
+        (j0, 0.765_197_686_557_966_6),
+        (j1, 0.440_050_585_744_933_5),
+        (y0, 0.088_256_964_215_676_96),
+        (y1, -0.781_212_821_300_288_7),
+    ];
     for (got, want) in tab {
         assert!((got - want).abs() < 1e-13, "{got} vs {want}");
     }
@@ -124,13 +129,19 @@ fn bessel_functions_match_tabulated_values() {
     while x < 40.0 {
         let (j0, j1, y0, y1) = bessel01(x);
         let w = j1 * y0 - j0 * y1;
-        assert!((w * PI * x / 2.0 - 1.0).abs() < 1e-9, "Wronskian at {x}: {w}");
+        assert!(
+            (w * PI * x / 2.0 - 1.0).abs() < 1e-9,
+            "Wronskian at {x}: {w}"
+        );
         x += 0.37;
     }
     let s = bessel01_series(SERIES_LIMIT);
     let a = bessel01_asymptotic(SERIES_LIMIT);
     for (u, v) in [(s.0, a.0), (s.1, a.1), (s.2, a.2), (s.3, a.3)] {
-        assert!((u - v).abs() < 1e-9, "series {u} vs asymptotic {v} at x = {SERIES_LIMIT}");
+        assert!(
+            (u - v).abs() < 1e-9,
+            "series {u} vs asymptotic {v} at x = {SERIES_LIMIT}"
+        );
     }
 }
 
@@ -234,8 +245,15 @@ struct Mode {
 impl Mode {
     fn new(omega: f64, amplitude: f64) -> Mode {
         let (j0l, _, y0l, _) = bessel01(zeta(omega, L));
-        let mut m = Mode { omega, j0l, y0l, eps: 1.0 };
-        let xmax = (0..=2000).map(|k| m.x(k as f64 * L / 2000.0).abs()).fold(0.0, f64::max);
+        let mut m = Mode {
+            omega,
+            j0l,
+            y0l,
+            eps: 1.0,
+        };
+        let xmax = (0..=2000)
+            .map(|k| m.x(k as f64 * L / 2000.0).abs())
+            .fold(0.0, f64::max);
         m.eps = amplitude / xmax;
         m
     }
@@ -252,7 +270,9 @@ impl Mode {
     }
     /// Largest |ε X'(s)| on the mesh nodes: the angle amplitude of the mode.
     fn slope_amplitude(&self, n: usize) -> f64 {
-        (0..=n).map(|i| self.slope(i as f64 * L / n as f64).abs()).fold(0.0, f64::max)
+        (0..=n)
+            .map(|i| self.slope(i as f64 * L / n as f64).abs())
+            .fold(0.0, f64::max)
     }
     fn period(&self) -> f64 {
         2.0 * PI / self.omega
@@ -324,13 +344,28 @@ struct Run {
 
 /// Runs the mode from rest for `periods` analytic periods at a fixed substep just below the
 /// CFL substep (one substep per step), sampling the body angle after every step.
-fn run_mode(n: usize, scheme: Scheme, mode: &Mode, plane: Plane, periods: f64, with_energy: bool) -> Run {
+fn run_mode(
+    n: usize,
+    scheme: Scheme,
+    mode: &Mode,
+    plane: Plane,
+    periods: f64,
+    with_energy: bool,
+) -> Run {
     let p = hanging_params(n, scheme);
     let mut sim = start_mode(&p, mode, plane);
     // Margin so that O(ε²) tension changes never push ceil(h/δK) to 2.
     let dt = 0.999 * sim.target_substep();
     let t_end = periods * mode.period();
-    let mut run = Run { t: vec![0.0], y0: vec![lateral_slope(&sim, plane, 0)], energy: Vec::new(), profile_error: 0.0, t_end: 0.0, dt, passes_per_step: 0.0 };
+    let mut run = Run {
+        t: vec![0.0],
+        y0: vec![lateral_slope(&sim, plane, 0)],
+        energy: Vec::new(),
+        profile_error: 0.0,
+        t_end: 0.0,
+        dt,
+        passes_per_step: 0.0,
+    };
     let (mut passes, mut steps) = (0u64, 0u64);
     if with_energy {
         let (k, u) = sim.energy();
@@ -436,7 +471,13 @@ fn wave_travel_time_matches_integral() {
     let p = hanging_params(n, Scheme::SecondOrder);
     let mut sim = Simulation::new(p, [0.0; 3]).expect("hanging equilibrium");
     let (a, tau, h) = (1e-3, 0.5, 0.005);
-    let wstar = |t: f64| if t < tau { a * (PI * t / tau).sin().powi(2) } else { 0.0 };
+    let wstar = |t: f64| {
+        if t < tau {
+            a * (PI * t / tau).sin().powi(2)
+        } else {
+            0.0
+        }
+    };
     let travel = |s: f64| 2.0 * MU.sqrt() * (t0(L).sqrt() - t0(s).sqrt()) / WT;
     let t_total = travel(0.0);
     let stations = [0usize, n / 4, n / 2];
@@ -448,7 +489,8 @@ fn wave_travel_time_matches_integral() {
     let mut k = 0u64;
     while sim.time() < t_stop {
         let (ta, tb) = (k as f64 * h, (k + 1) as f64 * h);
-        sim.step(h, [0.0, 0.0, wstar(ta)], [0.0, 0.0, wstar(tb)]).expect("step");
+        sim.step(h, [0.0, 0.0, wstar(ta)], [0.0, 0.0, wstar(tb)])
+            .expect("step");
         k += 1;
         let st = sim.state();
         times.push(sim.time());
@@ -466,7 +508,10 @@ fn wave_travel_time_matches_integral() {
         let expected = travel(s) + 0.5 * tau;
         let kp = (0..y.len()).fold(0, |b, k| if y[k] > y[b] { k } else { b });
         let peak = y[kp];
-        assert!(peak > 0.0 && kp > 0 && kp + 1 < y.len(), "no pulse at s = {s}");
+        assert!(
+            peak > 0.0 && kp > 0 && kp + 1 < y.len(),
+            "no pulse at s = {s}"
+        );
         let (mut lo, mut hi) = (kp, kp);
         while lo > 0 && y[lo - 1] > 0.05 * peak {
             lo -= 1;
@@ -494,10 +539,21 @@ fn wave_travel_time_matches_integral() {
     }
     // Informational: first time the body's lateral velocity exceeds 1 % of its peak.
     let peak = body_vz.iter().cloned().fold(0.0f64, |m, x| m.max(x.abs()));
-    let first = times.iter().zip(&body_vz).find(|(_, v)| v.abs() > 0.01 * peak).map(|(t, _)| *t).unwrap_or(f64::NAN);
+    let first = times
+        .iter()
+        .zip(&body_vz)
+        .find(|(_, v)| v.abs() > 0.01 * peak)
+        .map(|(t, _)| *t)
+        .unwrap_or(f64::NAN);
     println!("wave travel: body |w| first exceeds 1 % of its peak ({peak:.3e} m/s) at {first:.4} s; ∫0^L ds/c = {t_total:.5} s");
-    assert!(worst < 0.02, "pulse centroid off the analytic travel time by {worst:.3e} (> 2 %)");
-    assert!(worst_amp < 0.03, "pulse peak off the WKB amplitude by {worst_amp:.3e} (> 3 %)");
+    assert!(
+        worst < 0.02,
+        "pulse centroid off the analytic travel time by {worst:.3e} (> 2 %)"
+    );
+    assert!(
+        worst_amp < 0.03,
+        "pulse peak off the WKB amplitude by {worst_amp:.3e} (> 3 %)"
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -512,15 +568,27 @@ fn wave_travel_time_matches_integral() {
 fn tip_mass_frequencies_match_bessel_equation() {
     let roots = frequency_roots(2);
     println!("Bessel frequency equation: ω1 = {:.12}, ω2 = {:.12} rad/s (note: {OMEGA1_NOTE}, {OMEGA2_NOTE})", roots[0], roots[1]);
-    assert!((roots[0] / OMEGA1_NOTE - 1.0).abs() < 1e-6, "ω1 = {}", roots[0]);
-    assert!((roots[1] / OMEGA2_NOTE - 1.0).abs() < 1e-6, "ω2 = {}", roots[1]);
+    assert!(
+        (roots[0] / OMEGA1_NOTE - 1.0).abs() < 1e-6,
+        "ω1 = {}",
+        roots[0]
+    );
+    assert!(
+        (roots[1] / OMEGA2_NOTE - 1.0).abs() < 1e-6,
+        "ω2 = {}",
+        roots[1]
+    );
     // The mode shape satisfies the boundary conditions: X(L) = 0, M ω² X(0) = −W_B X'(0)
     // (from M x_tt = W_B x_s with x_tt = −ω² x).
     for &om in &roots {
         let m = Mode::new(om, 1.0);
         let bc = MB * om * om * m.x(0.0) + WB * m.slope(0.0);
         let scale = MB * om * om * m.x(0.0).abs() + WB * m.slope(0.0).abs();
-        assert!(m.x(L).abs() < 1e-9 && bc.abs() < 1e-8 * scale, "mode BCs: X(L) = {}, body residual {bc} (scale {scale})", m.x(L));
+        assert!(
+            m.x(L).abs() < 1e-9 && bc.abs() < 1e-8 * scale,
+            "mode BCs: X(L) = {}, body residual {bc} (scale {scale})",
+            m.x(L)
+        );
     }
     let n = 80;
     let mut worst = 0.0f64;
@@ -589,8 +657,14 @@ fn convergence_study(scheme: Scheme) -> (Vec<f64>, Vec<f64>) {
 #[test]
 fn hanging_cable_period_converges_at_second_order() {
     let (po, pr) = convergence_study(Scheme::SecondOrder);
-    assert!(po.iter().all(|&o| o >= 1.9), "SecondOrder period-error orders {po:?} (want ≥ 1.9)");
-    assert!(pr.iter().all(|&o| o >= 1.7), "SecondOrder profile-error orders {pr:?} (want ≥ 1.7)");
+    assert!(
+        po.iter().all(|&o| o >= 1.9),
+        "SecondOrder period-error orders {po:?} (want ≥ 1.9)"
+    );
+    assert!(
+        pr.iter().all(|&o| o >= 1.7),
+        "SecondOrder profile-error orders {pr:?} (want ≥ 1.7)"
+    );
 }
 
 /// Reference: as above; the Paper scheme is first order: profile-error order in [0.85, 1.2]
@@ -598,7 +672,10 @@ fn hanging_cable_period_converges_at_second_order() {
 #[test]
 fn paper_scheme_profile_converges_at_first_order() {
     let (_, pr) = convergence_study(Scheme::Paper);
-    assert!(pr.iter().all(|&o| (0.85..=1.2).contains(&o)), "Paper profile-error orders {pr:?} (want in [0.85, 1.2])");
+    assert!(
+        pr.iter().all(|&o| (0.85..=1.2).contains(&o)),
+        "Paper profile-error orders {pr:?} (want in [0.85, 1.2])"
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -613,7 +690,10 @@ fn amplitudes_per_period(run: &Run, period: f64, periods: usize) -> Vec<f64> {
         let (lo, hi) = (j as f64 * period, (j + 1) as f64 * period);
         let mut best = None;
         for k in 0..run.t.len() {
-            if run.t[k] >= lo && run.t[k] < hi && best.map_or(true, |b: usize| run.y0[k].abs() > run.y0[b].abs()) {
+            if run.t[k] >= lo
+                && run.t[k] < hi
+                && best.map_or(true, |b: usize| run.y0[k].abs() > run.y0[b].abs())
+            {
                 best = Some(k);
             }
         }
@@ -642,7 +722,8 @@ fn energy_is_conserved_without_drag() {
     let mode = Mode::new(om, 1e-3 * L);
     let n = 25;
     let periods = 20usize;
-    let eq = Simulation::new(hanging_params(n, Scheme::SecondOrder), [0.0; 3]).expect("equilibrium");
+    let eq =
+        Simulation::new(hanging_params(n, Scheme::SecondOrder), [0.0; 3]).expect("equilibrium");
     let (k_eq, u_eq) = eq.energy();
     let e_eq = k_eq + u_eq;
     // ½∫T0 (εX')² ds by Simpson on a fine grid.
@@ -650,14 +731,32 @@ fn energy_is_conserved_without_drag() {
     let e_lin = {
         let f = |s: f64| 0.5 * t0(s) * mode.slope(s).powi(2);
         let hs = L / m as f64;
-        (0..=m).map(|i| f(i as f64 * hs) * if i == 0 || i == m { 1.0 } else if i % 2 == 1 { 4.0 } else { 2.0 }).sum::<f64>() * hs / 3.0
+        (0..=m)
+            .map(|i| {
+                f(i as f64 * hs)
+                    * if i == 0 || i == m {
+                        1.0
+                    } else if i % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    }
+            })
+            .sum::<f64>()
+            * hs
+            / 3.0
     };
     let mut ratios = Vec::new();
     for scheme in [Scheme::SecondOrder, Scheme::Paper] {
         let run = run_mode(n, scheme, &mode, Plane::In, periods as f64, true);
         let e0 = run.energy[0];
         let e_osc = e0 - e_eq;
-        let drift = run.energy.iter().map(|e| (e - e0).abs()).fold(0.0, f64::max) / e_osc;
+        let drift = run
+            .energy
+            .iter()
+            .map(|e| (e - e0).abs())
+            .fold(0.0, f64::max)
+            / e_osc;
         let final_drift = (run.energy[run.energy.len() - 1] - e0) / e_osc;
         let amp = amplitudes_per_period(&run, mode.period(), periods);
         let ratio = amp[periods - 1] / amp[0];
@@ -672,11 +771,20 @@ fn energy_is_conserved_without_drag() {
         ratios.push((scheme, drift, ratio, e_osc));
     }
     for (scheme, drift, ratio, e_osc) in ratios {
-        assert!(e_osc > 0.0, "{scheme:?}: E_osc = {e_osc} should be positive");
+        assert!(
+            e_osc > 0.0,
+            "{scheme:?}: E_osc = {e_osc} should be positive"
+        );
         match scheme {
             Scheme::SecondOrder => {
-                assert!(drift < 0.01, "SecondOrder energy drift {drift:.3e} of E_osc (want < 1 %)");
-                assert!((0.99..=1.01).contains(&ratio), "SecondOrder amplitude ratio {ratio} (want in [0.99, 1.01])");
+                assert!(
+                    drift < 0.01,
+                    "SecondOrder energy drift {drift:.3e} of E_osc (want < 1 %)"
+                );
+                assert!(
+                    (0.99..=1.01).contains(&ratio),
+                    "SecondOrder amplitude ratio {ratio} (want in [0.99, 1.01])"
+                );
             }
             Scheme::Paper => {
                 assert!(ratio > 1.0, "Paper amplitude ratio {ratio} (the note found it anti-dissipative, 1.506 at N = 25)");

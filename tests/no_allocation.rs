@@ -56,7 +56,10 @@ fn steps_do_not_allocate() {
         COUNTED.with(|c| c.set(true));
         for k in 1..50 {
             let t = k as f64 * 0.1;
-            substeps += sim.step(0.1, m.velocity(t), m.velocity(t + 0.1)).unwrap().substeps;
+            substeps += sim
+                .step(0.1, m.velocity(t), m.velocity(t + 0.1))
+                .unwrap()
+                .substeps;
         }
         COUNTED.with(|c| c.set(false));
         let made = ALLOCATIONS.load(Ordering::Relaxed) - before;

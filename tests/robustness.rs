@@ -56,7 +56,13 @@ struct Run<'a> {
 fn run(r: &Run) -> Outcome {
     let wall = Instant::now();
     let f = Fmu::new(r.name);
-    assert_eq!(f.init_with(r.reals, r.ints, r.v0), Status::Ok, "{}: {}", r.name, f.last());
+    assert_eq!(
+        f.init_with(r.reals, r.ints, r.v0),
+        Status::Ok,
+        "{}: {}",
+        r.name,
+        f.last()
+    );
     let length = f.get1(vars::CABLE_LENGTH);
     let outs = outputs();
     let (mut lo, mut hi, mut max_depth) = (f64::INFINITY, 0.0f64, 0.0f64);
@@ -73,8 +79,17 @@ fn run(r: &Run) -> Outcome {
             Status::Discard => {
                 assert!(f.count() > n, "{}: discard without a message", r.name);
                 let m = f.last();
-                assert!(m.contains("discarded") && m.contains("unchanged"), "{}: {m}", r.name);
-                assert_eq!(f.get(&outs), before, "{}: a discarded step changed the outputs", r.name);
+                assert!(
+                    m.contains("discarded") && m.contains("unchanged"),
+                    "{}: {m}",
+                    r.name
+                );
+                assert_eq!(
+                    f.get(&outs),
+                    before,
+                    "{}: a discarded step changed the outputs",
+                    r.name
+                );
                 discard = Some(m);
                 break;
             }
@@ -83,18 +98,43 @@ fn run(r: &Run) -> Outcome {
         ok_steps += 1;
         t = t_next;
         let o = f.get(&outs);
-        assert!(o.iter().all(|x| x.is_finite()), "{}: non-finite output with fmi2OK at t = {t}", r.name);
+        assert!(
+            o.iter().all(|x| x.is_finite()),
+            "{}: non-finite output with fmi2OK at t = {t}",
+            r.name
+        );
         let g = |vr: u32| o[outs.iter().position(|&v| v == vr).unwrap()];
-        let (tt, depth, tb) = (g(vars::TOW_POINT_TENSION), g(vars::BODY_DEPTH), g(vars::BODY_TENSION));
-        let d = [0usize, 1, 2].map(|i| g(vars::TOW_POINT_POSITION_X + i as u32) - g(vars::BODY_POSITION_X + i as u32));
+        let (tt, depth, tb) = (
+            g(vars::TOW_POINT_TENSION),
+            g(vars::BODY_DEPTH),
+            g(vars::BODY_TENSION),
+        );
+        let d = [0usize, 1, 2].map(|i| {
+            g(vars::TOW_POINT_POSITION_X + i as u32) - g(vars::BODY_POSITION_X + i as u32)
+        });
         let dist = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-        assert!(tt > 0.0 && tb > 0.0, "{}: tension {tt} / {tb} at t = {t}", r.name);
-        assert!(dist <= length * (1.0 + 1e-6), "{}: body {dist} m from the tow point on a {length}-m line", r.name);
+        assert!(
+            tt > 0.0 && tb > 0.0,
+            "{}: tension {tt} / {tb} at t = {t}",
+            r.name
+        );
+        assert!(
+            dist <= length * (1.0 + 1e-6),
+            "{}: body {dist} m from the tow point on a {length}-m line",
+            r.name
+        );
         lo = lo.min(tt);
         hi = hi.max(tt);
         max_depth = max_depth.max(depth);
     }
-    let o = f.get(&[vars::TOW_POINT_TENSION, vars::BODY_DEPTH, vars::BODY_LAYBACK, vars::BODY_TENSION, vars::BODY_POSITION_X, vars::TOW_POINT_POSITION_X]);
+    let o = f.get(&[
+        vars::TOW_POINT_TENSION,
+        vars::BODY_DEPTH,
+        vars::BODY_LAYBACK,
+        vars::BODY_TENSION,
+        vars::BODY_POSITION_X,
+        vars::TOW_POINT_POSITION_X,
+    ]);
     let out = Outcome {
         ok_steps,
         t_end: t,
@@ -149,13 +189,33 @@ fn tow_speed_20_kn_to_0_the_body_sinks_and_hangs() {
     });
     let hanging = 35_590.0 + 24.81 * 121.92;
     if o.discard.is_none() {
-        assert!((o.last[1] - 121.92).abs() < 0.01 * 121.92, "hanging depth {}", o.last[1]);
-        assert!((o.last[0] - hanging).abs() < 0.02 * hanging, "hanging tension {}", o.last[0]);
+        assert!(
+            (o.last[1] - 121.92).abs() < 0.01 * 121.92,
+            "hanging depth {}",
+            o.last[1]
+        );
+        assert!(
+            (o.last[0] - hanging).abs() < 0.02 * hanging,
+            "hanging tension {}",
+            o.last[0]
+        );
     }
     // A jump of the set value: the FMU ramps from 20 kn to 0 within one 0.1-s step.
-    let o = run(&Run { name: "20 kn -> 0 in one step", reals: &[], ints: &[], v0: [V0, 0.0, 0.0], h: 0.1, steps: 600, vel: &steady(0.0) });
+    let o = run(&Run {
+        name: "20 kn -> 0 in one step",
+        reals: &[],
+        ints: &[],
+        v0: [V0, 0.0, 0.0],
+        h: 0.1,
+        steps: 600,
+        vel: &steady(0.0),
+    });
     if o.discard.is_none() {
-        assert!((o.last[1] - 121.92).abs() < 0.01 * 121.92, "hanging depth {}", o.last[1]);
+        assert!(
+            (o.last[1] - 121.92).abs() < 0.01 * 121.92,
+            "hanging depth {}",
+            o.last[1]
+        );
     }
 }
 
@@ -172,21 +232,45 @@ fn ship_reversing_the_body_trails_on_the_other_side() {
     });
     if o.discard.is_none() {
         let (depth, tension) = steady_outputs([V0, 0.0, 0.0]);
-        assert!((o.last[1] - depth).abs() < 0.02 * depth, "depth {} vs forward steady {depth}", o.last[1]);
-        assert!((o.last[0] - tension).abs() < 0.02 * tension, "tension {} vs {tension}", o.last[0]);
-        assert!(o.last[4] > 0.5 * depth, "the body trails at +X: body x - tow x = {}", o.last[4]);
+        assert!(
+            (o.last[1] - depth).abs() < 0.02 * depth,
+            "depth {} vs forward steady {depth}",
+            o.last[1]
+        );
+        assert!(
+            (o.last[0] - tension).abs() < 0.02 * tension,
+            "tension {} vs {tension}",
+            o.last[0]
+        );
+        assert!(
+            o.last[4] > 0.5 * depth,
+            "the body trails at +X: body x - tow x = {}",
+            o.last[4]
+        );
     }
 }
 
 #[test]
 fn forty_knots_settles_shallower_at_higher_tension() {
     let v = 40.0 * KNOT;
-    let o = run(&Run { name: "40 kn steady", reals: &[], ints: &[], v0: [v, 0.0, 0.0], h: 0.1, steps: 600, vel: &steady(v) });
+    let o = run(&Run {
+        name: "40 kn steady",
+        reals: &[],
+        ints: &[],
+        v0: [v, 0.0, 0.0],
+        h: 0.1,
+        steps: 600,
+        vel: &steady(v),
+    });
     assert!(o.discard.is_none());
     let (d20, t20) = steady_outputs([V0, 0.0, 0.0]);
     let (d40, t40) = steady_outputs([v, 0.0, 0.0]);
     assert!(d40 < d20 && t40 > t20);
-    assert!((o.last[1] - d40).abs() < 1e-3 * d40 && (o.last[0] - t40).abs() < 1e-3 * t40, "{:?} vs {d40} {t40}", o.last);
+    assert!(
+        (o.last[1] - d40).abs() < 1e-3 * d40 && (o.last[0] - t40).abs() < 1e-3 * t40,
+        "{:?} vs {d40} {t40}",
+        o.last
+    );
     // Accelerating from 20 to 40 kn in 20 s.
     let o = run(&Run {
         name: "20 -> 40 kn in 20 s",
@@ -198,7 +282,11 @@ fn forty_knots_settles_shallower_at_higher_tension() {
         vel: &|t| [V0 + (v - V0) * (t / 20.0).min(1.0), 0.0, 0.0],
     });
     if o.discard.is_none() {
-        assert!((o.last[1] - d40).abs() < 0.02 * d40, "depth {} vs {d40}", o.last[1]);
+        assert!(
+            (o.last[1] - d40).abs() < 0.02 * d40,
+            "depth {} vs {d40}",
+            o.last[1]
+        );
     }
 }
 
@@ -215,7 +303,11 @@ fn violent_heave_10_m_at_4_s() {
         steps: 600,
         vel: &|t| [V0, 5.0 * om * (om * t).cos(), 0.0],
     });
-    assert!(o.t_top.1 > 2.0 * o.t_top.0, "the heave loads the line: {:?}", o.t_top);
+    assert!(
+        o.t_top.1 > 2.0 * o.t_top.0,
+        "the heave loads the line: {:?}",
+        o.t_top
+    );
     // 10 m amplitude (20 m crest to trough): the line nearly goes slack; a discard is allowed.
     run(&Run {
         name: "heave 10 m amplitude, T = 4 s",
@@ -243,13 +335,25 @@ fn tight_turn_180_degrees_in_60_s() {
         },
     });
     if o.discard.is_none() {
-        assert!(o.last[4] > 0.0, "after the turn the body trails at +X: {}", o.last[4]);
+        assert!(
+            o.last[4] > 0.0,
+            "after the turn the body trails at +X: {}",
+            o.last[4]
+        );
     }
 }
 
 #[test]
 fn long_line_coarse_mesh_long_and_short_steps() {
-    run(&Run { name: "2000-m towline, 80 segments", reals: &[(vars::CABLE_LENGTH, 2000.0)], ints: &[], v0: [V0, 0.0, 0.0], h: 0.1, steps: 600, vel: &steady(V0) });
+    run(&Run {
+        name: "2000-m towline, 80 segments",
+        reals: &[(vars::CABLE_LENGTH, 2000.0)],
+        ints: &[],
+        v0: [V0, 0.0, 0.0],
+        h: 0.1,
+        steps: 600,
+        vel: &steady(V0),
+    });
     let om = 2.0 * std::f64::consts::PI / 20.0;
     run(&Run {
         name: "2000-m towline, heave 2 m, T = 20 s",
@@ -268,7 +372,13 @@ fn long_line_coarse_mesh_long_and_short_steps() {
         v0: [V0, 0.0, 0.0],
         h: 0.1,
         steps: 1200,
-        vel: &|t| [V0 + 1.25 * om8 * (om8 * t).cos(), 5.0 * om8 * (om8 * t).cos(), 0.0],
+        vel: &|t| {
+            [
+                V0 + 1.25 * om8 * (om8 * t).cos(),
+                5.0 * om8 * (om8 * t).cos(),
+                0.0,
+            ]
+        },
     });
     let om80 = 2.0 * std::f64::consts::PI / 80.0;
     let o = run(&Run {
@@ -282,9 +392,25 @@ fn long_line_coarse_mesh_long_and_short_steps() {
     });
     assert!(o.discard.is_none(), "{:?}", o.discard);
     // 1e-6-s steps work (see the regression test below).
-    let o = run(&Run { name: "1e-6-s communication step", reals: &[], ints: &[], v0: [V0, 0.0, 0.0], h: 1e-6, steps: 1000, vel: &steady(V0) });
+    let o = run(&Run {
+        name: "1e-6-s communication step",
+        reals: &[],
+        ints: &[],
+        v0: [V0, 0.0, 0.0],
+        h: 1e-6,
+        steps: 1000,
+        vel: &steady(V0),
+    });
     assert!(o.discard.is_none(), "{:?}", o.discard);
-    run(&Run { name: "1e-4-s communication step", reals: &[], ints: &[], v0: [V0, 0.0, 0.0], h: 1e-4, steps: 1000, vel: &steady(V0) });
+    run(&Run {
+        name: "1e-4-s communication step",
+        reals: &[],
+        ints: &[],
+        v0: [V0, 0.0, 0.0],
+        h: 1e-4,
+        steps: 1000,
+        vel: &steady(V0),
+    });
 }
 
 /// Regression (found by this suite): from the steady state a 1e-6-s step failed with "the
@@ -296,7 +422,12 @@ fn bug_micro_steps_failed_in_the_body_newton_solve() {
     let f = Fmu::new("micro");
     f.init();
     for k in 0..100 {
-        assert_eq!(f.step(k as f64 * 1e-6, 1e-6), Status::Ok, "step {k}: {}", f.last());
+        assert_eq!(
+            f.step(k as f64 * 1e-6, 1e-6),
+            Status::Ok,
+            "step {k}: {}",
+            f.last()
+        );
     }
 }
 
@@ -308,19 +439,38 @@ fn bug_micro_steps_failed_in_the_body_newton_solve() {
 /// `TOWED_LONG_STEPS` and `TOWED_LONG_SEGMENTS` select the long version.
 #[test]
 fn long_steady_run_does_not_drift() {
-    let steps: usize = std::env::var("TOWED_LONG_STEPS").ok().and_then(|s| s.parse().ok()).unwrap_or(50_000);
-    let segments: i32 = std::env::var("TOWED_LONG_SEGMENTS").ok().and_then(|s| s.parse().ok()).unwrap_or(20);
+    let steps: usize = std::env::var("TOWED_LONG_STEPS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50_000);
+    let segments: i32 = std::env::var("TOWED_LONG_SEGMENTS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(20);
     let h = 0.036;
     let settle = 10_000;
     let f = Fmu::new("long");
-    assert_eq!(f.init_with(&[], &[(vars::CABLE_SEGMENTS, segments)], [V0, 0.0, 0.0]), Status::Ok);
-    let probe = [vars::TOW_POINT_TENSION, vars::BODY_DEPTH, vars::BODY_LAYBACK, vars::BODY_TENSION];
+    assert_eq!(
+        f.init_with(&[], &[(vars::CABLE_SEGMENTS, segments)], [V0, 0.0, 0.0]),
+        Status::Ok
+    );
+    let probe = [
+        vars::TOW_POINT_TENSION,
+        vars::BODY_DEPTH,
+        vars::BODY_LAYBACK,
+        vars::BODY_TENSION,
+    ];
     let init = f.get(&probe);
     let wall = Instant::now();
     let mut settled = Vec::new();
     let mut drift = [0.0f64; 4];
     for k in 0..steps {
-        assert_eq!(f.step(k as f64 * h, h), Status::Ok, "step {k}: {}", f.last());
+        assert_eq!(
+            f.step(k as f64 * h, h),
+            Status::Ok,
+            "step {k}: {}",
+            f.last()
+        );
         if k + 1 == settle {
             settled = f.get(&probe);
         }
@@ -344,7 +494,10 @@ fn long_steady_run_does_not_drift() {
     assert!((t - steps as f64 * h).abs() < 1e-9 * t, "time {t}");
     assert!(drift.iter().all(|&w| w < 1e-9), "drift {drift:?}");
     let bound = 0.5 / (segments as f64).powi(2);
-    assert!(relax.iter().all(|w| w.abs() < bound), "relaxation {relax:?} beyond O(dh^2) = {bound:e}");
+    assert!(
+        relax.iter().all(|w| w.abs() < bound),
+        "relaxation {relax:?} beyond O(dh^2) = {bound:e}"
+    );
 }
 
 // ---------------------------------------------------------------------------------------
@@ -354,16 +507,34 @@ fn long_steady_run_does_not_drift() {
 /// Whether the core accepts `x` for the Real parameter `name`: the XML's [min, max], with the
 /// lower bound excluded where `Params::validate` excludes it.
 fn in_range(name: &str, x: f64, min: f64, max: f64) -> bool {
-    let exclusive = ["cable.length", "cable.massPerLength", "body.mass", "water.density", "solver.maxSubstep", "solver.courantNumber", "solver.minTension"];
-    x.is_finite() && x <= max && if exclusive.contains(&name) { x > min } else { x >= min }
+    let exclusive = [
+        "cable.length",
+        "cable.massPerLength",
+        "body.mass",
+        "water.density",
+        "solver.maxSubstep",
+        "solver.courantNumber",
+        "solver.minTension",
+    ];
+    x.is_finite()
+        && x <= max
+        && if exclusive.contains(&name) {
+            x > min
+        } else {
+            x >= min
+        }
 }
 
 #[test]
 fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works() {
     let wall = Instant::now();
-    let (mut refused_set, mut refused_init, mut ran, mut discarded, mut no_steady, mut cross) = (0, 0, 0, 0, 0, 0);
+    let (mut refused_set, mut refused_init, mut ran, mut discarded, mut no_steady, mut cross) =
+        (0, 0, 0, 0, 0, 0);
     let outs = outputs();
-    for v in vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real) {
+    for v in vars::VARIABLES
+        .iter()
+        .filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real)
+    {
         let (min, max) = (v.min.unwrap(), v.max.unwrap());
         let span = max - min;
         let values = [
@@ -392,7 +563,11 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
             if !x.is_finite() {
                 assert_eq!(s, Status::Error, "{} = {x} accepted", v.name);
                 let m = f.last();
-                assert!(f.count() > n && m.contains(v.name) && m.contains("allowed"), "{} = {x}: {m}", v.name);
+                assert!(
+                    f.count() > n && m.contains(v.name) && m.contains("allowed"),
+                    "{} = {x}: {m}",
+                    v.name
+                );
                 refused_set += 1;
                 continue;
             }
@@ -401,8 +576,17 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
             let s = unsafe { fmi2ExitInitializationMode(f.c) };
             let m = f.last();
             if !in_range(v.name, x, min, max) {
-                assert_eq!(s, Status::Error, "{} = {x} out of range but accepted", v.name);
-                assert!(f.count() > n && m.contains(v.name) && m.contains("allowed"), "{} = {x}: {m}", v.name);
+                assert_eq!(
+                    s,
+                    Status::Error,
+                    "{} = {x} out of range but accepted",
+                    v.name
+                );
+                assert!(
+                    f.count() > n && m.contains(v.name) && m.contains("allowed"),
+                    "{} = {x}: {m}",
+                    v.name
+                );
                 refused_init += 1;
                 continue;
             }
@@ -412,11 +596,18 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
                     // In its own range, but against another parameter's value (a weight in
                     // water above the weight in air).
                     cross += 1;
-                    println!("  {} = {x}: in range, refused against another parameter: {m}", v.name);
+                    println!(
+                        "  {} = {x}: in range, refused against another parameter: {m}",
+                        v.name
+                    );
                     continue;
                 }
                 // In range, but no steady towing state exists (or it cannot be computed).
-                assert!(m.contains("no steady towing state"), "{} = {x}: {m}", v.name);
+                assert!(
+                    m.contains("no steady towing state"),
+                    "{} = {x}: {m}",
+                    v.name
+                );
                 no_steady += 1;
                 println!("  {} = {x}: in range, initialization refused: {m}", v.name);
                 continue;
@@ -426,7 +617,11 @@ fn every_parameter_at_and_beyond_its_limits_is_refused_with_its_range_or_works()
             for k in 0..10 {
                 let n = f.count();
                 match f.step(k as f64 * 0.1, 0.1) {
-                    Status::Ok => assert!(f.get(&outs).iter().all(|y| y.is_finite()), "{} = {x}", v.name),
+                    Status::Ok => assert!(
+                        f.get(&outs).iter().all(|y| y.is_finite()),
+                        "{} = {x}",
+                        v.name
+                    ),
                     Status::Discard => {
                         assert!(f.count() > n && f.last().contains("discarded"));
                         outcome = "discarded";
@@ -454,8 +649,16 @@ fn integer_parameters_beyond_their_limits_are_refused_at_once() {
     let wall = Instant::now();
     let mut cases = 0;
     for (vr, name, bad) in [
-        (vars::CABLE_SEGMENTS, "cable.segments", &[i32::MIN, -1, 0, 1, 100_001, 1_000_000, i32::MAX][..]),
-        (vars::SOLVER_SCHEME, "solver.scheme", &[i32::MIN, -1, 0, 3, i32::MAX][..]),
+        (
+            vars::CABLE_SEGMENTS,
+            "cable.segments",
+            &[i32::MIN, -1, 0, 1, 100_001, 1_000_000, i32::MAX][..],
+        ),
+        (
+            vars::SOLVER_SCHEME,
+            "solver.scheme",
+            &[i32::MIN, -1, 0, 3, i32::MAX][..],
+        ),
     ] {
         for &k in bad {
             let f = Fmu::new("int");
@@ -463,19 +666,32 @@ fn integer_parameters_beyond_their_limits_are_refused_at_once() {
             let s = unsafe { fmi2SetInteger(f.c, &vr, 1, &k) };
             assert_eq!(s, Status::Error);
             let m = f.last();
-            assert!(m.contains(&format!("{name} = {k}")) && m.contains("allowed ["), "{m}");
+            assert!(
+                m.contains(&format!("{name} = {k}")) && m.contains("allowed ["),
+                "{m}"
+            );
             cases += 1;
         }
     }
     // The boundaries themselves work: 2 segments and both schemes.
     for (seg, scheme) in [(2, 1), (2, 2)] {
         let f = Fmu::new("edge");
-        assert_eq!(f.init_with(&[], &[(vars::CABLE_SEGMENTS, seg), (vars::SOLVER_SCHEME, scheme)], [V0, 0.0, 0.0]), Status::Ok);
+        assert_eq!(
+            f.init_with(
+                &[],
+                &[(vars::CABLE_SEGMENTS, seg), (vars::SOLVER_SCHEME, scheme)],
+                [V0, 0.0, 0.0]
+            ),
+            Status::Ok
+        );
         for k in 0..10 {
             assert_eq!(f.step(k as f64 * 0.1, 0.1), Status::Ok, "{}", f.last());
         }
     }
-    println!("Integer parameters: {cases} out-of-range values refused at fmi2SetInteger in {:.3} s", wall.elapsed().as_secs_f64());
+    println!(
+        "Integer parameters: {cases} out-of-range values refused at fmi2SetInteger in {:.3} s",
+        wall.elapsed().as_secs_f64()
+    );
     assert!(wall.elapsed().as_secs_f64() < 1.0);
 }
 
@@ -526,13 +742,24 @@ fn largest_allowed_mesh_works_or_is_refused_cleanly() {
 fn thread_run(i: usize) -> Vec<u64> {
     let f = Fmu::new(&format!("run{i}"));
     let mass = 5000.0 + 700.0 * i as f64;
-    assert_eq!(f.init_with(&[(vars::BODY_MASS, mass)], &[(vars::CABLE_SEGMENTS, 40 + 5 * i as i32)], [V0, 0.0, 0.0]), Status::Ok);
+    assert_eq!(
+        f.init_with(
+            &[(vars::BODY_MASS, mass)],
+            &[(vars::CABLE_SEGMENTS, 40 + 5 * i as i32)],
+            [V0, 0.0, 0.0]
+        ),
+        Status::Ok
+    );
     let outs = outputs();
     let om = 2.0 * std::f64::consts::PI / (6.0 + i as f64);
     let mut bits = Vec::new();
     for k in 0..200 {
         let t = (k + 1) as f64 * 0.1;
-        f.set_velocity([V0 + 0.3 * om * (om * t).cos(), 0.8 * om * (om * t).sin(), 0.1 * i as f64]);
+        f.set_velocity([
+            V0 + 0.3 * om * (om * t).cos(),
+            0.8 * om * (om * t).sin(),
+            0.1 * i as f64,
+        ]);
         assert_eq!(f.step(k as f64 * 0.1, 0.1), Status::Ok, "{}", f.last());
         bits.extend(f.get(&outs).iter().map(|x| x.to_bits()));
     }
@@ -593,7 +820,9 @@ const PARAMETERS: usize = {
 fn refused(f: &Fmu, bytes: &[u8], words: &[&str]) -> bool {
     let n = f.count();
     let mut s: fmi2FMUstate = null_mut();
-    let st = unsafe { fmi2DeSerializeFMUstate(f.c, bytes.as_ptr() as *const c_char, bytes.len(), &mut s) };
+    let st = unsafe {
+        fmi2DeSerializeFMUstate(f.c, bytes.as_ptr() as *const c_char, bytes.len(), &mut s)
+    };
     if st == Status::Ok {
         unsafe { fmi2FreeFMUstate(f.c, &mut s) };
         return false;
@@ -610,14 +839,21 @@ fn refused(f: &Fmu, bytes: &[u8], words: &[&str]) -> bool {
 fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_elsewhere() {
     let wall = Instant::now();
     let f = Fmu::new("source");
-    assert_eq!(f.init_with(&[], &[(vars::CABLE_SEGMENTS, 20)], [V0, 0.0, 0.0]), Status::Ok);
+    assert_eq!(
+        f.init_with(&[], &[(vars::CABLE_SEGMENTS, 20)], [V0, 0.0, 0.0]),
+        Status::Ok
+    );
     for k in 0..30 {
         f.set_velocity([V0, 0.5 * (k as f64 * 0.3).sin(), 0.0]);
         assert_eq!(f.step(k as f64 * 0.1, 0.1), Status::Ok);
     }
     let blob = f.serialize();
     assert_eq!(&blob[..6], b"TSFMU2");
-    assert_eq!(&blob[SNAPSHOT_AT..SNAPSHOT_AT + 6], b"TOWSYS", "layout of the blob changed");
+    assert_eq!(
+        &blob[SNAPSHOT_AT..SNAPSHOT_AT + 6],
+        b"TOWSYS",
+        "layout of the blob changed"
+    );
     let g = Fmu::new("target");
     let mut counts = [0usize; 6];
     // every truncation
@@ -633,7 +869,14 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
         counts[1] += 1;
     }
     // wrong versions, re-sealed so that only the version is wrong
-    for v in [0u32, 1, STATE_VERSION - 1, STATE_VERSION + 1, 0x0100_0000 | STATE_VERSION, u32::MAX] {
+    for v in [
+        0u32,
+        1,
+        STATE_VERSION - 1,
+        STATE_VERSION + 1,
+        0x0100_0000 | STATE_VERSION,
+        u32::MAX,
+    ] {
         let mut b = blob.clone();
         b[VERSION_AT..VERSION_AT + 4].copy_from_slice(&v.to_le_bytes());
         reseal(&mut b);
@@ -647,7 +890,13 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
     reseal(&mut other);
     assert!(refused(&g, &other, &["GUID"]));
     let mut rng = Rng(6);
-    let mut foreign: Vec<Vec<u8>> = vec![vec![], vec![0; 16], vec![0; blob.len()], blob[SNAPSHOT_AT..blob.len() - 8].to_vec(), b"TSFMU2".to_vec()];
+    let mut foreign: Vec<Vec<u8>> = vec![
+        vec![],
+        vec![0; 16],
+        vec![0; blob.len()],
+        blob[SNAPSHOT_AT..blob.len() - 8].to_vec(),
+        b"TSFMU2".to_vec(),
+    ];
     for len in [1usize, 17, 64, 1000, blob.len(), 100_000] {
         foreign.push((0..len).map(|_| rng.next() as u8).collect());
         let mut m: Vec<u8> = b"TSFMU2\x02\0\0\0".to_vec();
@@ -671,7 +920,16 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
                 1 => b[i] = rng.next() as u8,
                 _ => {
                     let i = i & !7;
-                    let x = *rng.pick(&[0.0f64, -1.0, 1e300, f64::NAN, f64::INFINITY, 1e-300, 2.0, 1e6]);
+                    let x = *rng.pick(&[
+                        0.0f64,
+                        -1.0,
+                        1e300,
+                        f64::NAN,
+                        f64::INFINITY,
+                        1e-300,
+                        2.0,
+                        1e6,
+                    ]);
                     if i + 8 <= end {
                         b[i..i + 8].copy_from_slice(&x.to_le_bytes());
                     }
@@ -694,7 +952,10 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
         unsafe { fmi2GetRealStatus(h.c, 2, &mut t) };
         match h.step(t, 0.1) {
             Status::Ok => {
-                assert!(h.get(&outputs()).iter().all(|x| x.is_finite()), "mutant stepped to non-finite outputs");
+                assert!(
+                    h.get(&outputs()).iter().all(|x| x.is_finite()),
+                    "mutant stepped to non-finite outputs"
+                );
                 stepped += 1;
             }
             _ => assert!(h.count() > n, "refusal without a message"),
@@ -712,7 +973,11 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
     };
     let fresh = Fmu::new("fresh");
     assert_eq!(fresh.restore(&blob), Status::Ok);
-    assert_eq!(g.restore(&blob), Status::Ok, "the target leaves the error state by restoring");
+    assert_eq!(
+        g.restore(&blob),
+        Status::Ok,
+        "the target leaves the error state by restoring"
+    );
     let a = cont(&f);
     assert_eq!(cont(&fresh), a);
     assert_eq!(cont(&g), a);
@@ -736,7 +1001,10 @@ fn corrupted_foreign_and_wrong_version_blobs_are_refused_and_valid_ones_restore_
 
 fn cycle(k: usize) {
     let f = Fmu::new("cycle");
-    assert_eq!(f.init_with(&[], &[(vars::CABLE_SEGMENTS, 20)], [V0, 0.0, 0.0]), Status::Ok);
+    assert_eq!(
+        f.init_with(&[], &[(vars::CABLE_SEGMENTS, 20)], [V0, 0.0, 0.0]),
+        Status::Ok
+    );
     assert_eq!(f.step(0.0, 0.1), Status::Ok);
     let mut s: fmi2FMUstate = null_mut();
     unsafe {
@@ -775,7 +1043,10 @@ fn ten_thousand_instance_cycles_do_not_grow_resident_memory() {
         growth / 1024,
         wall.elapsed().as_secs_f64()
     );
-    assert!(growth < 1 << 20, "resident memory grew by {growth} bytes over 9000 cycles");
+    assert!(
+        growth < 1 << 20,
+        "resident memory grew by {growth} bytes over 9000 cycles"
+    );
 }
 
 /// Regression (fixed in src/fmi2/instance.rs): fmi2SetReal refused a non-finite parameter
@@ -785,12 +1056,33 @@ fn bug_non_finite_parameter_refusal_lacked_the_allowed_range() {
     let f = Fmu::new("nan");
     unsafe { fmi2EnterInitializationMode(f.c) };
     assert_eq!(f.set(vars::CABLE_LENGTH, f64::NAN), Status::Error);
-    assert!(f.last().ends_with("cable.length = NaN is not a finite number: allowed (0, 20000] m"), "{}", f.last());
+    assert!(
+        f.last()
+            .ends_with("cable.length = NaN is not a finite number: allowed (0, 20000] m"),
+        "{}",
+        f.last()
+    );
     unsafe { fmi2Reset(f.c) };
-    assert_eq!(f.set(vars::WATER_CURRENT_Z, f64::NEG_INFINITY), Status::Error);
-    assert!(f.last().ends_with("water.current.z = -inf is not a finite number: allowed [-50, 50] m/s"), "{}", f.last());
+    assert_eq!(
+        f.set(vars::WATER_CURRENT_Z, f64::NEG_INFINITY),
+        Status::Error
+    );
+    assert!(
+        f.last()
+            .ends_with("water.current.z = -inf is not a finite number: allowed [-50, 50] m/s"),
+        "{}",
+        f.last()
+    );
     // inputs have no range: the message stays as it was
     unsafe { fmi2Reset(f.c) };
-    assert_eq!(f.set(vars::TOW_POINT_VELOCITY_X, f64::INFINITY), Status::Error);
-    assert!(f.last().ends_with("towPoint.velocity.x = inf is not a finite number"), "{}", f.last());
+    assert_eq!(
+        f.set(vars::TOW_POINT_VELOCITY_X, f64::INFINITY),
+        Status::Error
+    );
+    assert!(
+        f.last()
+            .ends_with("towPoint.velocity.x = inf is not a finite number"),
+        "{}",
+        f.last()
+    );
 }

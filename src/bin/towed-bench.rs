@@ -53,15 +53,24 @@ fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
     let start = Instant::now();
     for k in 0..steps {
         let (t0, t1) = (k as f64 * comm, (k + 1) as f64 * comm);
-        let r = sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).expect("step");
+        let r = sim
+            .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+            .expect("step");
         substeps += r.substeps as u64;
         passes += r.corrector_passes as u64;
     }
-    Measure { wall: start.elapsed().as_secs_f64(), substeps, passes, nodes: p.cable.segments + 1 }
+    Measure {
+        wall: start.elapsed().as_secs_f64(),
+        substeps,
+        passes,
+        nodes: p.cable.segments + 1,
+    }
 }
 
 fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -> Measure {
-    let mut runs: Vec<Measure> = (0..repeats).map(|_| run_once(p, duration, comm, lateral)).collect();
+    let mut runs: Vec<Measure> = (0..repeats)
+        .map(|_| run_once(p, duration, comm, lateral))
+        .collect();
     runs.sort_by(|a, b| a.wall.total_cmp(&b.wall));
     runs.swap_remove(repeats / 2)
 }
@@ -70,15 +79,42 @@ fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -
 /// communication step `comm`: per step set the three inputs, fmi2DoStep, get 5 outputs.
 fn fmu_run(duration: f64, comm: f64) -> f64 {
     let motion = ShipMotion::paper(20.0 * KNOT);
-    let cb = fmi2CallbackFunctions { logger: None, allocateMemory: None, freeMemory: None, stepFinished: None, componentEnvironment: std::ptr::null_mut() };
-    let (name, guid) = (CString::new("bench").unwrap(), CString::new(vars::GUID).unwrap());
-    let vin = [vars::TOW_POINT_VELOCITY_X, vars::TOW_POINT_VELOCITY_Y, vars::TOW_POINT_VELOCITY_Z];
-    let vout = [vars::TOW_POINT_TENSION, vars::BODY_POSITION_X, vars::BODY_POSITION_Y, vars::BODY_POSITION_Z, vars::BODY_TENSION];
+    let cb = fmi2CallbackFunctions {
+        logger: None,
+        allocateMemory: None,
+        freeMemory: None,
+        stepFinished: None,
+        componentEnvironment: std::ptr::null_mut(),
+    };
+    let (name, guid) = (
+        CString::new("bench").unwrap(),
+        CString::new(vars::GUID).unwrap(),
+    );
+    let vin = [
+        vars::TOW_POINT_VELOCITY_X,
+        vars::TOW_POINT_VELOCITY_Y,
+        vars::TOW_POINT_VELOCITY_Z,
+    ];
+    let vout = [
+        vars::TOW_POINT_TENSION,
+        vars::BODY_POSITION_X,
+        vars::BODY_POSITION_Y,
+        vars::BODY_POSITION_Z,
+        vars::BODY_TENSION,
+    ];
     let mut out = [0.0; 5];
     // SAFETY: valid NUL-terminated strings, callbacks and arrays that outlive the calls; the
     // component is used only between fmi2Instantiate and fmi2FreeInstance.
     unsafe {
-        let c = fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), null(), &cb, 0, 0);
+        let c = fmi2Instantiate(
+            name.as_ptr(),
+            FMI2_CO_SIMULATION,
+            guid.as_ptr(),
+            null(),
+            &cb,
+            0,
+            0,
+        );
         assert!(!c.is_null());
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
         assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
@@ -92,7 +128,10 @@ fn fmu_run(duration: f64, comm: f64) -> f64 {
             let v = motion.velocity(t);
             assert_eq!(fmi2SetReal(c, vin.as_ptr(), 3, v.as_ptr()), Status::Ok);
             assert_eq!(fmi2DoStep(c, t, comm, 1), Status::Ok);
-            assert_eq!(fmi2GetReal(c, vout.as_ptr(), 5, out.as_mut_ptr()), Status::Ok);
+            assert_eq!(
+                fmi2GetReal(c, vout.as_ptr(), 5, out.as_mut_ptr()),
+                Status::Ok
+            );
         }
         let wall = start.elapsed().as_secs_f64();
         fmi2FreeInstance(c);
@@ -110,7 +149,11 @@ fn instance_bytes(p: &Params) -> usize {
 /// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
 fn profile(args: &[String]) {
     let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d]";
-    let (Some(scheme), Some(comm), Some(duration)) = (args.first(), args.get(1).and_then(|x| x.parse::<f64>().ok()), args.get(2).and_then(|x| x.parse::<f64>().ok())) else {
+    let (Some(scheme), Some(comm), Some(duration)) = (
+        args.first(),
+        args.get(1).and_then(|x| x.parse::<f64>().ok()),
+        args.get(2).and_then(|x| x.parse::<f64>().ok()),
+    ) else {
         eprintln!("{usage}");
         std::process::exit(2);
     };
@@ -150,10 +193,20 @@ fn main() {
     }
     let quick = args.iter().any(|a| a == "--quick");
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
-    println!("TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}");
+    println!(
+        "TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}"
+    );
     println!(
         "{:<12} {:>6} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
-        "scheme", "motion", "segments", "comm", "substep", "substeps", "passes/substep", "ns/node/sub", "x realtime"
+        "scheme",
+        "motion",
+        "segments",
+        "comm",
+        "substep",
+        "substeps",
+        "passes/substep",
+        "ns/node/sub",
+        "x realtime"
     );
     // (scheme, segments, largest substep, communication step): the default scenario, the
     // Paper scheme at the paper's δK, both at 0.1-s and 0.01-s communication steps (the
@@ -170,7 +223,11 @@ fn main() {
         ]);
     }
     cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false));
-    let scaling: &[usize] = if quick { &[20, 40] } else { &[20, 40, 80, 160, 320, 640, 1280] };
+    let scaling: &[usize] = if quick {
+        &[20, 40]
+    } else {
+        &[20, 40, 80, 160, 320, 640, 1280]
+    };
     for &n in scaling {
         cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false));
     }
@@ -201,7 +258,10 @@ fn main() {
         let mut walls: Vec<f64> = (0..repeats).map(|_| fmu_run(duration, comm)).collect();
         walls.sort_by(f64::total_cmp);
         let w = walls[repeats / 2];
-        println!("  communication step {comm:>5} s: {w:.3} s wall for {duration} s, {:.0}x real time", duration / w);
+        println!(
+            "  communication step {comm:>5} s: {w:.3} s wall for {duration} s, {:.0}x real time",
+            duration / w
+        );
     }
     println!();
     let p = Params::default();

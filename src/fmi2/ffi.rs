@@ -81,7 +81,10 @@ impl Component {
 }
 
 fn panic_text(p: &(dyn std::any::Any + Send)) -> String {
-    p.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| p.downcast_ref::<String>().cloned()).unwrap_or_default()
+    p.downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| p.downcast_ref::<String>().cloned())
+        .unwrap_or_default()
 }
 
 /// Runs `f` on the component `c`, catching panics.
@@ -119,7 +122,11 @@ unsafe fn slice<'a, T>(p: *const T, n: usize) -> Option<&'a [T]> {
     if n == 0 {
         return Some(&[]);
     }
-    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).map_or(true, |b| b > isize::MAX as usize) {
+    if p.is_null()
+        || !p.is_aligned()
+        || n.checked_mul(size_of::<T>())
+            .map_or(true, |b| b > isize::MAX as usize)
+    {
         return None;
     }
     // SAFETY: checked above; validity of the memory is the caller's contract.
@@ -134,7 +141,11 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
     if n == 0 {
         return Some(&mut []);
     }
-    if p.is_null() || !p.is_aligned() || n.checked_mul(size_of::<T>()).map_or(true, |b| b > isize::MAX as usize) {
+    if p.is_null()
+        || !p.is_aligned()
+        || n.checked_mul(size_of::<T>())
+            .map_or(true, |b| b > isize::MAX as usize)
+    {
         return None;
     }
     // SAFETY: checked above; validity of the memory is the caller's contract.
@@ -142,7 +153,10 @@ unsafe fn slice_mut<'a, T>(p: *mut T, n: usize) -> Option<&'a mut [T]> {
 }
 
 fn null(inst: &mut Instance, call: Call, what: &str, n: usize) -> Status {
-    inst.fail(call, &format!("{what} is NULL (or misaligned) with n = {n}"))
+    inst.fail(
+        call,
+        &format!("{what} is NULL (or misaligned) with n = {n}"),
+    )
 }
 
 /// A C string as Rust text (lossy), or `None` for null.
@@ -237,11 +251,23 @@ pub unsafe extern "C" fn fmi2Instantiate(
         // SAFETY: non-null, valid by the contract.
         let f = unsafe { *functions };
         // SAFETY: the strings are null or NUL-terminated by the contract.
-        let (name, guid, resources) = unsafe { (text(instanceName), text(fmuGUID), text(fmuResourceLocation)) };
+        let (name, guid, resources) =
+            unsafe { (text(instanceName), text(fmuGUID), text(fmuResourceLocation)) };
         // SAFETY: the logger's validity is the caller's contract.
-        let logger = unsafe { Logger::new(f.logger, f.componentEnvironment, name.as_deref().unwrap_or(""), loggingOn != 0) };
+        let logger = unsafe {
+            Logger::new(
+                f.logger,
+                f.componentEnvironment,
+                name.as_deref().unwrap_or(""),
+                loggingOn != 0,
+            )
+        };
         let refuse = |msg: String| {
-            logger.log(Status::Error, Category::Error, &format!("fmi2Instantiate: {msg}"));
+            logger.log(
+                Status::Error,
+                Category::Error,
+                &format!("fmi2Instantiate: {msg}"),
+            );
             std::ptr::null_mut()
         };
         let name = match name {
@@ -249,7 +275,9 @@ pub unsafe extern "C" fn fmi2Instantiate(
             _ => return refuse("instanceName is NULL or empty".into()),
         };
         if fmuType != FMI2_CO_SIMULATION {
-            return refuse(format!("fmuType = {fmuType}: this FMU supports only Co-Simulation (fmi2CoSimulation = 1)"));
+            return refuse(format!(
+                "fmuType = {fmuType}: this FMU supports only Co-Simulation (fmi2CoSimulation = 1)"
+            ));
         }
         match guid {
             Some(g) if g == GUID => {}
@@ -259,13 +287,21 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let resource_dir = match resources.as_deref().map(file_uri_to_path) {
             Some(Ok(p)) => Some(p),
             Some(Err(e)) => {
-                logger.log(Status::Warning, Category::Warning, &format!("fmi2Instantiate: {e}; resources are not used"));
+                logger.log(
+                    Status::Warning,
+                    Category::Warning,
+                    &format!("fmi2Instantiate: {e}; resources are not used"),
+                );
                 None
             }
             None => None,
         };
         let inst = Instance::new(&name, logger, resource_dir);
-        Box::into_raw(Box::new(Component { magic: MAGIC, inst, states: Vec::new() })) as fmi2Component
+        Box::into_raw(Box::new(Component {
+            magic: MAGIC,
+            inst,
+            states: Vec::new(),
+        })) as fmi2Component
     });
     made.unwrap_or(std::ptr::null_mut())
 }
@@ -315,7 +351,11 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     let _ = (toleranceDefined, tolerance);
     let stop = (stopTimeDefined != 0).then_some(stopTime);
     // SAFETY: forwarded contract.
-    unsafe { with(c, "fmi2SetupExperiment", |comp| comp.inst.setup_experiment(startTime, stop)) }
+    unsafe {
+        with(c, "fmi2SetupExperiment", |comp| {
+            comp.inst.setup_experiment(startTime, stop)
+        })
+    }
 }
 
 /// `fmi2EnterInitializationMode`.
@@ -325,7 +365,11 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
 #[no_mangle]
 pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
-    unsafe { with(c, "fmi2EnterInitializationMode", |comp| comp.inst.enter_initialization_mode()) }
+    unsafe {
+        with(c, "fmi2EnterInitializationMode", |comp| {
+            comp.inst.enter_initialization_mode()
+        })
+    }
 }
 
 /// `fmi2ExitInitializationMode`: computes the steady towing state, or fails with the reason.
@@ -335,7 +379,11 @@ pub unsafe extern "C" fn fmi2EnterInitializationMode(c: fmi2Component) -> fmi2St
 #[no_mangle]
 pub unsafe extern "C" fn fmi2ExitInitializationMode(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
-    unsafe { with(c, "fmi2ExitInitializationMode", |comp| comp.inst.exit_initialization_mode()) }
+    unsafe {
+        with(c, "fmi2ExitInitializationMode", |comp| {
+            comp.inst.exit_initialization_mode()
+        })
+    }
 }
 
 /// `fmi2Terminate`.
@@ -478,7 +526,10 @@ unsafe fn put_state(comp: &mut Component, out: *mut fmi2FMUstate, s: SavedState)
 /// `c` must be null or a live instance; `FMUstate` must be null or writable, and `*FMUstate`
 /// null or a state of this instance.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2GetFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2GetFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
         with(c, "fmi2GetFMUstate", |comp| {
@@ -509,7 +560,10 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
                 return s;
             }
             if !comp.owns(FMUstate) {
-                return comp.inst.fail(Call::SetFMUstate, "FMUstate is NULL or not a state of this instance");
+                return comp.inst.fail(
+                    Call::SetFMUstate,
+                    "FMUstate is NULL or not a state of this instance",
+                );
             }
             // SAFETY: registered, hence a live box.
             let s = &*(FMUstate as *const SavedState);
@@ -523,7 +577,10 @@ pub unsafe extern "C" fn fmi2SetFMUstate(c: fmi2Component, FMUstate: fmi2FMUstat
 /// # Safety
 /// `c` must be null or a live instance; `FMUstate` null or writable.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2FMUstate) -> fmi2Status {
+pub unsafe extern "C" fn fmi2FreeFMUstate(
+    c: fmi2Component,
+    FMUstate: *mut fmi2FMUstate,
+) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
         with(c, "fmi2FreeFMUstate", |comp| {
@@ -539,7 +596,10 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
                 return Status::Ok;
             }
             if !comp.owns(s) {
-                return comp.inst.fail(call, "*FMUstate is not a state of this instance (already freed?)");
+                return comp.inst.fail(
+                    call,
+                    "*FMUstate is not a state of this instance (already freed?)",
+                );
             }
             comp.states.retain(|&p| p != s as *mut SavedState);
             drop(Box::from_raw(s as *mut SavedState));
@@ -554,7 +614,11 @@ pub unsafe extern "C" fn fmi2FreeFMUstate(c: fmi2Component, FMUstate: *mut fmi2F
 /// # Safety
 /// `c` must be null or a live instance; `size` null or writable.
 #[no_mangle]
-pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: fmi2FMUstate, size: *mut usize) -> fmi2Status {
+pub unsafe extern "C" fn fmi2SerializedFMUstateSize(
+    c: fmi2Component,
+    FMUstate: fmi2FMUstate,
+    size: *mut usize,
+) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
         with(c, "fmi2SerializedFMUstateSize", |comp| {
@@ -563,9 +627,13 @@ pub unsafe extern "C" fn fmi2SerializedFMUstateSize(c: fmi2Component, FMUstate: 
                 return s;
             }
             if !comp.owns(FMUstate) {
-                return comp.inst.fail(call, "FMUstate is NULL or not a state of this instance");
+                return comp
+                    .inst
+                    .fail(call, "FMUstate is NULL or not a state of this instance");
             }
-            let Some(out) = slice_mut(size, 1) else { return null(&mut comp.inst, call, "size", 1) };
+            let Some(out) = slice_mut(size, 1) else {
+                return null(&mut comp.inst, call, "size", 1);
+            };
             out[0] = (*(FMUstate as *const SavedState)).to_bytes().len();
             Status::Ok
         })
@@ -591,11 +659,19 @@ pub unsafe extern "C" fn fmi2SerializeFMUstate(
                 return s;
             }
             if !comp.owns(FMUstate) {
-                return comp.inst.fail(call, "FMUstate is NULL or not a state of this instance");
+                return comp
+                    .inst
+                    .fail(call, "FMUstate is NULL or not a state of this instance");
             }
             let bytes = (*(FMUstate as *const SavedState)).to_bytes();
             if size < bytes.len() {
-                return comp.inst.fail(call, &format!("size = {size} is smaller than the serialized size {}", bytes.len()));
+                return comp.inst.fail(
+                    call,
+                    &format!(
+                        "size = {size} is smaller than the serialized size {}",
+                        bytes.len()
+                    ),
+                );
             }
             let Some(out) = slice_mut(serializedState as *mut u8, bytes.len()) else {
                 return null(&mut comp.inst, call, "serializedState", size);
@@ -656,9 +732,20 @@ pub unsafe extern "C" fn fmi2GetDirectionalDerivative(
     dvKnown: *const fmi2Real,
     dvUnknown: *mut fmi2Real,
 ) -> fmi2Status {
-    let _ = (vUnknown_ref, nUnknown, vKnown_ref, nKnown, dvKnown, dvUnknown);
+    let _ = (
+        vUnknown_ref,
+        nUnknown,
+        vKnown_ref,
+        nKnown,
+        dvKnown,
+        dvUnknown,
+    );
     // SAFETY: forwarded contract.
-    unsafe { with(c, "fmi2GetDirectionalDerivative", |comp| comp.inst.get_directional_derivative()) }
+    unsafe {
+        with(c, "fmi2GetDirectionalDerivative", |comp| {
+            comp.inst.get_directional_derivative()
+        })
+    }
 }
 
 // ---------------------------------------------------------------------------------------
@@ -684,9 +771,15 @@ pub unsafe extern "C" fn fmi2SetRealInputDerivatives(
             if let Err(s) = comp.inst.check(call) {
                 return s;
             }
-            let Some(v) = slice(vr, nvr) else { return null(&mut comp.inst, call, "vr[]", nvr) };
-            let Some(o) = slice(order, nvr) else { return null(&mut comp.inst, call, "order[]", nvr) };
-            let Some(x) = slice(value, nvr) else { return null(&mut comp.inst, call, "value[]", nvr) };
+            let Some(v) = slice(vr, nvr) else {
+                return null(&mut comp.inst, call, "vr[]", nvr);
+            };
+            let Some(o) = slice(order, nvr) else {
+                return null(&mut comp.inst, call, "order[]", nvr);
+            };
+            let Some(x) = slice(value, nvr) else {
+                return null(&mut comp.inst, call, "value[]", nvr);
+            };
             comp.inst.set_real_input_derivatives(v, o, x)
         })
     }
@@ -711,7 +804,9 @@ pub unsafe extern "C" fn fmi2GetRealOutputDerivatives(
             if let Err(s) = comp.inst.check(call) {
                 return s;
             }
-            let Some(v) = slice(vr, nvr) else { return null(&mut comp.inst, call, "vr[]", nvr) };
+            let Some(v) = slice(vr, nvr) else {
+                return null(&mut comp.inst, call, "vr[]", nvr);
+            };
             if slice(order, nvr).is_none() {
                 return null(&mut comp.inst, call, "order[]", nvr);
             }
@@ -737,7 +832,12 @@ pub unsafe extern "C" fn fmi2DoStep(
 ) -> fmi2Status {
     let _ = noSetFMUStatePriorToCurrentPoint;
     // SAFETY: forwarded contract.
-    unsafe { with(c, "fmi2DoStep", |comp| comp.inst.do_step(currentCommunicationPoint, communicationStepSize)) }
+    unsafe {
+        with(c, "fmi2DoStep", |comp| {
+            comp.inst
+                .do_step(currentCommunicationPoint, communicationStepSize)
+        })
+    }
 }
 
 /// `fmi2CancelStep`: no step is ever in progress, so this is always an illegal call.
@@ -748,9 +848,11 @@ pub unsafe extern "C" fn fmi2DoStep(
 pub unsafe extern "C" fn fmi2CancelStep(c: fmi2Component) -> fmi2Status {
     // SAFETY: forwarded contract.
     unsafe {
-        with(c, "fmi2CancelStep", |comp| match comp.inst.check(Call::CancelStep) {
-            Ok(()) => Status::Ok,
-            Err(s) => s,
+        with(c, "fmi2CancelStep", |comp| {
+            match comp.inst.check(Call::CancelStep) {
+                Ok(()) => Status::Ok,
+                Err(s) => s,
+            }
         })
     }
 }
@@ -822,7 +924,17 @@ mod tests {
         };
         let guid = std::ffi::CString::new(GUID).unwrap();
         // SAFETY: valid strings and callbacks.
-        let c = unsafe { fmi2Instantiate(c"t".as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &cb, 0, 0) };
+        let c = unsafe {
+            fmi2Instantiate(
+                c"t".as_ptr(),
+                FMI2_CO_SIMULATION,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &cb,
+                0,
+                0,
+            )
+        };
         assert!(!c.is_null());
         c
     }
@@ -846,7 +958,10 @@ mod tests {
         let mut not_ours = [0u64; 16];
         // SAFETY: a readable buffer without our magic.
         unsafe {
-            assert_eq!(fmi2Reset(not_ours.as_mut_ptr() as fmi2Component), Status::Error);
+            assert_eq!(
+                fmi2Reset(not_ours.as_mut_ptr() as fmi2Component),
+                Status::Error
+            );
             fmi2FreeInstance(not_ours.as_mut_ptr() as fmi2Component);
         }
     }

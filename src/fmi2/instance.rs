@@ -68,9 +68,15 @@ impl Mode {
 
     /// Inverse of [`Mode::code`] for the modes a saved state can hold.
     pub(crate) fn from_code(c: u8) -> Option<Mode> {
-        [Mode::Instantiated, Mode::InitializationMode, Mode::StepComplete, Mode::StepFailed, Mode::Terminated]
-            .into_iter()
-            .find(|m| m.code() == c)
+        [
+            Mode::Instantiated,
+            Mode::InitializationMode,
+            Mode::StepComplete,
+            Mode::StepFailed,
+            Mode::Terminated,
+        ]
+        .into_iter()
+        .find(|m| m.code() == c)
     }
 }
 
@@ -133,15 +139,22 @@ pub fn allowed(call: Call) -> u8 {
         SetupExperiment | EnterInitializationMode => I,
         ExitInitializationMode => N,
         Terminate => C | F,
-        GetReal | GetInteger | GetBoolean | GetString | GetDirectionalDerivative => N | C | F | T | E,
-        SetReal | SetInteger | SetBoolean | SetString | SetRealInputDerivatives => I | N | C,
-        GetFMUstate | SetFMUstate | FreeFMUstate | SerializedFMUstateSize | SerializeFMUstate | DeSerializeFMUstate => {
-            I | N | C | F | T | E
+        GetReal | GetInteger | GetBoolean | GetString | GetDirectionalDerivative => {
+            N | C | F | T | E
         }
+        SetReal | SetInteger | SetBoolean | SetString | SetRealInputDerivatives => I | N | C,
+        GetFMUstate
+        | SetFMUstate
+        | FreeFMUstate
+        | SerializedFMUstateSize
+        | SerializeFMUstate
+        | DeSerializeFMUstate => I | N | C | F | T | E,
         GetRealOutputDerivatives => C | F | T | E,
         DoStep => C,
         CancelStep => 0,
-        GetStatus | GetRealStatus | GetIntegerStatus | GetBooleanStatus | GetStringStatus => C | F | T,
+        GetStatus | GetRealStatus | GetIntegerStatus | GetBooleanStatus | GetStringStatus => {
+            C | F | T
+        }
     }
 }
 
@@ -260,7 +273,10 @@ impl Instance {
     /// Checks `call` against the allowed-state table; logs and enters the error state if not.
     pub fn check(&mut self, call: Call) -> Result<(), Status> {
         if self.mode == Mode::Panicked {
-            let msg = format!("{}: refused, the instance had an internal error; only fmi2FreeInstance is allowed", call.name());
+            let msg = format!(
+                "{}: refused, the instance had an internal error; only fmi2FreeInstance is allowed",
+                call.name()
+            );
             self.logger.log(Status::Error, Category::Error, &msg);
             return Err(Status::Error);
         }
@@ -306,11 +322,17 @@ impl Instance {
             return s;
         }
         if !start_time.is_finite() {
-            return self.fail(Call::SetupExperiment, &format!("startTime = {start_time} is not finite"));
+            return self.fail(
+                Call::SetupExperiment,
+                &format!("startTime = {start_time} is not finite"),
+            );
         }
         if let Some(stop) = stop_time {
             if stop.is_nan() || stop < start_time {
-                return self.fail(Call::SetupExperiment, &format!("stopTime = {stop} is before startTime = {start_time}"));
+                return self.fail(
+                    Call::SetupExperiment,
+                    &format!("stopTime = {stop} is before startTime = {start_time}"),
+                );
             }
         }
         self.start_time = start_time;
@@ -332,7 +354,9 @@ impl Instance {
         if self.sim.is_some() {
             return Ok(());
         }
-        let sim = Simulation::with_start(self.params.clone(), self.input, [0.0; 3], self.start_time).map_err(|e| e.to_string())?;
+        let sim =
+            Simulation::with_start(self.params.clone(), self.input, [0.0; 3], self.start_time)
+                .map_err(|e| e.to_string())?;
         self.outputs = Some(sim.outputs());
         self.sim = Some(sim);
         Ok(())
@@ -344,7 +368,10 @@ impl Instance {
             return s;
         }
         if let Err(e) = self.ensure_simulation() {
-            return self.fail(Call::ExitInitializationMode, &format!("cannot initialize: {e}"));
+            return self.fail(
+                Call::ExitInitializationMode,
+                &format!("cannot initialize: {e}"),
+            );
         }
         self.mode = Mode::StepComplete;
         self.last_successful_time = self.start_time;
@@ -390,8 +417,18 @@ impl Instance {
         match vars::lookup(vr) {
             None => Err(self.fail(call, &format!("unknown value reference {vr}"))),
             Some(v) if v.ty != ty => {
-                let right = if v.ty == VarType::Real { "fmi2GetReal/fmi2SetReal" } else { "fmi2GetInteger/fmi2SetInteger" };
-                Err(self.fail(call, &format!("value reference {vr} ({}) is a {:?} variable: use {right}", v.name, v.ty)))
+                let right = if v.ty == VarType::Real {
+                    "fmi2GetReal/fmi2SetReal"
+                } else {
+                    "fmi2GetInteger/fmi2SetInteger"
+                };
+                Err(self.fail(
+                    call,
+                    &format!(
+                        "value reference {vr} ({}) is a {:?} variable: use {right}",
+                        v.name, v.ty
+                    ),
+                ))
             }
             Some(v) => Ok(v),
         }
@@ -409,13 +446,19 @@ impl Instance {
                 vars::SOLVER_SCHEME => Ok(self.params.solver.scheme.code() as f64),
                 vr => match real_param(&mut self.params, vr) {
                     Some(x) => Ok(*x),
-                    None => Err(self.fail(call, &format!("parameter {} is not connected to the model", v.name))),
+                    None => Err(self.fail(
+                        call,
+                        &format!("parameter {} is not connected to the model", v.name),
+                    )),
                 },
             },
             Causality::Output => {
                 if self.mode == Mode::InitializationMode {
                     if let Err(e) = self.ensure_simulation() {
-                        return Err(self.fail(call, &format!("cannot compute {} in initialization mode: {e}", v.name)));
+                        return Err(self.fail(
+                            call,
+                            &format!("cannot compute {} in initialization mode: {e}", v.name),
+                        ));
                     }
                 }
                 let Some(o) = &self.outputs else {
@@ -423,7 +466,10 @@ impl Instance {
                 };
                 match output(o, v.vr) {
                     Some(x) => Ok(x),
-                    None => Err(self.fail(call, &format!("output {} is not connected to the model", v.name))),
+                    None => Err(self.fail(
+                        call,
+                        &format!("output {} is not connected to the model", v.name),
+                    )),
                 }
             }
         }
@@ -436,10 +482,18 @@ impl Instance {
 
     /// `fmi2GetInteger`.
     pub fn get_integer(&mut self, vrs: &[u32], values: &mut [i32]) -> Status {
-        self.get_values(Call::GetInteger, VarType::Integer, vrs, |i, x| values[i] = x as i32)
+        self.get_values(Call::GetInteger, VarType::Integer, vrs, |i, x| {
+            values[i] = x as i32
+        })
     }
 
-    fn get_values(&mut self, call: Call, ty: VarType, vrs: &[u32], mut put: impl FnMut(usize, f64)) -> Status {
+    fn get_values(
+        &mut self,
+        call: Call,
+        ty: VarType,
+        vrs: &[u32],
+        mut put: impl FnMut(usize, f64),
+    ) -> Status {
         if let Err(s) = self.check(call) {
             return s;
         }
@@ -461,7 +515,12 @@ impl Instance {
         }
         match vrs.first() {
             None => Status::Ok,
-            Some(vr) => self.fail(call, &format!("unknown value reference {vr}: the model has no Boolean or String variables")),
+            Some(vr) => self.fail(
+                call,
+                &format!(
+                    "unknown value reference {vr}: the model has no Boolean or String variables"
+                ),
+            ),
         }
     }
 
@@ -486,19 +545,37 @@ impl Instance {
                 let range = match real_param(&mut p, v.vr) {
                     Some(r) if v.causality == Causality::Parameter => {
                         *r = x;
-                        p.validate().err().filter(|e| e.name == v.name).map(|e| format!(": allowed {}", e.allowed))
+                        p.validate()
+                            .err()
+                            .filter(|e| e.name == v.name)
+                            .map(|e| format!(": allowed {}", e.allowed))
                     }
                     _ => None,
                 };
-                Err(self.fail(call, &format!("{} = {x} is not a finite number{}", v.name, range.unwrap_or_default())))
+                Err(self.fail(
+                    call,
+                    &format!(
+                        "{} = {x} is not a finite number{}",
+                        v.name,
+                        range.unwrap_or_default()
+                    ),
+                ))
             }
             Value::Integer(k) => {
-                let (lo, hi) = (v.min.unwrap_or(i32::MIN as f64), v.max.unwrap_or(i32::MAX as f64));
-                let ok = (k as f64) >= lo && (k as f64) <= hi && (v.vr != vars::SOLVER_SCHEME || Scheme::from_code(k).is_some());
+                let (lo, hi) = (
+                    v.min.unwrap_or(i32::MIN as f64),
+                    v.max.unwrap_or(i32::MAX as f64),
+                );
+                let ok = (k as f64) >= lo
+                    && (k as f64) <= hi
+                    && (v.vr != vars::SOLVER_SCHEME || Scheme::from_code(k).is_some());
                 if ok {
                     Ok(())
                 } else {
-                    Err(self.fail(call, &format!("{} = {k} is out of range: allowed [{lo}, {hi}]", v.name)))
+                    Err(self.fail(
+                        call,
+                        &format!("{} = {k} is out of range: allowed [{lo}, {hi}]", v.name),
+                    ))
                 }
             }
             _ => Ok(()),
@@ -516,12 +593,26 @@ impl Instance {
             },
             (Value::Real(x), Causality::Parameter) => match real_param(&mut self.params, v.vr) {
                 Some(p) => *p = x,
-                None => return Err(format!("parameter {} is not connected to the model", v.name)),
+                None => {
+                    return Err(format!(
+                        "parameter {} is not connected to the model",
+                        v.name
+                    ))
+                }
             },
             (Value::Integer(k), Causality::Parameter) => match v.vr {
-                vars::CABLE_SEGMENTS => self.params.cable.segments = usize::try_from(k).map_err(|e| e.to_string())?,
-                vars::SOLVER_SCHEME => self.params.solver.scheme = Scheme::from_code(k).ok_or("bad scheme code")?,
-                _ => return Err(format!("parameter {} is not connected to the model", v.name)),
+                vars::CABLE_SEGMENTS => {
+                    self.params.cable.segments = usize::try_from(k).map_err(|e| e.to_string())?
+                }
+                vars::SOLVER_SCHEME => {
+                    self.params.solver.scheme = Scheme::from_code(k).ok_or("bad scheme code")?
+                }
+                _ => {
+                    return Err(format!(
+                        "parameter {} is not connected to the model",
+                        v.name
+                    ))
+                }
             },
             _ => return Err(format!("{} cannot be set", v.name)),
         }
@@ -534,7 +625,13 @@ impl Instance {
         Ok(())
     }
 
-    fn set_values(&mut self, call: Call, ty: VarType, vrs: &[u32], value: impl Fn(usize) -> Value) -> Status {
+    fn set_values(
+        &mut self,
+        call: Call,
+        ty: VarType,
+        vrs: &[u32],
+        value: impl Fn(usize) -> Value,
+    ) -> Status {
         if let Err(s) = self.check(call) {
             return s;
         }
@@ -560,17 +657,26 @@ impl Instance {
 
     /// `fmi2SetReal`.
     pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Status {
-        self.set_values(Call::SetReal, VarType::Real, vrs, |i| Value::Real(values[i]))
+        self.set_values(Call::SetReal, VarType::Real, vrs, |i| {
+            Value::Real(values[i])
+        })
     }
 
     /// `fmi2SetInteger`.
     pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Status {
-        self.set_values(Call::SetInteger, VarType::Integer, vrs, |i| Value::Integer(values[i]))
+        self.set_values(Call::SetInteger, VarType::Integer, vrs, |i| {
+            Value::Integer(values[i])
+        })
     }
 
     /// `fmi2SetRealInputDerivatives`: first derivatives of the inputs, used by the next
     /// `fmi2DoStep` only (the inputs then vary linearly inside that step).
-    pub fn set_real_input_derivatives(&mut self, vrs: &[u32], orders: &[i32], values: &[f64]) -> Status {
+    pub fn set_real_input_derivatives(
+        &mut self,
+        vrs: &[u32],
+        orders: &[i32],
+        values: &[f64],
+    ) -> Status {
         let call = Call::SetRealInputDerivatives;
         if let Err(s) = self.check(call) {
             return s;
@@ -587,7 +693,10 @@ impl Instance {
                 return self.fail(call, &format!("derivative order {order} is not supported: only order 1 (canInterpolateInputs)"));
             }
             if !x.is_finite() {
-                return self.fail(call, &format!("the derivative of value reference {vr} = {x} is not finite"));
+                return self.fail(
+                    call,
+                    &format!("the derivative of value reference {vr} = {x} is not finite"),
+                );
             }
             new[k] = x;
         }
@@ -604,7 +713,10 @@ impl Instance {
         if vrs.is_empty() {
             return Status::Ok;
         }
-        self.fail(call, "output derivatives are not provided (maxOutputDerivativeOrder = 0)")
+        self.fail(
+            call,
+            "output derivatives are not provided (maxOutputDerivativeOrder = 0)",
+        )
     }
 
     /// `fmi2GetDirectionalDerivative`: not provided.
@@ -613,7 +725,10 @@ impl Instance {
         if let Err(s) = self.check(call) {
             return s;
         }
-        self.fail(call, "directional derivatives are not provided (providesDirectionalDerivative = false)")
+        self.fail(
+            call,
+            "directional derivatives are not provided (providesDirectionalDerivative = false)",
+        )
     }
 
     // ----- stepping -----
@@ -629,7 +744,10 @@ impl Instance {
         };
         let now = sim.time();
         if !(h.is_finite() && h > 0.0) {
-            return self.fail(call, &format!("communicationStepSize = {h} s must be positive and finite"));
+            return self.fail(
+                call,
+                &format!("communicationStepSize = {h} s must be positive and finite"),
+            );
         }
         if !t.is_finite() || (t - now).abs() > 1e-9 * now.abs().max(1.0) {
             return self.fail(
@@ -643,7 +761,14 @@ impl Instance {
         // value set for this one: a ship's velocity cannot jump, and a held, jumping velocity
         // would load the inextensible line impulsively (a tension spike at every step).
         let (v0, v1) = match self.input_derivative {
-            Some(d) => (self.input, [self.input[0] + d[0] * h, self.input[1] + d[1] * h, self.input[2] + d[2] * h]),
+            Some(d) => (
+                self.input,
+                [
+                    self.input[0] + d[0] * h,
+                    self.input[1] + d[1] * h,
+                    self.input[2] + d[2] * h,
+                ],
+            ),
             None => (sim.state().tow_velocity, self.input),
         };
         match sim.step(he, v0, v1) {
@@ -679,7 +804,9 @@ impl Instance {
             return Err(self.fail(call, &format!("unknown fmi2StatusKind {kind}")));
         };
         match (call, k) {
-            (Call::GetRealStatus, StatusKind::LastSuccessfulTime) => Ok(StatusAnswer::Real(self.last_successful_time)),
+            (Call::GetRealStatus, StatusKind::LastSuccessfulTime) => {
+                Ok(StatusAnswer::Real(self.last_successful_time))
+            }
             (Call::GetBooleanStatus, StatusKind::Terminated) => Ok(StatusAnswer::Boolean(false)),
             _ => {
                 let msg = format!(
@@ -697,7 +824,11 @@ impl Instance {
     /// `fmi2GetFMUstate`: a copy of everything needed to continue.
     pub fn save(&mut self) -> Result<SavedState, Status> {
         self.check(Call::GetFMUstate)?;
-        let mode = if self.mode == Mode::Error { self.resume } else { self.mode };
+        let mode = if self.mode == Mode::Error {
+            self.resume
+        } else {
+            self.mode
+        };
         Ok(SavedState {
             mode,
             start_time: self.start_time,
@@ -766,8 +897,14 @@ pub(crate) fn param_value(p: &mut Params, vr: u32) -> Option<f64> {
 /// Sets the parameter with value reference `vr` (Integer ones range-checked).
 pub(crate) fn set_param_value(p: &mut Params, vr: u32, x: f64) -> Result<(), String> {
     match vr {
-        vars::CABLE_SEGMENTS if (0.0..=1e9).contains(&x) && x.fract() == 0.0 => p.cable.segments = x as usize,
-        vars::SOLVER_SCHEME => p.solver.scheme = Scheme::from_code(x as i32).filter(|_| x.fract() == 0.0).ok_or(format!("scheme code {x}"))?,
+        vars::CABLE_SEGMENTS if (0.0..=1e9).contains(&x) && x.fract() == 0.0 => {
+            p.cable.segments = x as usize
+        }
+        vars::SOLVER_SCHEME => {
+            p.solver.scheme = Scheme::from_code(x as i32)
+                .filter(|_| x.fract() == 0.0)
+                .ok_or(format!("scheme code {x}"))?
+        }
         _ => match real_param(p, vr) {
             Some(r) => *r = x,
             None => return Err(format!("value reference {vr} is not a parameter")),
@@ -831,7 +968,10 @@ fn output(o: &Outputs, vr: u32) -> Option<f64> {
         BODY_TENSION => o.body_tension,
         SOLVER_SUBSTEPS => o.substeps as f64,
         vr => {
-            for (c, arr) in [CABLE_STATION_X, CABLE_STATION_Y, CABLE_STATION_Z].iter().enumerate() {
+            for (c, arr) in [CABLE_STATION_X, CABLE_STATION_Y, CABLE_STATION_Z]
+                .iter()
+                .enumerate()
+            {
                 if let Some(k) = arr.iter().position(|&x| x == vr) {
                     return o.stations.get(k).map(|p| p[c]);
                 }
@@ -851,7 +991,10 @@ mod tests {
     #[test]
     fn xml_ranges_match_the_core_validation() {
         let mut checked = 0;
-        for v in vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real) {
+        for v in vars::VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter && v.ty == VarType::Real)
+        {
             let at = |x: f64| {
                 let mut p = Params::default();
                 set_param_value(&mut p, v.vr, x).expect(v.name);
@@ -860,19 +1003,37 @@ mod tests {
             if let Some(max) = v.max {
                 match at(max) {
                     Ok(()) => {}
-                    Err(e) => assert!(e.name == v.name && e.allowed.contains('×'), "{} at its XML max {max}: {e}", v.name),
+                    Err(e) => assert!(
+                        e.name == v.name && e.allowed.contains('×'),
+                        "{} at its XML max {max}: {e}",
+                        v.name
+                    ),
                 }
                 let beyond = max + max.abs() * 1e-6 + 1e-9;
-                assert_eq!(at(beyond).map_err(|e| e.name), Err(v.name), "{} = {beyond} beyond the XML max", v.name);
+                assert_eq!(
+                    at(beyond).map_err(|e| e.name),
+                    Err(v.name),
+                    "{} = {beyond} beyond the XML max",
+                    v.name
+                );
                 checked += 1;
             }
             if let Some(min) = v.min {
                 match at(min) {
                     Ok(()) => {}
-                    Err(e) => assert!(e.name == v.name && e.allowed.starts_with('('), "{} at its XML min {min}: {e}", v.name),
+                    Err(e) => assert!(
+                        e.name == v.name && e.allowed.starts_with('('),
+                        "{} at its XML min {min}: {e}",
+                        v.name
+                    ),
                 }
                 let below = min - min.abs() * 1e-6 - 1e-9;
-                assert_eq!(at(below).map_err(|e| e.name), Err(v.name), "{} = {below} below the XML min", v.name);
+                assert_eq!(
+                    at(below).map_err(|e| e.name),
+                    Err(v.name),
+                    "{} = {below} below the XML min",
+                    v.name
+                );
                 checked += 1;
             }
         }
@@ -885,7 +1046,10 @@ mod tests {
     fn start_values_of_the_description_are_the_core_defaults() {
         let inst = Instance::new("t", Logger::silent(), None);
         assert_eq!(inst.params, Params::default());
-        assert_eq!(inst.input, [crate::model::params::DEFAULT_TOW_SPEED, 0.0, 0.0]);
+        assert_eq!(
+            inst.input,
+            [crate::model::params::DEFAULT_TOW_SPEED, 0.0, 0.0]
+        );
     }
 
     #[test]

@@ -14,7 +14,8 @@ use super::instance::Status;
 
 /// `fmi2CallbackLogger`: `void logger(fmi2ComponentEnvironment, fmi2String instanceName,
 /// fmi2Status status, fmi2String category, fmi2String message, ...)`.
-pub type LoggerFn = unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+pub type LoggerFn =
+    unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
 
 /// A log category of the model description.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -39,7 +40,9 @@ impl Category {
 
     /// The category called `name`, if it is one of ours.
     pub fn from_name(name: &str) -> Option<Category> {
-        [Category::Error, Category::Warning, Category::All].into_iter().find(|c| c.name() == name)
+        [Category::Error, Category::Warning, Category::All]
+            .into_iter()
+            .find(|c| c.name() == name)
     }
 
     /// The category a message of status `s` goes to.
@@ -77,13 +80,28 @@ impl Logger {
     /// # Safety
     /// `callback`, if given, must be callable with the FMI logger signature for as long as
     /// the logger lives, and accept `env`.
-    pub unsafe fn new(callback: Option<LoggerFn>, env: *mut c_void, name: &str, logging_on: bool) -> Logger {
-        Logger { callback, env, name: escape(name), enabled: [true, true, logging_on] }
+    pub unsafe fn new(
+        callback: Option<LoggerFn>,
+        env: *mut c_void,
+        name: &str,
+        logging_on: bool,
+    ) -> Logger {
+        Logger {
+            callback,
+            env,
+            name: escape(name),
+            enabled: [true, true, logging_on],
+        }
     }
 
     /// A logger that drops everything (for tests of the safe layer).
     pub fn silent() -> Logger {
-        Logger { callback: None, env: std::ptr::null_mut(), name: CString::default(), enabled: [true, true, false] }
+        Logger {
+            callback: None,
+            env: std::ptr::null_mut(),
+            name: CString::default(),
+            enabled: [true, true, false],
+        }
     }
 
     /// Turns categories on or off; `categories` empty means all of them (for `on`) or only
@@ -115,7 +133,8 @@ impl Logger {
 
     /// Whether a message in `category` would be passed on.
     pub fn is_enabled(&self, category: Category) -> bool {
-        self.callback.is_some() && (self.enabled[category.index()] || self.enabled[Category::All.index()])
+        self.callback.is_some()
+            && (self.enabled[category.index()] || self.enabled[Category::All.index()])
     }
 
     /// Passes `message` (escaped) to the importer if its category is enabled.
@@ -129,7 +148,15 @@ impl Logger {
             // SAFETY: `new` requires the callback to have the FMI logger signature; all
             // strings are NUL-terminated and outlive the call; the message holds no
             // unescaped `%`, so no variadic argument is read.
-            unsafe { cb(self.env, self.name.as_ptr(), status as c_int, cat.as_ptr(), msg.as_ptr()) };
+            unsafe {
+                cb(
+                    self.env,
+                    self.name.as_ptr(),
+                    status as c_int,
+                    cat.as_ptr(),
+                    msg.as_ptr(),
+                )
+            };
         }
     }
 }

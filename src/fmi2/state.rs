@@ -53,7 +53,11 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.b.len()).ok_or("truncated")?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.b.len())
+            .ok_or("truncated")?;
         let s = &self.b[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -91,7 +95,11 @@ impl SavedState {
         w.extend_from_slice(vars::GUID.as_bytes());
         w.push(self.mode.code());
         let der = self.input_derivative.unwrap_or([0.0; 3]);
-        for x in [self.start_time, self.last_successful_time].iter().chain(&self.input).chain(&der) {
+        for x in [self.start_time, self.last_successful_time]
+            .iter()
+            .chain(&self.input)
+            .chain(&der)
+        {
             w.extend_from_slice(&x.to_bits().to_le_bytes());
         }
         w.push(self.input_derivative.is_some() as u8);
@@ -129,10 +137,15 @@ impl SavedState {
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         let mut t = [0u8; 8];
         t.copy_from_slice(tail);
-        let mut r = Reader { b: body, pos: MAGIC.len() };
+        let mut r = Reader {
+            b: body,
+            pos: MAGIC.len(),
+        };
         let version = r.u32().map_err(|e| bad(&e))?;
         if version != STATE_VERSION {
-            return Err(bad(&format!("format version {version}, this FMU reads version {STATE_VERSION}")));
+            return Err(bad(&format!(
+                "format version {version}, this FMU reads version {STATE_VERSION}"
+            )));
         }
         if fnv1a(body) != u64::from_le_bytes(t) {
             return Err(bad("checksum mismatch (corrupted or truncated)"));
@@ -155,14 +168,21 @@ impl SavedState {
         let start_time = r.finite("start time")?;
         let last_successful_time = r.finite("last successful time")?;
         let input = [r.finite("input")?, r.finite("input")?, r.finite("input")?];
-        let der = [r.finite("input derivative")?, r.finite("input derivative")?, r.finite("input derivative")?];
+        let der = [
+            r.finite("input derivative")?,
+            r.finite("input derivative")?,
+            r.finite("input derivative")?,
+        ];
         let input_derivative = match r.take(1)?[0] {
             0 => None,
             1 => Some(der),
             k => return Err(format!("bad input-derivative flag {k}")),
         };
         let count = r.u32()? as usize;
-        let expected = vars::VARIABLES.iter().filter(|v| v.causality == Causality::Parameter).count();
+        let expected = vars::VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Parameter)
+            .count();
         if count != expected {
             return Err(format!("{count} parameters, this FMU has {expected}"));
         }
@@ -171,7 +191,9 @@ impl SavedState {
             let vr = r.u32()?;
             let x = r.finite("parameter")?;
             match vars::lookup(vr) {
-                Some(v) if v.causality == Causality::Parameter => set_param_value(&mut params, vr, x)?,
+                Some(v) if v.causality == Causality::Parameter => {
+                    set_param_value(&mut params, vr, x)?
+                }
                 _ => return Err(format!("value reference {vr} is not a parameter")),
             }
         }
@@ -187,7 +209,10 @@ impl SavedState {
         if r.pos != r.b.len() {
             return Err("trailing bytes".into());
         }
-        let needs_sim = matches!(mode, Mode::StepComplete | Mode::StepFailed | Mode::Terminated);
+        let needs_sim = matches!(
+            mode,
+            Mode::StepComplete | Mode::StepFailed | Mode::Terminated
+        );
         if needs_sim && snapshot.is_none() {
             return Err(format!("mode {mode:?} without a simulation state"));
         }
@@ -196,7 +221,15 @@ impl SavedState {
                 return Err("the simulation state belongs to other parameters".into());
             }
         }
-        Ok(SavedState { mode, start_time, last_successful_time, input, input_derivative, params, snapshot })
+        Ok(SavedState {
+            mode,
+            start_time,
+            last_successful_time,
+            input,
+            input_derivative,
+            params,
+            snapshot,
+        })
     }
 }
 

@@ -9,11 +9,18 @@ pub fn file_uri_to_path(uri: &str) -> Result<String, String> {
         .or_else(|| uri.strip_prefix("file:"))
         .ok_or_else(|| format!("resource location \"{uri}\" is not a file: URI"))?;
     if !rest.starts_with('/') {
-        return Err(format!("resource location \"{uri}\" names a remote host or is not absolute"));
+        return Err(format!(
+            "resource location \"{uri}\" names a remote host or is not absolute"
+        ));
     }
-    let decoded = percent_decode(rest).ok_or_else(|| format!("resource location \"{uri}\" has a bad %-escape"))?;
+    let decoded = percent_decode(rest)
+        .ok_or_else(|| format!("resource location \"{uri}\" has a bad %-escape"))?;
     let trimmed = decoded.trim_end_matches('/');
-    Ok(if trimmed.is_empty() { "/".into() } else { trimmed.into() })
+    Ok(if trimmed.is_empty() {
+        "/".into()
+    } else {
+        trimmed.into()
+    })
 }
 
 fn percent_decode(s: &str) -> Option<String> {
@@ -48,7 +55,13 @@ mod tests {
         ] {
             assert_eq!(file_uri_to_path(uri).as_deref(), Ok(path), "{uri}");
         }
-        for bad in ["http://x/y", "file://server/share", "file:///a%2", "file:///a%zz", "/plain/path"] {
+        for bad in [
+            "http://x/y",
+            "file://server/share",
+            "file:///a%2",
+            "file:///a%zz",
+            "/plain/path",
+        ] {
             assert!(file_uri_to_path(bad).is_err(), "{bad}");
         }
     }

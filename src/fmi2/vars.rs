@@ -62,7 +62,10 @@ include!(concat!(env!("OUT_DIR"), "/vars.rs"));
 
 /// The variable with value reference `vr`, if any.
 pub fn lookup(vr: u32) -> Option<&'static Variable> {
-    VARIABLES.binary_search_by_key(&vr, |v| v.vr).ok().map(|i| &VARIABLES[i])
+    VARIABLES
+        .binary_search_by_key(&vr, |v| v.vr)
+        .ok()
+        .map(|i| &VARIABLES[i])
 }
 
 /// The variable called `name`, if any.

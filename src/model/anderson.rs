@@ -32,7 +32,13 @@ pub struct AndersonMemory {
 impl AndersonMemory {
     /// No differences yet, for `n` nodes.
     pub fn new(n: usize) -> AndersonMemory {
-        AndersonMemory { df: vec![0.0; DEPTH * n], dg: vec![0.0; DEPTH * n], gram: [[0.0; DEPTH]; DEPTH], len: 0, head: 0 }
+        AndersonMemory {
+            df: vec![0.0; DEPTH * n],
+            dg: vec![0.0; DEPTH * n],
+            gram: [[0.0; DEPTH]; DEPTH],
+            len: 0,
+            head: 0,
+        }
     }
 
     /// Nodes the memory is sized for.
@@ -67,7 +73,11 @@ pub struct Anderson {
 impl Anderson {
     /// Scratch for `n` nodes.
     pub fn new(n: usize) -> Anderson {
-        Anderson { f_prev: vec![0.0; n], g_prev: vec![0.0; n], started: false }
+        Anderson {
+            f_prev: vec![0.0; n],
+            g_prev: vec![0.0; n],
+            started: false,
+        }
     }
 
     /// Heap bytes of the scratch.
@@ -88,7 +98,10 @@ impl Anderson {
         debug_assert!(mem.nodes() == n && self.f_prev.len() == n);
         if self.started {
             let h = mem.head;
-            let (df, dg) = (&mut mem.df[h * n..(h + 1) * n], &mut mem.dg[h * n..(h + 1) * n]);
+            let (df, dg) = (
+                &mut mem.df[h * n..(h + 1) * n],
+                &mut mem.dg[h * n..(h + 1) * n],
+            );
             for i in 0..n {
                 let f = g[i] - x[i];
                 df[i] = f - self.f_prev[i];
@@ -122,7 +135,11 @@ impl Anderson {
         for p in 0..DEPTH {
             a[(p, p)] += if p < m { 1e-12 * scale } else { 1.0 };
         }
-        let gamma = if m > 0 && scale > 0.0 { a.lu().solve(&r).unwrap_or_else(nalgebra::SVector::zeros) } else { nalgebra::SVector::zeros() };
+        let gamma = if m > 0 && scale > 0.0 {
+            a.lu().solve(&r).unwrap_or_else(nalgebra::SVector::zeros)
+        } else {
+            nalgebra::SVector::zeros()
+        };
         x.copy_from_slice(g);
         for p in 0..m {
             let gp = gamma[p];
@@ -153,14 +170,19 @@ mod tests {
         let vv: f64 = v.iter().map(|x| x * x).sum();
         let map = |x: &[f64], b: f64| -> Vec<f64> {
             let p: f64 = x.iter().zip(&v).map(|(a, c)| a * c).sum::<f64>() / vv;
-            (0..n).map(|i| -5.0 * p * v[i] + 0.005 * x[(i + 1) % n] + b * (1.0 + i as f64)).collect()
+            (0..n)
+                .map(|i| -5.0 * p * v[i] + 0.005 * x[(i + 1) % n] + b * (1.0 + i as f64))
+                .collect()
         };
         let solve = |mem: &mut AndersonMemory, b: f64| -> usize {
             let mut acc = Anderson::new(n);
             let mut x = vec![0.0; n];
             for k in 0..60 {
                 let g = map(&x, b);
-                let res = g.iter().zip(&x).fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
+                let res = g
+                    .iter()
+                    .zip(&x)
+                    .fold(0.0f64, |m, (a, c)| m.max((a - c).abs()));
                 if res < 1e-12 {
                     return k;
                 }
@@ -179,6 +201,9 @@ mod tests {
         let with_memory = solve(&mut mem, 1.1);
         let fresh = solve(&mut AndersonMemory::new(n), 1.1);
         println!("{with_memory} passes with the memory of a similar problem, {fresh} without");
-        assert!(with_memory < fresh, "{with_memory} passes with the memory of a similar problem, {fresh} without");
+        assert!(
+            with_memory < fresh,
+            "{with_memory} passes with the memory of a similar problem, {fresh} without"
+        );
     }
 }

@@ -63,7 +63,10 @@ impl FailureKind {
     pub fn is_retryable(&self) -> bool {
         matches!(
             self,
-            FailureKind::Courant { .. } | FailureKind::NewtonDiverged { .. } | FailureKind::CorrectorDiverged { .. } | FailureKind::SlackOnset { .. }
+            FailureKind::Courant { .. }
+                | FailureKind::NewtonDiverged { .. }
+                | FailureKind::CorrectorDiverged { .. }
+                | FailureKind::SlackOnset { .. }
         )
     }
 }

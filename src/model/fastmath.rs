@@ -78,13 +78,17 @@ fn kernel(x: f64) -> (f64, f64) {
     let s = r + r * z * (S1 + z * (S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)))));
     let hz = 0.5 * z;
     let w = 1.0 - hz;
-    let c = w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
+    let c =
+        w + (((1.0 - w) - hz) + z * z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6))))));
     // Quadrant q: (sin, cos) = (s, c), (c, −s), (−s, −c), (−c, s) for q = 0, 1, 2, 3.
     let q = y.to_bits();
     let (a, b) = if q & 1 == 0 { (s, c) } else { (c, s) };
     let sign_sin = (q & 2) << 62;
     let sign_cos = ((q + 1) & 2) << 62;
-    (f64::from_bits(a.to_bits() ^ sign_sin), f64::from_bits(b.to_bits() ^ sign_cos))
+    (
+        f64::from_bits(a.to_bits() ^ sign_sin),
+        f64::from_bits(b.to_bits() ^ sign_cos),
+    )
 }
 
 #[cfg(test)]
@@ -99,8 +103,19 @@ mod tests {
     fn agrees_with_the_library_to_two_ulp() {
         // Dense sweep of the angles the line takes, plus large and awkward arguments.
         let mut worst: f64 = 0.0;
-        let mut xs: Vec<f64> = (-200_000..=200_000).map(|i| i as f64 * 1e-4 * std::f64::consts::PI).collect();
-        xs.extend([0.0, -0.0, 1e-300, 1e-8, std::f64::consts::FRAC_PI_4, std::f64::consts::FRAC_PI_2, 99_999.7, -12_345.678]);
+        let mut xs: Vec<f64> = (-200_000..=200_000)
+            .map(|i| i as f64 * 1e-4 * std::f64::consts::PI)
+            .collect();
+        xs.extend([
+            0.0,
+            -0.0,
+            1e-300,
+            1e-8,
+            std::f64::consts::FRAC_PI_4,
+            std::f64::consts::FRAC_PI_2,
+            99_999.7,
+            -12_345.678,
+        ]);
         for &x in &xs {
             let (s, c) = sin_cos(x);
             let (sr, cr) = x.sin_cos();
@@ -120,7 +135,10 @@ mod tests {
             sin_cos_slices(&x, &mut s, &mut c);
             for (i, &xi) in x.iter().enumerate() {
                 let (ss, cc) = sin_cos(xi);
-                assert!(s[i].to_bits() == ss.to_bits() && c[i].to_bits() == cc.to_bits(), "x = {xi}");
+                assert!(
+                    s[i].to_bits() == ss.to_bits() && c[i].to_bits() == cc.to_bits(),
+                    "x = {xi}"
+                );
             }
         }
         // Outside the reduction range and for non-finite input: the library's answer.

@@ -26,7 +26,11 @@ impl Trig {
     pub fn new(phi: f64, theta: f64) -> Trig {
         let (sp, cp) = sin_cos(phi);
         // A line in the towing plane keeps θ exactly 0: skip the evaluation there.
-        let (st, ct) = if theta == 0.0 { (theta, 1.0) } else { sin_cos(theta) };
+        let (st, ct) = if theta == 0.0 {
+            (theta, 1.0)
+        } else {
+            sin_cos(theta)
+        };
         Trig { sp, cp, st, ct }
     }
     /// In-plane normal e_x.
@@ -74,7 +78,11 @@ impl Trig {
     pub fn to_global(&self, l: [f64; 3]) -> [f64; 3] {
         let [u, v, w] = l;
         let h = v * self.ct - w * self.st; // component along (cos φ, sin φ, 0)
-        [u * self.sp + h * self.cp, -u * self.cp + h * self.sp, v * self.st + w * self.ct]
+        [
+            u * self.sp + h * self.cp,
+            -u * self.cp + h * self.sp,
+            v * self.st + w * self.ct,
+        ]
     }
 }
 
@@ -87,7 +95,14 @@ mod tests {
         for &(phi, theta) in &[(0.3, -0.2), (1.5, 0.7), (2.8, -1.2), (-0.4, 0.0)] {
             let t = Trig::new(phi, theta);
             let (ex, ey, ez) = (t.ex(), t.ey(), t.ez());
-            for (a, b, want) in [(ex, ex, 1.0), (ey, ey, 1.0), (ez, ez, 1.0), (ex, ey, 0.0), (ey, ez, 0.0), (ex, ez, 0.0)] {
+            for (a, b, want) in [
+                (ex, ex, 1.0),
+                (ey, ey, 1.0),
+                (ez, ez, 1.0),
+                (ex, ey, 0.0),
+                (ey, ez, 0.0),
+                (ex, ez, 0.0),
+            ] {
                 assert!((a.dot(&b) - want).abs() < 1e-15);
             }
             assert!((ex.cross(&ey) - ez).norm() < 1e-15);

@@ -40,7 +40,10 @@ impl CableLoad {
         let f = [-rn * vn * ur + rl * vn * wr, -rn * vn * wr - rl * vn * ur];
         let df = if vn > 0.0 {
             let iv = 1.0 / vn;
-            [-rn * (vn + ur * ur * iv) + rl * wr * ur * iv, -rn * (vn + wr * wr * iv) - rl * ur * wr * iv]
+            [
+                -rn * (vn + ur * ur * iv) + rl * wr * ur * iv,
+                -rn * (vn + wr * wr * iv) - rl * ur * wr * iv,
+            ]
         } else {
             [0.0, 0.0]
         };
@@ -92,26 +95,45 @@ mod tests {
 
     #[test]
     fn cable_drag_opposes_and_lift_is_perpendicular() {
-        let l = CableLoad { rn: 2.0, rl: 0.5, rt: 0.1 };
+        let l = CableLoad {
+            rn: 2.0,
+            rl: 0.5,
+            rt: 0.1,
+        };
         let [fx, fy, fz] = l.force(3.0, -2.0, 4.0);
         // drag part: -2*5*(3,4) = (-30,-40); lift part: 0.5*5*(4,-3) = (10,-7.5)
         assert!((fx - (-30.0 + 10.0)).abs() < 1e-12);
         assert!((fz - (-40.0 - 7.5)).abs() < 1e-12);
         assert!((fy - 0.1 * 4.0).abs() < 1e-12);
-        let lift = CableLoad { rn: 0.0, rl: 0.5, rt: 0.0 }.force(3.0, 0.0, 4.0);
+        let lift = CableLoad {
+            rn: 0.0,
+            rl: 0.5,
+            rt: 0.0,
+        }
+        .force(3.0, 0.0, 4.0);
         assert!((lift[0] * 3.0 + lift[2] * 4.0).abs() < 1e-12, "lift ⟂ v_n");
-        assert!(((lift[0].hypot(lift[2])) - 0.5 * 25.0).abs() < 1e-12, "|lift| = ½ρwC_L|v_n|²");
+        assert!(
+            ((lift[0].hypot(lift[2])) - 0.5 * 25.0).abs() < 1e-12,
+            "|lift| = ½ρwC_L|v_n|²"
+        );
     }
 
     #[test]
     fn cable_normal_derivatives_match_finite_differences() {
-        let l = CableLoad { rn: 2.0, rl: 0.5, rt: 0.1 };
+        let l = CableLoad {
+            rn: 2.0,
+            rl: 0.5,
+            rt: 0.1,
+        };
         for (ur, wr) in [(3.0, 4.0), (-1.2, 0.3), (0.0, -2.0)] {
             let (_, [dfx, dfz]) = l.normal(ur, wr);
             let h = 1e-6;
             let fdx = (l.normal(ur + h, wr).0[0] - l.normal(ur - h, wr).0[0]) / (2.0 * h);
             let fdz = (l.normal(ur, wr + h).0[1] - l.normal(ur, wr - h).0[1]) / (2.0 * h);
-            assert!((dfx - fdx).abs() < 1e-6 && (dfz - fdz).abs() < 1e-6, "({ur}, {wr}): {dfx} vs {fdx}, {dfz} vs {fdz}");
+            assert!(
+                (dfx - fdx).abs() < 1e-6 && (dfz - fdz).abs() < 1e-6,
+                "({ur}, {wr}): {dfx} vs {fdx}, {dfz} vs {fdz}"
+            );
         }
         assert_eq!(l.normal(0.0, 0.0), ([0.0, 0.0], [0.0, 0.0]));
     }

@@ -86,12 +86,19 @@ impl Derived {
                 rl: p.normal_lift_factor(),
                 rt: p.tangential_drag_factor(),
             },
-            body: hydro::BodyLoad { kd: p.body_drag_factor(), kl: p.body_lift_factor() },
+            body: hydro::BodyLoad {
+                kd: p.body_drag_factor(),
+                kl: p.body_lift_factor(),
+            },
             current: p.water.current,
             still_water: p.water.current == [0.0; 3],
             scheme: p.solver.scheme,
             min_tension: p.solver.min_tension,
-            f_ref: p.body.weight_in_water.max(p.body_inertia() * 9.80665).max(1.0),
+            f_ref: p
+                .body
+                .weight_in_water
+                .max(p.body_inertia() * 9.80665)
+                .max(1.0),
             tension_tol: p.solver.tolerance,
             angle_tol: ANGLE_TOL_FACTOR * p.solver.tolerance,
         }

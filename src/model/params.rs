@@ -167,7 +167,10 @@ impl Default for BodyParams {
 
 impl Default for WaterParams {
     fn default() -> Self {
-        WaterParams { density: 1025.0, current: [0.0; 3] }
+        WaterParams {
+            density: 1025.0,
+            current: [0.0; 3],
+        }
     }
 }
 
@@ -196,7 +199,11 @@ pub struct ParamError {
 
 impl fmt::Display for ParamError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "parameter {} = {} is invalid: allowed {}", self.name, self.value, self.allowed)
+        write!(
+            f,
+            "parameter {} = {} is invalid: allowed {}",
+            self.name, self.value, self.allowed
+        )
     }
 }
 
@@ -211,7 +218,12 @@ enum Range {
     Closed(f64, f64),
 }
 
-fn check(name: &'static str, value: f64, range: Range, allowed: &'static str) -> Result<(), ParamError> {
+fn check(
+    name: &'static str,
+    value: f64,
+    range: Range,
+    allowed: &'static str,
+) -> Result<(), ParamError> {
     let ok = value.is_finite()
         && match range {
             Range::OpenClosed(lo, hi) => value > lo && value <= hi,
@@ -220,7 +232,11 @@ fn check(name: &'static str, value: f64, range: Range, allowed: &'static str) ->
     if ok {
         Ok(())
     } else {
-        Err(ParamError { name, value: format!("{value:?}"), allowed: allowed.to_string() })
+        Err(ParamError {
+            name,
+            value: format!("{value:?}"),
+            allowed: allowed.to_string(),
+        })
     }
 }
 
@@ -237,7 +253,12 @@ impl Params {
     pub fn validate(&self) -> Result<(), ParamError> {
         use Range::*;
         let c = &self.cable;
-        check("cable.length", c.length, OpenClosed(0.0, 20_000.0), "(0, 20000] m")?;
+        check(
+            "cable.length",
+            c.length,
+            OpenClosed(0.0, 20_000.0),
+            "(0, 20000] m",
+        )?;
         if c.segments < SEGMENTS_RANGE.0 || c.segments > SEGMENTS_RANGE.1 {
             return Err(ParamError {
                 name: "cable.segments",
@@ -245,46 +266,137 @@ impl Params {
                 allowed: "[2, 100000] (integer)".to_string(),
             });
         }
-        check("cable.massPerLength", c.mass_per_length, OpenClosed(0.0, 1e4), "(0, 1e4] kg/m")?;
-        check("cable.weightPerLength", c.weight_per_length, Closed(0.0, 1e5), "[0, 1e5] N/m")?;
-        check("cable.normalDragWidth", c.normal_drag_width, Closed(0.0, 1.0), "[0, 1] m")?;
-        check("cable.normalDragCoefficient", c.normal_drag_coefficient, Closed(0.0, 2.0), "[0, 2]")?;
-        check("cable.normalLiftCoefficient", c.normal_lift_coefficient, Closed(-0.5, 0.5), "[-0.5, 0.5]")?;
-        check("cable.tangentialDragPerimeter", c.tangential_drag_perimeter, Closed(0.0, 10.0), "[0, 10] m")?;
-        check("cable.tangentialDragCoefficient", c.tangential_drag_coefficient, Closed(0.0, 1.0), "[0, 1]")?;
+        check(
+            "cable.massPerLength",
+            c.mass_per_length,
+            OpenClosed(0.0, 1e4),
+            "(0, 1e4] kg/m",
+        )?;
+        check(
+            "cable.weightPerLength",
+            c.weight_per_length,
+            Closed(0.0, 1e5),
+            "[0, 1e5] N/m",
+        )?;
+        check(
+            "cable.normalDragWidth",
+            c.normal_drag_width,
+            Closed(0.0, 1.0),
+            "[0, 1] m",
+        )?;
+        check(
+            "cable.normalDragCoefficient",
+            c.normal_drag_coefficient,
+            Closed(0.0, 2.0),
+            "[0, 2]",
+        )?;
+        check(
+            "cable.normalLiftCoefficient",
+            c.normal_lift_coefficient,
+            Closed(-0.5, 0.5),
+            "[-0.5, 0.5]",
+        )?;
+        check(
+            "cable.tangentialDragPerimeter",
+            c.tangential_drag_perimeter,
+            Closed(0.0, 10.0),
+            "[0, 10] m",
+        )?;
+        check(
+            "cable.tangentialDragCoefficient",
+            c.tangential_drag_coefficient,
+            Closed(0.0, 1.0),
+            "[0, 1]",
+        )?;
         let b = &self.body;
         check("body.mass", b.mass, OpenClosed(0.0, 1e5), "(0, 1e5] kg")?;
-        check("body.addedMass", b.added_mass, Closed(0.0, 1e5), "[0, 1e5] kg")?;
-        check("body.weightInWater", b.weight_in_water, Closed(0.0, 1e9), "[0, 1e9] N")?;
-        check("body.referenceArea", b.reference_area, Closed(0.0, 1e4), "[0, 1e4] m2")?;
-        check("body.dragCoefficient", b.drag_coefficient, Closed(0.0, 100.0), "[0, 100]")?;
-        check("body.liftCoefficient", b.lift_coefficient, Closed(0.0, 100.0), "[0, 100]")?;
+        check(
+            "body.addedMass",
+            b.added_mass,
+            Closed(0.0, 1e5),
+            "[0, 1e5] kg",
+        )?;
+        check(
+            "body.weightInWater",
+            b.weight_in_water,
+            Closed(0.0, 1e9),
+            "[0, 1e9] N",
+        )?;
+        check(
+            "body.referenceArea",
+            b.reference_area,
+            Closed(0.0, 1e4),
+            "[0, 1e4] m2",
+        )?;
+        check(
+            "body.dragCoefficient",
+            b.drag_coefficient,
+            Closed(0.0, 100.0),
+            "[0, 100]",
+        )?;
+        check(
+            "body.liftCoefficient",
+            b.lift_coefficient,
+            Closed(0.0, 100.0),
+            "[0, 100]",
+        )?;
         // Weights in water cannot exceed the weights in air (buoyancy is not negative).
         if c.weight_per_length > c.mass_per_length * G {
             return Err(ParamError {
                 name: "cable.weightPerLength",
                 value: format!("{:?}", c.weight_per_length),
-                allowed: format!("[0, cable.massPerLength × g = {:.6}] N/m (weight in water ≤ weight)", c.mass_per_length * G),
+                allowed: format!(
+                    "[0, cable.massPerLength × g = {:.6}] N/m (weight in water ≤ weight)",
+                    c.mass_per_length * G
+                ),
             });
         }
         if b.weight_in_water > b.mass * G {
             return Err(ParamError {
                 name: "body.weightInWater",
                 value: format!("{:?}", b.weight_in_water),
-                allowed: format!("[0, body.mass × g = {:.6}] N (weight in water ≤ weight)", b.mass * G),
+                allowed: format!(
+                    "[0, body.mass × g = {:.6}] N (weight in water ≤ weight)",
+                    b.mass * G
+                ),
             });
         }
         let w = &self.water;
-        check("water.density", w.density, OpenClosed(0.0, 1e4), "(0, 1e4] kg/m3")?;
+        check(
+            "water.density",
+            w.density,
+            OpenClosed(0.0, 1e4),
+            "(0, 1e4] kg/m3",
+        )?;
         const CURRENT: [&str; 3] = ["water.current.x", "water.current.y", "water.current.z"];
         for (name, &v) in CURRENT.iter().zip(w.current.iter()) {
             check(name, v, Closed(-50.0, 50.0), "[-50, 50] m/s")?;
         }
         let s = &self.solver;
-        check("solver.maxSubstep", s.max_substep, OpenClosed(0.0, 10.0), "(0, 10] s")?;
-        check("solver.courantNumber", s.courant_number, OpenClosed(0.0, 1.0), "(0, 1]")?;
-        check("solver.minTension", s.min_tension, OpenClosed(0.0, 1e9), "(0, 1e9] N")?;
-        check("solver.tolerance", s.tolerance, Closed(1e-12, 1e-4), "[1e-12, 1e-4]")?;
+        check(
+            "solver.maxSubstep",
+            s.max_substep,
+            OpenClosed(0.0, 10.0),
+            "(0, 10] s",
+        )?;
+        check(
+            "solver.courantNumber",
+            s.courant_number,
+            OpenClosed(0.0, 1.0),
+            "(0, 1]",
+        )?;
+        check(
+            "solver.minTension",
+            s.min_tension,
+            OpenClosed(0.0, 1e9),
+            "(0, 1e9] N",
+        )?;
+        check(
+            "solver.tolerance",
+            s.tolerance,
+            Closed(1e-12, 1e-4),
+            "[1e-12, 1e-4]",
+        )?;
         Ok(())
     }
 
@@ -305,7 +417,9 @@ impl Params {
 
     /// Tangential friction factor R_t = ½ρ·P·C_t [kg/m²].
     pub fn tangential_drag_factor(&self) -> f64 {
-        0.5 * self.water.density * self.cable.tangential_drag_perimeter * self.cable.tangential_drag_coefficient
+        0.5 * self.water.density
+            * self.cable.tangential_drag_perimeter
+            * self.cable.tangential_drag_coefficient
     }
 
     /// Body drag factor ½ρ·A_B·C_D [kg/m].
@@ -341,28 +455,104 @@ mod tests {
     fn every_invalid_value_names_its_parameter() {
         type Setter = fn(&mut Params, f64);
         let cases: &[(&str, Setter, &[f64])] = &[
-            ("cable.length", |p, v| p.cable.length = v, &[0.0, -1.0, f64::NAN, f64::INFINITY, 1e9]),
-            ("cable.massPerLength", |p, v| p.cable.mass_per_length = v, &[0.0, -4.0, f64::NAN]),
-            ("cable.weightPerLength", |p, v| p.cable.weight_per_length = v, &[-1.0, f64::NEG_INFINITY, 4.241 * 9.80665 * 1.0001]),
-            ("cable.normalDragWidth", |p, v| p.cable.normal_drag_width = v, &[-0.1, f64::NAN]),
-            ("cable.normalDragCoefficient", |p, v| p.cable.normal_drag_coefficient = v, &[-0.1]),
-            ("cable.normalLiftCoefficient", |p, v| p.cable.normal_lift_coefficient = v, &[f64::NAN, 0.6, -0.6]),
-            ("cable.tangentialDragPerimeter", |p, v| p.cable.tangential_drag_perimeter = v, &[-1.0]),
-            ("cable.tangentialDragCoefficient", |p, v| p.cable.tangential_drag_coefficient = v, &[-1e-3]),
-            ("body.mass", |p, v| p.body.mass = v, &[0.0, -1.0, f64::NAN, 1.1e5]),
+            (
+                "cable.length",
+                |p, v| p.cable.length = v,
+                &[0.0, -1.0, f64::NAN, f64::INFINITY, 1e9],
+            ),
+            (
+                "cable.massPerLength",
+                |p, v| p.cable.mass_per_length = v,
+                &[0.0, -4.0, f64::NAN],
+            ),
+            (
+                "cable.weightPerLength",
+                |p, v| p.cable.weight_per_length = v,
+                &[-1.0, f64::NEG_INFINITY, 4.241 * 9.80665 * 1.0001],
+            ),
+            (
+                "cable.normalDragWidth",
+                |p, v| p.cable.normal_drag_width = v,
+                &[-0.1, f64::NAN],
+            ),
+            (
+                "cable.normalDragCoefficient",
+                |p, v| p.cable.normal_drag_coefficient = v,
+                &[-0.1],
+            ),
+            (
+                "cable.normalLiftCoefficient",
+                |p, v| p.cable.normal_lift_coefficient = v,
+                &[f64::NAN, 0.6, -0.6],
+            ),
+            (
+                "cable.tangentialDragPerimeter",
+                |p, v| p.cable.tangential_drag_perimeter = v,
+                &[-1.0],
+            ),
+            (
+                "cable.tangentialDragCoefficient",
+                |p, v| p.cable.tangential_drag_coefficient = v,
+                &[-1e-3],
+            ),
+            (
+                "body.mass",
+                |p, v| p.body.mass = v,
+                &[0.0, -1.0, f64::NAN, 1.1e5],
+            ),
             ("body.addedMass", |p, v| p.body.added_mass = v, &[-1.0]),
-            ("body.weightInWater", |p, v| p.body.weight_in_water = v, &[-1.0, f64::INFINITY, 4082.0 * 9.80665 * 1.0001]),
-            ("body.referenceArea", |p, v| p.body.reference_area = v, &[-1.0]),
-            ("body.dragCoefficient", |p, v| p.body.drag_coefficient = v, &[-0.01]),
-            ("body.liftCoefficient", |p, v| p.body.lift_coefficient = v, &[-0.01]),
+            (
+                "body.weightInWater",
+                |p, v| p.body.weight_in_water = v,
+                &[-1.0, f64::INFINITY, 4082.0 * 9.80665 * 1.0001],
+            ),
+            (
+                "body.referenceArea",
+                |p, v| p.body.reference_area = v,
+                &[-1.0],
+            ),
+            (
+                "body.dragCoefficient",
+                |p, v| p.body.drag_coefficient = v,
+                &[-0.01],
+            ),
+            (
+                "body.liftCoefficient",
+                |p, v| p.body.lift_coefficient = v,
+                &[-0.01],
+            ),
             ("water.density", |p, v| p.water.density = v, &[0.0, -1025.0]),
-            ("water.current.x", |p, v| p.water.current[0] = v, &[f64::NAN, 100.0]),
-            ("water.current.y", |p, v| p.water.current[1] = v, &[f64::INFINITY]),
+            (
+                "water.current.x",
+                |p, v| p.water.current[0] = v,
+                &[f64::NAN, 100.0],
+            ),
+            (
+                "water.current.y",
+                |p, v| p.water.current[1] = v,
+                &[f64::INFINITY],
+            ),
             ("water.current.z", |p, v| p.water.current[2] = v, &[-51.0]),
-            ("solver.maxSubstep", |p, v| p.solver.max_substep = v, &[0.0, -0.01, 11.0]),
-            ("solver.courantNumber", |p, v| p.solver.courant_number = v, &[0.0, 1.0001, f64::NAN]),
-            ("solver.minTension", |p, v| p.solver.min_tension = v, &[0.0, -5.0]),
-            ("solver.tolerance", |p, v| p.solver.tolerance = v, &[0.0, 1e-13, 2e-4, f64::NAN]),
+            (
+                "solver.maxSubstep",
+                |p, v| p.solver.max_substep = v,
+                &[0.0, -0.01, 11.0],
+            ),
+            (
+                "solver.courantNumber",
+                |p, v| p.solver.courant_number = v,
+                &[0.0, 1.0001, f64::NAN],
+            ),
+            (
+                "solver.minTension",
+                |p, v| p.solver.min_tension = v,
+                &[0.0, -5.0],
+            ),
+            (
+                "solver.tolerance",
+                |p, v| p.solver.tolerance = v,
+                &[0.0, 1e-13, 2e-4, f64::NAN],
+            ),
         ];
         for (name, set, values) in cases {
             for &v in values.iter() {

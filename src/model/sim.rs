@@ -104,12 +104,19 @@ impl Simulation {
     }
 
     /// As [`Simulation::new`], with the tow point at `tow_position` [m] at time `time` [s].
-    pub fn with_start(params: Params, tow_velocity: [f64; 3], tow_position: [f64; 3], time: f64) -> Result<Simulation, InitError> {
+    pub fn with_start(
+        params: Params,
+        tow_velocity: [f64; 3],
+        tow_position: [f64; 3],
+        time: f64,
+    ) -> Result<Simulation, InitError> {
         params.validate()?;
         let fin = |a: [f64; 3]| a.iter().all(|x| x.is_finite());
         if !fin(tow_velocity) || !fin(tow_position) || !time.is_finite() {
             return Err(InitError::Steady(StepError {
-                kind: FailureKind::InvalidInput { reason: "tow-point velocity, position and start time must be finite".into() },
+                kind: FailureKind::InvalidInput {
+                    reason: "tow-point velocity, position and start time must be finite".into(),
+                },
                 node: None,
                 time,
             }));
@@ -137,7 +144,13 @@ impl Simulation {
         }
         state.min_tension = line.tension.iter().cloned().fold(f64::INFINITY, f64::min);
         let derived = Derived::new(&params);
-        Ok(Simulation { work: state.clone(), stepper: Stepper::new(nodes), params, derived, state })
+        Ok(Simulation {
+            work: state.clone(),
+            stepper: Stepper::new(nodes),
+            params,
+            derived,
+            state,
+        })
     }
 
     /// Heap memory held by the simulation (state, its working copy and the stepper's
@@ -187,11 +200,22 @@ impl Simulation {
     /// [`Simulation::target_substep`], with a slack of 1e-9 for the rounding of `h`), the
     /// tow-point velocity varying linearly from `v_start` to `v_end` [m/s] over the step.
     /// Atomic: on error the state is exactly what it was before the call.
-    pub fn step(&mut self, h: f64, v_start: [f64; 3], v_end: [f64; 3]) -> Result<StepReport, StepError> {
+    pub fn step(
+        &mut self,
+        h: f64,
+        v_start: [f64; 3],
+        v_end: [f64; 3],
+    ) -> Result<StepReport, StepError> {
         let t0 = self.state.time;
-        let invalid = |reason: String| StepError { kind: FailureKind::InvalidInput { reason }, node: None, time: t0 };
+        let invalid = |reason: String| StepError {
+            kind: FailureKind::InvalidInput { reason },
+            node: None,
+            time: t0,
+        };
         if !(h.is_finite() && h > 0.0) {
-            return Err(invalid(format!("step size {h} s must be positive and finite")));
+            return Err(invalid(format!(
+                "step size {h} s must be positive and finite"
+            )));
         }
         if !v_start.iter().chain(v_end.iter()).all(|x| x.is_finite()) {
             return Err(invalid("tow-point velocity is not finite".into()));
@@ -201,7 +225,9 @@ impl Simulation {
         // 0.1000000000000014 s from the importer's time arithmetic) takes that number: one
         // more would make its substeps a different length from the neighbouring steps', and
         // the first iterate's extrapolation and the iteration's memory work best on equal ones.
-        let wanted = ((h / self.target_substep()) * (1.0 - SUBSTEP_ROUNDING)).ceil().max(1.0);
+        let wanted = ((h / self.target_substep()) * (1.0 - SUBSTEP_ROUNDING))
+            .ceil()
+            .max(1.0);
         if wanted > MAX_SUBSTEPS_PER_STEP as f64 {
             return Err(invalid(format!(
                 "step size {h} s needs {wanted:.0} substeps, more than the {MAX_SUBSTEPS_PER_STEP} one step may take"
@@ -215,7 +241,11 @@ impl Simulation {
                     std::mem::swap(&mut self.state, &mut self.work);
                     return Ok(report);
                 }
-                Err(e) if e.kind.is_retryable() && tries < COURANT_RETRIES && 2 * n <= MAX_SUBSTEPS_PER_STEP => {
+                Err(e)
+                    if e.kind.is_retryable()
+                        && tries < COURANT_RETRIES
+                        && 2 * n <= MAX_SUBSTEPS_PER_STEP =>
+                {
                     tries += 1;
                     n *= 2;
                 }
@@ -225,29 +255,53 @@ impl Simulation {
     }
 
     /// Runs `n` substeps on the work copy.
-    fn try_step(&mut self, h: f64, n: u64, v0: [f64; 3], v1: [f64; 3]) -> Result<StepReport, StepError> {
+    fn try_step(
+        &mut self,
+        h: f64,
+        n: u64,
+        v0: [f64; 3],
+        v1: [f64; 3],
+    ) -> Result<StepReport, StepError> {
         self.work.copy_from(&self.state);
         let t0 = self.state.time;
         let dt = h / n as f64;
         let mut passes = 0u32;
         for k in 1..=n {
             let f = k as f64 / n as f64;
-            let vel = [v0[0] + f * (v1[0] - v0[0]), v0[1] + f * (v1[1] - v0[1]), v0[2] + f * (v1[2] - v0[2])];
+            let vel = [
+                v0[0] + f * (v1[0] - v0[0]),
+                v0[1] + f * (v1[1] - v0[1]),
+                v0[2] + f * (v1[2] - v0[2]),
+            ];
             if k == 1 {
                 // The input may jump at the start of the step: the tow point's own motion over
                 // the first substep then starts from v_start.
                 self.work.tow_velocity = v0;
             }
-            let phase = Phase { k: k as u32, n: n as u32 };
-            let info = self.stepper.substep(&self.derived, &mut self.work, dt, vel, phase)?;
+            let phase = Phase {
+                k: k as u32,
+                n: n as u32,
+            };
+            let info = self
+                .stepper
+                .substep(&self.derived, &mut self.work, dt, vel, phase)?;
             passes = passes.saturating_add(info.passes);
         }
         self.work.time = t0 + h;
-        let min_t = self.work.tension.iter().cloned().fold(f64::INFINITY, f64::min);
+        let min_t = self
+            .work
+            .tension
+            .iter()
+            .cloned()
+            .fold(f64::INFINITY, f64::min);
         self.work.min_tension = min_t;
         self.work.last_substeps = n as u32;
         self.work.last_corrector_passes = passes;
-        Ok(StepReport { substeps: n as u32, corrector_passes: passes, min_tension: min_t })
+        Ok(StepReport {
+            substeps: n as u32,
+            corrector_passes: passes,
+            min_tension: min_t,
+        })
     }
 
     /// Positions of all mesh nodes [m], reconstructed from the angles downward from the tow
@@ -342,7 +396,8 @@ impl Simulation {
         let tp = s.tow_position;
         let mut stations = [[0.0; 3]; STATIONS];
         stations[STATIONS - 1] = tp;
-        let locate = |k: usize| self.cell_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64);
+        let locate =
+            |k: usize| self.cell_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64);
         let mut next = STATIONS - 1; // stations below this one are still to fill
         let mut r = tp;
         for i in (0..n).rev() {
@@ -380,7 +435,10 @@ impl Simulation {
 
     /// A copy of the complete dynamic state (with the parameters it belongs to).
     pub fn snapshot(&self) -> super::Snapshot {
-        super::Snapshot { params: self.params.clone(), state: self.state.clone() }
+        super::Snapshot {
+            params: self.params.clone(),
+            state: self.state.clone(),
+        }
     }
 
     /// Builds a simulation that continues from `snap` bit for bit.
@@ -411,7 +469,13 @@ mod tests {
     /// Runs `steps` steps of `h` with the tow point heaving (and, when `lateral` is Some(t₀),
     /// swaying from t₀ on), on the planar fast path where it applies (`fast`) or always on the
     /// general path.
-    fn heave_run(scheme: Scheme, h: f64, steps: usize, lateral: Option<f64>, fast: bool) -> (Simulation, u64) {
+    fn heave_run(
+        scheme: Scheme,
+        h: f64,
+        steps: usize,
+        lateral: Option<f64>,
+        fast: bool,
+    ) -> (Simulation, u64) {
         let mut p = Params::default();
         p.solver.scheme = scheme;
         let vel = |t: f64| {
@@ -439,9 +503,20 @@ mod tests {
         p.solver.scheme = Scheme::Paper;
         p.solver.max_substep = 0.005;
         let v = [10.0, 0.0, 0.0];
-        for (h, want) in [(0.1, 20), (20.1 - 20.0, 20), (0.1 * (1.0 - 1e-15), 20), (0.1 * (1.0 + 1e-7), 21), (0.01, 2), (0.0100000000000016, 2), (0.0101, 3)] {
+        for (h, want) in [
+            (0.1, 20),
+            (20.1 - 20.0, 20),
+            (0.1 * (1.0 - 1e-15), 20),
+            (0.1 * (1.0 + 1e-7), 21),
+            (0.01, 2),
+            (0.0100000000000016, 2),
+            (0.0101, 3),
+        ] {
             let mut sim = Simulation::new(p.clone(), v).unwrap();
-            assert!(sim.target_substep() == 0.005, "the Courant limit must not bind here");
+            assert!(
+                sim.target_substep() == 0.005,
+                "the Courant limit must not bind here"
+            );
             assert_eq!(sim.step(h, v, v).unwrap().substeps, want, "h = {h:e}");
         }
     }
@@ -460,15 +535,21 @@ mod tests {
             let (mut passes, mut substeps) = (0u64, 0u64);
             for k in 0..300 {
                 let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
-                let r = sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1)).unwrap();
+                let r = sim
+                    .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+                    .unwrap();
                 passes += r.corrector_passes as u64;
                 substeps += r.substeps as u64;
             }
             (sim.outputs(), passes as f64 / substeps as f64)
         };
         let ((with, p_with), (without, p_without)) = (run(true), run(false));
-        let dx = (0..3).map(|k| (with.body_position[k] - without.body_position[k]).abs()).fold(0.0, f64::max);
-        let dt = (with.tow_tension - without.tow_tension).abs().max((with.body_tension - without.body_tension).abs());
+        let dx = (0..3)
+            .map(|k| (with.body_position[k] - without.body_position[k]).abs())
+            .fold(0.0, f64::max);
+        let dt = (with.tow_tension - without.tow_tension)
+            .abs()
+            .max((with.body_tension - without.body_tension).abs());
         println!("phase rule: {p_with:.3} passes after the first per substep, without {p_without:.3}; differences {dt:.2e} N, {dx:.2e} m");
         assert!(p_with < p_without - 0.3, "{p_with} against {p_without}");
         assert!(dt < 0.05 && dx < 1e-5, "{dt} N, {dx} m");
@@ -488,17 +569,34 @@ mod tests {
                     let (general, _) = heave_run(scheme, h, steps, lateral, false);
                     let (a, b) = (fast.state(), general.state());
                     let what = format!("{scheme:?}, h = {h}, lateral from {lateral:?}");
-                    for (x, y, name) in [(&a.u, &b.u, "U"), (&a.v, &b.v, "V"), (&a.w, &b.w, "W"), (&a.phi, &b.phi, "phi"), (&a.theta, &b.theta, "theta"), (&a.tension, &b.tension, "T")] {
+                    for (x, y, name) in [
+                        (&a.u, &b.u, "U"),
+                        (&a.v, &b.v, "V"),
+                        (&a.w, &b.w, "W"),
+                        (&a.phi, &b.phi, "phi"),
+                        (&a.theta, &b.theta, "theta"),
+                        (&a.tension, &b.tension, "T"),
+                    ] {
                         assert!(x == y, "{name} differs: {what}");
                     }
-                    assert!(a.lagged.values == b.lagged.values && a.anderson == b.anderson, "{what}");
+                    assert!(
+                        a.lagged.values == b.lagged.values && a.anderson == b.anderson,
+                        "{what}"
+                    );
                     assert_eq!(fast.outputs(), general.outputs(), "{what}");
                     assert_eq!(general.stepper.planar_substeps, 0);
                     match lateral {
                         None => assert_eq!(fast.stepper.planar_substeps, substeps, "{what}"),
                         Some(_) => {
-                            assert!(fast.stepper.planar_substeps > 0 && fast.stepper.planar_substeps < substeps, "{what}");
-                            assert!(a.w.iter().chain(&a.theta).any(|&x| x != 0.0), "{what}: the run did turn 3-D");
+                            assert!(
+                                fast.stepper.planar_substeps > 0
+                                    && fast.stepper.planar_substeps < substeps,
+                                "{what}"
+                            );
+                            assert!(
+                                a.w.iter().chain(&a.theta).any(|&x| x != 0.0),
+                                "{what}: the run did turn 3-D"
+                            );
                         }
                     }
                 }
@@ -517,13 +615,22 @@ mod tests {
             let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
             for k in 0..20 {
                 let t = k as f64 * 0.1;
-                sim.step(0.1, [10.0, 0.3 * t.sin(), 0.5 * t.cos()], [10.0, 0.3 * (t + 0.1).sin(), 0.5 * (t + 0.1).cos()]).unwrap();
+                sim.step(
+                    0.1,
+                    [10.0, 0.3 * t.sin(), 0.5 * t.cos()],
+                    [10.0, 0.3 * (t + 0.1).sin(), 0.5 * (t + 0.1).cos()],
+                )
+                .unwrap();
             }
             let o = sim.outputs();
             let nodes = sim.node_positions();
             assert_eq!(o.body_position, nodes[0]);
             for (k, st) in o.stations.iter().enumerate() {
-                let want = if k == STATIONS - 1 { sim.state().tow_position } else { sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes) };
+                let want = if k == STATIONS - 1 {
+                    sim.state().tow_position
+                } else {
+                    sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes)
+                };
                 assert_eq!(*st, want, "station {k} of {segments} segments");
             }
         }

@@ -71,7 +71,11 @@ struct Reader<'a> {
 
 impl Reader<'_> {
     fn take(&mut self, n: usize) -> Result<&[u8], SnapshotError> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.b.len()).ok_or_else(|| SnapshotError("truncated".into()))?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.b.len())
+            .ok_or_else(|| SnapshotError("truncated".into()))?;
         let s = &self.b[self.pos..end];
         self.pos = end;
         Ok(s)
@@ -93,7 +97,11 @@ impl Snapshot {
     /// The versioned byte form.
     pub fn to_bytes(&self) -> Vec<u8> {
         let levels = self.state.lagged.count as usize;
-        let mut w = Writer(Vec::with_capacity(64 + self.state.nodes() * (10 + 2 * DEPTH + levels * LAGGED_FIELDS) * 8 + 24 * levels + 512));
+        let mut w = Writer(Vec::with_capacity(
+            64 + self.state.nodes() * (10 + 2 * DEPTH + levels * LAGGED_FIELDS) * 8
+                + 24 * levels
+                + 512,
+        ));
         w.0.extend_from_slice(MAGIC);
         w.0.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         let p = &self.params;
@@ -110,7 +118,14 @@ impl Snapshot {
             c.tangential_drag_coefficient,
         ]);
         let b = &p.body;
-        w.fs(&[b.mass, b.added_mass, b.weight_in_water, b.reference_area, b.drag_coefficient, b.lift_coefficient]);
+        w.fs(&[
+            b.mass,
+            b.added_mass,
+            b.weight_in_water,
+            b.reference_area,
+            b.drag_coefficient,
+            b.lift_coefficient,
+        ]);
         w.f(p.water.density);
         w.fs(&p.water.current);
         let s = &p.solver;
@@ -168,13 +183,17 @@ impl Snapshot {
         v.copy_from_slice(&bytes[6..10]);
         let version = u32::from_le_bytes(v);
         if version != FORMAT_VERSION {
-            return Err(SnapshotError(format!("format version {version}, this build reads version {FORMAT_VERSION}")));
+            return Err(SnapshotError(format!(
+                "format version {version}, this build reads version {FORMAT_VERSION}"
+            )));
         }
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         let mut t = [0u8; 8];
         t.copy_from_slice(tail);
         if fnv1a(body) != u64::from_le_bytes(t) {
-            return Err(SnapshotError("checksum mismatch (corrupted or truncated)".into()));
+            return Err(SnapshotError(
+                "checksum mismatch (corrupted or truncated)".into(),
+            ));
         }
         let mut r = Reader { b: body, pos: 10 };
         let segments = r.u()? as usize;
@@ -209,14 +228,26 @@ impl Snapshot {
                 lift_coefficient: bf[5],
             },
             water: WaterParams { density, current },
-            solver: SolverParams { scheme, max_substep: sf[0], courant_number: sf[1], min_tension: sf[2], tolerance: sf[3] },
+            solver: SolverParams {
+                scheme,
+                max_substep: sf[0],
+                courant_number: sf[1],
+                min_tension: sf[2],
+                tolerance: sf[3],
+            },
         };
-        params.validate().map_err(|e| SnapshotError(e.to_string()))?;
+        params
+            .validate()
+            .map_err(|e| SnapshotError(e.to_string()))?;
         let nodes = r.u()? as usize;
         if nodes != segments + 1 {
-            return Err(SnapshotError(format!("{nodes} nodes for {segments} segments")));
+            return Err(SnapshotError(format!(
+                "{nodes} nodes for {segments} segments"
+            )));
         }
-        let need = nodes.checked_mul(10 * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let need = nodes
+            .checked_mul(10 * 8)
+            .ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < need {
             return Err(SnapshotError("truncated".into()));
         }
@@ -233,13 +264,17 @@ impl Snapshot {
         let prev_dt = r.f()?;
         let tow_position = [r.f()?, r.f()?, r.f()?];
         let tow_velocity = [r.f()?, r.f()?, r.f()?];
-        let last_substeps = u32::try_from(r.u()?).map_err(|_| SnapshotError("substep count".into()))?;
-        let last_corrector_passes = u32::try_from(r.u()?).map_err(|_| SnapshotError("pass count".into()))?;
+        let last_substeps =
+            u32::try_from(r.u()?).map_err(|_| SnapshotError("substep count".into()))?;
+        let last_corrector_passes =
+            u32::try_from(r.u()?).map_err(|_| SnapshotError("pass count".into()))?;
         let min_tension = r.f()?;
         let len = r.u()?;
         let head = r.u()?;
         if len > DEPTH as u64 || head >= DEPTH as u64 {
-            return Err(SnapshotError(format!("iteration memory of {len} slots at slot {head} (at most {DEPTH})")));
+            return Err(SnapshotError(format!(
+                "iteration memory of {len} slots at slot {head} (at most {DEPTH})"
+            )));
         }
         let mut gram = [[0.0; DEPTH]; DEPTH];
         for row in gram.iter_mut() {
@@ -247,16 +282,28 @@ impl Snapshot {
                 *x = r.f()?;
             }
         }
-        let mem_need = nodes.checked_mul(2 * DEPTH * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let mem_need = nodes
+            .checked_mul(2 * DEPTH * 8)
+            .ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < mem_need {
             return Err(SnapshotError("truncated".into()));
         }
-        let anderson = AndersonMemory { df: r.fs(DEPTH * nodes)?, dg: r.fs(DEPTH * nodes)?, gram, len: len as usize, head: head as usize };
+        let anderson = AndersonMemory {
+            df: r.fs(DEPTH * nodes)?,
+            dg: r.fs(DEPTH * nodes)?,
+            gram,
+            len: len as usize,
+            head: head as usize,
+        };
         let count = r.u()?;
         if count > LAGGED_CAPACITY as u64 {
-            return Err(SnapshotError(format!("{count} previous time levels (at most {LAGGED_CAPACITY})")));
+            return Err(SnapshotError(format!(
+                "{count} previous time levels (at most {LAGGED_CAPACITY})"
+            )));
         }
-        let lag_need = nodes.checked_mul(count as usize * LAGGED_FIELDS * 8).ok_or_else(|| SnapshotError("size overflow".into()))?;
+        let lag_need = nodes
+            .checked_mul(count as usize * LAGGED_FIELDS * 8)
+            .ok_or_else(|| SnapshotError("size overflow".into()))?;
         if body.len().saturating_sub(r.pos) < lag_need {
             return Err(SnapshotError("truncated".into()));
         }
@@ -265,7 +312,10 @@ impl Snapshot {
             if k > n || n > u32::MAX as u64 {
                 return Err(SnapshotError(format!("phase {k} of {n} substeps")));
             }
-            Ok(Phase { k: k as u32, n: n as u32 })
+            Ok(Phase {
+                k: k as u32,
+                n: n as u32,
+            })
         };
         let mut lagged = Lagged::new(nodes);
         lagged.count = count as u32;
@@ -311,10 +361,21 @@ impl Snapshot {
 
     /// Checks that parameters are valid and the state is consistent and finite.
     pub fn check(&self) -> Result<(), SnapshotError> {
-        self.params.validate().map_err(|e| SnapshotError(e.to_string()))?;
+        self.params
+            .validate()
+            .map_err(|e| SnapshotError(e.to_string()))?;
         let s = &self.state;
         let nodes = self.params.cable.segments + 1;
-        let lens = [s.u.len(), s.v.len(), s.w.len(), s.phi.len(), s.theta.len(), s.tension.len(), s.prev_velocity.len(), s.prev_tension.len()];
+        let lens = [
+            s.u.len(),
+            s.v.len(),
+            s.w.len(),
+            s.phi.len(),
+            s.theta.len(),
+            s.tension.len(),
+            s.prev_velocity.len(),
+            s.prev_tension.len(),
+        ];
         let a = &s.anderson;
         if lens.iter().any(|&l| l != nodes)
             || a.df.len() != DEPTH * nodes
@@ -326,20 +387,42 @@ impl Snapshot {
             return Err(SnapshotError(format!("arrays do not have {nodes} nodes")));
         }
         if s.lagged.head >= LAGGED_CAPACITY {
-            return Err(SnapshotError(format!("previous levels start at slot {} of {LAGGED_CAPACITY}", s.lagged.head)));
+            return Err(SnapshotError(format!(
+                "previous levels start at slot {} of {LAGGED_CAPACITY}",
+                s.lagged.head
+            )));
         }
         if s.lagged.count > LAGGED_CAPACITY as u32 {
-            return Err(SnapshotError(format!("{} previous time levels (at most {LAGGED_CAPACITY})", s.lagged.count)));
+            return Err(SnapshotError(format!(
+                "{} previous time levels (at most {LAGGED_CAPACITY})",
+                s.lagged.count
+            )));
         }
-        let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension].iter().all(|a| a.iter().all(|x| x.is_finite()))
-            && s.prev_velocity.iter().all(|v| v.iter().all(|x| x.is_finite()))
+        let finite = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension]
+            .iter()
+            .all(|a| a.iter().all(|x| x.is_finite()))
+            && s.prev_velocity
+                .iter()
+                .all(|v| v.iter().all(|x| x.is_finite()))
             && s.prev_tension.iter().all(|x| x.is_finite())
-            && s.tow_position.iter().chain(s.tow_velocity.iter()).all(|x| x.is_finite())
+            && s.tow_position
+                .iter()
+                .chain(s.tow_velocity.iter())
+                .all(|x| x.is_finite())
             && s.time.is_finite()
             && s.prev_dt.is_finite()
             && s.prev_dt >= 0.0
-            && s.anderson.df.iter().chain(&s.anderson.dg).chain(s.anderson.gram.iter().flatten()).all(|x| x.is_finite())
-            && (1..=s.lagged.count as usize).all(|b| s.lagged.time(b).is_finite() && (0..LAGGED_FIELDS).all(|f| s.lagged.field(b, f).iter().all(|x| x.is_finite())));
+            && s.anderson
+                .df
+                .iter()
+                .chain(&s.anderson.dg)
+                .chain(s.anderson.gram.iter().flatten())
+                .all(|x| x.is_finite())
+            && (1..=s.lagged.count as usize).all(|b| {
+                s.lagged.time(b).is_finite()
+                    && (0..LAGGED_FIELDS)
+                        .all(|f| s.lagged.field(b, f).iter().all(|x| x.is_finite()))
+            });
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
         }
@@ -352,8 +435,14 @@ impl Snapshot {
             }
             later = t;
         }
-        if (1..=lag.count as usize).map(|b| lag.phase(b)).chain([s.phase]).any(|p| p.k > p.n) {
-            return Err(SnapshotError("a time level's phase is past its step's substeps".into()));
+        if (1..=lag.count as usize)
+            .map(|b| lag.phase(b))
+            .chain([s.phase])
+            .any(|p| p.k > p.n)
+        {
+            return Err(SnapshotError(
+                "a time level's phase is past its step's substeps".into(),
+            ));
         }
         if s.tension.iter().any(|&t| !(t > 0.0)) {
             return Err(SnapshotError("non-positive tension".into()));
@@ -369,11 +458,22 @@ mod tests {
 
     /// A snapshot after `steps` 0.1-s steps of a heaving tow point on a line of `segments`.
     fn heaved(segments: usize, steps: usize) -> Snapshot {
-        let p = Params { cable: CableParams { segments, ..Default::default() }, ..Default::default() };
+        let p = Params {
+            cable: CableParams {
+                segments,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
         let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
         for k in 0..steps {
             let t = k as f64 * 0.1;
-            sim.step(0.1, [10.0, (3.0 * t).sin(), 0.0], [10.0, (3.0 * (t + 0.1)).sin(), 0.0]).unwrap();
+            sim.step(
+                0.1,
+                [10.0, (3.0 * t).sin(), 0.0],
+                [10.0, (3.0 * (t + 0.1)).sin(), 0.0],
+            )
+            .unwrap();
         }
         sim.snapshot()
     }
@@ -383,9 +483,18 @@ mod tests {
     #[test]
     fn iteration_memory_round_trips_and_inconsistent_memory_is_refused() {
         let snap = heaved(12, 5);
-        assert!(snap.state.anderson.len > 0, "a dynamic run fills the memory");
-        assert!(snap.state.lagged.count as usize >= crate::model::state::LAGGED_LEVELS, "and keeps the previous levels");
-        assert!(snap.state.phase.n > 0 && snap.state.lagged.phase(1).n > 0, "with their phases");
+        assert!(
+            snap.state.anderson.len > 0,
+            "a dynamic run fills the memory"
+        );
+        assert!(
+            snap.state.lagged.count as usize >= crate::model::state::LAGGED_LEVELS,
+            "and keeps the previous levels"
+        );
+        assert!(
+            snap.state.phase.n > 0 && snap.state.lagged.phase(1).n > 0,
+            "with their phases"
+        );
         let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
         assert_eq!(back, snap);
         for bad in [
@@ -415,7 +524,9 @@ mod tests {
             bad(&mut wrong.state);
             assert!(wrong.check().is_err());
             // the byte form of an inconsistent memory is refused as well
-            if wrong.state.anderson.df.len() == DEPTH * wrong.state.nodes() && wrong.state.lagged.nodes() == wrong.state.nodes() {
+            if wrong.state.anderson.df.len() == DEPTH * wrong.state.nodes()
+                && wrong.state.lagged.nodes() == wrong.state.nodes()
+            {
                 assert!(Snapshot::from_bytes(&wrong.to_bytes()).is_err());
             }
         }

@@ -249,7 +249,13 @@ impl State {
     /// Heap bytes held by the arrays.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.u.capacity() + self.v.capacity() + self.w.capacity() + self.phi.capacity() + self.theta.capacity() + self.tension.capacity()) * f
+        (self.u.capacity()
+            + self.v.capacity()
+            + self.w.capacity()
+            + self.phi.capacity()
+            + self.theta.capacity()
+            + self.tension.capacity())
+            * f
             + self.prev_velocity.capacity() * 3 * f
             + self.prev_tension.capacity() * f
             + self.anderson.heap_bytes()

@@ -34,7 +34,11 @@ pub struct SteadyLine {
 }
 
 fn fail(kind: FailureKind, node: usize) -> StepError {
-    StepError { kind, node: Some(node), time: 0.0 }
+    StepError {
+        kind,
+        node: Some(node),
+        time: 0.0,
+    }
 }
 
 /// The right-hand side of the steady ODEs for y = (T, φ, θ, X, Y, Z).
@@ -65,7 +69,13 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
     let b = Vector3::new(0.0, d.wb, 0.0) - fb;
     let t0 = b.norm();
     if !(t0 >= d.min_tension) {
-        return Err(fail(FailureKind::Slack { tension: t0, min_tension: d.min_tension }, 0));
+        return Err(fail(
+            FailureKind::Slack {
+                tension: t0,
+                min_tension: d.min_tension,
+            },
+            0,
+        ));
     }
     let phi0 = b.y.atan2(b.x);
     let theta0 = (b.z / t0).clamp(-1.0, 1.0).asin();
@@ -79,10 +89,21 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
     let hs = d.h / RK4_PER_CELL as f64;
     for i in 0..=n {
         if !y.iter().all(|x| x.is_finite()) {
-            return Err(fail(FailureKind::NonFinite { quantity: "steady state" }, i));
+            return Err(fail(
+                FailureKind::NonFinite {
+                    quantity: "steady state",
+                },
+                i,
+            ));
         }
         if y[0] < d.min_tension {
-            return Err(fail(FailureKind::Slack { tension: y[0], min_tension: d.min_tension }, i));
+            return Err(fail(
+                FailureKind::Slack {
+                    tension: y[0],
+                    min_tension: d.min_tension,
+                },
+                i,
+            ));
         }
         if y[2].abs() > THETA_LIMIT {
             return Err(fail(FailureKind::ThetaSingular { theta: y[2] }, i));
@@ -103,7 +124,13 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
                 y[k] += hs / 6.0 * (k1[k] + 2.0 * k2[k] + 2.0 * k3[k] + k4[k]);
             }
             if !(y[0] > 0.0) {
-                return Err(fail(FailureKind::Slack { tension: y[0], min_tension: d.min_tension }, i));
+                return Err(fail(
+                    FailureKind::Slack {
+                        tension: y[0],
+                        min_tension: d.min_tension,
+                    },
+                    i,
+                ));
             }
         }
     }

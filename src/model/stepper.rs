@@ -25,7 +25,9 @@ use super::error::{FailureKind, StepError};
 use super::fastmath::sin_cos_slices;
 use super::frame::Trig;
 use super::params::Scheme;
-use super::state::{Phase, State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W, SEASON_MAX};
+use super::state::{
+    Phase, State, LAGGED_LEVELS, LAGGED_TENSION, LAGGED_THETA, LAGGED_W, SEASON_MAX,
+};
 use super::{Derived, THETA_LIMIT};
 
 // The iteration stops when the tension residual max|T_out − T_in|/T_max is below
@@ -144,7 +146,12 @@ struct TrigArr {
 
 impl TrigArr {
     fn new(n: usize) -> TrigArr {
-        TrigArr { sp: vec![0.0; n], cp: vec![0.0; n], st: vec![0.0; n], ct: vec![0.0; n] }
+        TrigArr {
+            sp: vec![0.0; n],
+            cp: vec![0.0; n],
+            st: vec![0.0; n],
+            ct: vec![0.0; n],
+        }
     }
     #[inline(always)]
     fn set(&mut self, i: usize, phi: f64, theta: f64) {
@@ -177,7 +184,14 @@ struct Level {
 impl Level {
     fn new(n: usize) -> Level {
         let z = vec![0.0; n];
-        Level { u: z.clone(), v: z.clone(), w: z.clone(), phi: z.clone(), theta: z.clone(), t: z }
+        Level {
+            u: z.clone(),
+            v: z.clone(),
+            w: z.clone(),
+            phi: z.clone(),
+            theta: z.clone(),
+            t: z,
+        }
     }
 }
 
@@ -193,7 +207,11 @@ impl Foot {
     #[inline]
     fn new(j0: usize, xi: f64, quadratic: bool) -> Foot {
         let w = if quadratic {
-            [0.5 * (xi - 1.0) * (xi - 2.0), -xi * (xi - 2.0), 0.5 * xi * (xi - 1.0)]
+            [
+                0.5 * (xi - 1.0) * (xi - 2.0),
+                -xi * (xi - 2.0),
+                0.5 * xi * (xi - 1.0),
+            ]
         } else if xi <= 1.0 {
             [1.0 - xi, xi, 0.0]
         } else {
@@ -253,7 +271,11 @@ impl Bdf {
                 };
             }
         }
-        Bdf { a0: 1.0 / dt, a1: -1.0 / dt, a2: 0.0 }
+        Bdf {
+            a0: 1.0 / dt,
+            a1: -1.0 / dt,
+            a2: 0.0,
+        }
     }
 }
 
@@ -360,7 +382,12 @@ impl Stepper {
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let v = |x: &Vec<f64>| x.capacity() * f;
-        let coefs = |c: &Coefs| [&c.c, &c.ga, &c.gb, &c.ja, &c.jb, &c.k, &c.hh, &c.ll].iter().map(|x| v(x)).sum::<usize>();
+        let coefs = |c: &Coefs| {
+            [&c.c, &c.ga, &c.gb, &c.ja, &c.jb, &c.k, &c.hh, &c.ll]
+                .iter()
+                .map(|x| v(x))
+                .sum::<usize>()
+        };
         let trig = |t: &TrigArr| v(&t.sp) + v(&t.cp) + v(&t.st) + v(&t.ct);
         let level = |l: &Level| v(&l.u) + v(&l.v) + v(&l.w) + v(&l.phi) + v(&l.theta) + v(&l.t);
         let a = &self.anderson;
@@ -386,11 +413,26 @@ impl Stepper {
     /// ramp has a kink at every step's start, and the first iterate follows the pattern that
     /// repeats from step to step). On error `s` may be partly updated: the caller works on a
     /// copy.
-    pub fn substep(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], phase: Phase) -> Result<SubstepInfo, StepError> {
+    pub fn substep(
+        &mut self,
+        d: &Derived,
+        s: &mut State,
+        dt: f64,
+        tow_vel: [f64; 3],
+        phase: Phase,
+    ) -> Result<SubstepInfo, StepError> {
         let t_new = s.time + dt;
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = Bdf::new(dt, s.prev_dt, second);
-        let rule = extrapolation(s, dt, if self.phase_rule { phase } else { Phase::default() });
+        let rule = extrapolation(
+            s,
+            dt,
+            if self.phase_rule {
+                phase
+            } else {
+                Phase::default()
+            },
+        );
         self.planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel, rule.as_ref());
         self.planar_substeps += self.planar as u64;
         self.prepare_old_level(d, s, dt, bdf);
@@ -402,7 +444,10 @@ impl Stepper {
         match rule {
             Some(rule) => {
                 self.memory_backup.copy_from(&s.anderson);
-                if self.solve(d, s, dt, tow_vel, bdf, t_new, Some(&rule)).is_err() {
+                if self
+                    .solve(d, s, dt, tow_vel, bdf, t_new, Some(&rule))
+                    .is_err()
+                {
                     s.anderson.copy_from(&self.memory_backup);
                     self.solve(d, s, dt, tow_vel, bdf, t_new, None)?;
                 }
@@ -418,8 +463,17 @@ impl Stepper {
         s.prev_tension.copy_from_slice(&s.tension);
         // Keep the levels the next substeps' rules can use: four, or P + 2 for the phase rule
         // of P substeps per step (it reads P + 1, its backtest one more).
-        let keep = if (3..=SEASON_MAX).contains(&(phase.n as usize)) { LAGGED_LEVELS.max(phase.n as usize + 2) } else { LAGGED_LEVELS };
-        s.lagged.push([&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension], s.time, s.phase, keep);
+        let keep = if (3..=SEASON_MAX).contains(&(phase.n as usize)) {
+            LAGGED_LEVELS.max(phase.n as usize + 2)
+        } else {
+            LAGGED_LEVELS
+        };
+        s.lagged.push(
+            [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tension],
+            s.time,
+            s.phase,
+            keep,
+        );
         s.phase = phase;
         s.prev_dt = dt;
         // (The buffers change places: `new` is filled afresh by the next substep.)
@@ -469,7 +523,16 @@ impl Stepper {
     /// The new level's fixed point, from the first iterate `rule` extrapolates (or the old
     /// level), into `self.new`. Changes only the iteration's memory in `s`.
     #[allow(clippy::too_many_arguments)]
-    fn solve(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, t_new: f64, rule: Option<&Rule>) -> Result<(), StepError> {
+    fn solve(
+        &mut self,
+        d: &Derived,
+        s: &mut State,
+        dt: f64,
+        tow_vel: [f64; 3],
+        bdf: Bdf,
+        t_new: f64,
+        rule: Option<&Rule>,
+    ) -> Result<(), StepError> {
         let second = d.scheme == Scheme::SecondOrder;
         self.body_lu = None;
         // Every pass maps x to G(x) with the wave speed (and, for SecondOrder, all
@@ -502,7 +565,13 @@ impl Stepper {
                 change = change.max(m.dprev / (d.angle_tol * (m.dstate + 1e-7)));
             }
             if !change.is_finite() {
-                return Err(err(FailureKind::NonFinite { quantity: "tension iterate" }, None, t_new));
+                return Err(err(
+                    FailureKind::NonFinite {
+                        quantity: "tension iterate",
+                    },
+                    None,
+                    t_new,
+                ));
             }
             if change < 1.0 && (passes > 0 || !second) {
                 break;
@@ -513,7 +582,8 @@ impl Stepper {
                 }
                 return Err(err(FailureKind::CorrectorDiverged { change }, None, t_new));
             }
-            self.anderson.next(&mut s.anderson, &mut self.t_in, &self.new.t);
+            self.anderson
+                .next(&mut s.anderson, &mut self.t_in, &self.new.t);
             self.new.t.copy_from_slice(&self.t_in);
             m = self.pass(d, s, dt, tow_vel, bdf, mode, t_new)?;
             passes += 1;
@@ -532,16 +602,36 @@ impl Stepper {
     fn extrapolate_first_iterate(&mut self, s: &State, second: bool, rule: &Rule) {
         let lag = &s.lagged;
         let nw = &mut self.new;
-        for (f, x) in [&mut nw.u, &mut nw.v, &mut nw.w, &mut nw.phi, &mut nw.theta, &mut nw.t].into_iter().enumerate() {
+        for (f, x) in [
+            &mut nw.u,
+            &mut nw.v,
+            &mut nw.w,
+            &mut nw.phi,
+            &mut nw.theta,
+            &mut nw.t,
+        ]
+        .into_iter()
+        .enumerate()
+        {
             match *rule {
                 Rule::Weights(r) => {
-                    for (((x, &p1), &p2), &p3) in x.iter_mut().zip(lag.field(1, f)).zip(lag.field(2, f)).zip(lag.field(3, f)) {
+                    for (((x, &p1), &p2), &p3) in x
+                        .iter_mut()
+                        .zip(lag.field(1, f))
+                        .zip(lag.field(2, f))
+                        .zip(lag.field(3, f))
+                    {
                         *x = r[0] * *x + r[1] * p1 + r[2] * p2 + r[3] * p3;
                     }
                 }
                 Rule::Phase(p) => {
                     // x^{n+1} = 2xⁿ − x^{n−1} + x^{n+1−P} − 2x^{n−P} + x^{n−P−1} (see `Rule`).
-                    let (a, b, c, e) = (lag.field(1, f), lag.field(p - 1, f), lag.field(p, f), lag.field(p + 1, f));
+                    let (a, b, c, e) = (
+                        lag.field(1, f),
+                        lag.field(p - 1, f),
+                        lag.field(p, f),
+                        lag.field(p + 1, f),
+                    );
                     for ((((x, &a), &b), &c), &e) in x.iter_mut().zip(a).zip(b).zip(c).zip(e) {
                         *x = 2.0 * *x - a + b - 2.0 * c + e;
                     }
@@ -552,7 +642,12 @@ impl Stepper {
             // The corrector takes its new-point coefficients from the iterate's frames (the
             // Paper scheme's pass computes every frame it uses).
             let tr = &mut self.new_trig;
-            frames(&nw.phi, &nw.theta, [&mut tr.sp, &mut tr.cp, &mut tr.st, &mut tr.ct], self.planar);
+            frames(
+                &nw.phi,
+                &nw.theta,
+                [&mut tr.sp, &mut tr.cp, &mut tr.st, &mut tr.ct],
+                self.planar,
+            );
         } else {
             self.new_trig.copy_from(&self.old_trig);
         }
@@ -561,31 +656,71 @@ impl Stepper {
     /// Coefficients, trigonometry and velocities of the old level, and the BDF history terms.
     fn prepare_old_level(&mut self, d: &Derived, s: &State, dt: f64, bdf: Bdf) {
         let n = s.nodes();
-        let (su, sv, sw, sphi, stheta, st) = (&s.u[..n], &s.v[..n], &s.w[..n], &s.phi[..n], &s.theta[..n], &s.tension[..n]);
+        let (su, sv, sw, sphi, stheta, st) = (
+            &s.u[..n],
+            &s.v[..n],
+            &s.w[..n],
+            &s.phi[..n],
+            &s.theta[..n],
+            &s.tension[..n],
+        );
         let prev = &s.prev_velocity[..n];
-        let (pa, pb, hist, old_vel) = (&mut self.pa[..n], &mut self.pb[..n], &mut self.hist[..n], &mut self.old_vel[..n]);
+        let (pa, pb, hist, old_vel) = (
+            &mut self.pa[..n],
+            &mut self.pb[..n],
+            &mut self.hist[..n],
+            &mut self.old_vel[..n],
+        );
         let tr = &mut self.old_trig;
-        let (tsp, tcp, tst, tct) = (&mut tr.sp[..n], &mut tr.cp[..n], &mut tr.st[..n], &mut tr.ct[..n]);
+        let (tsp, tcp, tst, tct) = (
+            &mut tr.sp[..n],
+            &mut tr.cp[..n],
+            &mut tr.st[..n],
+            &mut tr.ct[..n],
+        );
         let o = &mut self.old;
-        let (oc, oga, ogb, oja, ojb, ok, ohh, oll) = (&mut o.c[..n], &mut o.ga[..n], &mut o.gb[..n], &mut o.ja[..n], &mut o.jb[..n], &mut o.k[..n], &mut o.hh[..n], &mut o.ll[..n]);
+        let (oc, oga, ogb, oja, ojb, ok, ohh, oll) = (
+            &mut o.c[..n],
+            &mut o.ga[..n],
+            &mut o.gb[..n],
+            &mut o.ja[..n],
+            &mut o.jb[..n],
+            &mut o.k[..n],
+            &mut o.hh[..n],
+            &mut o.ll[..n],
+        );
         let same = |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
         let known = same(sphi, &self.trig_phi[..n]) && same(stheta, &self.trig_theta[..n]);
         for i in 0..n {
             let t = if known {
-                Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] }
+                Trig {
+                    sp: tsp[i],
+                    cp: tcp[i],
+                    st: tst[i],
+                    ct: tct[i],
+                }
             } else {
                 let t = Trig::new(sphi[i], stheta[i]);
                 (tsp[i], tcp[i], tst[i], tct[i]) = (t.sp, t.cp, t.st, t.ct);
                 t
             };
             let r = coef(d, &t, su[i], sv[i], sw[i], st[i]);
-            (oc[i], oga[i], ogb[i], oja[i], ojb[i], ok[i], ohh[i], oll[i]) = (r.c, r.ga, r.gb, r.ja, r.jb, r.k, r.hh, r.ll);
-            pa[i] = [su[i], sw[i], sphi[i], stheta[i], r.ga, r.ja, r.k, r.hh, r.ll];
-            pb[i] = [su[i], sw[i], sphi[i], stheta[i], r.gb, r.jb, r.k, r.hh, r.ll];
+            (oc[i], oga[i], ogb[i], oja[i], ojb[i], ok[i], ohh[i], oll[i]) =
+                (r.c, r.ga, r.gb, r.ja, r.jb, r.k, r.hh, r.ll);
+            pa[i] = [
+                su[i], sw[i], sphi[i], stheta[i], r.ga, r.ja, r.k, r.hh, r.ll,
+            ];
+            pb[i] = [
+                su[i], sw[i], sphi[i], stheta[i], r.gb, r.jb, r.k, r.hh, r.ll,
+            ];
             let g = t.to_global([su[i], sv[i], sw[i]]);
             old_vel[i] = g;
             let p = if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] };
-            hist[i] = [bdf.a1 * g[0] + bdf.a2 * p[0], bdf.a1 * g[1] + bdf.a2 * p[1], bdf.a1 * g[2] + bdf.a2 * p[2]];
+            hist[i] = [
+                bdf.a1 * g[0] + bdf.a2 * p[0],
+                bdf.a1 * g[1] + bdf.a2 * p[1],
+                bdf.a1 * g[2] + bdf.a2 * p[2],
+            ];
         }
         // The wave speed's linear extrapolation to the new level from levels n−1 and n (for
         // the damping in `interior_averaged`).
@@ -603,7 +738,16 @@ impl Stepper {
     /// One pass of §4.7 steps 1–5 with the coefficients taken as `mode` says. Returns what
     /// the convergence test needs, gathered on the way.
     #[allow(clippy::too_many_arguments)]
-    fn pass(&mut self, d: &Derived, s: &State, dt: f64, tow_vel: [f64; 3], bdf: Bdf, mode: Pass, t_new: f64) -> Result<PassMeasure, StepError> {
+    fn pass(
+        &mut self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        tow_vel: [f64; 3],
+        bdf: Bdf,
+        mode: Pass,
+        t_new: f64,
+    ) -> Result<PassMeasure, StepError> {
         self.passes_run += 1;
         let n = d.n;
         // 1. interior nodes (with the foot points, the coefficients and the new frames).
@@ -615,12 +759,23 @@ impl Stepper {
         };
         // In the corrector the drag terms at the new point are linearised about the iterate
         // (see `interior_averaged`); the tow point and the body do the same.
-        let implicit = if mode == Pass::Averaged { 0.5 * dt } else { 0.0 };
+        let implicit = if mode == Pass::Averaged {
+            0.5 * dt
+        } else {
+            0.0
+        };
         // 2. tow point
         let (phi_n, theta_n) = (self.new.phi[n], self.new.theta[n]);
         self.top(d, dt, tow_vel, implicit, t_new)?;
         self.new_trig.set(n, self.new.phi[n], self.new.theta[n]);
-        m.angles(phi_n, theta_n, s.phi[n], s.theta[n], self.new.phi[n], self.new.theta[n]);
+        m.angles(
+            phi_n,
+            theta_n,
+            s.phi[n],
+            s.theta[n],
+            self.new.phi[n],
+            self.new.theta[n],
+        );
         // 3. V from the top down: K_y in chord form, m·(u_i − u_{i+1}) = 0 with m the
         // bisector of the two tangents (the chord direction of a circular arc). It is the
         // trapezoid rule of ∂_sV = Wθ_s − U cos θ φ_s to O(δh²), and, unlike the trapezoid,
@@ -635,14 +790,27 @@ impl Stepper {
             let (nu, nv, nwv) = (&nw.u[..=n], &mut nw.v[..=n], &nw.w[..=n]);
             let (va, vb) = (&mut self.va[..=n], &mut self.vb[..=n]);
             for i in 1..n {
-                let ti = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
-                let tj = Trig { sp: sp[i + 1], cp: cp[i + 1], st: st[i + 1], ct: ct[i + 1] };
+                let ti = Trig {
+                    sp: sp[i],
+                    cp: cp[i],
+                    st: st[i],
+                    ct: ct[i],
+                };
+                let tj = Trig {
+                    sp: sp[i + 1],
+                    cp: cp[i + 1],
+                    st: st[i + 1],
+                    ct: ct[i + 1],
+                };
                 let (ei, ej) = (ti.ey_arr(), tj.ey_arr());
                 let mv = [ei[0] + ej[0], ei[1] + ej[1], ei[2] + ej[2]];
                 let dot = |a: [f64; 3]| mv[0] * a[0] + mv[1] * a[1] + mv[2] * a[2];
                 let inv = 1.0 / dot(ei);
                 va[i] = dot(ej) * inv;
-                vb[i] = (dot(tj.ex_arr()) * nu[i + 1] + dot(tj.ez_arr()) * nwv[i + 1] - dot(ti.ex_arr()) * nu[i] - dot(ti.ez_arr()) * nwv[i]) * inv;
+                vb[i] = (dot(tj.ex_arr()) * nu[i + 1] + dot(tj.ez_arr()) * nwv[i + 1]
+                    - dot(ti.ex_arr()) * nu[i]
+                    - dot(ti.ez_arr()) * nwv[i])
+                    * inv;
             }
             let mut v = nv[n];
             for i in (1..n).rev() {
@@ -654,7 +822,14 @@ impl Stepper {
         let (phi_0, theta_0) = (self.new.phi[0], self.new.theta[0]);
         self.body(d, s, dt, bdf, mode, t_new)?;
         self.new_trig.set(0, self.new.phi[0], self.new.theta[0]);
-        m.angles(phi_0, theta_0, s.phi[0], s.theta[0], self.new.phi[0], self.new.theta[0]);
+        m.angles(
+            phi_0,
+            theta_0,
+            s.phi[0],
+            s.theta[0],
+            self.new.phi[0],
+            self.new.theta[0],
+        );
         // 5. T from the body up, with the residual against the iterate.
         {
             let tr = &self.new_trig;
@@ -666,7 +841,12 @@ impl Stepper {
             // The loads first, in a loop of independent nodes (it vectorises), then the sum.
             let g = &mut self.load[..=n];
             for i in 0..=n {
-                let tr = Trig { sp: sp[i], cp: cp[i], st: st[i], ct: ct[i] };
+                let tr = Trig {
+                    sp: sp[i],
+                    cp: cp[i],
+                    st: st[i],
+                    ct: ct[i],
+                };
                 g[i] = tangential_load(d, &tr, [nu[i], nv[i], nwv[i]], &hist[i], bdf);
             }
             let half_h = 0.5 * d.h;
@@ -687,7 +867,13 @@ impl Stepper {
     /// Paper scheme, interior nodes: state linearly interpolated at the feet, coefficients at
     /// the old node i, the wave speed from the latest tension iterate. Also prepares α at the
     /// tow point (β at the body is formed by the body solve).
-    fn interior_frozen<const PLANAR: bool>(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
+    fn interior_frozen<const PLANAR: bool>(
+        &mut self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        t_new: f64,
+    ) -> Result<PassMeasure, StepError> {
         let n = d.n;
         let k = dt / d.h; // cells per (m/s) of wave speed
         let c = &self.old.c[..=n];
@@ -695,9 +881,20 @@ impl Stepper {
         let (pa, pb) = (&self.pa[..=n], &self.pb[..=n]);
         let (sphi, stheta) = (&s.phi[..=n], &s.theta[..=n]);
         let tr = &mut self.new_trig;
-        let (tsp, tcp, tst, tct) = (&mut tr.sp[..=n], &mut tr.cp[..=n], &mut tr.st[..=n], &mut tr.ct[..=n]);
+        let (tsp, tcp, tst, tct) = (
+            &mut tr.sp[..=n],
+            &mut tr.cp[..=n],
+            &mut tr.st[..=n],
+            &mut tr.ct[..=n],
+        );
         let nw = &mut self.new;
-        let (nphi, nu, ntheta, nwv, nt) = (&mut nw.phi[..=n], &mut nw.u[..=n], &mut nw.theta[..=n], &mut nw.w[..=n], &nw.t[..=n]);
+        let (nphi, nu, ntheta, nwv, nt) = (
+            &mut nw.phi[..=n],
+            &mut nw.u[..=n],
+            &mut nw.theta[..=n],
+            &mut nw.w[..=n],
+            &nw.t[..=n],
+        );
         let mut m = PassMeasure::default();
         let frozen = |x: f64, dc: f64, ct: f64, lo: &[f64; 9], at: &[f64; 9], sign: f64| Char {
             u: at[0] + x * (lo[0] - at[0]),
@@ -723,9 +920,25 @@ impl Stepper {
             let a = frozen(x, dc, ct, &pa[i - 1], &pa[i], 1.0);
             let b = frozen(x, dc, ct, &pb[i + 1], &pb[i], -1.0);
             let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, 0.0, 0.0, 0.0, 0.0);
-            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv]);
+            put_node(
+                i,
+                (phi, u, theta, w),
+                (sphi[i], stheta[i]),
+                &mut m,
+                [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv],
+            );
         }
-        frames(&nphi[1..n], &ntheta[1..n], [&mut tsp[1..n], &mut tcp[1..n], &mut tst[1..n], &mut tct[1..n]], PLANAR);
+        frames(
+            &nphi[1..n],
+            &ntheta[1..n],
+            [
+                &mut tsp[1..n],
+                &mut tcp[1..n],
+                &mut tst[1..n],
+                &mut tct[1..n],
+            ],
+            PLANAR,
+        );
         let cr = (nt[n].max(0.0) * d.inv_mu).sqrt();
         self.alpha_top = frozen(cr * k, cr - c[n], oct[n], &pa[n - 1], &pa[n], 1.0);
         Ok(m)
@@ -746,7 +959,13 @@ impl Stepper {
     /// order only. It is corrected by [`RING_DAMPING`] times the new wave speed's departure from
     /// its linear extrapolation (in a scalar model the mode's multipliers z then solve
     /// (½ + γ)z² + (½ − 2γ)z + γ = 0: |z| = 1/√3 at γ = 1/4).
-    fn interior_averaged<const PLANAR: bool>(&mut self, d: &Derived, s: &State, dt: f64, t_new: f64) -> Result<PassMeasure, StepError> {
+    fn interior_averaged<const PLANAR: bool>(
+        &mut self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        t_new: f64,
+    ) -> Result<PassMeasure, StepError> {
         let n = d.n;
         let k = dt / d.h;
         let half_dt = 0.5 * dt;
@@ -756,9 +975,21 @@ impl Stepper {
         let (pa, pb) = (&self.pa[..=n], &self.pb[..=n]);
         let (sphi, stheta) = (&s.phi[..=n], &s.theta[..=n]);
         let tr = &mut self.new_trig;
-        let (tsp, tcp, tst, tct) = (&mut tr.sp[..=n], &mut tr.cp[..=n], &mut tr.st[..=n], &mut tr.ct[..=n]);
+        let (tsp, tcp, tst, tct) = (
+            &mut tr.sp[..=n],
+            &mut tr.cp[..=n],
+            &mut tr.st[..=n],
+            &mut tr.ct[..=n],
+        );
         let nw = &mut self.new;
-        let (nphi, nu, ntheta, nwv, nv, nt) = (&mut nw.phi[..=n], &mut nw.u[..=n], &mut nw.theta[..=n], &mut nw.w[..=n], &nw.v[..=n], &nw.t[..=n]);
+        let (nphi, nu, ntheta, nwv, nv, nt) = (
+            &mut nw.phi[..=n],
+            &mut nw.u[..=n],
+            &mut nw.theta[..=n],
+            &mut nw.w[..=n],
+            &nw.v[..=n],
+            &nw.t[..=n],
+        );
         let mut m = PassMeasure::default();
         // Each returns the characteristic's values and its Courant number (checked by the
         // caller: an error value built in here would be copied around on every call).
@@ -769,7 +1000,15 @@ impl Stepper {
                 x = 0.5 * k * (c[i] - x * (c[i] - c[i - 1]) + r.c);
             }
             let j0 = if i == n { n - 2 } else { i - 1 };
-            (averaged(&interp3(pa, j0, (i - j0) as f64 - x), r.ga + 2.0 * dc * ct, r.ja - 2.0 * dc, r), x)
+            (
+                averaged(
+                    &interp3(pa, j0, (i - j0) as f64 - x),
+                    r.ga + 2.0 * dc * ct,
+                    r.ja - 2.0 * dc,
+                    r,
+                ),
+                x,
+            )
         };
         let beta_at = |i: usize, r: &Coef, ct: f64| -> (Char, f64) {
             let dc = damp * ring_correction(r.c, c_lin[i]);
@@ -778,11 +1017,36 @@ impl Stepper {
                 x = 0.5 * k * (c[i] + x * (c[i + 1] - c[i]) + r.c);
             }
             let j0 = if i == 0 { 0 } else { i - 1 };
-            (averaged(&interp3(pb, j0, (i - j0) as f64 + x), r.gb - 2.0 * dc * ct, r.jb + 2.0 * dc, r), x)
+            (
+                averaged(
+                    &interp3(pb, j0, (i - j0) as f64 + x),
+                    r.gb - 2.0 * dc * ct,
+                    r.jb + 2.0 * dc,
+                    r,
+                ),
+                x,
+            )
         };
-        let courant = |x: f64, i: usize| if x <= 1.0 { Ok(()) } else { Err(err(FailureKind::Courant { courant: x }, Some(i), t_new)) };
-        let coef_i = |i: usize, tsp: &[f64], tcp: &[f64], tst: &[f64], tct: &[f64], nu: &[f64], nwv: &[f64]| {
-            let tr = Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] };
+        let courant = |x: f64, i: usize| {
+            if x <= 1.0 {
+                Ok(())
+            } else {
+                Err(err(FailureKind::Courant { courant: x }, Some(i), t_new))
+            }
+        };
+        let coef_i = |i: usize,
+                      tsp: &[f64],
+                      tcp: &[f64],
+                      tst: &[f64],
+                      tct: &[f64],
+                      nu: &[f64],
+                      nwv: &[f64]| {
+            let tr = Trig {
+                sp: tsp[i],
+                cp: tcp[i],
+                st: tst[i],
+                ct: tct[i],
+            };
             coef(d, &tr, nu[i], nv[i], nwv[i], nt[i])
         };
         // The ends first (their coefficients use the iterate, as the interior's do).
@@ -796,7 +1060,12 @@ impl Stepper {
         // that the compiler sees every index in range: calling the closures here costs 9 %
         // more instructions (callgrind, default run).
         for i in 1..n {
-            let tr = Trig { sp: tsp[i], cp: tcp[i], st: tst[i], ct: tct[i] };
+            let tr = Trig {
+                sp: tsp[i],
+                cp: tcp[i],
+                st: tst[i],
+                ct: tct[i],
+            };
             let r = coef(d, &tr, nu[i], nv[i], nwv[i], nt[i]);
             let (cm, c0, cq) = (c[i - 1], c[i], c[i + 1]);
             let dc = damp * ring_correction(r.c, c_lin[i]);
@@ -807,22 +1076,62 @@ impl Stepper {
                 xb = 0.5 * k * (c0 + xb * (cq - c0) + r.c);
             }
             if !(xa.max(xb) <= 1.0) {
-                return Err(err(FailureKind::Courant { courant: xa.max(xb) }, Some(i), t_new));
+                return Err(err(
+                    FailureKind::Courant {
+                        courant: xa.max(xb),
+                    },
+                    Some(i),
+                    t_new,
+                ));
             }
             let (dg, dj) = (2.0 * dc * tr.ct, 2.0 * dc);
-            let a = averaged(&interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa), r.ga + dg, r.ja - dj, &r);
-            let b = averaged(&interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb), r.gb - dg, r.jb + dj, &r);
-            let (phi, u, theta, w) = solve_node::<PLANAR>(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
-            put_node(i, (phi, u, theta, w), (sphi[i], stheta[i]), &mut m, [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv]);
+            let a = averaged(
+                &interp_rows::<PLANAR>(&pa[i - 1], &pa[i], &pa[i + 1], 1.0 - xa),
+                r.ga + dg,
+                r.ja - dj,
+                &r,
+            );
+            let b = averaged(
+                &interp_rows::<PLANAR>(&pb[i - 1], &pb[i], &pb[i + 1], 1.0 + xb),
+                r.gb - dg,
+                r.jb + dj,
+                &r,
+            );
+            let (phi, u, theta, w) =
+                solve_node::<PLANAR>(&a, &b, dt, half_dt * r.hu, half_dt * r.lw, nu[i], nwv[i]);
+            put_node(
+                i,
+                (phi, u, theta, w),
+                (sphi[i], stheta[i]),
+                &mut m,
+                [&mut *nphi, &mut *nu, &mut *ntheta, &mut *nwv],
+            );
         }
-        frames(&nphi[1..n], &ntheta[1..n], [&mut tsp[1..n], &mut tcp[1..n], &mut tst[1..n], &mut tct[1..n]], PLANAR);
+        frames(
+            &nphi[1..n],
+            &ntheta[1..n],
+            [
+                &mut tsp[1..n],
+                &mut tcp[1..n],
+                &mut tst[1..n],
+                &mut tct[1..n],
+            ],
+            PLANAR,
+        );
         self.new_end = [r0, rn];
         Ok(m)
     }
 
     /// The tow point: φ_N from the α (U, φ) relation, then θ_N from the α (W, θ) relation,
     /// with the tow-point velocity prescribed (`EQUATIONS.md` §4.3).
-    fn top(&mut self, d: &Derived, dt: f64, us: [f64; 3], implicit: f64, t_new: f64) -> Result<(), StepError> {
+    fn top(
+        &mut self,
+        d: &Derived,
+        dt: f64,
+        us: [f64; 3],
+        implicit: f64,
+        t_new: f64,
+    ) -> Result<(), StepError> {
         let n = d.n;
         let a = self.alpha_top;
         let sig = implicit * self.new_end[1].hu;
@@ -848,7 +1157,14 @@ impl Stepper {
             }
         }
         if !converged {
-            return Err(err(FailureKind::NewtonDiverged { boundary: "tow point", residual: f64::NAN }, Some(n), t_new));
+            return Err(err(
+                FailureKind::NewtonDiverged {
+                    boundary: "tow point",
+                    residual: f64::NAN,
+                },
+                Some(n),
+                t_new,
+            ));
         }
         // F2(θ) = W_N(φ_N, θ) − W_p + J_α(θ − θ_p) + K_α(φ_N − φ_p) + L_α Δt.
         let (sp, cp) = phi.sin_cos();
@@ -858,7 +1174,11 @@ impl Stepper {
         for _ in 0..MAX_NEWTON {
             let (st, ct) = theta.sin_cos();
             let wn = -st * h + ct * us[2];
-            let f = wn - a.w + a.j * (theta - a.theta) + a.k * (phi - a.phi) + a.ll * dt + tau * (wn - w_in);
+            let f = wn - a.w
+                + a.j * (theta - a.theta)
+                + a.k * (phi - a.phi)
+                + a.ll * dt
+                + tau * (wn - w_in);
             let df = -(1.0 + tau) * (ct * h + st * us[2]) + a.j;
             let step = f / df;
             theta -= step;
@@ -871,7 +1191,14 @@ impl Stepper {
             }
         }
         if !converged {
-            return Err(err(FailureKind::NewtonDiverged { boundary: "tow point", residual: f64::NAN }, Some(n), t_new));
+            return Err(err(
+                FailureKind::NewtonDiverged {
+                    boundary: "tow point",
+                    residual: f64::NAN,
+                },
+                Some(n),
+                t_new,
+            ));
         }
         let tr = Trig::new(phi, theta);
         let [u, v, w] = tr.to_local(us);
@@ -913,7 +1240,11 @@ impl Stepper {
                 }
             }
             Pass::Averaged => {
-                let dc = if self.damp { ring_correction(c0, self.c_lin[0]) } else { 0.0 };
+                let dc = if self.damp {
+                    ring_correction(c0, self.c_lin[0])
+                } else {
+                    0.0
+                };
                 let mut x = c0 * dt * inv_h;
                 for _ in 0..2 {
                     let cq = lerp_at(&o.c, 0, x.clamp(0.0, 1.0));
@@ -948,7 +1279,15 @@ impl Stepper {
     /// The body end: the β relations, K_y on the first cell and the body's equations of
     /// motion, a 6×6 Newton solve for z = (U₀, V₀, W₀, φ₀, θ₀, T₀) (`EQUATIONS.md` §4.5).
     #[allow(clippy::too_many_arguments)]
-    fn body(&mut self, d: &Derived, s: &State, dt: f64, bdf: Bdf, mode: Pass, t_new: f64) -> Result<(), StepError> {
+    fn body(
+        &mut self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        bdf: Bdf,
+        mode: Pass,
+        t_new: f64,
+    ) -> Result<(), StepError> {
         let nw = &self.new;
         let one = FirstNode::new([nw.u[1], nw.v[1], nw.w[1], nw.phi[1], nw.theta[1]]);
         let hist = Vector3::from(self.hist[0]);
@@ -959,16 +1298,30 @@ impl Stepper {
         // square root of c = √(T/μ) makes large tension changes (a heavy body following
         // the ship) badly nonlinear for Newton.
         let to_t = |q: f64| d.mu * q * q.abs();
-        let mut z = Vector6::new(nw.u[0], nw.v[0], nw.w[0], nw.phi[0], nw.theta[0], (t0_start.max(0.0) * d.inv_mu).sqrt());
+        let mut z = Vector6::new(
+            nw.u[0],
+            nw.v[0],
+            nw.w[0],
+            nw.phi[0],
+            nw.theta[0],
+            (t0_start.max(0.0) * d.inv_mu).sqrt(),
+        );
         // Force scale of the body rows: the largest term, so that the tolerance is relative
         // (the inertia term M·D_t u grows as 1/Δt: 6e10 N at Δt = 1e-6 s).
         let v_old = self.old_vel[0];
         let speed = (v_old[0] * v_old[0] + v_old[1] * v_old[1] + v_old[2] * v_old[2]).sqrt();
-        let inv_f = 1.0 / d.f_ref.max(t0_start.abs()).max(d.m_body * bdf.a0 * (speed + 1.0));
+        let inv_f = 1.0
+            / d.f_ref
+                .max(t0_start.abs())
+                .max(d.m_body * bdf.a0 * (speed + 1.0));
         let mut converged = false;
         let mut res_norm = f64::NAN;
         // Drag terms at the body implicit in U₀, W₀ (see the interior update).
-        let (sig, tau) = if mode == Pass::Averaged { (0.5 * dt * self.new_end[0].hu, 0.5 * dt * self.new_end[0].lw) } else { (0.0, 0.0) };
+        let (sig, tau) = if mode == Pass::Averaged {
+            (0.5 * dt * self.new_end[0].hu, 0.5 * dt * self.new_end[0].lw)
+        } else {
+            (0.0, 0.0)
+        };
         let (u_in, w_in) = (z[0], z[2]);
         let mut lu = self.body_lu.take();
         // Residual and Jacobian in (U₀, V₀, W₀, φ₀, θ₀, q).
@@ -976,7 +1329,18 @@ impl Stepper {
             let mut zt = *zq;
             zt[5] = to_t(zq[5]);
             let b = self.beta_at_body(d, s, dt, mode, zt[5]);
-            let (mut r, mut jac) = body_residual(d, &b, &one, &hist, &cur, bdf.a0, dt, inv_f, &zt, with_jacobian);
+            let (mut r, mut jac) = body_residual(
+                d,
+                &b,
+                &one,
+                &hist,
+                &cur,
+                bdf.a0,
+                dt,
+                inv_f,
+                &zt,
+                with_jacobian,
+            );
             r[0] += sig * (zt[0] - u_in);
             r[1] += tau * (zt[2] - w_in);
             if with_jacobian {
@@ -1030,7 +1394,9 @@ impl Stepper {
             let checks = if res_norm < 1e-6 { 0 } else { 12 };
             let merit = r.norm_squared();
             for _ in 0..checks {
-                if trial.iter().all(|x| x.is_finite()) && residual(&trial, false).0.norm_squared() <= merit * (1.0 - 2e-4 * lambda) {
+                if trial.iter().all(|x| x.is_finite())
+                    && residual(&trial, false).0.norm_squared() <= merit * (1.0 - 2e-4 * lambda)
+                {
                     break;
                 }
                 lambda *= 0.5;
@@ -1058,9 +1424,23 @@ impl Stepper {
             // T₀ → 0 is the slack singularity of the characteristics (c → 0): a solve that
             // fails while driving the tension toward zero is the line going slack.
             if t0.is_finite() && t0 < (0.1 * t0_start).max(10.0 * d.min_tension) {
-                return Err(err(FailureKind::SlackOnset { tension: t0, from: t0_start }, Some(0), t_new));
+                return Err(err(
+                    FailureKind::SlackOnset {
+                        tension: t0,
+                        from: t0_start,
+                    },
+                    Some(0),
+                    t_new,
+                ));
             }
-            return Err(err(FailureKind::NewtonDiverged { boundary: "body", residual: res_norm }, Some(0), t_new));
+            return Err(err(
+                FailureKind::NewtonDiverged {
+                    boundary: "body",
+                    residual: res_norm,
+                },
+                Some(0),
+                t_new,
+            ));
         }
         let nw = &mut self.new;
         nw.u[0] = z[0];
@@ -1078,13 +1458,21 @@ impl Stepper {
         // The common case in one branch-free sweep (a NaN fails every comparison); the node
         // and the quantity of a failure are looked up only then.
         let n = d.n;
-        let finite = |a: &[f64]| a[..=n].iter().fold(true, |ok, x| ok & (x.abs() < f64::INFINITY));
+        let finite = |a: &[f64]| {
+            a[..=n]
+                .iter()
+                .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+        };
         let fine = finite(&nw.u)
             && finite(&nw.v)
             && finite(&nw.w)
             && finite(&nw.phi)
-            && nw.theta[..=n].iter().fold(true, |ok, x| ok & (x.abs() <= THETA_LIMIT))
-            && nw.t[..=n].iter().fold(true, |ok, &x| ok & (x >= d.min_tension) & (x < f64::INFINITY));
+            && nw.theta[..=n]
+                .iter()
+                .fold(true, |ok, x| ok & (x.abs() <= THETA_LIMIT))
+            && nw.t[..=n].iter().fold(true, |ok, &x| {
+                ok & (x >= d.min_tension) & (x < f64::INFINITY)
+            });
         if fine {
             return Ok(());
         }
@@ -1099,14 +1487,29 @@ impl Stepper {
             ];
             for (x, name) in vals {
                 if !x.is_finite() {
-                    return Err(err(FailureKind::NonFinite { quantity: name }, Some(i), t_new));
+                    return Err(err(
+                        FailureKind::NonFinite { quantity: name },
+                        Some(i),
+                        t_new,
+                    ));
                 }
             }
             if nw.t[i] < d.min_tension {
-                return Err(err(FailureKind::Slack { tension: nw.t[i], min_tension: d.min_tension }, Some(i), t_new));
+                return Err(err(
+                    FailureKind::Slack {
+                        tension: nw.t[i],
+                        min_tension: d.min_tension,
+                    },
+                    Some(i),
+                    t_new,
+                ));
             }
             if nw.theta[i].abs() > THETA_LIMIT {
-                return Err(err(FailureKind::ThetaSingular { theta: nw.theta[i] }, Some(i), t_new));
+                return Err(err(
+                    FailureKind::ThetaSingular { theta: nw.theta[i] },
+                    Some(i),
+                    t_new,
+                ));
             }
         }
         Ok(())
@@ -1124,7 +1527,10 @@ impl FirstNode {
     /// From (U, V, W, φ, θ) of node 1.
     fn new(one: [f64; 5]) -> FirstNode {
         let t1 = Trig::new(one[3], one[4]);
-        FirstNode { ey: t1.ey(), vel: Vector3::from(t1.to_global([one[0], one[1], one[2]])) }
+        FirstNode {
+            ey: t1.ey(),
+            vel: Vector3::from(t1.to_global([one[0], one[1], one[2]])),
+        }
     }
 }
 
@@ -1167,14 +1573,7 @@ fn body_residual(
     let mc = sum * inv_len;
     let dv = ub - one.vel;
     let (r0, r1) = beta_rows(b, z, dt);
-    let r = Vector6::new(
-        r0,
-        r1,
-        mc.dot(&dv),
-        body.x,
-        body.y,
-        body.z,
-    );
+    let r = Vector6::new(r0, r1, mc.dot(&dv), body.x, body.y, body.z);
     if !with_jacobian {
         return (r, Matrix6::zeros());
     }
@@ -1194,7 +1593,14 @@ fn body_residual(
     j[(2, 4)] = mc.dot(&dub_dth) + proj(ez).dot(&dv);
     // Body rows: (m a0 I − ∂F/∂u) ∂u_B/∂z − ∂(T e_y)/∂z.
     let a = (nalgebra::Matrix3::identity() * (m * a0) - d.body.jacobian(&rel)) * inv_f;
-    let cols = [a * ex, a * ey, a * ez, a * dub_dphi + ex * (t0 * tr.ct * inv_f), a * dub_dth - ez * (t0 * inv_f), -ey * inv_f];
+    let cols = [
+        a * ex,
+        a * ey,
+        a * ez,
+        a * dub_dphi + ex * (t0 * tr.ct * inv_f),
+        a * dub_dth - ez * (t0 * inv_f),
+        -ey * inv_f,
+    ];
     for (c, col) in cols.iter().enumerate() {
         for k in 0..3 {
             j[(3 + k, c)] = col[k];
@@ -1207,7 +1613,11 @@ fn body_residual(
 #[inline(always)]
 fn coef(d: &Derived, tr: &Trig, u: f64, v: f64, w: f64, t: f64) -> Coef {
     let cw = (t.max(0.0) * d.inv_mu).sqrt();
-    let cur = if d.still_water { [0.0; 3] } else { tr.to_local(d.current) };
+    let cur = if d.still_water {
+        [0.0; 3]
+    } else {
+        tr.to_local(d.current)
+    };
     let ([fx, fz], [dfx_du, dfz_dw]) = d.cable.normal(u - cur[0], w - cur[2]);
     let q = -v * tr.ct + w * tr.st;
     Coef {
@@ -1246,7 +1656,13 @@ fn averaged(v: &[f64; 9], g: f64, j: f64, r: &Coef) -> Char {
 /// and accounts for its angle changes against the pass's input and the old level's angles
 /// `old`. (Its frame is evaluated after the loop, by [`frames`].)
 #[inline(always)]
-fn put_node(i: usize, new: (f64, f64, f64, f64), old: (f64, f64), m: &mut PassMeasure, out: [&mut [f64]; 4]) {
+fn put_node(
+    i: usize,
+    new: (f64, f64, f64, f64),
+    old: (f64, f64),
+    m: &mut PassMeasure,
+    out: [&mut [f64]; 4],
+) {
     let (phi, u, theta, w) = new;
     let [nphi, nu, ntheta, nw] = out;
     m.angles(nphi[i], ntheta[i], old.0, old.1, phi, theta);
@@ -1277,7 +1693,15 @@ fn frames(phi: &[f64], theta: &[f64], trig: [&mut [f64]; 4], planar: bool) {
 /// `tau` about the iterate's `u_in`, `w_in`. Returns (φ, U, θ, W). `PLANAR`: only (φ, U); the
 /// (W, θ) relations' data are all zero then, and so is their solution.
 #[inline(always)]
-fn solve_node<const PLANAR: bool>(a: &Char, b: &Char, dt: f64, sig: f64, tau: f64, u_in: f64, w_in: f64) -> (f64, f64, f64, f64) {
+fn solve_node<const PLANAR: bool>(
+    a: &Char,
+    b: &Char,
+    dt: f64,
+    sig: f64,
+    tau: f64,
+    u_in: f64,
+    w_in: f64,
+) -> (f64, f64, f64, f64) {
     // Each pair's two denominators from one division (the in-plane pair's arithmetic does not
     // depend on the out-of-plane data, so the planar path gives the same bits).
     let (dg, ds) = (a.g - b.g, 1.0 + sig);
@@ -1289,8 +1713,12 @@ fn solve_node<const PLANAR: bool>(a: &Char, b: &Char, dt: f64, sig: f64, tau: f6
     }
     let (dj, dtau) = (a.j - b.j, 1.0 + tau);
     let inv = 1.0 / (dj * dtau);
-    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi) + b.k * (phi - b.phi) - (a.ll - b.ll) * dt) * (inv * dtau);
-    let w = (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) * (inv * dj);
+    let theta = (a.w - b.w + a.j * a.theta - b.j * b.theta - a.k * (phi - a.phi)
+        + b.k * (phi - b.phi)
+        - (a.ll - b.ll) * dt)
+        * (inv * dtau);
+    let w =
+        (a.w - a.j * (theta - a.theta) - a.k * (phi - a.phi) - a.ll * dt + tau * w_in) * (inv * dj);
     (phi, u, theta, w)
 }
 
@@ -1300,7 +1728,11 @@ fn solve_node<const PLANAR: bool>(a: &Char, b: &Char, dt: f64, sig: f64, tau: f6
 fn tangential_load(d: &Derived, tr: &Trig, uvw: [f64; 3], hist: &[f64; 3], bdf: Bdf) -> f64 {
     // a_y = e_y·(a0 u + hist) and e_y·u = V.
     let ay = bdf.a0 * uvw[1] + tr.ct * (tr.cp * hist[0] + tr.sp * hist[1]) + tr.st * hist[2];
-    let vr = if d.still_water { uvw[1] } else { uvw[1] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2]) };
+    let vr = if d.still_water {
+        uvw[1]
+    } else {
+        uvw[1] - (tr.ct * (tr.cp * d.current[0] + tr.sp * d.current[1]) + tr.st * d.current[2])
+    };
     let fy = d.cable.tangential(vr);
     d.mu * ay + d.wt * tr.ct * tr.sp - fy
 }
@@ -1413,7 +1845,11 @@ fn extrapolation(s: &State, dt: f64, phase: Phase) -> Option<Rule> {
             return Some(Rule::Phase(p));
         }
         let (best, e_poly) = backtest(s, &EXTRAPOLATION);
-        return Some(if backtest_phase(s, p) <= e_poly { Rule::Phase(p) } else { Rule::Weights(EXTRAPOLATION[best]) });
+        return Some(if backtest_phase(s, p) <= e_poly {
+            Rule::Phase(p)
+        } else {
+            Rule::Weights(EXTRAPOLATION[best])
+        });
     }
     if count < LAGGED_LEVELS {
         return None;
@@ -1437,7 +1873,12 @@ fn extrapolation(s: &State, dt: f64, phase: Phase) -> Option<Rule> {
 fn lagrange(nodes: &[f64], tau: f64) -> [f64; 4] {
     let mut w = [0.0; 4];
     for (j, wj) in w.iter_mut().enumerate().take(nodes.len()) {
-        *wj = nodes.iter().enumerate().filter(|&(k, _)| k != j).map(|(_, &tk)| (tau - tk) / (nodes[j] - tk)).product();
+        *wj = nodes
+            .iter()
+            .enumerate()
+            .filter(|&(k, _)| k != j)
+            .map(|(_, &tk)| (tau - tk) / (nodes[j] - tk))
+            .product();
     }
     w
 }
@@ -1453,7 +1894,13 @@ const BACKTEST_STRIDE: usize = 8;
 fn backtest(s: &State, rules: &[[f64; 4]]) -> (usize, f64) {
     let lag = &s.lagged;
     let f = LAGGED_TENSION;
-    let (x0, x1, x2, x3, x4) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(3, f), lag.field(4, f));
+    let (x0, x1, x2, x3, x4) = (
+        &s.tension,
+        lag.field(1, f),
+        lag.field(2, f),
+        lag.field(3, f),
+        lag.field(4, f),
+    );
     // (At most as many candidates as the fixed rules: the unequal-substep ones are four.)
     let mut err = [0.0f64; EXTRAPOLATION.len()];
     let err = &mut err[..rules.len()];
@@ -1482,7 +1929,13 @@ fn backtest_nodes(nodes: usize) -> impl Iterator<Item = usize> {
 fn backtest_phase(s: &State, p: usize) -> f64 {
     let lag = &s.lagged;
     let f = LAGGED_TENSION;
-    let (x0, a, b, c, e) = (&s.tension, lag.field(1, f), lag.field(2, f), lag.field(p, f), lag.field(p + 1, f));
+    let (x0, a, b, c, e) = (
+        &s.tension,
+        lag.field(1, f),
+        lag.field(2, f),
+        lag.field(p, f),
+        lag.field(p + 1, f),
+    );
     let g = lag.field(p + 2, f);
     backtest_nodes(x0.len())
         .map(|i| (x0[i] - (2.0 * a[i] - b[i] + c[i] - 2.0 * e[i] + g[i])).abs())
@@ -1525,7 +1978,9 @@ mod tests {
 
     #[test]
     fn quadratic_weights_reproduce_parabolas_and_linear_ones_lines() {
-        let a: Vec<f64> = (0..5).map(|j| 1.0 + 2.0 * j as f64 - 0.3 * (j * j) as f64).collect();
+        let a: Vec<f64> = (0..5)
+            .map(|j| 1.0 + 2.0 * j as f64 - 0.3 * (j * j) as f64)
+            .collect();
         for &xi in &[0.0, 0.3, 1.0, 1.7, 2.0] {
             let f = Foot::new(1, xi, true);
             let x = 1.0 + xi;
@@ -1546,7 +2001,12 @@ mod tests {
         }
         for back in 1..=LAGGED_LEVELS {
             s.lagged.set_meta(back, times[back], Phase::default());
-            for (i, x) in s.lagged.field_mut(back, LAGGED_TENSION).iter_mut().enumerate() {
+            for (i, x) in s
+                .lagged
+                .field_mut(back, LAGGED_TENSION)
+                .iter_mut()
+                .enumerate()
+            {
                 *x = (i + 1) as f64 * f(times[back]);
             }
         }
@@ -1574,18 +2034,33 @@ mod tests {
     /// A state whose tension at node i is (i + 1)·f(k) at substep k = 0 (level n), −1 (n−1), …
     /// of length `dt`, with `levels` previous levels, all from steps of `p` substeps, level n
     /// being substep `k_now` of its step.
-    fn pattern_history(f: &dyn Fn(f64) -> f64, dt: f64, p: u32, k_now: u32, levels: usize) -> State {
+    fn pattern_history(
+        f: &dyn Fn(f64) -> f64,
+        dt: f64,
+        p: u32,
+        k_now: u32,
+        levels: usize,
+    ) -> State {
         let mut s = State::zeros(3);
         let n = s.nodes();
         s.time = 100.0;
-        let phase_of = |back: usize| Phase { k: ((k_now as i64 - 1 - back as i64).rem_euclid(p as i64) + 1) as u32, n: p };
+        let phase_of = |back: usize| Phase {
+            k: ((k_now as i64 - 1 - back as i64).rem_euclid(p as i64) + 1) as u32,
+            n: p,
+        };
         s.phase = phase_of(0);
         for i in 0..n {
             s.tension[i] = (i + 1) as f64 * f(0.0);
         }
         for back in 1..=levels {
-            s.lagged.set_meta(back, 100.0 - back as f64 * dt, phase_of(back));
-            for (i, x) in s.lagged.field_mut(back, LAGGED_TENSION).iter_mut().enumerate() {
+            s.lagged
+                .set_meta(back, 100.0 - back as f64 * dt, phase_of(back));
+            for (i, x) in s
+                .lagged
+                .field_mut(back, LAGGED_TENSION)
+                .iter_mut()
+                .enumerate()
+            {
                 *x = (i + 1) as f64 * f(-(back as f64));
             }
         }
@@ -1606,11 +2081,19 @@ mod tests {
         let f = move |k: f64| 2.0 + 0.3 * k + 0.01 * k * k + pattern[k.rem_euclid(5.0) as usize];
         let next = 3.0 * f(1.0);
         for k_now in 1..=p {
-            let phase = Phase { k: k_now % p + 1, n: p };
+            let phase = Phase {
+                k: k_now % p + 1,
+                n: p,
+            };
             let s = pattern_history(&f, 0.01, p, k_now, p as usize + 2);
             let rule = extrapolation(&s, 0.01, phase).expect("levels known");
             assert_eq!(rule, Rule::Phase(5), "substep {} of the step", phase.k);
-            assert!((predicted(&s, &rule) - next).abs() < 1e-9, "substep {}: {} against {next}", phase.k, predicted(&s, &rule));
+            assert!(
+                (predicted(&s, &rule) - next).abs() < 1e-9,
+                "substep {}: {} against {next}",
+                phase.k,
+                predicted(&s, &rule)
+            );
             // Only P + 1 levels: no backtest, the phase rule.
             let s = pattern_history(&f, 0.01, p, k_now, p as usize + 1);
             assert_eq!(extrapolation(&s, 0.01, phase), Some(Rule::Phase(5)));
@@ -1620,20 +2103,43 @@ mod tests {
         // rule regardless.
         let broken = |k: f64| 2.0 + 0.3 * k + 0.01 * k * k + if k <= -5.0 { 0.5 } else { 0.0 };
         let s = pattern_history(&broken, 0.01, p, 3, p as usize + 2);
-        assert!(matches!(extrapolation(&s, 0.01, Phase { k: 4, n: p }), Some(Rule::Weights(_))));
+        assert!(matches!(
+            extrapolation(&s, 0.01, Phase { k: 4, n: p }),
+            Some(Rule::Weights(_))
+        ));
         let s = pattern_history(&broken, 0.01, p, p, p as usize + 2);
-        assert_eq!(extrapolation(&s, 0.01, Phase { k: 1, n: p }), Some(Rule::Phase(5)));
+        assert_eq!(
+            extrapolation(&s, 0.01, Phase { k: 1, n: p }),
+            Some(Rule::Phase(5))
+        );
         // Not the pattern of this step: another substep count, another substep length, a level
         // from a step of other substeps, P out of range.
         let s = pattern_history(&f, 0.01, p, 2, p as usize + 2);
-        assert!(matches!(extrapolation(&s, 0.01, Phase { k: 3, n: 6 }), Some(Rule::Weights(_))));
-        assert!(matches!(extrapolation(&s, 0.02, Phase { k: 3, n: p }), Some(Rule::Weights(_))));
+        assert!(matches!(
+            extrapolation(&s, 0.01, Phase { k: 3, n: 6 }),
+            Some(Rule::Weights(_))
+        ));
+        assert!(matches!(
+            extrapolation(&s, 0.02, Phase { k: 3, n: p }),
+            Some(Rule::Weights(_))
+        ));
         let mut mixed = s.clone();
-        mixed.lagged.set_meta(4, mixed.lagged.time(4), Phase { k: 1, n: 4 });
-        assert!(matches!(extrapolation(&mixed, 0.01, Phase { k: 3, n: p }), Some(Rule::Weights(_))));
+        mixed
+            .lagged
+            .set_meta(4, mixed.lagged.time(4), Phase { k: 1, n: 4 });
+        assert!(matches!(
+            extrapolation(&mixed, 0.01, Phase { k: 3, n: p }),
+            Some(Rule::Weights(_))
+        ));
         for p in [2u32, SEASON_MAX as u32 + 1] {
             let s = pattern_history(&f, 0.01, p, 1, crate::model::state::LAGGED_CAPACITY);
-            assert!(matches!(extrapolation(&s, 0.01, Phase { k: 2, n: p }), Some(Rule::Weights(_))), "P = {p}");
+            assert!(
+                matches!(
+                    extrapolation(&s, 0.01, Phase { k: 2, n: p }),
+                    Some(Rule::Weights(_))
+                ),
+                "P = {p}"
+            );
         }
     }
 
@@ -1645,18 +2151,38 @@ mod tests {
         let families: [Family; 7] = [
             ("constant", |_| 5.0, 0),
             ("linear", |k| 3.0 + 2.0 * k, 1),
-            ("linear + alternation", |k| 3.0 + 2.0 * k + 0.7 * (std::f64::consts::PI * k).cos(), 1),
-            ("quadratic + alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (std::f64::consts::PI * k).cos(), 2),
+            (
+                "linear + alternation",
+                |k| 3.0 + 2.0 * k + 0.7 * (std::f64::consts::PI * k).cos(),
+                1,
+            ),
+            (
+                "quadratic + alternation",
+                |k| 1.0 - k + 0.25 * k * k - 0.5 * (std::f64::consts::PI * k).cos(),
+                2,
+            ),
             ("quadratic", |k| 1.0 - k + 0.25 * k * k, 2),
-            ("linear + decaying alternation", |k| 3.0 + 2.0 * k + 0.7 * (-0.9f64).powf(k), 4),
-            ("quadratic + decaying alternation", |k| 1.0 - k + 0.25 * k * k - 0.5 * (-0.9f64).powf(k), 5),
+            (
+                "linear + decaying alternation",
+                |k| 3.0 + 2.0 * k + 0.7 * (-0.9f64).powf(k),
+                4,
+            ),
+            (
+                "quadratic + decaying alternation",
+                |k| 1.0 - k + 0.25 * k * k - 0.5 * (-0.9f64).powf(k),
+                5,
+            ),
         ];
         for (name, f, expected) in families {
             let s = history(f, [10.0, 9.0, 8.0, 7.0, 6.0]);
             let rule = extrapolation(&s, 1.0, Phase::default()).expect("four levels known");
             assert_eq!(rule, Rule::Weights(EXTRAPOLATION[expected]), "{name}");
             let pred = predicted(&s, &rule);
-            assert!((pred - 3.0 * f(11.0)).abs() < 1e-9, "{name}: {pred} against {}", 3.0 * f(11.0));
+            assert!(
+                (pred - 3.0 * f(11.0)).abs() < 1e-9,
+                "{name}: {pred} against {}",
+                3.0 * f(11.0)
+            );
         }
         // fewer levels: no extrapolation
         let mut s = history(|k| k, [10.0, 9.0, 8.0, 7.0, 6.0]);
@@ -1669,9 +2195,24 @@ mod tests {
     #[test]
     fn equal_substeps_at_large_times_use_the_fixed_rules() {
         let (t0, h) = (1e6, 0.01);
-        let times = [t0 + 10.0 * h, t0 + 9.0 * h, t0 + 8.0 * h, t0 + 7.0 * h, t0 + 6.0 * h];
-        let s = history(|t| 3.0 + 2.0 * ((t - 1e6) / 0.01) + 0.7 * (std::f64::consts::PI * ((t - 1e6) / 0.01).round()).cos(), times);
-        assert_eq!(extrapolation(&s, h, Phase::default()), Some(Rule::Weights(EXTRAPOLATION[1])));
+        let times = [
+            t0 + 10.0 * h,
+            t0 + 9.0 * h,
+            t0 + 8.0 * h,
+            t0 + 7.0 * h,
+            t0 + 6.0 * h,
+        ];
+        let s = history(
+            |t| {
+                3.0 + 2.0 * ((t - 1e6) / 0.01)
+                    + 0.7 * (std::f64::consts::PI * ((t - 1e6) / 0.01).round()).cos()
+            },
+            times,
+        );
+        assert_eq!(
+            extrapolation(&s, h, Phase::default()),
+            Some(Rule::Weights(EXTRAPOLATION[1]))
+        );
     }
 
     /// With unequal substeps the extrapolation is Lagrange's in time, of the lowest degree
@@ -1680,14 +2221,25 @@ mod tests {
     fn unequal_substeps_extrapolate_by_the_lowest_exact_degree() {
         let times = [10.0, 9.5, 8.75, 8.25, 7.5];
         type Case = (fn(f64) -> f64, usize);
-        let cases: [Case; 3] = [(|t| 2.0 - 0.3 * t, 1), (|t| 1.0 - t + 0.25 * t * t, 2), (|t| 0.1 * t * t * t - t, 3)];
+        let cases: [Case; 3] = [
+            (|t| 2.0 - 0.3 * t, 1),
+            (|t| 1.0 - t + 0.25 * t * t, 2),
+            (|t| 0.1 * t * t * t - t, 3),
+        ];
         for (f, degree) in cases {
             let s = history(f, times);
             let rule = extrapolation(&s, 0.4, Phase::default()).expect("four levels known");
             let w = weights(rule);
-            assert!(w[degree] != 0.0 && w[degree + 1..].iter().all(|&x| x == 0.0), "degree {degree}: {w:?}");
+            assert!(
+                w[degree] != 0.0 && w[degree + 1..].iter().all(|&x| x == 0.0),
+                "degree {degree}: {w:?}"
+            );
             let pred = predicted(&s, &rule);
-            assert!((pred - 3.0 * f(10.4)).abs() < 1e-9, "degree {degree}: {pred} against {}", 3.0 * f(10.4));
+            assert!(
+                (pred - 3.0 * f(10.4)).abs() < 1e-9,
+                "degree {degree}: {pred} against {}",
+                3.0 * f(10.4)
+            );
         }
     }
 
@@ -1697,7 +2249,17 @@ mod tests {
         p.body.lift_coefficient = 0.3;
         p.water.current = [0.2, -0.1, 0.3];
         let d = Derived::new(&p);
-        let b = Char { u: 1.1, w: 0.2, phi: 0.5, theta: -0.1, g: -20.0, j: 25.0, k: 0.3, hh: 0.7, ll: -0.2 };
+        let b = Char {
+            u: 1.1,
+            w: 0.2,
+            phi: 0.5,
+            theta: -0.1,
+            g: -20.0,
+            j: 25.0,
+            k: 0.3,
+            hh: 0.7,
+            ll: -0.2,
+        };
         let one = FirstNode::new([1.0, 9.0, 0.1, 0.55, -0.08]);
         let hist = Vector3::new(-100.0, 3.0, 2.0);
         let cur = Vector3::from(p.water.current);
@@ -1707,11 +2269,38 @@ mod tests {
             let mut dz = Vector6::zeros();
             let eps = if c == 5 { 1e-2 } else { 1e-7 };
             dz[c] = eps;
-            let (rp, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z + dz), false);
-            let (rm, _) = body_residual(&d, &b, &one, &hist, &cur, 80.0, 0.0125, 1e-4, &(z - dz), false);
+            let (rp, _) = body_residual(
+                &d,
+                &b,
+                &one,
+                &hist,
+                &cur,
+                80.0,
+                0.0125,
+                1e-4,
+                &(z + dz),
+                false,
+            );
+            let (rm, _) = body_residual(
+                &d,
+                &b,
+                &one,
+                &hist,
+                &cur,
+                80.0,
+                0.0125,
+                1e-4,
+                &(z - dz),
+                false,
+            );
             let fd = (rp - rm) / (2.0 * eps);
             for r in 0..6 {
-                assert!((fd[r] - j[(r, c)]).abs() < 1e-5 * (1.0 + j[(r, c)].abs()), "J[{r},{c}] = {} vs fd {}", j[(r, c)], fd[r]);
+                assert!(
+                    (fd[r] - j[(r, c)]).abs() < 1e-5 * (1.0 + j[(r, c)].abs()),
+                    "J[{r},{c}] = {} vs fd {}",
+                    j[(r, c)],
+                    fd[r]
+                );
             }
         }
     }

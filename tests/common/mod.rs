@@ -19,7 +19,13 @@ pub type Log = Mutex<Vec<(c_int, String, String)>>;
 /// The recording logger. Stable Rust cannot define a C-variadic function; the FMU never passes
 /// variadic arguments (its messages are pre-formatted), so a five-argument function is called
 /// exactly like the variadic prototype on the supported platforms.
-extern "C" fn record(env: *mut c_void, _name: *const c_char, status: c_int, cat: *const c_char, msg: *const c_char) {
+extern "C" fn record(
+    env: *mut c_void,
+    _name: *const c_char,
+    status: c_int,
+    cat: *const c_char,
+    msg: *const c_char,
+) {
     // SAFETY: env is the &Log passed at instantiation; the strings are NUL-terminated.
     unsafe {
         let log = &*(env as *const Log);
@@ -34,7 +40,10 @@ pub fn callbacks(log: &Log) -> Box<fmi2CallbackFunctions> {
     Box::new(fmi2CallbackFunctions {
         // SAFETY: see `record`.
         logger: Some(unsafe {
-            std::mem::transmute::<extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char), LoggerFn>(record)
+            std::mem::transmute::<
+                extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char),
+                LoggerFn,
+            >(record)
         }),
         allocateMemory: None,
         freeMemory: None,
@@ -53,7 +62,11 @@ pub struct Fmu {
 // The component is used by one thread at a time (moved, never shared).
 unsafe impl Send for Fmu {}
 
-pub const VEL: [u32; 3] = [vars::TOW_POINT_VELOCITY_X, vars::TOW_POINT_VELOCITY_Y, vars::TOW_POINT_VELOCITY_Z];
+pub const VEL: [u32; 3] = [
+    vars::TOW_POINT_VELOCITY_X,
+    vars::TOW_POINT_VELOCITY_Y,
+    vars::TOW_POINT_VELOCITY_Z,
+];
 
 impl Fmu {
     pub fn new(name: &str) -> Fmu {
@@ -62,7 +75,17 @@ impl Fmu {
         let name = CString::new(name).unwrap();
         let guid = CString::new(GUID).unwrap();
         // SAFETY: valid strings and callbacks that outlive the instance (owned by Fmu).
-        let c = unsafe { fmi2Instantiate(name.as_ptr(), FMI2_CO_SIMULATION, guid.as_ptr(), std::ptr::null(), &*cb, 0, 0) };
+        let c = unsafe {
+            fmi2Instantiate(
+                name.as_ptr(),
+                FMI2_CO_SIMULATION,
+                guid.as_ptr(),
+                std::ptr::null(),
+                &*cb,
+                0,
+                0,
+            )
+        };
         assert!(!c.is_null(), "instantiate");
         Fmu { c, log, _cb: cb }
     }
@@ -83,14 +106,24 @@ impl Fmu {
             assert_eq!(self.set(vr, x), Status::Ok, "{}", self.last());
         }
         for &(vr, k) in ints {
-            assert_eq!(unsafe { fmi2SetInteger(self.c, &vr, 1, &k) }, Status::Ok, "{}", self.last());
+            assert_eq!(
+                unsafe { fmi2SetInteger(self.c, &vr, 1, &k) },
+                Status::Ok,
+                "{}",
+                self.last()
+            );
         }
         self.set_velocity(v0);
         unsafe { fmi2ExitInitializationMode(self.c) }
     }
 
     pub fn init(&self) {
-        assert_eq!(self.init_with(&[], &[], [10.2889, 0.0, 0.0]), Status::Ok, "{}", self.last());
+        assert_eq!(
+            self.init_with(&[], &[], [10.2889, 0.0, 0.0]),
+            Status::Ok,
+            "{}",
+            self.last()
+        );
     }
 
     pub fn set(&self, vr: u32, x: f64) -> Status {
@@ -103,7 +136,12 @@ impl Fmu {
 
     pub fn get(&self, vrs: &[u32]) -> Vec<f64> {
         let mut out = vec![0.0; vrs.len()];
-        assert_eq!(unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) }, Status::Ok, "{:?}", self.last());
+        assert_eq!(
+            unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) },
+            Status::Ok,
+            "{:?}",
+            self.last()
+        );
         out
     }
 
@@ -116,7 +154,12 @@ impl Fmu {
     }
 
     pub fn last(&self) -> String {
-        self.log.lock().unwrap().last().map(|m| m.2.clone()).unwrap_or_default()
+        self.log
+            .lock()
+            .unwrap()
+            .last()
+            .map(|m| m.2.clone())
+            .unwrap_or_default()
     }
 
     pub fn count(&self) -> usize {
@@ -131,7 +174,10 @@ impl Fmu {
             let mut size = 0;
             assert_eq!(fmi2SerializedFMUstateSize(self.c, s, &mut size), Status::Ok);
             let mut bytes = vec![0u8; size];
-            assert_eq!(fmi2SerializeFMUstate(self.c, s, bytes.as_mut_ptr() as *mut c_char, size), Status::Ok);
+            assert_eq!(
+                fmi2SerializeFMUstate(self.c, s, bytes.as_mut_ptr() as *mut c_char, size),
+                Status::Ok
+            );
             assert_eq!(fmi2FreeFMUstate(self.c, &mut s), Status::Ok);
             bytes
         }
@@ -141,7 +187,12 @@ impl Fmu {
     pub fn restore(&self, bytes: &[u8]) -> Status {
         let mut s: fmi2FMUstate = null_mut();
         unsafe {
-            let st = fmi2DeSerializeFMUstate(self.c, bytes.as_ptr() as *const c_char, bytes.len(), &mut s);
+            let st = fmi2DeSerializeFMUstate(
+                self.c,
+                bytes.as_ptr() as *const c_char,
+                bytes.len(),
+                &mut s,
+            );
             if st == Status::Ok {
                 assert_eq!(fmi2SetFMUstate(self.c, s), Status::Ok, "{}", self.last());
                 assert_eq!(fmi2FreeFMUstate(self.c, &mut s), Status::Ok);
@@ -159,7 +210,11 @@ impl Drop for Fmu {
 
 /// Every Real output's value reference.
 pub fn outputs() -> Vec<u32> {
-    vars::VARIABLES.iter().filter(|v| v.causality == vars::Causality::Output && v.ty == vars::VarType::Real).map(|v| v.vr).collect()
+    vars::VARIABLES
+        .iter()
+        .filter(|v| v.causality == vars::Causality::Output && v.ty == vars::VarType::Real)
+        .map(|v| v.vr)
+        .collect()
 }
 
 /// FNV-1a 64, the checksum of the serialized states.
@@ -213,6 +268,10 @@ impl Rng {
 /// Resident set size [bytes] from /proc/self/statm.
 pub fn rss_bytes() -> u64 {
     let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    let pages: u64 = s.split_whitespace().nth(1).and_then(|x| x.parse().ok()).unwrap_or(0);
+    let pages: u64 = s
+        .split_whitespace()
+        .nth(1)
+        .and_then(|x| x.parse().ok())
+        .unwrap_or(0);
     pages * 4096
 }
