@@ -65,6 +65,7 @@ fn main() {
     if env::var_os(GUARD).is_some() {
         return;
     }
+    write_osp_sidecar(&root, &text, &vars, started);
     // The archive depends on every source of the library (not on src/main.rs or src/bin).
     let inputs = archive_inputs(&root);
     for f in &inputs {
@@ -550,4 +551,234 @@ fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
     z.finish().unwrap_or_else(|e| panic!("zip: {e}"));
     fs::rename(&tmp, fmu)
         .unwrap_or_else(|e| panic!("cannot rename {} to {}: {e}", tmp.display(), fmu.display()));
+}
+
+// --- OSP-IS sidecar ------------------------------------------------------------------------
+//
+// libcosim reads `<modelName>_OspModelDescription.xml` from the folder of the .fmu (or of the
+// system structure) to resolve `VariableGroupConnection`s; `osp_sidecar` writes it beside the
+// archive, from the parsed description, and refuses (panics) when a variable it names is missing
+// or has another causality or unit than the group needs.
+
+/// One variable group of the sidecar: an OSP-IS element (`LinearMechanicalPort`, `Force`,
+/// `LinearVelocity`, `Generic`), its name, its variables (name, causality, unit) and nested groups.
+struct OspGroup {
+    kind: &'static str,
+    name: String,
+    vars: Vec<(String, &'static str, &'static str)>,
+    groups: Vec<OspGroup>,
+}
+
+fn osp_xyz(
+    kind: &'static str,
+    name: &str,
+    causality: &'static str,
+    unit: &'static str,
+) -> OspGroup {
+    OspGroup {
+        kind,
+        name: name.to_string(),
+        vars: ["x", "y", "z"]
+            .iter()
+            .map(|c| (format!("{name}.{c}"), causality, unit))
+            .collect(),
+        groups: Vec::new(),
+    }
+}
+
+/// The groups: the tow point as a linear mechanical port (the force the line exerts on the ship,
+/// an output; the tow point's velocity, an input: their product is the power the line delivers
+/// to the ship), the positions and the body's velocity, and every cable station of the description.
+fn osp_groups(vars: &[Var]) -> Vec<OspGroup> {
+    let stations = (0..)
+        .take_while(|k| {
+            vars.iter()
+                .any(|v| v.name == format!("cable.station[{k}].x"))
+        })
+        .map(|k| osp_xyz("Generic", &format!("cable.station[{k}]"), "output", "m"))
+        .collect::<Vec<_>>();
+    let listed = stations.len() * 3;
+    let all = vars
+        .iter()
+        .filter(|v| v.name.starts_with("cable.station["))
+        .count();
+    assert!(
+        listed > 0 && listed == all,
+        "{XML}: the cable stations must be cable.station[0..n].x/y/z ({all} variables, {listed} in groups)"
+    );
+    vec![
+        OspGroup {
+            kind: "LinearMechanicalPort",
+            name: "towPoint".into(),
+            vars: Vec::new(),
+            groups: vec![
+                osp_xyz("Force", "towPoint.force", "output", "N"),
+                osp_xyz("LinearVelocity", "towPoint.velocity", "input", "m/s"),
+            ],
+        },
+        osp_xyz("Generic", "towPoint.position", "output", "m"),
+        osp_xyz("Generic", "body.position", "output", "m"),
+        osp_xyz("LinearVelocity", "body.velocity", "output", "m/s"),
+        OspGroup {
+            kind: "Generic",
+            name: "cable.station".into(),
+            vars: Vec::new(),
+            groups: stations,
+        },
+    ]
+}
+
+/// A `<Unit>` of the description: its name and the attributes of its `<BaseUnit>`.
+type OspUnit = (String, Vec<(String, String)>);
+
+/// Every `<Unit>` in the description's `UnitDefinitions`.
+fn osp_units(text: &str) -> Result<Vec<OspUnit>, String> {
+    let mut reader = Reader::from_str(text);
+    let mut units: Vec<OspUnit> = Vec::new();
+    loop {
+        match reader.read_event().map_err(|e| e.to_string())? {
+            Event::Start(e) | Event::Empty(e) => match e.name().as_ref() {
+                b"Unit" => {
+                    let a = attrs(&e)?;
+                    units.push((get(&a, "name").ok_or("a Unit lacks name")?, Vec::new()));
+                }
+                b"BaseUnit" => {
+                    let u = units.last_mut().ok_or("BaseUnit outside a Unit")?;
+                    u.1 = attrs(&e)?;
+                }
+                _ => {}
+            },
+            Event::Eof => break,
+            _ => {}
+        }
+    }
+    Ok(units)
+}
+
+fn osp_check(group: &OspGroup, vars: &[Var], used: &mut BTreeSet<&'static str>) {
+    for (name, causality, unit) in &group.vars {
+        let v = vars
+            .iter()
+            .find(|v| &v.name == name)
+            .unwrap_or_else(|| panic!("OSP group {}: {XML} has no variable {name}", group.name));
+        assert!(
+            v.causality == *causality && v.unit.as_deref() == Some(unit),
+            "OSP group {}: {name} must be an {causality} in {unit} (is {} in {:?})",
+            group.name,
+            v.causality,
+            v.unit
+        );
+        used.insert(unit);
+    }
+    for g in &group.groups {
+        osp_check(g, vars, used);
+    }
+}
+
+fn osp_write_group(s: &mut String, g: &OspGroup, depth: usize) {
+    let pad = "    ".repeat(depth);
+    let _ = writeln!(s, "{pad}<{} name=\"{}\">", g.kind, g.name);
+    for sub in &g.groups {
+        osp_write_group(s, sub, depth + 1);
+    }
+    for (name, _, unit) in &g.vars {
+        let _ = writeln!(s, "{pad}    <Variable ref=\"{name}\" unit=\"{unit}\"/>");
+    }
+    let _ = writeln!(s, "{pad}</{}>", g.kind);
+}
+
+/// The sidecar's text: the units the groups use (SI exponents as in the description) and the groups.
+fn osp_sidecar(text: &str, vars: &[Var]) -> String {
+    let groups = osp_groups(vars);
+    let mut used = BTreeSet::new();
+    for g in &groups {
+        osp_check(g, vars, &mut used);
+    }
+    let units = osp_units(text).unwrap_or_else(|e| panic!("{XML}: UnitDefinitions: {e}"));
+    let mut s = String::new();
+    let _ = writeln!(s, "<?xml version=\"1.0\" encoding=\"UTF-8\"?>");
+    let _ = writeln!(
+        s,
+        "<!-- Generated by build.rs from {XML}. Do not edit.\n     towPoint: Force = the force the towline exerts ON THE SHIP at the tow point (output),\n     LinearVelocity = the tow point's velocity (input), earth frame X forward, Y up, Z lateral;\n     force . velocity = the power the towline delivers to the ship (negative while towing). -->"
+    );
+    let _ = writeln!(
+        s,
+        "<OspModelDescription xmlns=\"http://opensimulationplatform.com/MSMI/OSPModelDescription\" version=\"0.1\">"
+    );
+    let _ = writeln!(s, "    <UnitDefinitions>");
+    for unit in &used {
+        let (_, base) = units
+            .iter()
+            .find(|(n, _)| n == unit)
+            .unwrap_or_else(|| panic!("{XML}: unit {unit} is not in UnitDefinitions"));
+        let _ = writeln!(s, "        <Unit name=\"{unit}\">");
+        let mut line = String::from("            <BaseUnit");
+        for (k, default) in [
+            ("kg", "0"),
+            ("m", "0"),
+            ("s", "0"),
+            ("A", "0"),
+            ("K", "0"),
+            ("mol", "0"),
+            ("cd", "0"),
+            ("rad", "0"),
+            ("factor", "1"),
+            ("offset", "0"),
+        ] {
+            let value = get(base, k).unwrap_or_else(|| default.to_string());
+            let _ = write!(line, " {k}=\"{value}\"");
+        }
+        let _ = writeln!(s, "{line}/>");
+        let _ = writeln!(s, "        </Unit>");
+    }
+    let _ = writeln!(s, "    </UnitDefinitions>");
+    let _ = writeln!(s, "    <VariableGroups>");
+    for g in &groups {
+        osp_write_group(&mut s, g, 2);
+    }
+    let _ = writeln!(s, "    </VariableGroups>");
+    let _ = writeln!(s, "</OspModelDescription>");
+    s
+}
+
+/// The `modelName` attribute of the root element: libcosim names the sidecar after it.
+fn osp_model_name(text: &str) -> Option<String> {
+    let mut reader = Reader::from_str(text);
+    loop {
+        match reader.read_event().ok()? {
+            Event::Start(e) | Event::Empty(e) if e.name().as_ref() == b"fmiModelDescription" => {
+                return get(&attrs(&e).ok()?, "modelName");
+            }
+            Event::Eof => return None,
+            _ => {}
+        }
+    }
+}
+
+/// Writes `fmu/<modelName>_OspModelDescription.xml` when its text changes, dated before this
+/// run started (as the archive) so that cargo's rerun check does not see it as a change; a
+/// deleted or hand-edited sidecar makes cargo rerun this script, which writes it again.
+fn write_osp_sidecar(root: &Path, text: &str, vars: &[Var], started: SystemTime) {
+    let model = osp_model_name(text).unwrap_or_else(|| panic!("{XML}: no modelName"));
+    let rel = format!("fmu/{model}_OspModelDescription.xml");
+    let path = root.join(&rel);
+    println!("cargo:rerun-if-changed={rel}");
+    let xml = osp_sidecar(text, vars);
+    if fs::read(&path)
+        .map(|old| old == xml.as_bytes())
+        .unwrap_or(false)
+    {
+        return;
+    }
+    if let Some(d) = path.parent() {
+        fs::create_dir_all(d).unwrap_or_else(|e| panic!("cannot create {}: {e}", d.display()));
+    }
+    fs::write(&path, xml.as_bytes())
+        .unwrap_or_else(|e| panic!("cannot write {}: {e}", path.display()));
+    let earlier = started
+        .checked_sub(Duration::from_secs(2))
+        .unwrap_or(started);
+    if let Ok(f) = fs::File::options().write(true).open(&path) {
+        let _ = f.set_modified(earlier);
+    }
 }
