@@ -2,7 +2,8 @@
 <!-- Ship-motion FMU + TowedSystem FMU for libcosim (OSP), one-way coupling.
      Paths are relative to this file: build the ship FMU first with
        python examples/coupling/build_ship.py      (writes ship/build/ShipMotion.fmu)
-     and the towed system with a release cargo build (writes fmu/TowedSystem.fmu).
+     and the towed system with a release cargo build (writes fmu/TowedSystem.fmu); both write
+     their OSP-IS model descriptions (<modelName>_OspModelDescription.xml) beside the FMU.
      For the two-way coupling set ship twoWay=true and add the connection
        tow.towPoint.force.x -> ship.towForce.x  (run_libcosim.py does both with two_way=True). -->
 <OspSystemStructure xmlns="http://opensimulationplatform.com/MSMI/OSPSystemStructure" version="0.1">
@@ -20,17 +21,13 @@
         <Simulator name="tow" source="../../fmu/TowedSystem.fmu"/>
     </Simulators>
     <Connections>
-        <VariableConnection>
-            <Variable simulator="ship" name="towPoint.velocity.x"/>
-            <Variable simulator="tow" name="towPoint.velocity.x"/>
-        </VariableConnection>
-        <VariableConnection>
-            <Variable simulator="ship" name="towPoint.velocity.y"/>
-            <Variable simulator="tow" name="towPoint.velocity.y"/>
-        </VariableConnection>
-        <VariableConnection>
-            <Variable simulator="ship" name="towPoint.velocity.z"/>
-            <Variable simulator="tow" name="towPoint.velocity.z"/>
-        </VariableConnection>
+        <!-- The ship's tow-point velocity outputs to TowedSystem's velocity inputs, by their OSP-IS
+             groups: ShipMotion_OspModelDescription.xml (beside ship/build/ShipMotion.fmu, written by
+             build_ship.py) and TowedSystem_OspModelDescription.xml (beside fmu/TowedSystem.fmu,
+             written by build.rs). Equivalent to three VariableConnections, x to x, y to y, z to z. -->
+        <VariableGroupConnection>
+            <VariableGroup simulator="ship" name="towPoint.velocity"/>
+            <VariableGroup simulator="tow" name="towPoint.velocity"/>
+        </VariableGroupConnection>
     </Connections>
 </OspSystemStructure>

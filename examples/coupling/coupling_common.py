@@ -76,12 +76,72 @@ def build_ship_fmu(out_dir: str | os.PathLike = SHIP_BUILD_DIR, python: str | No
     fmu = out_dir / "ShipMotion.fmu"
     if not fmu.is_file():
         raise RuntimeError(f"pythonfmu did not produce {fmu}")
+    write_ship_sidecar(fmu)
     return fmu
+
+
+# The ship FMU's OSP-IS groups: (element, group name, [(variable, causality, unit)]). Its
+# tow-point velocity outputs are the counterpart of TowedSystem's LinearVelocity group
+# `towPoint.velocity` (inside its LinearMechanicalPort `towPoint`); `towForce` holds the tow-force
+# inputs it has. ShipMotion takes the surge force only (heave and sway are prescribed motions),
+# so its force group has one variable and it has no full 3-D LinearMechanicalPort.
+SHIP_OSP_GROUPS = [
+    ("LinearVelocity", "towPoint.velocity",
+     [(f"towPoint.velocity.{c}", "output", "m/s") for c in "xyz"]),
+    ("Force", "towForce", [("towForce.x", "input", "N")]),
+    ("Generic", "towPoint.displacement",
+     [(f"towPoint.displacement.{c}", "output", "m") for c in "xyz"]),
+]
+# SI exponents of the units the groups use (OSP-IS BaseUnit attributes).
+OSP_UNITS = {"m/s": {"m": 1, "s": -1}, "N": {"kg": 1, "m": 1, "s": -2}, "m": {"m": 1}}
+OSP_MD_NS = "http://opensimulationplatform.com/MSMI/OSPModelDescription"
+
+
+def sidecar_path(fmu: str | os.PathLike) -> Path:
+    """`<modelName>_OspModelDescription.xml` beside the FMU, where libcosim looks for it."""
+    from fmpy import read_model_description
+
+    name = read_model_description(str(fmu)).modelName
+    return Path(fmu).resolve().parent / f"{name}_OspModelDescription.xml"
+
+
+def write_ship_sidecar(fmu: str | os.PathLike) -> Path:
+    """Write the ship FMU's OSP-IS model description beside it, checked against its
+    modelDescription.xml (every variable exists with the causality its group needs)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(fmu))
+    causality = {v.name: v.causality for v in md.modelVariables}
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             "<!-- Written by examples/coupling/coupling_common.py (write_ship_sidecar) from the ship FMU's",
+             "     modelDescription.xml. towForce.x: the force the towline exerts ON THE SHIP along X;",
+             "     towPoint.velocity: the tow point's velocity (X forward, Y up, Z lateral), the same",
+             "     quantities as TowedSystem's port towPoint. -->",
+             f'<OspModelDescription xmlns="{OSP_MD_NS}" version="0.1">',
+             "    <UnitDefinitions>"]
+    for unit, exps in OSP_UNITS.items():
+        base = " ".join(f'{k}="{exps.get(k, 0)}"' for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
+        lines += [f'        <Unit name="{unit}">', f'            <BaseUnit {base} factor="1" offset="0"/>',
+                  "        </Unit>"]
+    lines += ["    </UnitDefinitions>", "    <VariableGroups>"]
+    for kind, group, members in SHIP_OSP_GROUPS:
+        lines.append(f'        <{kind} name="{group}">')
+        for name, want, unit in members:
+            if causality.get(name) != want:
+                raise RuntimeError(f"{fmu}: OSP group {group} needs {name} as an {want}, "
+                                   f"the FMU has {causality.get(name, 'no such variable')}")
+            lines.append(f'            <Variable ref="{name}" unit="{unit}"/>')
+        lines.append(f"        </{kind}>")
+    lines += ["    </VariableGroups>", "</OspModelDescription>", ""]
+    path = sidecar_path(fmu)
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
 
 
 def ensure_ship_fmu() -> Path:
     fmu = SHIP_BUILD_DIR / "ShipMotion.fmu"
-    if not fmu.is_file() or fmu.stat().st_mtime < SHIP_SRC.stat().st_mtime:
+    stale = not fmu.is_file() or fmu.stat().st_mtime < SHIP_SRC.stat().st_mtime
+    if stale or not sidecar_path(fmu).is_file() or sidecar_path(fmu).stat().st_mtime < Path(__file__).stat().st_mtime:
         build_ship_fmu(SHIP_BUILD_DIR)
     return fmu
 

@@ -1,7 +1,8 @@
 """Ship-motion FMU + TowedSystem FMU co-simulated with OSP libcosim (libcosimpy).
 
 The system is OspSystemStructure.xml beside this script (fixed-step algorithm,
-base step 0.05 s). run_libcosim() writes a copy with absolute FMU paths, the
+base step 0.05 s; the velocities connected by a VariableGroupConnection of the two
+FMUs' OSP-IS groups). run_libcosim() writes a copy with absolute FMU paths, the
 chosen step, parameters and (two_way=True) the tow-force connection, and runs it.
 
 libcosim's fixed-step algorithm is a Jacobi scheme: all simulators step from
@@ -44,11 +45,31 @@ def _value_element(value):
     return "String", str(value)
 
 
-def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, ship_params=None, tow_params=None):
-    """Write an OspSystemStructure.xml for the coupled system to `path`."""
+def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, ship_params=None, tow_params=None,
+                     connections="group"):
+    """Write an OspSystemStructure.xml for the coupled system to `path`.
+
+    connections="group" keeps the template's VariableGroupConnection of the velocity groups
+    (libcosim then needs both OSP-IS model descriptions beside the FMUs: checked here);
+    "single" replaces it by the three equivalent VariableConnections."""
     ET.register_namespace("", NS)
     tree = ET.parse(OSP_TEMPLATE)
     root = tree.getroot()
+    conns = root.find(_q("Connections"))
+    if connections == "single":
+        for group in conns.findall(_q("VariableGroupConnection")):
+            conns.remove(group)
+        for ship_var, tow_var in common.VELOCITY_CONNECTIONS:
+            vc = ET.SubElement(conns, _q("VariableConnection"))
+            ET.SubElement(vc, _q("Variable"), simulator="ship", name=ship_var)
+            ET.SubElement(vc, _q("Variable"), simulator="tow", name=tow_var)
+    elif connections == "group":
+        for fmu in (tow_fmu, ship_fmu):
+            if not common.sidecar_path(fmu).is_file():
+                raise FileNotFoundError(f"{common.sidecar_path(fmu)} is missing: libcosim needs it beside {fmu} "
+                                        "for the VariableGroupConnection (cargo build --release / build_ship.py write it)")
+    else:
+        raise ValueError(f"connections must be 'group' or 'single', not {connections!r}")
     root.find(_q("BaseStepSize")).text = repr(float(step))
     params = {"ship": {"twoWay": bool(two_way), **(ship_params or {})}, "tow": dict(tow_params or {})}
     sources = {"ship": ship_fmu, "tow": tow_fmu}
@@ -67,7 +88,6 @@ def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, s
         if len(ivs) == 0:
             sim.remove(ivs)
     if two_way:
-        conns = root.find(_q("Connections"))
         vc = ET.SubElement(conns, _q("VariableConnection"))
         ET.SubElement(vc, _q("Variable"), simulator="tow", name=common.FORCE_CONNECTION[0])
         ET.SubElement(vc, _q("Variable"), simulator="ship", name=common.FORCE_CONNECTION[1])
@@ -75,9 +95,10 @@ def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, s
     return Path(path)
 
 
-def _real_samples(observer, slave, ref, n):
-    """All n real samples of a time-series observer (libcosimpy 0.0.6 drops the
-    step-0 sample in its own wrapper, so call libcosimc directly)."""
+def _real_samples(observer, slave, ref, n, exact=True):
+    """The first n real samples of a time-series observer, from step 0 (libcosimpy 0.0.6 drops
+    the step-0 sample in its own wrapper, so call libcosimc directly); exact=False returns
+    those there are (at most n) instead of failing when there are fewer."""
     from libcosimpy._internal import libcosimc, wrap_function
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -90,9 +111,10 @@ def _real_samples(observer, slave, ref, n):
     )
     values, steps, times = (c_double * n)(), (c_int64 * n)(), (c_int64 * n)()
     got = fn(observer._CosimObserver__ptr, slave, ref, 0, n, values, steps, times)
-    if got != n:
+    if got < 0 or (exact and got != n):
         raise RuntimeError(f"libcosim returned {got} of {n} samples")
-    return np.array(times[:], dtype=np.int64), np.array(steps[:], dtype=np.int64), np.array(values[:])
+    return (np.array(times[:got], dtype=np.int64), np.array(steps[:got], dtype=np.int64),
+            np.array(values[:got]))
 
 
 def run_libcosim(
@@ -104,8 +126,10 @@ def run_libcosim(
     ship_params=None,
     tow_params=None,
     log_level="WARNING",
+    connections="group",
 ):
-    """Run the coupled system in libcosim; return the same dict as run_fmpy()."""
+    """Run the coupled system in libcosim; return the same dict as run_fmpy().
+    connections: "group" (the VariableGroupConnection) or "single" (see write_osp_config)."""
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -116,7 +140,7 @@ def run_libcosim(
     log_output_level(CosimLogLevel[log_level])
     with tempfile.TemporaryDirectory() as tmp:
         cfg = write_osp_config(Path(tmp) / "OspSystemStructure.xml", tow_fmu, ship_fmu, step, two_way,
-                               ship_params, tow_params)
+                               ship_params, tow_params, connections)
         execution = CosimExecution.from_osp_config_file(str(cfg))
         observer = CosimObserver.create_time_series(buffer_size=n + 10)
         execution.add_observer(observer)

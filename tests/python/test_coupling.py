@@ -87,15 +87,19 @@ def _libtbb():
 # --- FMUs ---------------------------------------------------------------------
 @pytest.fixture(scope="session")
 def coupling_tow_fmu(tmp_path_factory) -> Path:
-    """A session copy of fmu/TowedSystem.fmu (built with `cargo build --release`
-    when missing), so that a rebuild during the session does not change it
-    under the tests. COUPLING_TOW_FMU=path uses another FMU instead."""
+    """A session copy of fmu/TowedSystem.fmu and its OSP-IS sidecar (built with `cargo build
+    --release` when missing), so that a rebuild during the session does not change it
+    under the tests. COUPLING_TOW_FMU=path uses another FMU (with its sidecar) instead."""
     fmu = Path(os.environ.get("COUPLING_TOW_FMU") or REPO / "fmu" / "TowedSystem.fmu")
     if not fmu.is_file() and not os.environ.get("COUPLING_TOW_FMU"):
         subprocess.run(["cargo", "build", "--release"], cwd=REPO, check=True)
     assert fmu.is_file(), f"no FMU at {fmu} (cargo build --release writes fmu/TowedSystem.fmu)"
     copy = tmp_path_factory.mktemp("tow_fmu") / "TowedSystem.fmu"
     shutil.copy2(fmu, copy)
+    # libcosim's system structure connects by OSP-IS groups: the sidecar goes with the archive
+    sidecar = fmu.with_name("TowedSystem_OspModelDescription.xml")
+    assert sidecar.is_file(), f"no OSP-IS sidecar beside {fmu} (build.rs writes it)"
+    shutil.copy2(sidecar, copy.with_name(sidecar.name))
     return copy
 
 
