@@ -8,6 +8,10 @@
   variables the ship FMU has, with the causality its groups need.
 - examples/coupling/OspSystemStructure.xml connects the two by a VariableGroupConnection, and
   libcosim gives results identical to the bit to those of the single connections.
+- The two-way system runs with libcosim's ECCO algorithm (examples/coupling/run_ecco.py), its
+  step adapts, its bond energy residual stays within a stated bound, it matches the 0.01-s
+  fixed-step run within stated tolerances, and the tow point's known drift against the ship
+  (TowedSystem's step-dependent input delay) stays within its measured size.
 
 About 5 s.
 """
@@ -27,6 +31,7 @@ COUPLING = REPO / "examples" / "coupling"
 sys.path.insert(0, str(COUPLING))
 
 import coupling_common as common  # noqa: E402
+import run_ecco  # noqa: E402
 from run_libcosim import run_libcosim, write_osp_config  # noqa: E402
 
 NS = {"osp": common.OSP_MD_NS}
@@ -136,3 +141,86 @@ def test_group_connection_needs_the_sidecars(osp_fmus, tmp_path):
     shutil.copy2(tow, bare)
     with pytest.raises(FileNotFoundError, match="TowedSystem_OspModelDescription.xml"):
         write_osp_config(tmp_path / "OspSystemStructure.xml", bare, ship)
+
+
+# --- ECCO -------------------------------------------------------------------------------
+# Measured (30 s, waves ramped in 5 s, ECCO_PARAMS): 1458 steps of 0.0100...0.0354 s (median
+# 0.0197); signed residual E_tow - E_ship = -503 J = 4.4e-5 of the 11.45 MJ transferred;
+# sum |P_tow - P_ship| h = 16.6 kJ = 1.45e-3 (fixed 0.05 s: 3.6e-3, 0.01 s: 7.2e-4); vs the
+# 0.01-s fixed-step run: tension 75 N, body x 0.020 m, body y 0.027 m (fixed 0.05 s: 212 N,
+# 0.031 m, 0.054 m). The bounds below are these with a margin of about 1.5 (the runs are
+# reproducible to the bit; the margin is for other compilers and libcosim builds).
+ECCO_STOP = 30.0
+ECCO_SHIP = {"wave.rampTime": 5.0}
+MAX_SIGNED_RESIDUAL = 7e-5  # of |E_tow|
+MAX_ABS_RESIDUAL = 2.2e-3  # of |E_tow|
+MAX_DEVIATION = {"towPoint.tension": 115.0, "body.position.x": 0.03, "body.position.y": 0.04}
+# ECCO's step follows the wave phase, and so does TowedSystem's one-step input delay: the tow
+# point it integrates drifts upward against the ship's (examples/coupling/README.md, "ECCO").
+# Mean over the last wave period (22-30 s): measured 9.8 mm (fixed 0.01 s: 0.03 mm).
+MAX_DRIFT = 0.015
+
+
+@pytest.fixture(scope="module")
+def ecco_runs(osp_fmus):
+    tow, ship = osp_fmus
+    return {
+        "ecco": run_ecco.run(tow, ship, ECCO_STOP, ship_params=ECCO_SHIP),
+        "fixed 0.01": run_ecco.run(tow, ship, ECCO_STOP, step=0.01, ship_params=ECCO_SHIP),
+        "fixed 0.05": run_ecco.run(tow, ship, ECCO_STOP, step=0.05, ship_params=ECCO_SHIP),
+    }
+
+
+def test_ecco_step_adapts(ecco_runs):
+    r = ecco_runs["ecco"]
+    h = np.diff(r["time"])
+    print(f"\nECCO: {len(h)} steps, h {h.min():.4f} / {np.median(h):.4f} / {h.max():.4f} s")
+    assert r["time"][-1] >= ECCO_STOP
+    assert np.all(np.isfinite(r["towPoint.tension"]))
+    p = run_ecco.ECCO_PARAMS
+    assert h.min() >= p["min_step_size"] - 1e-9 and h.max() <= p["max_step_size"] + 1e-9
+    assert h.max() > 2.5 * h.min(), "the step does not adapt"
+    # larger steps in the calm start (from 0.01 s up to 0.0354 s at 2.9 s) than in the full
+    # waves (0.014...0.030 s)
+    t = r["time"][1:]
+    assert 1.0 < t[np.argmax(h)] < 4.0
+    assert h[t > 10.0].max() < 0.9 * h.max()
+    assert len(h) < 0.6 * len(np.diff(ecco_runs["fixed 0.01"]["time"]))
+    # the bond is exchanged: ECCO's two sides are the values the other FMU output
+    assert np.array_equal(r["tow.velocity.x"][1:], r["ship.velocity.x"][:-1])
+    assert np.array_equal(r["ship.towForce.x"][1:], r["tow.force.x"][:-1])
+
+
+def test_ecco_tow_point_drift(ecco_runs):
+    drift = {}
+    for name, r in ecco_runs.items():
+        t = r["time"]
+        last = (t > ECCO_STOP - 8.0) & (t <= ECCO_STOP)
+        drift[name] = float(np.mean((r["tow.position.y"] - r["ship.displacement.y"])[last]))
+    print(f"\nmean towPoint.position.y - ship displacement over 22-30 s: {drift}")
+    assert abs(drift["fixed 0.01"]) < 1e-4
+    assert 0.0 < drift["ecco"] <= MAX_DRIFT
+
+
+def test_ecco_energy_residual(ecco_runs):
+    out = {}
+    for name, r in ecco_runs.items():
+        e = run_ecco.energy(r)
+        out[name] = (e["residual"][-1] / abs(e["E_tow"][-1]), e["abs_residual"][-1] / abs(e["E_tow"][-1]))
+    print("\n" + "\n".join(f"{k}: residual {a:.3g}, abs residual {b:.3g} of |E_tow|" for k, (a, b) in out.items()))
+    signed, absolute = out["ecco"]
+    assert abs(signed) <= MAX_SIGNED_RESIDUAL
+    assert absolute <= MAX_ABS_RESIDUAL
+    # ECCO controls |P_tow - P_ship| h: it stays below that of the fixed 0.05-s run
+    assert absolute < out["fixed 0.05"][1]
+    e = run_ecco.energy(ecco_runs["ecco"])
+    assert -12e6 < e["E_tow"][-1] < -11e6  # the ship delivers about 380 kW to the line
+
+
+def test_ecco_matches_fixed_step(ecco_runs):
+    ref = ecco_runs["fixed 0.01"]
+    dev = {k: run_ecco.deviation(ecco_runs["ecco"], ref, k) for k in MAX_DEVIATION}
+    dev05 = {k: run_ecco.deviation(ecco_runs["fixed 0.05"], ref, k) for k in MAX_DEVIATION}
+    print(f"\nECCO vs fixed 0.01: {dev}\nfixed 0.05 vs fixed 0.01: {dev05}")
+    for k, bound in MAX_DEVIATION.items():
+        assert dev[k] <= bound, (k, dev[k], bound)
