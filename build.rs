@@ -556,9 +556,9 @@ fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
 // --- OSP-IS sidecar ------------------------------------------------------------------------
 //
 // libcosim reads `<modelName>_OspModelDescription.xml` from the folder of the .fmu (or of the
-// system structure) to resolve `VariableGroupConnection`s; `osp_sidecar` writes it beside the
-// archive, from the parsed description, and refuses (panics) when a variable it names is missing
-// or has another causality or unit than the group needs.
+// system structure) to resolve `VariableGroupConnection`s; `write_osp_sidecar` writes it beside
+// the archive, from the parsed description, and refuses (panics) when a variable it names is
+// missing or has another causality or unit than the group needs.
 
 /// One variable group of the sidecar: an OSP-IS element (`LinearMechanicalPort`, `Force`,
 /// `LinearVelocity`, `Generic`), its name, its variables (name, causality, unit) and nested groups.
