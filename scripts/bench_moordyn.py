@@ -15,9 +15,7 @@ value: the full run tries dtM = 6e-4, 4e-4, 3e-4 s against a 1e-4-s reference (a
 uses 3e-4 s. Prints wall times (median of 3; MoorDyn's settling run before t = 0 reported
 separately) and the ratios.
 """
-import contextlib
 import math
-import os
 import statistics
 import sys
 import time
@@ -77,24 +75,6 @@ def fmu_run(duration, unzipped, md, raw=False):
     return wall, np.array(t_arr), body
 
 
-@contextlib.contextmanager
-def _silenced():
-    """MoorDyn's C++ core prints every node when it diverges: silence fds 1 and 2."""
-    sys.stdout.flush()
-    sys.stderr.flush()
-    saved = [os.dup(1), os.dup(2)]
-    null = os.open(os.devnull, os.O_WRONLY)
-    try:
-        os.dup2(null, 1)
-        os.dup2(null, 2)
-        yield
-    finally:
-        os.dup2(saved[0], 1)
-        os.dup2(saved[1], 2)
-        for fd in saved + [null]:
-            os.close(fd)
-
-
 def moordyn_step(duration, quick):
     """The MoorDyn step: the largest candidate within 1 % of the converged transfer function."""
     if quick:
@@ -103,7 +83,7 @@ def moordyn_step(duration, quick):
     tried = []
     for dt_m in (6e-4, 4e-4, 3e-4):
         try:
-            with _silenced():
+            with peer.silenced():
                 tf = peer.paper_transfer(dt_m=dt_m, duration=duration, periods=2)["transfer"]
         except peer.MoorDynDiverged:
             tried.append((dt_m, "diverged"))

@@ -252,6 +252,24 @@ def _quiet(enabled=True):
         os.close(saved)
 
 
+@contextlib.contextmanager
+def silenced():
+    """MoorDyn's C++ core prints every node when it diverges: silence fds 1 and 2."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
+
+
 # --------------------------------------------------------------------------- the model
 class PeerModel:
     """One MoorDyn system (tow point Coupled, body Free, one line), in our frame.
@@ -343,6 +361,64 @@ class PeerModel:
         if not np.all(np.isfinite(self.force_md)):
             raise MoorDynDiverged(f"MoorDyn diverged (dtM = {self.dt_m} s too large?) at t = {t}")
         return self.force_md
+
+    def drive(self, v_md, coupling_dt, probe=None):
+        """Coupling steps at constant tow-point velocities ``v_md`` ((n, 3), MoorDyn frame,
+        one row per step), starting from the current tow-point position; the loop does
+        nothing but ``moordyn.Step`` and the body position (and ``probe()``, when given,
+        after each step), so its wall time is MoorDyn's.
+        Returns a dict: tow (n + 1, 3), body (n + 1, 3), force (n + 1, 3) (the line's force
+        on the tow point), all MoorDyn frame; wall [s] (the loop); probe (n values)."""
+        v_md = np.asarray(v_md, dtype=float)
+        dt = float(coupling_dt)
+        n = len(v_md)
+        tow = self.tow_md + np.concatenate([np.zeros((1, 3)), np.cumsum(v_md * dt, axis=0)])
+        xs, vs = tow[:-1].tolist(), v_md.tolist()
+        step, pos, sys_, body = moordyn.Step, moordyn.GetPointPos, self._sys, self._body
+        body_md, force = [pos(body)], [self.force_md.tolist()]
+        t = self.time
+        probes = []
+        start = time.perf_counter()
+        try:
+            for k in range(n):
+                force.append(step(sys_, xs[k], vs[k], t + k * dt, dt))
+                body_md.append(pos(body))
+                if probe is not None:
+                    probes.append(probe())
+        except RuntimeError as exc:  # MoorDyn found NaNs: explicit scheme unstable
+            raise MoorDynDiverged(f"MoorDyn diverged at t = {t + len(force) * dt:.4f} s "
+                                  f"(dtM = {self.dt_m} s too large?): {exc}") from exc
+        wall = time.perf_counter() - start
+        force = np.array(force, dtype=float)
+        if not np.all(np.isfinite(force)):
+            raise MoorDynDiverged(f"MoorDyn diverged (dtM = {self.dt_m} s too large?)")
+        self.time = t + n * dt
+        self.tow_md = tow[-1].copy()
+        self.force_md = force[-1].copy()
+        return {"tow": tow, "body": np.array(body_md, dtype=float), "force": force, "wall": wall,
+                "probe": probes}
+
+    def segment_tension_min(self):
+        """The smallest tension over the line's nodes [N] (``moordyn.GetLineNodeTen``)."""
+        ten = moordyn.GetLineNodeTen
+        return min(float(np.linalg.norm(ten(self._line, i))) for i in range(self.segments + 1))
+
+    # -- snapshots and the internal step
+    def snapshot(self):
+        """The whole state (MoorDyn's ``Serialize`` plus the clock and the tow point)."""
+        return (moordyn.Serialize(self._sys), self.time, self.tow_md.copy(), self.force_md.copy())
+
+    def restore(self, snap):
+        """Return to a state taken by :meth:`snapshot` (of this system or one with the same
+        input file up to dtM)."""
+        blob, self.time, tow, force = snap
+        moordyn.Deserialize(self._sys, blob)
+        self.tow_md, self.force_md = tow.copy(), force.copy()
+
+    def set_dt_m(self, dt_m):
+        """Change MoorDyn's internal step dtM (``moordyn.SetDt``)."""
+        moordyn.SetDt(self._sys, float(dt_m))
+        self.dt_m = float(dt_m)
 
     # -- getters (our frame)
     def body_md(self):
@@ -479,28 +555,14 @@ def run(velocity_fn, duration, coupling_dt=0.01, dt_m=None, params=None, segment
         # vertical position of the tow point is kept at its start value, Y = 0)
         shift_md = m.tow_md.copy()
         shift_md[2] = 0.0
-        x_md = m.tow_md.copy()
         t_arr = np.arange(n + 1) * coupling_dt
-        tow = np.empty((n + 1, 3))
-        body = np.empty((n + 1, 3))
-        ften = np.empty((n + 1, 3))
-        tow[0] = pos_from_md(x_md - shift_md)
-        body[0] = pos_from_md(m.body_md() - shift_md)
-        ften[0] = m.top_force()
-        v_prev = to_md(velocity_fn(0.0))
-        t_start = time.perf_counter()
-        for k in range(n):
-            t = t_arr[k]
-            v_mid = to_md(velocity_fn(t + 0.5 * coupling_dt))
-            v_next = to_md(velocity_fn(t + coupling_dt))
-            vbar = (v_prev + 4.0 * v_mid + v_next) / 6.0
-            m.step_md(x_md, vbar, coupling_dt)
-            x_md = x_md + coupling_dt * vbar
-            v_prev = v_next
-            tow[k + 1] = pos_from_md(x_md - shift_md)
-            body[k + 1] = pos_from_md(m.body_md() - shift_md)
-            ften[k + 1] = m.top_force()
-        wall = time.perf_counter() - t_start
+        v = to_md(np.array([velocity_fn(t) for t in np.arange(2 * n + 1) * (0.5 * coupling_dt)]))
+        vbar = (v[0:-1:2] + 4.0 * v[1::2] + v[2::2]) / 6.0  # Simpson mean over each step
+        d = m.drive(vbar, coupling_dt)
+        tow = pos_from_md(d["tow"] - shift_md)
+        body = pos_from_md(d["body"] - shift_md)
+        ften = from_md(d["force"])
+        wall = d["wall"]
         dtm = m.dt_m
     return {"t": t_arr, "tow": tow, "body": body, "top_force": ften,
             "top_tension": np.linalg.norm(ften, axis=1), "wall_time": wall,
