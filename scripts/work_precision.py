@@ -73,6 +73,12 @@ QUICK = {"ours": (10, 20, 40, 80), "moordyn": (10, 20, 40), "duration": 32.0,
          "periods": 2, "repeats": 1, "settle": {"t_min": 20.0, "tol_pos": 1e-3, "tol_ten": 1e-4}}
 
 
+def axial_time(segments):
+    """MoorDyn's axial wave time of one segment, δh·sqrt(μ/EA) [s]: its RK2 step limit's scale."""
+    dh = peer.DEFAULTS["cable.length"] / segments
+    return dh * math.sqrt(peer.DEFAULTS["cable.massPerLength"] / peer.NUMERICS["ea"])
+
+
 def samples(duration):
     """Tow-point velocity samples v(k·COUPLING), our frame, (n + 1, 3)."""
     vel = peer.paper_velocity()
@@ -114,9 +120,7 @@ class Theirs:
         self.segments = segments
         # MoorDyn's tow point holds the mean of the two ramp ends over each coupling step
         self.v_md = peer.to_md(0.5 * (v[:-1] + v[1:]))
-        dh = peer.DEFAULTS["cable.length"] / segments
-        axial = dh * math.sqrt(peer.DEFAULTS["cable.massPerLength"] / peer.NUMERICS["ea"])
-        self.model = peer.PeerModel(segments=segments, dt_m=0.5 * axial)
+        self.model = peer.PeerModel(segments=segments, dt_m=0.5 * axial_time(segments))
         peer.settle(self.model, v[0] * np.array([1.0, 0.0, 1.0]), coupling_dt=COUPLING, **settle_kw)
         self.snap = self.model.snapshot()
         self.walls, self.tf, self.amp, self.dt_m, self.ladder = [], None, None, None, []
@@ -209,7 +213,7 @@ def table(cfg, ours, theirs, max_substep):
     now = datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         f"Measured {now} on commit {commit()}, {platform.machine()} "
-        f"({os.cpu_count()} cores, shared), `scripts/work_precision.py{' --quick' if cfg is QUICK else ''}`: "
+        f"({os.cpu_count()} cores), `scripts/work_precision.py{' --quick' if cfg is QUICK else ''}`: "
         f"{cfg['duration']:.0f} s simulated, {COUPLING} s coupling, TF fitted over the last {cfg['periods']} "
         f"periods, cost = median of {cfg['repeats']} interleaved repeats. TowedSystem SecondOrder "
         f"(solver.maxSubstep = {max_substep} s, Courant 0.8), reference {ours[-1].segments} segments "
@@ -268,10 +272,8 @@ def main(argv=None):
     theirs = []
     for n in cfg["moordyn"]:
         m = Theirs(n, v, cfg["settle"])
-        # a quick ladder starts near the known limit (2 rungs above the axial time δh·sqrt(μ/EA))
-        dh = peer.DEFAULTS["cable.length"] / n
-        axial = dh * math.sqrt(peer.DEFAULTS["cable.massPerLength"] / peer.NUMERICS["ea"])
-        ladder = LADDER if not args.quick else tuple(d for d in LADDER if d <= 1.5 * axial)
+        # the quick ladder starts near the known limit, at most 1.5 axial times
+        ladder = LADDER if not args.quick else tuple(d for d in LADDER if d <= 1.5 * axial_time(n))
         m.choose_dt(t_from, ladder)
         print(f"MoorDyn {n} segments: dtM {m.dt_m:.3g} s", flush=True)
         theirs.append(m)

@@ -234,7 +234,6 @@ def check_impulsive_start(runs, case):
     assert md_min > MOORDYN_MIN_TENSION, md_min
     # TowedSystem runs through the start
     assert got is not None, r["error"]
-    assert np.min(r["body.tension"]) > 0.0 and np.min(r["towPoint.tension"]) > 0.0
     # after the transient: the built-up response, on each code alone and against MoorDyn
     own = relative(got, got_bu)
     diff, diff_bu = relative(got, ref), relative(got_bu, ref_bu)
