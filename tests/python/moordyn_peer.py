@@ -386,7 +386,7 @@ class PeerModel:
                 if probe is not None:
                     probes.append(probe())
         except RuntimeError as exc:  # MoorDyn found NaNs: explicit scheme unstable
-            raise MoorDynDiverged(f"MoorDyn diverged at t = {t + len(force) * dt:.4f} s "
+            raise MoorDynDiverged(f"MoorDyn diverged at t = {t + (len(force) - 1) * dt:.4f} s "
                                   f"(dtM = {self.dt_m} s too large?): {exc}") from exc
         wall = time.perf_counter() - start
         force = np.array(force, dtype=float)
@@ -398,7 +398,7 @@ class PeerModel:
         return {"tow": tow, "body": np.array(body_md, dtype=float), "force": force, "wall": wall,
                 "probe": probes}
 
-    def segment_tension_min(self):
+    def node_tension_min(self):
         """The smallest tension over the line's nodes [N] (``moordyn.GetLineNodeTen``)."""
         ten = moordyn.GetLineNodeTen
         return min(float(np.linalg.norm(ten(self._line, i))) for i in range(self.segments + 1))

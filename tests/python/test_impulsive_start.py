@@ -162,7 +162,7 @@ class MoorDynCases:
         frac = (np.arange(sub) + 0.5) / sub
         v_sub = (v[:-1, None, :] + (v[1:] - v[:-1])[:, None, :] * frac[None, :, None]).reshape(-1, 3)
         k1 = int(round(1.0 / dt)) * sub
-        first = m.drive(v_sub[:k1], dt / sub, probe=m.segment_tension_min)
+        first = m.drive(v_sub[:k1], dt / sub, probe=m.node_tension_min)
         rest = m.drive(v_sub[k1:], dt / sub, probe=lambda: np.linalg.norm(m.body_force()))
         top = np.linalg.norm(np.concatenate([first["force"], rest["force"][1:]])[::sub], axis=1)
         heave = np.concatenate([first["body"], rest["body"][1:]])[::sub, 2]
