@@ -236,6 +236,13 @@ def table(cfg, ours, theirs, max_substep):
     lines.append(f"| MoorDyn | {theirs[-1].segments} | {theirs[-1].dt_m:.3g} | reference | reference | "
                  f"{c_md[-1]:.4g} | | |")
     lines.append("")
+    for name, meshes, errs in (("TowedSystem", ours, e_ours), ("MoorDyn", theirs, e_md)):
+        orders = [math.log(a[0] / b[0]) / math.log(n2.segments / n1.segments)
+                  for (a, b, n1, n2) in zip(errs, errs[1:], meshes, meshes[1:]) if a[0] > 0 and b[0] > 0]
+        lines.append(f"Observed order of {name}'s TF error between successive meshes: "
+                     + ", ".join(f"{p:.2f}" for p in orders)
+                     + " (the last against the reference's neighbour, so biased high).")
+        lines.append("")
     lines.append("MoorDyn's dtM ladder (largest first; chosen: runs and within 1e-4 of the TF at dtM/2):")
     lines.append("")
     for m in theirs:
