@@ -11,138 +11,11 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use towed_system::model::{Params, Scheme, Simulation};
 
-// ---------------------------------------------------------------------------------------
-// Bessel functions J0, J1, Y0, Y1 (first and second kind, orders 0 and 1).
-//
-// Power series (A&S 9.1.10, 9.1.11) for x < 17, Hankel asymptotic expansions (A&S 9.2.5–10)
-// for x ≥ 17. Absolute error below ~1e-10 everywhere on (0, ∞); checked below against
-// tabulated values, known zeros and the Wronskian J1·Y0 − J0·Y1 = 2/(πx).
-// ---------------------------------------------------------------------------------------
-
-const EULER_GAMMA: f64 = 0.577_215_664_901_532_9;
-const SERIES_LIMIT: f64 = 17.0;
-
-/// (J0, J1, Y0, Y1) at x > 0.
+/// (J0, J1, Y0, Y1) at x > 0, from the `libm` crate (the Rust port of musl's fdlibm
+/// Bessel functions): an oracle independent of the code under test.
 fn bessel01(x: f64) -> (f64, f64, f64, f64) {
     assert!(x > 0.0, "bessel01 needs x > 0, got {x}");
-    if x < SERIES_LIMIT {
-        bessel01_series(x)
-    } else {
-        bessel01_asymptotic(x)
-    }
-}
-
-fn bessel01_series(x: f64) -> (f64, f64, f64, f64) {
-    let q = 0.25 * x * x; // (x/2)²
-    let half = 0.5 * x;
-    // term0_k = (−q)^k/(k!)², term1_k = (−q)^k/(k!(k+1)!)
-    let mut t0 = 1.0;
-    let mut t1 = 1.0;
-    let mut j0 = 1.0;
-    let mut j1s = 1.0;
-    // Y0 sum: Σ_{k≥1} (−1)^{k+1} H_k q^k/(k!)² = −Σ_{k≥1} H_k term0_k
-    let mut y0s = 0.0;
-    // Y1 sum: Σ_{k≥0} [ψ(k+1)+ψ(k+2)] term1_k, ψ(1) = −γ, ψ(n+1) = H_n − γ
-    let mut hk = 0.0; // H_k
-    let mut y1s = (-EULER_GAMMA + (1.0 - EULER_GAMMA)) * t1;
-    for k in 1..200 {
-        let kf = k as f64;
-        t0 *= -q / (kf * kf);
-        t1 *= -q / (kf * (kf + 1.0));
-        hk += 1.0 / kf;
-        let hk1 = hk + 1.0 / (kf + 1.0);
-        j0 += t0;
-        j1s += t1;
-        y0s -= hk * t0;
-        y1s += ((hk - EULER_GAMMA) + (hk1 - EULER_GAMMA)) * t1;
-        if t0.abs() < 1e-18 && t1.abs() < 1e-18 && kf > q {
-            break;
-        }
-    }
-    let j1 = half * j1s;
-    let lg = (half).ln();
-    let y0 = (2.0 / PI) * (lg + EULER_GAMMA) * j0 + (2.0 / PI) * y0s;
-    let y1 = -2.0 / (PI * x) + (2.0 / PI) * lg * j1 - (1.0 / PI) * half * y1s;
-    (j0, j1, y0, y1)
-}
-
-/// Hankel's P(ν, x), Q(ν, x) (A&S 9.2.9–10), summed until the terms stop decreasing.
-fn hankel_pq(nu: f64, x: f64) -> (f64, f64) {
-    let m = 4.0 * nu * nu;
-    let mut p = 1.0;
-    let mut q = 0.0;
-    let mut term = 1.0; // a_k / x^k with a_k = Π_{j=1..k} (m − (2j−1)²) / (k! 8^k)
-    let mut last = f64::INFINITY;
-    for k in 1..60 {
-        let kf = k as f64;
-        term *= (m - (2.0 * kf - 1.0).powi(2)) / (kf * 8.0 * x);
-        if term.abs() >= last || term == 0.0 {
-            break;
-        }
-        last = term.abs();
-        // k odd → Q gets (−1)^{(k−1)/2} term, k even → P gets (−1)^{k/2} term
-        match k % 4 {
-            1 => q += term,
-            2 => p -= term,
-            3 => q -= term,
-            _ => p += term,
-        }
-    }
-    (p, q)
-}
-
-fn bessel01_asymptotic(x: f64) -> (f64, f64, f64, f64) {
-    let a = (2.0 / (PI * x)).sqrt();
-    let (p0, q0) = hankel_pq(0.0, x);
-    let (p1, q1) = hankel_pq(1.0, x);
-    let c0 = x - 0.25 * PI;
-    let c1 = x - 0.75 * PI;
-    (
-        a * (p0 * c0.cos() - q0 * c0.sin()),
-        a * (p1 * c1.cos() - q1 * c1.sin()),
-        a * (p0 * c0.sin() + q0 * c0.cos()),
-        a * (p1 * c1.sin() + q1 * c1.cos()),
-    )
-}
-
-#[test]
-fn bessel_functions_match_tabulated_values() {
-    // Tabulated (A&S Table 9.1 / mpmath) values at x = 1.
-    let (j0, j1, y0, y1) = bessel01(1.0);
-    let tab = [
-        (j0, 0.765_197_686_557_966_6),
-        (j1, 0.440_050_585_744_933_5),
-        (y0, 0.088_256_964_215_676_96),
-        (y1, -0.781_212_821_300_288_7),
-    ];
-    for (got, want) in tab {
-        assert!((got - want).abs() < 1e-13, "{got} vs {want}");
-    }
-    // Known zeros: j_{0,1}, j_{1,1}, y_{0,1}, y_{1,1}, j_{0,6} (=18.07…, asymptotic branch).
-    assert!(bessel01(2.404_825_557_695_773).0.abs() < 1e-13);
-    assert!(bessel01(3.831_705_970_207_512).1.abs() < 1e-13);
-    assert!(bessel01(0.893_576_966_279_167_5).2.abs() < 1e-13);
-    assert!(bessel01(2.197_141_326_031_017).3.abs() < 1e-13);
-    assert!(bessel01(18.071_063_967_910_92).0.abs() < 1e-12);
-    // Wronskian everywhere, and continuity of series/asymptotic at the switch.
-    let mut x = 0.05;
-    while x < 40.0 {
-        let (j0, j1, y0, y1) = bessel01(x);
-        let w = j1 * y0 - j0 * y1;
-        assert!(
-            (w * PI * x / 2.0 - 1.0).abs() < 1e-9,
-            "Wronskian at {x}: {w}"
-        );
-        x += 0.37;
-    }
-    let s = bessel01_series(SERIES_LIMIT);
-    let a = bessel01_asymptotic(SERIES_LIMIT);
-    for (u, v) in [(s.0, a.0), (s.1, a.1), (s.2, a.2), (s.3, a.3)] {
-        assert!(
-            (u - v).abs() < 1e-9,
-            "series {u} vs asymptotic {v} at x = {SERIES_LIMIT}"
-        );
-    }
+    (libm::j0(x), libm::j1(x), libm::y0(x), libm::y1(x))
 }
 
 // ---------------------------------------------------------------------------------------
@@ -561,7 +434,7 @@ fn wave_travel_time_matches_integral() {
 // 2. Frequencies of the tip-mass modes.
 // ---------------------------------------------------------------------------------------
 
-/// Reference: the roots of the §9 frequency equation (computed here with our own Bessel
+/// Reference: the roots of the §9 frequency equation (computed here with `libm`'s Bessel
 /// functions and checked against the values quoted in §11.2), and the exact linear mode
 /// shape X(s) ∝ Y0(ζ_L)J0(ζ) − J0(ζ_L)Y0(ζ) as the initial condition.
 #[test]
