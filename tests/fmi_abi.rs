@@ -3,120 +3,16 @@
 
 use std::ffi::{c_char, CStr, CString};
 use std::ptr::{null, null_mut};
-use std::sync::Mutex;
-
-use towed_system::fmi2::ffi::*;
-use towed_system::fmi2::instance::Status;
-use towed_system::fmi2::vars::{self, GUID};
 
 mod common;
-use common::{callbacks, Log};
+use common::*;
 
-/// An instance with its log; freed on drop.
-struct Fmu {
-    c: fmi2Component,
-    log: Box<Log>,
-    _cb: Box<fmi2CallbackFunctions>,
-}
+/// The resource location every instance here gets: its %-escape makes `fmi2Instantiate`
+/// decode the URI in-process (and under valgrind, `scripts/valgrind.sh`).
+const RESOURCES: &str = "file:///tmp/some%20dir/resources";
 
-impl Fmu {
-    fn new(name: &str) -> Fmu {
-        Fmu::with_guid(name, GUID).expect("instantiate")
-    }
-
-    fn with_guid(name: &str, guid: &str) -> Result<Fmu, Box<Log>> {
-        let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
-        let cb = callbacks(&log);
-        let name = CString::new(name).unwrap();
-        let guid = CString::new(guid).unwrap();
-        let res = CString::new("file:///tmp/some%20dir/resources").unwrap();
-        // SAFETY: valid strings and callbacks that outlive the instance (owned by Fmu).
-        let c = unsafe {
-            fmi2Instantiate(
-                name.as_ptr(),
-                FMI2_CO_SIMULATION,
-                guid.as_ptr(),
-                res.as_ptr(),
-                &*cb,
-                0,
-                0,
-            )
-        };
-        if c.is_null() {
-            return Err(log);
-        }
-        Ok(Fmu { c, log, _cb: cb })
-    }
-
-    fn init(&self) {
-        assert_eq!(
-            unsafe { fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0) },
-            Status::Ok
-        );
-        assert_eq!(unsafe { fmi2EnterInitializationMode(self.c) }, Status::Ok);
-        assert_eq!(
-            unsafe { fmi2ExitInitializationMode(self.c) },
-            Status::Ok,
-            "{:?}",
-            self.last()
-        );
-    }
-
-    fn set(&self, vr: u32, x: f64) -> Status {
-        unsafe { fmi2SetReal(self.c, &vr, 1, &x) }
-    }
-
-    fn get(&self, vrs: &[u32]) -> Vec<f64> {
-        let mut out = vec![0.0; vrs.len()];
-        assert_eq!(
-            unsafe { fmi2GetReal(self.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) },
-            Status::Ok,
-            "{:?}",
-            self.last()
-        );
-        out
-    }
-
-    fn step(&self, t: f64, h: f64) -> Status {
-        unsafe { fmi2DoStep(self.c, t, h, 1) }
-    }
-
-    fn last(&self) -> String {
-        self.log
-            .lock()
-            .unwrap()
-            .last()
-            .map(|m| m.2.clone())
-            .unwrap_or_default()
-    }
-
-    fn count(&self) -> usize {
-        self.log.lock().unwrap().len()
-    }
-
-    /// Asserts `status` is an error with a new message containing every word.
-    fn refused(&self, before: usize, status: Status, words: &[&str]) {
-        assert!(status >= Status::Discard, "{status:?}");
-        assert!(self.count() > before, "no message");
-        let m = self.last();
-        for w in words {
-            assert!(m.contains(w), "{m:?} lacks {w:?}");
-        }
-    }
-}
-
-impl Drop for Fmu {
-    fn drop(&mut self) {
-        unsafe { fmi2FreeInstance(self.c) };
-    }
-}
-
-fn outputs() -> Vec<u32> {
-    vars::VARIABLES
-        .iter()
-        .filter(|v| v.causality == vars::Causality::Output && v.ty == vars::VarType::Real)
-        .map(|v| v.vr)
-        .collect()
+fn instance(name: &str) -> Fmu {
+    Fmu::instantiate(name, GUID, Some(RESOURCES)).expect("instantiate")
 }
 
 fn input(t: f64) -> [f64; 3] {
@@ -134,16 +30,7 @@ fn run(f: &Fmu, t0: f64, n: usize) -> Vec<Vec<f64>> {
     let mut rows = Vec::new();
     let mut t = t0;
     for _ in 0..n {
-        let u = input(t);
-        let vrs = [
-            vars::TOW_POINT_VELOCITY_X,
-            vars::TOW_POINT_VELOCITY_Y,
-            vars::TOW_POINT_VELOCITY_Z,
-        ];
-        assert_eq!(
-            unsafe { fmi2SetReal(f.c, vrs.as_ptr(), 3, u.as_ptr()) },
-            Status::Ok
-        );
+        assert_eq!(f.set_velocity(input(t)), Status::Ok);
         assert_eq!(f.step(t, 0.1), Status::Ok, "{}", f.last());
         t += 0.1;
         rows.push(f.get(&outs));
@@ -169,7 +56,7 @@ fn version_and_platform() {
 
 #[test]
 fn steady_state_outputs_are_physical() {
-    let f = Fmu::new("steady");
+    let f = instance("steady");
     f.init();
     let o = f.get(&[
         vars::TOW_POINT_TENSION,
@@ -186,7 +73,7 @@ fn steady_state_outputs_are_physical() {
 
 #[test]
 fn wrong_calls_are_refused_with_a_message() {
-    let f = Fmu::new("wrong");
+    let f = instance("wrong");
     let n = f.count();
     f.refused(n, f.step(0.0, 0.1), &["fmi2DoStep", "Instantiated"]);
     // in the error state only the allowed calls are accepted
@@ -304,7 +191,7 @@ fn wrong_calls_are_refused_with_a_message() {
         ),
     ];
     for (i, (call, words)) in cases.iter().enumerate() {
-        let f = Fmu::new(&format!("case{i}"));
+        let f = instance(&format!("case{i}"));
         f.init();
         let n = f.count();
         f.refused(n, call(&f), words);
@@ -312,7 +199,7 @@ fn wrong_calls_are_refused_with_a_message() {
         assert_eq!(unsafe { fmi2Reset(f.c) }, Status::Ok);
     }
     // nvr == 0 with null pointers is fine
-    let f = Fmu::new("empty");
+    let f = instance("empty");
     f.init();
     assert_eq!(
         unsafe { fmi2GetReal(f.c, null(), 0, null_mut()) },
@@ -329,7 +216,7 @@ fn wrong_calls_are_refused_with_a_message() {
 
 #[test]
 fn messages_are_escaped_for_printf() {
-    let f = Fmu::new("percent%d%s");
+    let f = instance("percent%d%s");
     let n = f.count();
     let cat = CString::new("log%s%n").unwrap();
     f.refused(
@@ -341,7 +228,9 @@ fn messages_are_escaped_for_printf() {
 
 #[test]
 fn instantiate_refuses_wrong_guid_type_and_name() {
-    let log = Fmu::with_guid("g", "{nope}").err().expect("refused");
+    let log = Fmu::instantiate("g", "{nope}", Some(RESOURCES))
+        .err()
+        .expect("refused");
     assert!(log.lock().unwrap().iter().any(|m| m.2.contains("GUID")));
     let cb = fmi2CallbackFunctions {
         logger: None,
@@ -364,7 +253,7 @@ fn instantiate_refuses_wrong_guid_type_and_name() {
 
 #[test]
 fn invalid_parameters_are_refused_at_exit_initialization_with_the_reason() {
-    let f = Fmu::new("params");
+    let f = instance("params");
     unsafe { fmi2EnterInitializationMode(f.c) };
     assert_eq!(f.set(vars::CABLE_LENGTH, -5.0), Status::Ok);
     let n = f.count();
@@ -418,7 +307,7 @@ fn invalid_parameters_are_refused_at_exit_initialization_with_the_reason() {
 
 #[test]
 fn state_round_trips_bit_for_bit_and_corruption_is_refused() {
-    let f = Fmu::new("state");
+    let f = instance("state");
     f.init();
     run(&f, 0.0, 20);
     let mut s: fmi2FMUstate = null_mut();
@@ -437,7 +326,7 @@ fn state_round_trips_bit_for_bit_and_corruption_is_refused() {
     assert_eq!(unsafe { fmi2SetFMUstate(f.c, s) }, Status::Ok);
     assert_eq!(run(&f, 2.0, 15), a);
 
-    let g = Fmu::new("other");
+    let g = instance("other");
     let mut s2: fmi2FMUstate = null_mut();
     assert_eq!(
         unsafe { fmi2DeSerializeFMUstate(g.c, bytes.as_ptr(), size, &mut s2) },
@@ -480,7 +369,7 @@ fn state_round_trips_bit_for_bit_and_corruption_is_refused() {
 
 #[test]
 fn reset_then_rerun_equals_a_fresh_instance() {
-    let f = Fmu::new("reset");
+    let f = instance("reset");
     unsafe { fmi2EnterInitializationMode(f.c) };
     f.set(vars::BODY_MASS, 7000.0);
     unsafe { fmi2ExitInitializationMode(f.c) };
@@ -488,7 +377,7 @@ fn reset_then_rerun_equals_a_fresh_instance() {
     assert_eq!(unsafe { fmi2Reset(f.c) }, Status::Ok);
     f.init();
     let again = run(&f, 0.0, 20);
-    let g = Fmu::new("fresh");
+    let g = instance("fresh");
     g.init();
     assert_eq!(again, run(&g, 0.0, 20));
 }
@@ -496,19 +385,19 @@ fn reset_then_rerun_equals_a_fresh_instance() {
 #[test]
 fn instances_interleaved_and_in_threads_equal_runs_apart() {
     let apart = {
-        let f = Fmu::new("apart");
+        let f = instance("apart");
         f.init();
         run(&f, 0.0, 30)
     };
     let heavy = |name: &str| {
-        let f = Fmu::new(name);
+        let f = instance(name);
         unsafe { fmi2EnterInitializationMode(f.c) };
         f.set(vars::BODY_MASS, 8000.0);
         assert_eq!(unsafe { fmi2ExitInitializationMode(f.c) }, Status::Ok);
         f
     };
     let heavy_apart = run(&heavy("heavy apart"), 0.0, 30);
-    let (a, b) = (Fmu::new("a"), heavy("b"));
+    let (a, b) = (instance("a"), heavy("b"));
     a.init();
     let (mut ra, mut rb) = (Vec::new(), Vec::new());
     let mut t = 0.0;
@@ -523,7 +412,7 @@ fn instances_interleaved_and_in_threads_equal_runs_apart() {
     let threads: Vec<_> = (0..4)
         .map(|i| {
             std::thread::spawn(move || {
-                let f = Fmu::new(&format!("thread{i}"));
+                let f = instance(&format!("thread{i}"));
                 f.init();
                 run(&f, 0.0, 30)
             })
@@ -536,7 +425,7 @@ fn instances_interleaved_and_in_threads_equal_runs_apart() {
 
 #[test]
 fn discarded_step_leaves_the_state_and_reports_the_last_successful_time() {
-    let f = Fmu::new("slack");
+    let f = instance("slack");
     f.init();
     run(&f, 0.0, 10);
     let before = f.get(&outputs());
@@ -563,7 +452,7 @@ fn discarded_step_leaves_the_state_and_reports_the_last_successful_time() {
 
 #[test]
 fn log_all_reports_each_step() {
-    let f = Fmu::new("log");
+    let f = instance("log");
     assert_eq!(
         unsafe { fmi2SetDebugLogging(f.c, 1, 0, null()) },
         Status::Ok

@@ -1,6 +1,6 @@
-//! Shared helpers of the robustness tests (`tests/fuzz_abi.rs`, `tests/robustness.rs`): an
-//! in-process instance driven through the exported C ABI, with a logger that records every
-//! message (also used by `tests/fmi_abi.rs`).
+//! Shared helpers of the C-ABI tests (`tests/fmi_abi.rs`, `tests/fuzz_abi.rs`,
+//! `tests/robustness.rs`): an in-process instance driven through the exported C ABI, with a
+//! logger that records every message.
 
 #![allow(dead_code)]
 
@@ -69,39 +69,50 @@ pub const VEL: [u32; 3] = [
 ];
 
 impl Fmu {
+    /// An instance of this FMU's GUID, without a resource location.
     pub fn new(name: &str) -> Fmu {
+        Fmu::instantiate(name, GUID, None).expect("instantiate")
+    }
+
+    /// `fmi2Instantiate` (Co-Simulation, not visible, logging off) with `guid` and an optional
+    /// `fmuResourceLocation`; a refused instantiation returns the log with the reason.
+    pub fn instantiate(
+        name: &str,
+        guid: &str,
+        resource_location: Option<&str>,
+    ) -> Result<Fmu, Box<Log>> {
         let log: Box<Log> = Box::new(Mutex::new(Vec::new()));
         let cb = callbacks(&log);
         let name = CString::new(name).unwrap();
-        let guid = CString::new(GUID).unwrap();
+        let guid = CString::new(guid).unwrap();
+        let res = resource_location.map(|r| CString::new(r).unwrap());
         // SAFETY: valid strings and callbacks that outlive the instance (owned by Fmu).
         let c = unsafe {
             fmi2Instantiate(
                 name.as_ptr(),
                 FMI2_CO_SIMULATION,
                 guid.as_ptr(),
-                std::ptr::null(),
+                res.as_ref().map_or(std::ptr::null(), |r| r.as_ptr()),
                 &*cb,
                 0,
                 0,
             )
         };
-        assert!(!c.is_null(), "instantiate");
-        Fmu { c, log, _cb: cb }
+        if c.is_null() {
+            return Err(log);
+        }
+        Ok(Fmu { c, log, _cb: cb })
     }
 
-    /// setup + enter initialization; `params` (Real vr, value) and `ints` (Integer vr, value)
-    /// set in initialization mode; returns the status of exit initialization.
     /// An instance made elsewhere (with its log and callbacks).
     pub fn assemble(c: fmi2Component, log: Box<Log>, cb: Box<fmi2CallbackFunctions>) -> Fmu {
         Fmu { c, log, _cb: cb }
     }
 
+    /// setup + enter initialization; `params` (Real vr, value) and `ints` (Integer vr, value)
+    /// set in initialization mode; returns the status of exit initialization.
     pub fn init_with(&self, params: &[(u32, f64)], ints: &[(u32, i32)], v0: [f64; 3]) -> Status {
-        unsafe {
-            assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
-            assert_eq!(fmi2EnterInitializationMode(self.c), Status::Ok);
-        }
+        self.enter_initialization();
         for &(vr, x) in params {
             assert_eq!(self.set(vr, x), Status::Ok, "{}", self.last());
         }
@@ -117,13 +128,22 @@ impl Fmu {
         unsafe { fmi2ExitInitializationMode(self.c) }
     }
 
+    /// setup + initialization with the model description's start values of every variable.
     pub fn init(&self) {
+        self.enter_initialization();
         assert_eq!(
-            self.init_with(&[], &[], [10.2889, 0.0, 0.0]),
+            unsafe { fmi2ExitInitializationMode(self.c) },
             Status::Ok,
             "{}",
             self.last()
         );
+    }
+
+    fn enter_initialization(&self) {
+        unsafe {
+            assert_eq!(fmi2SetupExperiment(self.c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
+            assert_eq!(fmi2EnterInitializationMode(self.c), Status::Ok);
+        }
     }
 
     pub fn set(&self, vr: u32, x: f64) -> Status {
@@ -164,6 +184,17 @@ impl Fmu {
 
     pub fn count(&self) -> usize {
         self.log.lock().unwrap().len()
+    }
+
+    /// Asserts that `status` is Discard or worse and that a message newer than the first
+    /// `before` contains every one of `words`.
+    pub fn refused(&self, before: usize, status: Status, words: &[&str]) {
+        assert!(status >= Status::Discard, "{status:?}");
+        assert!(self.count() > before, "no message");
+        let m = self.last();
+        for w in words {
+            assert!(m.contains(w), "{m:?} lacks {w:?}");
+        }
     }
 
     /// The serialized current state.
