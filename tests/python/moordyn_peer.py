@@ -75,6 +75,7 @@ import tempfile
 import time
 
 import numpy as np
+from fmpy import read_model_description
 
 try:
     import moordyn
@@ -87,26 +88,19 @@ G = 9.80665
 TOW_DEPTH = 10.0
 #: Water depth in MoorDyn [m] (seabed never reached).
 WATER_DEPTH = 1000.0
+#: Start values of the FMU's variables: its model description is the one source of the defaults.
+_START = {v.name: int(v.start) if v.type == "Integer" else float(v.start) for v in read_model_description(
+    os.path.join(os.path.dirname(__file__), "..", "..", "modelDescription", "modelDescription.xml"),
+    validate=False).modelVariables if v.start is not None}
 #: 20 knots in m/s.
-TOW_SPEED = 10.2889
+TOW_SPEED = _START["towPoint.velocity.x"]
 
 #: The default towing scenario, keyed like the FMU parameters (SI units).
-DEFAULTS = {
-    "cable.length": 121.92,
-    "cable.segments": 80,
-    "cable.massPerLength": 4.241,
-    "cable.weightPerLength": 24.81,
-    "cable.normalDragWidth": 0.1143,
-    "cable.normalDragCoefficient": 0.10,
-    "cable.tangentialDragPerimeter": 0.240,
-    "cable.tangentialDragCoefficient": 0.003,
-    "body.mass": 4082.0,
-    "body.addedMass": 0.0,
-    "body.weightInWater": 35590.0,
-    "body.referenceArea": 3.716,
-    "body.dragCoefficient": 0.044,
-    "water.density": 1025.0,
-}
+DEFAULTS = {k: _START[k] for k in (
+    "cable.length", "cable.segments", "cable.massPerLength", "cable.weightPerLength", "cable.normalDragWidth",
+    "cable.normalDragCoefficient", "cable.tangentialDragPerimeter", "cable.tangentialDragCoefficient",
+    "body.mass", "body.addedMass", "body.weightInWater", "body.referenceArea", "body.dragCoefficient",
+    "water.density")}
 
 #: Numerical defaults of the MoorDyn model.
 #: Stability of the explicit RK2 scheme is set by the axial mode of one segment,
