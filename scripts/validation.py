@@ -1,10 +1,13 @@
 #!/usr/bin/env python3
-"""Validation study of fmu/TowedSystem.fmu (issue 4): regenerates docs/VALIDATION.md and
-docs/figures/*.png.
+"""Validation study of fmu/TowedSystem.fmu (issue 4): regenerates docs/VALIDATION.md (from the
+template docs/VALIDATION.md.j2) and docs/figures/*.png.
 
-Everything about our model is run through the packaged FMU with fmpy (FMU2Slave step loops,
-inputs varied linearly over each communication step with fmi2SetRealInputDerivatives); the
-peer model is MoorDyn v2 (tests/python/moordyn_peer.py).  Sections:
+Everything about our model is run through the packaged FMU with fmpy: `simulate_fmu` with the
+tow-point velocity as an input signal varied linearly over each communication step
+(fmi2SetRealInputDerivatives) and the parameters as start values; the limits section steps an
+FMU2Slave itself, because a refused step must end the run and keep its history.  Defaults
+(tow speed, line length, body and cable data) are the start values of the FMU's model
+description.  The peer model is MoorDyn v2 (tests/python/moordyn_peer.py).  Sections:
 
   analytic  closed-form cases through the FMU + the numbers printed by the core's Rust tests
   grid      grid convergence (δh = 10, 5, 2.5, 1.25 ft; Paper and SecondOrder schemes)
@@ -15,9 +18,10 @@ peer model is MoorDyn v2 (tests/python/moordyn_peer.py).  Sections:
 
 Usage (from the repository root, in the test venv):
 
-    .venv/bin/python scripts/validation.py            # everything, ~5 min on 2 cores
+    .venv/bin/python scripts/validation.py            # everything, a few minutes on 2 cores
     .venv/bin/python scripts/validation.py --jobs 1   # serial
     .venv/bin/python scripts/validation.py --sections grid table1   # re-run a subset
+    .venv/bin/python scripts/validation.py --report-only   # re-render from the cached results
 
 Results of every section are cached in docs/figures/validation_results.json, so re-running a
 subset keeps the other sections' numbers in the report.  The FMU must exist
@@ -45,18 +49,19 @@ FMU_PATH = REPO / "fmu" / "TowedSystem.fmu"
 DOCS = REPO / "docs"
 FIG = DOCS / "figures"
 RESULTS = FIG / "validation_results.json"
+TEMPLATE = "VALIDATION.md.j2"  # in DOCS
 sys.path.insert(0, str(REPO / "tests" / "python"))
 
 FT = 0.3048
 KNOT = 1852.0 / 3600.0
-SPEED = 10.2889  # 20 kn, the default tow speed
-L_DEFAULT = 121.92  # 400 ft
 PAPER_AMP = (0.762, 3.048, 0.0)  # 2.5 ft along X, 10 ft along Y, in phase
 
 
 def heave_acceleration(period):
     """Peak vertical acceleration [m/s²] of the tow point with the paper's heave at `period`."""
     return PAPER_AMP[1] * (2 * math.pi / period) ** 2
+
+
 PAPER_PERIOD = 8.0
 COMM_DT = 0.05  # communication step of every FMU run (0.02 s changes the TF by 3e-5)
 PERIODS_RUN = 12  # run length in periods of the ship motion
@@ -106,7 +111,20 @@ def _fmu():
         _FMU_CACHE["md"] = md
         _FMU_CACHE["dir"] = extract(path)
         _FMU_CACHE["vars"] = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        _FMU_CACHE["start"] = {v.name: int(v.start) if v.type == "Integer" else float(v.start)
+                               for v in md.modelVariables if v.start is not None}
     return _FMU_CACHE["md"], _FMU_CACHE["dir"], _FMU_CACHE["vars"]
+
+
+def start(name):
+    """The start value of variable `name` in the FMU's model description (the default)."""
+    _fmu()
+    return _FMU_CACHE["start"][name]
+
+
+def tow_speed():
+    """The default tow speed: the start value of towPoint.velocity.x [m/s]."""
+    return start("towPoint.velocity.x")
 
 
 class FmuError(RuntimeError):
@@ -119,9 +137,10 @@ class FmuError(RuntimeError):
 
 class Towed:
     """One FMU2Slave instance with parameters ``params`` (FMU variable names) and initial
-    tow-point velocity ``v0`` (sets the steady state)."""
+    tow-point velocity ``v0`` (sets the steady state; None: the start values), stepped by
+    the caller: used where a refused step must end a run but keep its history (limits)."""
 
-    def __init__(self, params=None, v0=(SPEED, 0.0, 0.0), name="validation"):
+    def __init__(self, params=None, v0=None, name="validation"):
         from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                                fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
         md, d, var = _fmu()
@@ -147,7 +166,8 @@ class Towed:
             else:
                 self.f.setReal([vr], [float(v)])
         self.vin = [var[f"towPoint.velocity.{a}"][0] for a in "xyz"]
-        self.f.setReal(self.vin, [float(x) for x in v0])
+        if v0 is not None:
+            self.f.setReal(self.vin, [float(x) for x in v0])
         try:
             self.f.exitInitializationMode()
         except Exception:
@@ -162,15 +182,16 @@ class Towed:
     def substeps(self):
         return self.f.getInteger([self.var["solver.substeps"][0]])[0]
 
-    def step(self, h, v0, v1):
-        """One doStep of size h; the input varies linearly from v0 to v1."""
+    def step(self, t1, v0, v1):
+        """One doStep from the current time to t1; the input varies linearly from v0 to v1."""
+        h = t1 - self.t
         self.f.setReal(self.vin, [float(x) for x in v0])
         self.f.setRealInputDerivatives(self.vin, [1, 1, 1], [(b - a) / h for a, b in zip(v0, v1)])
         try:
             self.f.doStep(self.t, h)
         except Exception:
             raise FmuError("doStep", self.t, list(self.messages)) from None
-        self.t += h
+        self.t = t1
 
     def close(self):
         try:
@@ -184,25 +205,111 @@ class Towed:
 
 
 STEADY_OUT = ["towPoint.tension", "towPoint.elevationAngle", "body.depth", "body.layback", "body.tension"]
+STATIONS_OUT = [f"cable.station[{k}].{a}" for k in range(11) for a in "xyz"]
 RUN_OUT = ([f"towPoint.position.{a}" for a in "xyz"] + [f"body.position.{a}" for a in "xyz"]
            + ["towPoint.tension", "body.tension"])
+VELOCITY_IN = [f"towPoint.velocity.{a}" for a in "xyz"]
 
 
-def fmu_steady(params=None, speed=SPEED):
-    """Steady towing outputs at t = 0 (the FMU's initial state)."""
-    m = Towed(params, (speed, 0.0, 0.0))
+def velocity_signal(vel, duration, dt):
+    """vel(t) at the communication points t_k = k·dt as an input signal for `simulate_fmu`.
+
+    With `set_input_derivatives`, fmpy sets at t_k the value of the signal there and the slope
+    of the segment that *ends* at t_k, except at a repeated time (an input event), where it
+    takes the value after the event and the slope of the segment that *starts* there
+    (`fmpy.simulation.Input.interpolate`).  So every point is listed twice (and a first
+    sample at −dt keeps t = 0 off the signal's start): each step then sees
+    vel(t_k) + (vel(t_{k+1}) − vel(t_k))/dt · (t − t_k), the input linear over the step."""
+    n = int(round(duration / dt))
+    t = np.arange(n + 1) * dt
+    v = np.array([vel(x) for x in t], dtype=float).reshape(n + 1, 3)
+    tt = np.concatenate([[-dt], np.repeat(t[:-1], 2), t[-1:]])
+    vv = np.concatenate([v[:1], np.repeat(v[:-1], 2, axis=0), v[-1:]])
+    sig = np.zeros(len(tt), dtype=[("time", float)] + [(name, float) for name in VELOCITY_IN])
+    sig["time"] = tt
+    for j, name in enumerate(VELOCITY_IN):
+        sig[name] = vv[:, j]
+    return sig
+
+
+def _input_class():
+    """fmpy's Input, with two changes for `simulate`:
+
+    * its input-derivative buffers sized to the inputs: fmpy 0.3.32 allocates 9 values
+      (`derivatives=(value_type * 9)()` in fmpy/simulation.py), so simulate_fmu with
+      set_input_derivatives fails with "ValueError: Can only assign sequence of same size" for
+      any FMU without exactly 9 continuous inputs (ours has 3);
+    * the next input event found by bisection: fmpy scans the event list from its start at
+      every step, which for the event at every communication point of `velocity_signal` is
+      quadratic in the number of steps (1.2 s of a 96-s run at 0.05 s)."""
+    import fmpy.simulation
+    from math import isclose
+
+    class Input(fmpy.simulation.Input):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            if self.t is not None:
+                self.continuous = [c._replace(derivatives=(c.derivatives._type_ * len(c.vrs))())
+                                   for c in self.continuous]
+
+        def nextEvent(self, time):
+            if self.t is None:
+                return float("inf")
+            i = int(np.searchsorted(self.t_events, time, side="right"))
+            while i < len(self.t_events) and isclose(self.t_events[i], time):
+                i += 1
+            return self.t_events[i] if i < len(self.t_events) else float("inf")
+
+    return Input
+
+
+def simulate(params, duration, output, vel=None, dt=COMM_DT):
+    """`fmpy.simulate_fmu` of the FMU with start values `params` (+ the tow-point velocity
+    vel(0)) and, if `vel` is given, the input vel(t) linear over each step of `dt`, for
+    `duration` s.  Returns the result (structured array, one row per communication point);
+    raises FmuError with the FMU's messages if a call is refused."""
+    from fmpy import simulate_fmu
+    from fmpy.fmi1 import FMICallException
+    md, d, _ = _fmu()
+    messages = []
+
+    def log(env, inst, status, category, message):
+        messages.append(message.decode(errors="replace"))
+
+    start_values = dict(params or {})
+    if vel is not None and duration == 0:
+        start_values.update(zip(VELOCITY_IN, (float(x) for x in vel(0.0))))
+        vel = None
+    import fmpy.simulation
+    fmpy_input = fmpy.simulation.Input
+    fmpy.simulation.Input = _input_class()
     try:
-        v = m.get(STEADY_OUT)
-        st = np.array(m.get([f"cable.station[{k}].{a}" for k in range(11) for a in "xyz"])).reshape(11, 3)
+        return simulate_fmu(d, model_description=md, start_values=start_values, stop_time=duration,
+                            output_interval=dt, output=output, logger=log, set_stop_time=False,
+                            input=None if vel is None else velocity_signal(vel, duration, dt),
+                            set_input_derivatives=vel is not None)
+    except FMICallException as e:
+        if e.function == "fmi2ExitInitializationMode":
+            raise FmuError("initialization", 0.0, messages) from None
+        raise FmuError(e.function, float("nan"), messages) from None
     finally:
-        m.close()
+        fmpy.simulation.Input = fmpy_input
+
+
+def fmu_steady(params=None, speed=None):
+    """Steady towing outputs at t = 0 (the FMU's initial state); speed None: the default."""
+    speed = tow_speed() if speed is None else speed
+    r = simulate(params, 0.0, STEADY_OUT + STATIONS_OUT, vel=lambda t: (speed, 0.0, 0.0))
+    v = [float(r[n][0]) for n in STEADY_OUT]
+    st = np.array([r[n][0] for n in STATIONS_OUT]).reshape(11, 3)
     return {"top_tension": v[0], "top_angle": v[1], "body_depth": v[2], "layback": v[3],
             "body_tension": v[4], "stations": st.tolist()}
 
 
-def motion(speed=SPEED, amp=PAPER_AMP, period=PAPER_PERIOD, ramp=None):
+def motion(speed=None, amp=PAPER_AMP, period=PAPER_PERIOD, ramp=None):
     """Tow-point velocity (C + a_x ω cos ωt r, a_y ω cos ωt r, a_z ω cos ωt r),
-    r = 1 − exp(−(t/T_r)²), T_r = one period unless given."""
+    r = 1 − exp(−(t/T_r)²), T_r = one period unless given; C = the default tow speed unless given."""
+    speed = tow_speed() if speed is None else speed
     w = 2.0 * math.pi / period
     tr = period if ramp is None else ramp
     a = np.asarray(amp, float)
@@ -214,10 +321,38 @@ def motion(speed=SPEED, amp=PAPER_AMP, period=PAPER_PERIOD, ramp=None):
     return fn
 
 
-def fmu_run(params, vel, duration, dt=COMM_DT, extra_out=()):
+def _run_result(t, a, sub, dt, wall, failed):
+    sub = np.asarray(sub) if len(sub) else np.array([1])
+    return {"t": np.asarray(t), "tow": a[:, 0:3], "body": a[:, 3:6], "top_tension": a[:, 6],
+            "body_tension": a[:, 7], "extra": a[:, 8:], "wall": wall, "failed": failed,
+            "substep_min": dt / sub.max(), "substep_max": dt / sub.min()}
+
+
+def fmu_run(params, vel, duration, dt=COMM_DT, extra_out=(), stepwise=False):
     """Runs the FMU with tow-point velocity vel(t) (linear within each communication step).
     Returns a dict of arrays (t, tow, body, top_tension, body_tension, extra), the wall time
-    of the stepping, the substep size range, and `failed` (None or the error text/time)."""
+    of the run (instantiation, steady state and stepping), the substep size range, and
+    `failed` (None or the error text/time).  `simulate_fmu` unless `stepwise`; a run that
+    simulate_fmu cannot finish (a refused step) is repeated stepwise, which keeps the
+    history up to the refusal and the FMU's message."""
+    if stepwise:
+        return fmu_run_stepwise(params, vel, duration, dt, extra_out)
+    names = RUN_OUT + list(extra_out)
+    t0 = time.perf_counter()
+    try:
+        r = simulate(params, duration, names + ["solver.substeps"], vel=vel, dt=dt)
+    except FmuError:
+        return fmu_run_stepwise(params, vel, duration, dt, extra_out)
+    wall = time.perf_counter() - t0
+    a = np.column_stack([r[n] for n in names])
+    return _run_result(r["time"], a, r["solver.substeps"][1:], dt, wall, None)
+
+
+def fmu_run_stepwise(params, vel, duration, dt=COMM_DT, extra_out=()):
+    """fmu_run by an FMU2Slave step loop: a refused step ends the run (failed = the FMU's
+    message and the time), and the history up to it is returned.  Same communication points
+    as simulate_fmu's (t_k = k·dt, steps t_{k+1} − t_k), so that both give the same run."""
+    t0 = time.perf_counter()
     m = Towed(params, vel(0.0))
     names = RUN_OUT + list(extra_out)
     n = int(round(duration / dt))
@@ -225,22 +360,16 @@ def fmu_run(params, vel, duration, dt=COMM_DT, extra_out=()):
     ts = [0.0]
     sub = []
     failed = None
-    t0 = time.perf_counter()
     try:
         for k in range(n):
-            m.step(dt, vel(k * dt), vel((k + 1) * dt))
+            m.step((k + 1) * dt, vel(k * dt), vel((k + 1) * dt))
             rows.append(m.get(names))
             ts.append((k + 1) * dt)
             sub.append(m.substeps())
     except FmuError as e:
         failed = {"t": e.t, "message": " | ".join(e.messages[-2:]) if e.messages else str(e)}
-    wall = time.perf_counter() - t0
     m.close()
-    a = np.array(rows)
-    sub = np.array(sub) if sub else np.array([1])
-    return {"t": np.array(ts), "tow": a[:, 0:3], "body": a[:, 3:6], "top_tension": a[:, 6],
-            "body_tension": a[:, 7], "extra": a[:, 8:], "wall": wall, "failed": failed,
-            "substep_min": dt / sub.max(), "substep_max": dt / sub.min()}
+    return _run_result(ts, np.array(rows), sub, dt, time.perf_counter() - t0, failed)
 
 
 def harmonic(t, x, period, t_from):
@@ -260,12 +389,13 @@ def semi_major(amp):
     return math.sqrt(0.5 * (np.sum(np.abs(amp) ** 2) + abs(np.sum(amp * amp))))
 
 
-def fmu_transfer(params=None, speed=SPEED, period=PAPER_PERIOD, amp=PAPER_AMP, periods=PERIODS_RUN,
-                 fit=PERIODS_FIT):
+def fmu_transfer(params=None, speed=None, period=PAPER_PERIOD, amp=PAPER_AMP, periods=PERIODS_RUN,
+                 fit=PERIODS_FIT, stepwise=False):
     """The paper's dynamic experiment through the FMU: transfer function = resultant body
-    amplitude / resultant (fitted) tow-point amplitude."""
+    amplitude / resultant (fitted) tow-point amplitude; speed None: the default."""
+    speed = tow_speed() if speed is None else speed
     dur = periods * period
-    r = fmu_run(params, motion(speed, amp, period), dur)
+    r = fmu_run(params, motion(speed, amp, period), dur, stepwise=stepwise)
     out = {"speed": speed, "period": period, "wall": r["wall"], "duration": dur,
            "failed": r["failed"], "substep_min": r["substep_min"], "substep_max": r["substep_max"],
            "min_tension": float(min(r["top_tension"].min(), r["body_tension"].min()))}
@@ -295,7 +425,9 @@ def _analytic_one(case):
         p = {"cable.length": length, "cable.segments": case["segments"], "cable.weightPerLength": 0.0,
              "cable.tangentialDragCoefficient": 0.0}
         s = fmu_steady(p, speed)
-        rho, w, cn, area, cd, wb = 1025.0, 0.1143, 0.1, 3.716, 0.044, 35590.0
+        rho, w, cn, area, cd, wb = (start(k) for k in (
+            "water.density", "cable.normalDragWidth", "cable.normalDragCoefficient", "body.referenceArea",
+            "body.dragCoefficient", "body.weightInWater"))
         d_b = 0.5 * rho * area * cd * speed ** 2
         t0 = math.hypot(wb, d_b)
         a = d_b / wb
@@ -307,7 +439,8 @@ def _analytic_one(case):
                                             "top_tension": t0}}
     if kind == "hanging":
         s = fmu_steady({"cable.length": case["length"], "cable.segments": case["segments"]}, 0.0)
-        return {**case, "fmu": s, "exact": {"top_tension": 35590.0 + 24.81 * case["length"],
+        wb, wt = start("body.weightInWater"), start("cable.weightPerLength")
+        return {**case, "fmu": s, "exact": {"top_tension": wb + wt * case["length"],
                                             "body_depth": case["length"], "layback": 0.0}}
     if kind == "wave":
         # hanging line of EQUATIONS.md §11.2 (L = 100 m, μ = 2 kg/m, W_t = 15 N/m,
@@ -392,7 +525,7 @@ def _grid_one(item):
     p = {"cable.segments": n, "solver.scheme": scheme, "solver.maxSubstep": 1.0}
     s = fmu_steady(p)
     d = fmu_transfer(p)
-    return {"scheme": scheme, "segments": n, "dh_ft": L_DEFAULT / n / FT, "steady": s, "dynamic": d}
+    return {"scheme": scheme, "segments": n, "dh_ft": start("cable.length") / n / FT, "steady": s, "dynamic": d}
 
 
 def observed_order(f1, f2, f3, r=2.0):
@@ -436,16 +569,17 @@ def grid_analysis(g):
             # conservative: if the order is not clean use the 80-vs-320 difference
             res[k] = {"values": v, "p_coarse": p_c, "p_fine": p_f, "extrapolated": ext, "err_default": err80,
                       "diff_80_320": (v[1] - v[3]) / v[3]}
-        out[sch] = {"segments": [r["segments"] for r in runs], "q": res,
+        out[sch] = {"segments": [r["segments"] for r in runs], "dh_ft": [r["dh_ft"] for r in runs], "q": res,
                     "wall": [r["dynamic"]["wall"] for r in runs]}
     return out
 
 
 # =========================================================================== Table 1
-def _body_tangent(speed=SPEED, params=None):
-    """φ at the body from the steady force balance T0 e_y(0) = (D, W_B) (no lift, no current)."""
-    p = {"water.density": 1025.0, "body.referenceArea": 3.716, "body.dragCoefficient": 0.044,
-         "body.weightInWater": 35590.0}
+def _body_tangent(speed=None, params=None):
+    """φ at the body from the steady force balance T0 e_y(0) = (D, W_B) (no lift, no current);
+    speed and the parameters not in `params`: the defaults."""
+    speed = tow_speed() if speed is None else speed
+    p = {k: start(k) for k in ("water.density", "body.referenceArea", "body.dragCoefficient", "body.weightInWater")}
     p.update(params or {})
     d = 0.5 * p["water.density"] * p["body.referenceArea"] * p["body.dragCoefficient"] * speed ** 2
     return math.atan2(p["body.weightInWater"], d)
@@ -460,8 +594,9 @@ def _table1_one(item):
     e_trans = np.array([math.sin(phi_l), -math.cos(phi_l), 0.0])
     d = e_along if case == "along" else e_trans
     amp = 10 * FT * d
-    r = fmu_run(params, motion(SPEED, amp, period), PERIODS_RUN * period)
-    out = {"case": case, "period": period, "scheme": scheme, "phi_L": phi_l, "failed": r["failed"],
+    r = fmu_run(params, motion(None, amp, period), PERIODS_RUN * period)
+    out = {"case": case, "period": period, "scheme": scheme, "speed": tow_speed(), "phi_L": phi_l,
+           "failed": r["failed"],
            "min_tension": float(min(r["top_tension"].min(), r["body_tension"].min())),
            "max_tension": float(r["top_tension"].max())}
     if r["failed"]:
@@ -587,17 +722,17 @@ def section_moordyn(jobs):
 def _limit_one(item):
     kind, x = item
     if kind == "period":  # slack: heave too violent (20 kn, paper amplitudes, short periods)
-        r = fmu_transfer({}, SPEED, x, periods=8, fit=3)
+        r = fmu_transfer({}, None, x, periods=8, fit=3, stepwise=True)
         return {"kind": kind, "period": x, "failed": r["failed"], "min_tension": r["min_tension"],
                 "transfer": r["transfer"]}
     if kind == "short":  # 2.5-s heave with other schemes / communication steps
         T, dt, sch = x
-        r = fmu_run({"solver.scheme": sch}, motion(SPEED, PAPER_AMP, T), 8 * T, dt=dt)
+        r = fmu_run({"solver.scheme": sch}, motion(None, PAPER_AMP, T), 8 * T, dt=dt, stepwise=True)
         return {"kind": kind, "period": T, "dt": dt, "scheme": sch, "failed": r["failed"],
                 "min_tension": float(min(r["top_tension"].min(), r["body_tension"].min()))}
     if kind == "lowspeed":  # light body (W_B = 500 N, M = 400 kg) at low speed, paper motion
         p = {"body.weightInWater": 500.0, "body.mass": 400.0}
-        r = fmu_transfer(p, x * KNOT, 8.0, periods=8, fit=3)
+        r = fmu_transfer(p, x * KNOT, 8.0, periods=8, fit=3, stepwise=True)
         return {"kind": kind, "knots": x, "failed": r["failed"], "min_tension": r["min_tension"],
                 "transfer": r["transfer"]}
     if kind == "theta":  # body towed sideways (tow point along +Z): the line streams along Z
@@ -612,7 +747,7 @@ def _limit_one(item):
     if kind == "plunge":  # a tow point that drops faster than the body can sink (hanging line)
         def vel(t):
             return np.array([0.0, -x * min(t / 0.5, 1.0), 0.0])
-        r = fmu_run({}, vel, 3.0, dt=0.05)
+        r = fmu_run({}, vel, 3.0, dt=0.05, stepwise=True)
         return {"kind": kind, "speed": x, "failed": r["failed"],
                 "min_tension": float(r["body_tension"].min())}
     raise ValueError(kind)
@@ -641,7 +776,7 @@ def fig_grid(ga):
     names = {2: "SecondOrder", 1: "Paper"}
     for sch, mk in ((2, "o-"), (1, "s--")):
         a = ga[sch]
-        dh = [L_DEFAULT / n / FT for n in a["segments"]]
+        dh = a["dh_ft"]
         tf = np.array(a["q"]["transfer"]["values"])
         ext = a["q"]["transfer"]["extrapolated"]
         axs[0].plot(dh, tf, mk, label=f"{names[sch]} (extrapolated {ext:.5f})")
@@ -670,8 +805,8 @@ def fig_table1(t1):
         r = next(x for x in t1["runs"] if x["case"] == case and x["period"] == PAPER_PERIOD and x["scheme"] == 2)
         s = r["series"]
         t = np.array(s["t"])
-        b = np.array(s["body"]) - SPEED * np.outer(t, [1, 0, 0])
-        w = np.array(s["tow"]) - SPEED * np.outer(t, [1, 0, 0])
+        b = np.array(s["body"]) - r["speed"] * np.outer(t, [1, 0, 0])
+        w = np.array(s["tow"]) - r["speed"] * np.outer(t, [1, 0, 0])
         phi0, phil = r["phi_0"], r["phi_L"]
         ax.plot(t, (w @ [math.cos(phil), math.sin(phil), 0]) / FT, "k-", lw=0.8, label="tow point, along line")
         ax.plot(t, (w @ [math.sin(phil), -math.cos(phil), 0]) / FT, "k--", lw=0.8, label="tow point, transverse")
@@ -786,477 +921,83 @@ def _fmt_order(p):
     return "—" if not math.isfinite(p) else f"{p:.2f}"
 
 
-def write_report(R):
-    L = []
-    w = L.append
-    meta = R["meta"]
-    w("# Validation of the TowedSystem FMU")
-    w("")
-    w("*Generated by `scripts/validation.py` — do not edit by hand; re-run the script.*  ")
-    w(f"FMU: `fmu/TowedSystem.fmu` sha256 `{meta['fmu_sha256'][:16]}…`, git `{meta['git']}`, "
-      f"{meta['date']}, {meta['host']}, {meta['jobs']} processes.  ")
-    tot = sum(R.get(k, {}).get("wall_section", 0.0) for k in SECTIONS)
-    w("Run time of the study: " + ", ".join(f"{k} {R[k]['wall_section']:.0f} s" for k in SECTIONS if k in R)
-      + f"; **total {tot:.0f} s** ({tot / 60:.1f} min).")
-    w("")
-    w("Every number for our model is produced by the packaged FMU driven by fmpy (`FMU2Slave`, "
-      f"communication step {COMM_DT} s, tow-point velocity varied linearly over each step with "
-      "`fmi2SetRealInputDerivatives`). Dynamic runs: the tow point moves as (C + a_x ω cos ωt r(t), "
-      "a_y ω cos ωt r(t), a_z ω cos ωt r(t)), r = 1 − exp(−(t/T)²), for "
-      f"{PERIODS_RUN} periods T; every displacement component is fitted with mean + linear drift + "
-      f"a cos ωt + b sin ωt over the last {PERIODS_FIT} periods, and the *resultant* amplitude is the "
-      "semi-major axis of the fitted ellipse. Transfer function (TF) = resultant body amplitude / "
-      "resultant (fitted) tow-point amplitude. Default scenario: 400-ft (121.92 m) faired towline, "
-      "80 segments (δh = 5 ft), 20 kn, 4082-kg body (W_B = 35 590 N), paper motion a_x = 2.5 ft, "
-      "a_y = 10 ft in phase, T = 8 s, SecondOrder scheme.")
-    w("")
-    # ---- summary
-    w("## Summary")
-    w("")
-    w("| check | result | goal |")
-    w("|---|---|---|")
-    if "grid" in R:
-        ga = grid_analysis(R["grid"])
-        q2 = ga[2]["q"]["transfer"]
-        q1 = ga[1]["q"]["transfer"]
-        w(f"| TF numerical error on the default grid, SecondOrder (Richardson) | {100 * q2['err_default']:+.3f} % "
-          f"(order {q2['p_coarse']:.2f} / {q2['p_fine']:.2f}) | < 1 % |")
-        w(f"| TF numerical error on the default grid, Paper scheme (Richardson) | {100 * q1['err_default']:+.2f} % "
-          f"(order {q1['p_coarse']:.2f} / {q1['p_fine']:.2f}) | — |")
-    if "moordyn" in R:
-        m = R["moordyn"]
-        worst_s = max(abs(_pct(su[k], sm[k])) for su, sm in zip(m["steady_ours"], m["steady_md"])
-                      for k in ("top_tension", "top_angle", "body_depth", "layback"))
-        worst_d = max(abs(_pct(d["ours"]["transfer"], d["md"]["transfer"])) for d in m["dynamic"])
-        w(f"| MoorDyn, steady (T_L, φ_L, depth, layback at {', '.join(str(k) for k in MD_STEADY_SPEEDS_KN)} kn) "
-          f"| worst {worst_s:.2f} % | < 2 % |")
-        w(f"| MoorDyn, transfer function ({len(m['dynamic'])} speed/period cases) | worst {worst_d:.2f} % | < 5 % |")
-    if "table1" in R:
-        r = {x["case"]: x for x in R["table1"]["runs"] if x["period"] == PAPER_PERIOD and x["scheme"] == 2}
-        w(f"| Table 1 (8 s), along → body along / transverse [ft] | {r['along']['body_along']:.2f} / "
-          f"{r['along']['body_trans']:.2f} | paper 9.33 / 2.05 |")
-        w(f"| Table 1 (8 s), transverse → body along / transverse [ft] | {r['transverse']['body_along']:.2f} / "
-          f"{r['transverse']['body_trans']:.2f} | paper 2.60 / 4.22 |")
-    w("")
-    # ---- analytic
-    if "analytic" in R:
-        a = R["analytic"]
-        w("## 1. Analytic cases")
-        w("")
-        w("### 1.1 Through the FMU")
-        w("")
-        w("Steady shapes with closed forms (FMU outputs at t = 0 against the formula):")
-        w("")
-        w("| case | quantity | FMU | exact | rel. diff |")
-        w("|---|---|---|---|---|")
-        for c in a["cases"]:
-            if c["kind"] == "hanging":
-                lab = f"hanging, C = 0, L = {c['length']:.2f} m, N = {c['segments']}"
-                for k in ("top_tension", "body_depth"):
-                    w(f"| {lab} | {k} | {c['fmu'][k]:.6f} | {c['exact'][k]:.6f} | "
-                      f"{_pct(c['fmu'][k], c['exact'][k]):+.1e} % |")
-                w(f"| {lab} | layback | {c['fmu']['layback']:.2e} | 0 | — |")
-            elif c["kind"] == "weightless":
-                lab = f"weightless, normal drag only, {c['knots']} kn, L = {c['length']:.2f} m, N = {c['segments']}"
-                for k in ("top_tension", "top_angle", "body_depth", "layback"):
-                    w(f"| {lab} | {k} | {c['fmu'][k]:.6f} | {c['exact'][k]:.6f} | "
-                      f"{_pct(c['fmu'][k], c['exact'][k]):+.1e} % |")
-        w("")
-        w("Weightless line with normal drag only: T = T₀ constant and cot φ(s) = cot φ₀ + (R_n C²/T₀) s, "
-          "so Y = [asinh(a+bs) − asinh a]/b, X = [√(1+(a+bs)²) − √(1+a²)]/b with a = D_B/W_B, b = R_n C²/T₀. "
-          "Tension and top angle are exact; depth and layback differ by O(δh²) because the FMU "
-          "reconstructs positions from the nodal angles (two-point Gauss per cell).")
-        w("")
-        for c in a["cases"]:
-            if c["kind"] != "wave":
-                continue
-            w(f"Wave travel time (hanging line of EQUATIONS.md §11.2: L = 100 m, μ = 2 kg/m, W_t = 15 N/m, "
-              f"W_B = 1000 N, M = 150 kg, no fluid; N = {c['segments']}, communication step {c['dt']} s). "
-              "A lateral velocity pulse w* = a sin²(πt/τ), τ = 0.5 s, a = 1 mm/s is applied at the tow point; the "
-              "lateral velocity of cable stations (from the `cable.station[k].z` outputs) is compared with "
-              f"the characteristic travel time t(s) = ∫ₛᴸ ds/c = 2√μ(√T(L) − √T(s))/W_t "
-              f"(∫₀ᴸ = {c['t_total']:.4f} s) and with the WKB amplitude growth (T(L)/T(s))^¼:")
-            w("")
-            w("| s [m] | lobe centroid [s] | t(s) + τ/2 [s] | rel. error | peak / a | WKB |")
-            w("|---|---|---|---|---|---|")
-            for r in c["rows"]:
-                w(f"| {r['s']:.0f} | {r['centroid']:.4f} | {r['expected']:.4f} | "
-                  f"{_pct(r['centroid'], r['expected']):+.2f} % | {r['peak_ratio']:.4f} | {r['wkb']:.4f} |")
-            w("")
-        w("At N = 200 the travel time is within 0.35 % and the WKB growth within 1 %. At N = 100 the pulse "
-          "(≈ 15 m long, 15 cells) is damped by up to 14 % and late by 1.3 %: a 2× coarser grid is ~25× "
-          "worse, more than the asymptotic second order implies. Short pulses need ≥ 30 cells per pulse "
-          "length; this is also the reason the communication step should not force the substep far below the "
-          "Courant limit (with a 0.002-s communication step at N = 100 the peak at s = 20 m was 1.01 a instead "
-          "of 1.18 a).")
-        w("")
-        w("### 1.2 Restated from the core's Rust tests")
-        w("")
-        core = a["core"]
-        w(f"`{core['command']}` ({'passed' if core['ok'] else 'FAILED'}, {core['wall']:.0f} s including the build). "
-          "References: §9/§11.2 of EQUATIONS.md (hanging line with tip mass: Bessel frequency equation "
-          "ω₁ = 0.282075393804, ω₂ = 0.991086143111 rad/s, exact linear mode shape as initial condition), "
-          "∫ds/c for the wave travel, closed-form steady shapes, energy conservation without drag. The lines "
-          "they print:")
-        w("")
-        w("```")
-        for ln in core["lines"]:
-            w(ln[:240])
-        w("```")
-        w("")
-    # ---- grid
-    if "grid" in R:
-        g = R["grid"]
-        ga = grid_analysis(g)
-        w("## 2. Grid convergence (default scenario)")
-        w("")
-        w("δh = 10, 5, 2.5, 1.25 ft = 40, 80, 160, 320 segments. `solver.maxSubstep` = 1 s so that the substep "
-          "is always Courant-limited (0.8 δh / c_max): δK ∝ δh, a true space-time refinement (at the default 80 "
-          "segments the default maxSubstep = 0.02 s is not active either, and the default-settings TF is "
-          f"{g['default_settings']['transfer']:.6f}). Observed order p from three successive grids "
-          "(p = log₂((f₁−f₂)/(f₂−f₃))); Richardson limit f∞ = f₃₂₀ + (f₃₂₀ − f₁₆₀)/(2ᵖ − 1) with the finest "
-          "triplet's p; the default grid's error is (f₈₀ − f∞)/f∞.")
-        w("")
-        names = {2: "SecondOrder", 1: "Paper"}
-        for sch in (2, 1):
-            a = ga[sch]
-            w(f"**{names[sch]}** (dynamic-run wall time per grid: "
-              + ", ".join(f"{x:.1f}" for x in a["wall"]) + " s for 96 s simulated)")
-            w("")
-            w("| quantity | δh = 10 ft | 5 ft (default) | 2.5 ft | 1.25 ft | p (10/5/2.5) | p (5/2.5/1.25) | "
-              "Richardson limit | error of default grid |")
-            w("|---|---|---|---|---|---|---|---|---|")
-            for k, lab, f in (("top_tension", "top tension [N]", "{:.2f}"), ("top_angle_deg", "top angle [°]", "{:.5f}"),
-                              ("body_depth", "body depth [m]", "{:.5f}"), ("layback", "layback [m]", "{:.5f}"),
-                              ("transfer", "transfer function", "{:.6f}")):
-                q = a["q"][k]
-                err = "0 (grid-independent)" if q["p_fine"] == float("inf") else f"{100 * q['err_default']:+.4f} %"
-                w(f"| {lab} | " + " | ".join(f.format(v) for v in q["values"]) + f" | {_fmt_order(q['p_coarse'])} | "
-                  f"{_fmt_order(q['p_fine'])} | {f.format(q['extrapolated'])} | {err} |")
-            w("")
-        q2 = ga[2]["q"]["transfer"]
-        w(f"The steady state is the same for both schemes (it is the initial condition, computed before any "
-          f"stepping). Top tension and top angle do not depend on the grid at all (the steady line is integrated "
-          f"to a tolerance independent of the mesh); depth and layback converge at second order (position "
-          f"reconstruction). **The default grid's numerical error of the transfer function is "
-          f"{100 * q2['err_default']:+.3f} % with SecondOrder** (goal < 1 %), and "
-          f"{100 * ga[1]['q']['transfer']['err_default']:+.1f} % with the Paper scheme, whose observed order is "
-          f"only ≈ 1.1–1.2 (first order as published). With the paper's own set-up (Paper scheme, fixed "
-          f"δK = 0.005 s, 80 segments) the TF is {g['paper_setup']['transfer']:.4f}, "
-          f"{_pct(g['paper_setup']['transfer'], q2['extrapolated']):+.1f} % above the converged value.")
-        w("")
-        w("![grid convergence](figures/grid_convergence.png)")
-        w("")
-    # ---- table 1
-    if "table1" in R:
-        t1 = R["table1"]
-        w("## 3. The paper's Table 1 experiment (400 ft, 20 kn)")
-        w("")
-        r0 = t1["runs"][0]
-        w(f"Tow-point displacement 10 ft · sin ωt (with the ramp r(t)) along the steady top tangent "
-          f"e_y(L) = (cos φ_L, sin φ_L, 0), φ_L = {math.degrees(r0['phi_L']):.2f}°, or transverse to it in the "
-          f"towing plane, e_x(L) = (sin φ_L, −cos φ_L, 0). The body's fitted complex amplitude is projected on "
-          f"the body-end tangent / normal, φ₀ = {math.degrees(r0['phi_0']):.2f}° (from the body's steady force "
-          f"balance T₀e_y(0) = (D_B, W_B); the chord of the first tenth of the line gives "
-          f"{math.degrees(r0['phi_0_chord']):.2f}°). The paper does not give the period of its disturbance: three "
-          "are shown. Amplitudes in ft.")
-        w("")
-        w("| disturbance at the ship | period | scheme | body along line | body transverse | "
-          "(projected on the top tangent: along / transverse) | resultant | smallest tension [N] |")
-        w("|---|---|---|---|---|---|---|---|")
-        w("| 10 ft along | — | **paper** | **9.33** | **2.05** | | | |")
-        w("| 10 ft transverse | — | **paper** | **2.60** | **4.22** | | | |")
-        for r in sorted(t1["runs"], key=lambda x: (x["case"], x["scheme"] == 1, x["period"])):
-            if r["failed"]:
-                w(f"| 10 ft {r['case']} | {r['period']:g} s | {'SecondOrder' if r['scheme'] == 2 else 'Paper, δK=0.005'} "
-                  f"| failed: {r['failed']['message'][:80]} | | | | |")
-                continue
-            w(f"| 10 ft {r['case']} | {r['period']:g} s | {'SecondOrder' if r['scheme'] == 2 else 'Paper, δK=0.005 s'} | "
-              f"{r['body_along']:.2f} | {r['body_trans']:.2f} | {r['body_along_top']:.2f} / {r['body_trans_top']:.2f} | "
-              f"{r['body_resultant']:.2f} | {r['min_tension']:.0f} |")
-        w("")
-        w(TABLE1_TEXT)
-        w("")
-        w("![Table 1 time series](figures/table1_time_series.png)")
-        w("")
-    # ---- fig 9
-    if "fig9" in R:
-        f9 = R["fig9"]
-        w("## 4. The paper's Fig. 9 experiment: transfer function vs towing speed")
-        w("")
-        w("Paper motion (vertical = 4 × horizontal, in phase, 10 ft vertical), δh = 5 ft on every length, "
-          f"SecondOrder, {PERIODS_RUN} periods, fit over the last {PERIODS_FIT}.")
-        w("")
-        for T in FIG9_PERIODS:
-            w(f"**Ship period {T:g} s** — TF (top angle φ_L in parentheses):")
-            w("")
-            w("| L [ft] | " + " | ".join(f"{k:g} kn" for k in FIG9_SPEEDS_KN) + " |")
-            w("|---|" + "---|" * len(FIG9_SPEEDS_KN))
-            for lft in FIG9_LENGTHS_FT:
-                cells = []
-                for kn in FIG9_SPEEDS_KN:
-                    r = next(x for x in f9["runs"] if x["L_ft"] == lft and x["knots"] == kn and x["period"] == T)
-                    if r.get("failed") or not math.isfinite(r.get("transfer", float("nan"))):
-                        cells.append("fail")
-                    else:
-                        cells.append(f"{r['transfer']:.3f} ({r['top_angle_deg']:.0f}°)")
-                w(f"| {lft} | " + " | ".join(cells) + " |")
-            w("")
-        for c in f9["window_checks"]:
-            r = next(x for x in f9["runs"] if x["L_ft"] == c["L_ft"] and x["knots"] == c["knots"] and x["period"] == c["period"])
-            w(f"Fit-window check, {c['L_ft']} ft, {c['knots']} kn, {c['period']:g} s: TF {r['transfer']:.5f} "
-              f"({PERIODS_RUN} periods) vs {c['transfer']:.5f} (24 periods), {_pct(r['transfer'], c['transfer']):+.2f} %.  ")
-        w("")
-        w(fig9_text(f9))
-        w("")
-        w("![Fig. 9](figures/fig9_transfer_function.png)")
-        w("")
-    # ---- moordyn
-    if "moordyn" in R:
-        m = R["moordyn"]
-        w("## 5. Peer comparison with MoorDyn v2")
-        w("")
-        w(MOORDYN_TEXT.format(version=m["moordyn_version"]))
-        w("")
-        w("### 5.1 Steady towing")
-        w("")
-        w("| speed | quantity | FMU | MoorDyn | diff |")
-        w("|---|---|---|---|---|")
-        for su, sm in zip(m["steady_ours"], m["steady_md"]):
-            for k, lab, sc, f in (("top_tension", "top tension [N]", 1, "{:.1f}"), ("top_angle", "top angle [°]", 180 / math.pi, "{:.3f}"),
-                                  ("body_depth", "body depth [m]", 1, "{:.3f}"), ("layback", "layback [m]", 1, "{:.3f}"),
-                                  ("body_tension", "tension at the body [N]", 1, "{:.1f}")):
-                w(f"| {su['knots']} kn | {lab} | {f.format(su[k] * sc)} | {f.format(sm[k] * sc)} | "
-                  f"{_pct(su[k], sm[k]):+.3f} % |")
-            w(f"| {su['knots']} kn | MoorDyn stretch / settling | | {100 * sm['stretch']:.3f} % / "
-              f"{sm['settle_time']:.0f} s simulated, {sm['wall_time']:.1f} s wall | |")
-        w("")
-        w("![steady shape](figures/moordyn_steady_shape.png)")
-        w("")
-        w("### 5.2 Dynamic response (paper motion a_x = 2.5 ft, a_y = 10 ft)")
-        w("")
-        w("| speed | period | TF FMU | TF MoorDyn | diff | body X amp FMU / MD [m] | body Y amp FMU / MD [m] | "
-          "phase Y FMU / MD [°] | top-tension amp FMU / MD [kN] | wall FMU / MD [s] | substep FMU / dtM [s] |")
-        w("|---|---|---|---|---|---|---|---|---|---|---|")
-        for d in m["dynamic"]:
-            bo = [complex(*z) for z in d["ours"]["body"]]
-            bm = [complex(*z) for z in d["md"]["body"]]
-            w(f"| {d['knots']} kn | {d['period']:g} s | {d['ours']['transfer']:.4f} | {d['md']['transfer']:.4f} | "
-              f"{_pct(d['ours']['transfer'], d['md']['transfer']):+.2f} % | {abs(bo[0]):.3f} / {abs(bm[0]):.3f} | "
-              f"{abs(bo[1]):.3f} / {abs(bm[1]):.3f} | {math.degrees(np.angle(bo[1])):.1f} / {math.degrees(np.angle(bm[1])):.1f} | "
-              f"{d['ours']['tension_amp'] / 1e3:.2f} / {d['md']['tension_amp'] / 1e3:.2f} | "
-              f"{d['ours']['wall']:.1f} / {d['md']['wall']:.1f} | {d['ours']['substep_min']:.4f} / {d['md']['dt_m']:.0e} |")
-        w("")
-        w(f"Wall times are for the same simulated duration ({PERIODS_RUN} periods); MoorDyn additionally needs "
-          "a settling run from its static hanging state to steady towing ("
-          + ", ".join(f"{d['md']['settle_time']:.0f} s simulated / {d['md']['settle_wall']:.1f} s wall"
-                      for d in m["dynamic"][:2]) + ", …), which the FMU does not (it starts in the steady state).")
-        w("")
-        w(moordyn_dyn_text(m))
-        w("")
-        w("![MoorDyn dynamic](figures/moordyn_dynamic.png)")
-        w("")
-    # ---- limits
-    if "limits" in R:
-        lim = R["limits"]["runs"]
-        w("## 6. Limits of validity, shown by runs")
-        w("")
-        w("| run | outcome | smallest tension [N] |")
-        w("|---|---|---|")
-        for r in lim:
-            if r["kind"] == "period":
-                lab = f"default, paper amplitudes, period {r['period']:g} s (heave acceleration {heave_acceleration(r['period']):.1f} m/s²)"
-            elif r["kind"] == "short":
-                lab = (f"default, paper amplitudes, period {r['period']:g} s, "
-                       f"{'SecondOrder' if r['scheme'] == 2 else 'Paper'} scheme, communication step {r['dt']:g} s")
-            elif r["kind"] == "lowspeed":
-                lab = f"light body (W_B = 500 N, M = 400 kg), {r['knots']:g} kn, paper motion 8 s"
-            elif r["kind"] == "theta":
-                lab = f"body W_B = {r['wb']:.0f} N towed sideways (tow point along +Z at 10 m/s)"
-            else:
-                lab = f"hanging line, tow point drops at {r['speed']:g} m/s reached in 0.5 s ({r['speed'] / 0.5:.0f} m/s²)"
-            if r["failed"]:
-                out = f"**refused** at t = {r['failed']['t']:.2f} s: {r['failed']['message'][:170]}"
-            elif r["kind"] == "theta":
-                out = f"initialised, θ_L = {r['theta_deg']:.1f}°"
-            else:
-                out = "completed" + (f", TF {r['transfer']:.3f}" if "transfer" in r and math.isfinite(r["transfer"]) else "")
-            mt = r.get("min_tension")
-            w(f"| {lab} | {out} | {'' if mt is None else f'{mt:.0f}'} |")
-        w("")
-        w(LIMITS_TEXT.format(heave=heave_text(lim)))
-        w("")
-        w("![limits](figures/limits.png)")
-        w("")
-    w("## 7. Reproducing")
-    w("")
-    w("```sh\ncargo build --release                       # fmu/TowedSystem.fmu\n"
-      ".venv/bin/python scripts/validation.py      # this report and docs/figures/*.png\n"
-      ".venv/bin/python -m pytest tests/python/test_validation.py   # the fast subset\n```")
-    w("")
-    w("The fast subset (part of `./scripts/test.sh`: MoorDyn steady within 2 %, the default TF within 5 % of "
-      "MoorDyn, the SecondOrder observed order on δh = 10/5/2.5 ft in [1.5, 2.5] and the default grid's TF error "
-      "< 1 %, two refused limit cases) takes ≈ 40 s. The full study takes ≈ 4 min of computation on 2 cores "
-      "(section times above; the wall time is longer if the FMU is being rebuilt when the script starts, since "
-      "it waits for a complete archive).")
-    w("")
-    w("The script copies the FMU to a private temporary file before it starts (other builds may replace "
-      "it meanwhile); its hash is printed at the top. Raw numbers: `docs/figures/validation_results.json`.")
-    (DOCS / "VALIDATION.md").write_text("\n".join(L) + "\n")
+def _fig9_view(f9):
+    """The Fig. 9 tables (per period: rows of (length, runs; None where a run failed)), the
+    fit-window checks with their 12-period runs, and the pairs that break the paper's trends
+    (the TF decreasing with length and with speed)."""
+    def run(lft, kn, T):
+        return next(x for x in f9["runs"] if x["L_ft"] == lft and x["knots"] == kn and x["period"] == T)
 
+    def ok(r):
+        return not r.get("failed") and math.isfinite(r.get("transfer", float("nan")))
 
-TABLE1_TEXT = """\
-**How our set-up differs from the paper's.** The paper publishes neither the body nor the cable data
-of this experiment, nor the period or shape of the disturbance; ours are the default scenario's
-(faired 4.241 kg/m line, 24.81 N/m in water, C_n = 0.1 on a 0.1143-m chord, C_t = 0.003; 4082-kg body,
-35 590 N in water, C_D·A = 0.164 m², no added mass), a sinusoidal disturbance of 10-ft amplitude, and
-the body-end projection uses the body-end tangent (φ₀ ≈ 76°), while the paper's "along/transverse at
-the body" may refer to the top direction (both projections are tabulated). The paper's body has
-rotational degrees of freedom (pitch, roll, yaw) and a separate tow point; ours is a point mass at the
-tow point. So only the qualitative conclusions can be checked, not the digits.
-
-**Which conclusions hold.** (i) *Coupling of the two modes on a curved line* — yes: a purely
-longitudinal disturbance produces a transverse body motion (≈ 2 ft, as in the paper) and a purely
-transverse one a longitudinal body motion (the line turns by φ₀ − φ_L ≈ 50° between ship and body).
-(ii) *Longitudinal disturbances pass almost undiminished* — yes, and our along-line numbers are close
-to the paper's (≈ 9.9 vs 9.33 ft along, ≈ 2.2 vs 2.05 ft transverse at 8 s): the inextensible line
-transmits tangential motion instantaneously. (iii) *Transverse motion is damped much more than
-longitudinal* — yes, and more strongly than in the paper: our body's resultant response to the
-10-ft transverse disturbance is 1.1–2.2 ft (6–10 s) against the paper's ≈ 4.9 ft (2.60 / 4.22). The
-transverse response grows with the period (the line filters short transverse waves: drag acts on
-every transverse cable velocity), so a longer or unknown period in the paper, a heavier or
-higher-drag body, or a different cable drag could explain the gap; it cannot be resolved without
-the paper's data. The Paper scheme (first order, fixed δK = 0.005 s as published) gives ≈ 0.2–0.5 ft more
-than SecondOrder in both cases — its 7 % numerical error on the default grid (section 2) is of the
-size of the differences one would try to interpret, which is a warning against comparing digits."""
-
-
-def fig9_text(f9):
-    lines = []
+    tables = [(T, [(lft, [run(lft, kn, T) if ok(run(lft, kn, T)) else None for kn in FIG9_SPEEDS_KN])
+                   for lft in FIG9_LENGTHS_FT]) for T in FIG9_PERIODS]
     viol_len, viol_speed = [], []
     for T in FIG9_PERIODS:
         for kn in FIG9_SPEEDS_KN:
-            vals = [next(x for x in f9["runs"] if x["L_ft"] == l and x["knots"] == kn and x["period"] == T)["transfer"]
-                    for l in FIG9_LENGTHS_FT]
-            for i in range(len(vals) - 1):
-                if vals[i + 1] > vals[i]:
-                    viol_len.append((T, kn, FIG9_LENGTHS_FT[i], FIG9_LENGTHS_FT[i + 1], vals[i], vals[i + 1]))
-        for l in FIG9_LENGTHS_FT:
-            vals = [next(x for x in f9["runs"] if x["L_ft"] == l and x["knots"] == kn and x["period"] == T)["transfer"]
-                    for kn in FIG9_SPEEDS_KN]
-            for i in range(len(vals) - 1):
-                if vals[i + 1] > vals[i]:
-                    viol_speed.append((T, l, FIG9_SPEEDS_KN[i], FIG9_SPEEDS_KN[i + 1], vals[i], vals[i + 1]))
-    n_len = len(FIG9_PERIODS) * len(FIG9_SPEEDS_KN) * (len(FIG9_LENGTHS_FT) - 1)
-    n_sp = len(FIG9_PERIODS) * len(FIG9_LENGTHS_FT) * (len(FIG9_SPEEDS_KN) - 1)
-    lines.append("**Do the paper's trends hold?** The paper's figure itself is not in the OCR text, so only its "
-                 "stated trends are checked: the TF decreases (a) with towline length and (b) with towing speed.")
-    lines.append("")
-    lines.append(f"(a) *Decrease with length*: {n_len - len(viol_len)} of {n_len} neighbouring-length pairs "
-                 "decrease." + ("" if not viol_len else " Exceptions (period, speed, L₁→L₂: TF₁→TF₂): "
-                                + "; ".join(f"{T:g} s, {kn:g} kn, {a}→{b} ft: {x:.3f}→{y:.3f}"
-                                            for T, kn, a, b, x, y in viol_len[:12])
-                                + (" …" if len(viol_len) > 12 else "") + "."))
-    lines.append("")
-    lines.append(f"(b) *Decrease with speed*: {n_sp - len(viol_speed)} of {n_sp} neighbouring-speed pairs "
-                 "decrease." + ("" if not viol_speed else " Exceptions (period, length, speed₁→speed₂: TF₁→TF₂): "
-                                + "; ".join(f"{T:g} s, {l} ft, {a:g}→{b:g} kn: {x:.3f}→{y:.3f}"
-                                            for T, l, a, b, x, y in viol_speed[:12])
-                                + (" …" if len(viol_speed) > 12 else "") + "."))
-    lines.append("")
-    lines.append(FIG9_TEXT)
-    return "\n".join(lines)
+            vals = [run(lft, kn, T)["transfer"] for lft in FIG9_LENGTHS_FT]
+            viol_len += [(T, kn, FIG9_LENGTHS_FT[i], FIG9_LENGTHS_FT[i + 1], vals[i], vals[i + 1])
+                         for i in range(len(vals) - 1) if vals[i + 1] > vals[i]]
+        for lft in FIG9_LENGTHS_FT:
+            vals = [run(lft, kn, T)["transfer"] for kn in FIG9_SPEEDS_KN]
+            viol_speed += [(T, lft, FIG9_SPEEDS_KN[i], FIG9_SPEEDS_KN[i + 1], vals[i], vals[i + 1])
+                           for i in range(len(vals) - 1) if vals[i + 1] > vals[i]]
+    return {"tables": tables,
+            "window_checks": [(c, run(c["L_ft"], c["knots"], c["period"])) for c in f9["window_checks"]],
+            "viol_len": viol_len, "viol_speed": viol_speed,
+            "n_len": len(FIG9_PERIODS) * len(FIG9_SPEEDS_KN) * (len(FIG9_LENGTHS_FT) - 1),
+            "n_sp": len(FIG9_PERIODS) * len(FIG9_LENGTHS_FT) * (len(FIG9_SPEEDS_KN) - 1)}
 
 
-FIG9_TEXT = """\
-Where the trends hold: for L ≥ 400 ft above ~10 kn the TF falls monotonically with length and with
-speed, and the paper's mechanism is visible in the top angles — a flatter line at higher speed turns
-more of the (mostly vertical) ship motion into transverse cable motion, which is damped more.
-
-Where they do not: (1) at low speed (5–7.5 kn) the line is steep (φ_L ≥ 54°, up to 86°) and nearly
-straight, the body follows the tow point almost rigidly, TF ≈ 1.00 ± 0.02 and the ordering with
-length is within ±2 % and not monotonic; (2) on the short 200-ft line the TF *rises* with speed up to
-12.5–15 kn and exceeds 1 (up to 1.05 at 6 s): the body moves more than the ship. This amplification
-is not a numerical artefact of our scheme — MoorDyn gives the same TF > 1 on the 400-ft line at 10 kn
-(section 5.2: 1.012 vs MoorDyn 1.014). Whether the paper's curves show it cannot be checked (the
-figure's data are not in the text). (3) The period has only a weak effect over 6–10 s (a few %),
-and not of one sign: longer periods give a slightly larger TF on the 400-ft line, a slightly smaller one
-on long lines at high speed."""
+def _moordyn_view(m):
+    """The MoorDyn section's rows and its worst differences and wall-time ratios."""
+    return {"moordyn_version": m["moordyn_version"], "dynamic": m["dynamic"],
+            "steady": list(zip(m["steady_ours"], m["steady_md"])),
+            "rows": [(d, [complex(*z) for z in d["ours"]["body"]], [complex(*z) for z in d["md"]["body"]])
+                     for d in m["dynamic"]],
+            "worst_steady": max(abs(_pct(su[k], sm[k])) for su, sm in zip(m["steady_ours"], m["steady_md"])
+                                for k in ("top_tension", "top_angle", "body_depth", "layback")),
+            "worst_dynamic": max(abs(_pct(d["ours"]["transfer"], d["md"]["transfer"])) for d in m["dynamic"]),
+            "wall_ratio": [d["md"]["wall"] / d["ours"]["wall"] for d in m["dynamic"]]}
 
 
-MOORDYN_TEXT = """\
-MoorDyn (v{version}, lumped-mass, slightly extensible, explicit RK2) is driven from Python with
-the tow point as a *Coupled* point and the body as a *Free* point (`tests/python/moordyn_peer.py`,
-whose header derives every mapping). What is matched exactly: inertia per length μ (added mass of
-the line Ca = 0), weight in water per length (the line diameter is chosen so that MoorDyn's buoyancy
-gives W_t), normal drag ½ρ w C_n |v_n| v_n and tangential drag ½ρ P C_t |v_t| v_t per length (Cd,
-CdAx rescaled to MoorDyn's diameter), body mass, weight in water (via the point volume) and
-isotropic quadratic drag C_D·A_B, no added mass. Modelling differences, all inherent to MoorDyn:
-(1) axial stiffness EA = 1e8 N instead of inextensible (steady stretch ≈ 0.04 %, axial wave speed
-4.9 km/s instead of infinite) with axial damping ζ = 0.5 of critical; (2) lumped masses: drag is
-evaluated at the nodes with the tangent averaged over the two neighbouring segments, and the half
-segments at both ends are lumped into the end nodes (the body carries + μ δh/2 of line, the
-reported end tensions include half a segment's weight and drag); (3) the top angle is the
-direction of the force on the tow point (the top segment's own direction is ~0.1° steeper);
-(4) MoorDyn has a free surface and a seabed, so the tow point is placed 10 m below the surface in
-1000-m water (our model has neither); (5) MoorDyn starts from a static hanging state and must be
-towed until it settles (`settle`: checks 2 s apart within 0.1 mm and 1e-5 in tension), while the
-FMU starts in the steady state; (6) MoorDyn's time step dtM = 2e-4 s is set by the axial (stretch)
-mode of one segment, δh·√(μ/EA) = 3.1e-4 s, whereas our substep is set by the transverse Courant
-limit (≈ 0.01 s); 80 segments in both."""
+def _limits_view(lim):
+    """The limits table, and the heave runs (by decreasing period) that completed / were refused."""
+    heave = sorted((r for r in lim["runs"] if r["kind"] == "period"), key=lambda r: -r["period"])
+    return {"runs": lim["runs"], "heave_done": [r for r in heave if not r["failed"]],
+            "heave_refused": [r for r in heave if r["failed"]]}
 
 
-def moordyn_dyn_text(m):
-    d = [abs(_pct(x["ours"]["transfer"], x["md"]["transfer"])) for x in m["dynamic"]]
-    wr = [x["md"]["wall"] / x["ours"]["wall"] for x in m["dynamic"]]
-    return (f"The transfer functions agree within {max(d):.2f} % (goal 5 %) over the 2 speeds × 2 periods and the "
-            f"default case; the body's X and Y amplitudes and phases and the top-tension amplitude agree to the "
-            f"same order. MoorDyn's stepping is {min(wr):.1f}–{max(wr):.1f}× slower than the FMU for the same simulated "
-            f"time (its step is ~50× smaller, each step is cheaper).")
+def _table1_view(t1):
+    return {"runs": t1["runs"],
+            "sorted": sorted(t1["runs"], key=lambda x: (x["case"], x["scheme"] == 1, x["period"])),
+            "paper8": {x["case"]: x for x in t1["runs"] if x["period"] == PAPER_PERIOD and x["scheme"] == 2}}
 
 
-def heave_text(lim):
-    """The heave bullet of section 6, from the runs themselves (shortest completed period, what
-    the next shorter one did), so that it cannot drift from the table."""
-    runs = sorted((r for r in lim if r["kind"] == "period"), key=lambda r: -r["period"])
-    done = [r for r in runs if not r["failed"]]
-    refused = [r for r in runs if r["failed"]]
-    text = "* **Short, violent heave.** With the paper's 10-ft heave"
-    if done:
-        last = done[-1]
-        text += (f" the runs complete down to a {last['period']:g}-s period\n  ({heave_acceleration(last['period']):.0f} m/s² of "
-                 f"tow-point acceleration, more than the body's free sinking 8.7 m/s²: drag and the line's\n  own "
-                 f"inertia keep it taut; the smallest tension falls to {last['min_tension'] / 1e3:.1f} kN).")
-    for r in refused:
-        msg = r["failed"]["message"]
-        why = "as slack" if "slack" in msg else "because an iteration failed to converge"
-        text += (f" At {r['period']:g} s ({heave_acceleration(r['period']):.0f} m/s²) the step at t = {r['failed']['t']:.2f} s "
-                 f"is refused {why}\n  (smallest tension before it {r['min_tension']:.0f} N).")
-    text += ("\n  (Builds before the performance work — tension tolerance 1e-10, iteration memory reset at every\n"
-             "  step — refused the 2-s case, and the 2.5-s case with the Paper scheme, as slack when the body\n"
-             "  solve lost convergence while the tension fell; the converged runs show the tension staying well\n"
-             "  above zero there (table): near slack, a refusal can also mean that the iteration gave up.)")
-    return text
+def render_report(R):
+    """docs/VALIDATION.md from the template docs/VALIDATION.md.j2 and the results R."""
+    import jinja2
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(DOCS), undefined=jinja2.StrictUndefined,
+                             trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
+    env.filters["f"] = format
+    env.globals.update(pct=_pct, order=_fmt_order, deg=math.degrees, isfinite=math.isfinite, inf=float("inf"),
+                       pi=math.pi, heave_acceleration=heave_acceleration,
+                       phase=lambda z: math.degrees(np.angle(z)))
+    walls = [(k, R[k]["wall_section"]) for k in SECTIONS if k in R]
+    consts = {k: globals()[k] for k in ("COMM_DT", "PERIODS_RUN", "PERIODS_FIT", "MD_STEADY_SPEEDS_KN",
+                                        "FIG9_SPEEDS_KN")}
+    return env.get_template(TEMPLATE).render(
+        meta=R["meta"], c=consts, section_walls=walls, total_wall=sum(w for _, w in walls),
+        analytic=R.get("analytic"), grid=R.get("grid"), ga=grid_analysis(R["grid"]) if "grid" in R else None,
+        t1=_table1_view(R["table1"]) if "table1" in R else None,
+        f9=_fig9_view(R["fig9"]) if "fig9" in R else None,
+        md=_moordyn_view(R["moordyn"]) if "moordyn" in R else None,
+        lim=_limits_view(R["limits"]) if "limits" in R else None)
 
 
-LIMITS_TEXT = """\
-* **Slack cable.** The model is an inextensible line under tension: a step whose solution has
-  T < `solver.minTension` anywhere is refused (fmi2Discard/Error with a message naming the node), the
-  state is left unchanged, and the importer must stop or change its input. With the default body this
-  happens when the tow point accelerates downward faster than the body can sink (W_B/M = 8.7 m/s²
-  without drag), e.g. the plunge runs above. Near slack the results are not trustworthy even before
-  the refusal: snap loads are outside the model (no axial elasticity).
-{heave}
-* **θ → ±90°.** The angle parametrisation (φ, θ) is singular when the tangent points along ±Z; the
-  FMU refuses to initialise when |θ| > 85° (the light body towed sideways). Lateral towing with a
-  heavy body is fine (θ_L ≈ 63° for the default body).
-* **Very low speed with a light body.** Drag no longer holds the line taut: with W_B = 500 N and
-  M = 400 kg the body's free sinking acceleration is 1.2 m/s² while the paper's 10-ft, 8-s heave
-  accelerates the tow point at 1.9 m/s², so the line goes slack at low speed while the same body
-  at 20 kn is held by its drag (see the table and the right plot).
-* Not shown by a run but outside the model: axial stretch (the line is inextensible; MoorDyn's
-  stretch is 0.04 % here), bending stiffness, a body with rotational dynamics or a tow point off
-  its centre of mass, the free surface and the sea bed, vortex-induced vibration."""
+def write_report(R):
+    (DOCS / "VALIDATION.md").write_text(render_report(R))
 
 
 # =========================================================================== main
@@ -1266,29 +1007,11 @@ RUNNERS = {"analytic": section_analytic, "grid": section_grid, "table1": section
 
 
 def _jsonable(x):
-    if isinstance(x, dict):
-        return {str(k): _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return _jsonable(x.tolist())
-    if isinstance(x, (np.floating,)):
-        return float(x)
-    if isinstance(x, (np.integer,)):
-        return int(x)
-    if isinstance(x, float) and not math.isfinite(x):
-        return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
-    return x
-
-
-def _unjson(x):
-    if isinstance(x, dict):
-        return {(int(k) if k.isdigit() else k): _unjson(v) for k, v in x.items()}
-    if isinstance(x, list):
-        return [_unjson(v) for v in x]
-    if isinstance(x, str) and x in ("nan", "inf", "-inf"):
-        return float(x)
-    return x
+    """numpy arrays and scalars as lists and Python numbers, for json.dumps (which writes NaN
+    and Infinity itself, and json.loads reads them back)."""
+    if isinstance(x, (np.ndarray, np.generic)):
+        return x.tolist()
+    raise TypeError(f"{type(x).__name__} is not JSON serializable")
 
 
 def main(argv=None):
@@ -1298,7 +1021,7 @@ def main(argv=None):
     ap.add_argument("--report-only", action="store_true", help="rewrite the report from the cached JSON")
     args = ap.parse_args(argv)
     FIG.mkdir(parents=True, exist_ok=True)
-    R = _unjson(json.loads(RESULTS.read_text())) if RESULTS.is_file() else {}
+    R = json.loads(RESULTS.read_text()) if RESULTS.is_file() else {}
     if not args.report_only:
         path, sha, _ = snapshot_fmu()
         git = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True).stdout.strip()
@@ -1310,8 +1033,8 @@ def main(argv=None):
             R[s] = RUNNERS[s](args.jobs)
             R[s]["wall_section"] = time.perf_counter() - t0
             print(f"[validation] {s} done in {R[s]['wall_section']:.1f} s", flush=True)
-            RESULTS.write_text(json.dumps(_jsonable(R)))
-            R = _unjson(json.loads(RESULTS.read_text()))
+            RESULTS.write_text(json.dumps(R, default=_jsonable))
+            R = json.loads(RESULTS.read_text())
     if "grid" in R:
         fig_grid(grid_analysis(R["grid"]))
     if "table1" in R:

@@ -7,7 +7,10 @@ the script; these tests re-check its key claims with real tolerances in well und
 * the SecondOrder scheme's observed order on grids δh = 10, 5, 2.5 ft (two grid pairs) ≥ 1.5 —
   the full study measures 1.97 on these grids and 1.99 on 5/2.5/1.25 ft, and the Paper scheme
   1.2, so the band [1.5, 2.5] separates second from first order with margin;
-* the default grid's TF error estimated from those three grids below 1 % (measured 0.03 %).
+* the default grid's TF error estimated from those three grids below 1 % (measured 0.03 %);
+* the script's two ways of running the FMU (fmpy's simulate_fmu with input derivatives, and
+  its own FMU2Slave step loop for the limits) give the same run to the bit;
+* the report template renders every section, also from runs that failed.
 """
 
 from __future__ import annotations
@@ -58,7 +61,7 @@ def test_steady_state_agrees_with_moordyn_within_2_percent(fmu_copy, md_steady):
 
 def test_transfer_function_agrees_with_moordyn_within_5_percent(fmu_copy, peer):
     period, dur = validation.PAPER_PERIOD, 8 * validation.PAPER_PERIOD
-    vel = validation.motion(validation.SPEED, validation.PAPER_AMP, period)
+    vel = validation.motion(None, validation.PAPER_AMP, period)
     t_from = dur - 3 * period
     r = peer.run(vel, dur, coupling_dt=0.01)
     md_tf = validation.semi_major(validation.harmonic(r["t"], r["body"], period, t_from)) / \
@@ -97,3 +100,39 @@ def test_limits_are_refused_with_a_message(fmu_copy):
     assert any("theta" in m for m in e.value.messages)
     r = validation.fmu_run({}, lambda t: np.array([0.0, -6.0 * min(t / 0.5, 1.0), 0.0]), 1.0)
     assert r["failed"] is not None and "slack" in r["failed"]["message"]
+
+
+def test_simulate_fmu_and_the_step_loop_give_the_same_run(fmu_copy):
+    vel = validation.motion(None, validation.PAPER_AMP, 6.0)
+    a = validation.fmu_run({"cable.segments": 40}, vel, 24.0)
+    b = validation.fmu_run({"cable.segments": 40}, vel, 24.0, stepwise=True)
+    assert a["failed"] is None and b["failed"] is None
+    np.testing.assert_array_equal(a["t"], b["t"])
+    for k in ("tow", "body", "top_tension", "body_tension"):
+        np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert (a["substep_min"], a["substep_max"]) == (b["substep_min"], b["substep_max"])
+    # the input reached the FMU: the tow point moved as vel(t) (heave amplitude 10 ft)
+    assert np.ptp(a["tow"][:, 1]) > 5.0
+
+
+def test_report_renders_every_section_also_from_failed_runs():
+    results = validation.RESULTS
+    if not results.is_file():
+        pytest.skip(f"{results} missing (run scripts/validation.py)")
+    import json
+    R = json.loads(results.read_text())
+    assert set(validation.SECTIONS) <= set(R)
+    text = validation.render_report(R)
+    for title in ("## Summary", "## 1. Analytic cases", "## 2. Grid convergence", "## 3. The paper's Table 1",
+                  "## 4. The paper's Fig. 9", "## 5. Peer comparison with MoorDyn", "## 6. Limits", "## 7. Reproducing"):
+        assert title in text
+    ga = validation.grid_analysis(R["grid"])
+    assert f"{100 * ga[2]['q']['transfer']['err_default']:+.3f} %" in text
+    # a failed Table 1 run and a failed Fig. 9 run are reported as such
+    R["table1"]["runs"][-1] = {k: R["table1"]["runs"][-1][k] for k in ("case", "period", "scheme")} | {
+        "failed": {"t": 1.5, "message": "slack cable at node 3"}}
+    f9 = R["fig9"]["runs"][0]
+    f9.update(transfer=float("nan"), failed={"t": 2.0, "message": "slack"})
+    text = validation.render_report(json.loads(json.dumps(R)))  # NaN survives the JSON round trip
+    assert "| failed: slack cable at node 3 |" in text
+    assert "| fail |" in text
