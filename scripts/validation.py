@@ -976,7 +976,8 @@ def _table1_view(t1):
 
 
 def render_report(R):
-    """docs/VALIDATION.md from the template docs/VALIDATION.md.j2 and the results R."""
+    """docs/VALIDATION.md from the template docs/VALIDATION.md.j2, the results R and the FMU's
+    start values (the default scenario the prose describes)."""
     import jinja2
     env = jinja2.Environment(loader=jinja2.FileSystemLoader(DOCS), undefined=jinja2.StrictUndefined,
                              trim_blocks=True, lstrip_blocks=True, keep_trailing_newline=True)
@@ -986,9 +987,10 @@ def render_report(R):
                        phase=lambda z: math.degrees(np.angle(z)))
     walls = [(k, R[k]["wall_section"]) for k in SECTIONS if k in R]
     consts = {k: globals()[k] for k in ("COMM_DT", "PERIODS_RUN", "PERIODS_FIT", "MD_STEADY_SPEEDS_KN",
-                                        "FIG9_SPEEDS_KN")}
+                                        "FIG9_SPEEDS_KN", "FT", "KNOT")}
+    _fmu()
     return env.get_template(TEMPLATE).render(
-        meta=R["meta"], c=consts, section_walls=walls, total_wall=sum(w for _, w in walls),
+        meta=R["meta"], c=consts, d=_FMU_CACHE["start"], section_walls=walls, total_wall=sum(w for _, w in walls),
         analytic=R.get("analytic"), grid=R.get("grid"), ga=grid_analysis(R["grid"]) if "grid" in R else None,
         t1=_table1_view(R["table1"]) if "table1" in R else None,
         f9=_fig9_view(R["fig9"]) if "fig9" in R else None,

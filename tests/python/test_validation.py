@@ -115,7 +115,7 @@ def test_simulate_fmu_and_the_step_loop_give_the_same_run(fmu_copy):
     assert np.ptp(a["tow"][:, 1]) > 5.0
 
 
-def test_report_renders_every_section_also_from_failed_runs():
+def test_report_renders_every_section_also_from_failed_runs(fmu_copy):
     results = validation.RESULTS
     if not results.is_file():
         pytest.skip(f"{results} missing (run scripts/validation.py)")
@@ -128,6 +128,8 @@ def test_report_renders_every_section_also_from_failed_runs():
         assert title in text
     ga = validation.grid_analysis(R["grid"])
     assert f"{100 * ga[2]['q']['transfer']['err_default']:+.3f} %" in text
+    # the default scenario the prose states is the model description's
+    assert f"({validation.start('cable.length')} m) faired towline, {validation.start('cable.segments')} segments" in text
     # a failed Table 1 run and a failed Fig. 9 run are reported as such
     R["table1"]["runs"][-1] = {k: R["table1"]["runs"][-1][k] for k in ("case", "period", "scheme")} | {
         "failed": {"t": 1.5, "message": "slack cable at node 3"}}
