@@ -595,8 +595,7 @@ def _table1_one(item):
     d = e_along if case == "along" else e_trans
     amp = 10 * FT * d
     r = fmu_run(params, motion(None, amp, period), PERIODS_RUN * period)
-    out = {"case": case, "period": period, "scheme": scheme, "speed": tow_speed(), "phi_L": phi_l,
-           "failed": r["failed"],
+    out = {"case": case, "period": period, "scheme": scheme, "phi_L": phi_l, "failed": r["failed"],
            "min_tension": float(min(r["top_tension"].min(), r["body_tension"].min())),
            "max_tension": float(r["top_tension"].max())}
     if r["failed"]:
@@ -805,8 +804,8 @@ def fig_table1(t1):
         r = next(x for x in t1["runs"] if x["case"] == case and x["period"] == PAPER_PERIOD and x["scheme"] == 2)
         s = r["series"]
         t = np.array(s["t"])
-        b = np.array(s["body"]) - r["speed"] * np.outer(t, [1, 0, 0])
-        w = np.array(s["tow"]) - r["speed"] * np.outer(t, [1, 0, 0])
+        b = np.array(s["body"]) - tow_speed() * np.outer(t, [1, 0, 0])  # the runs' tow speed
+        w = np.array(s["tow"]) - tow_speed() * np.outer(t, [1, 0, 0])
         phi0, phil = r["phi_0"], r["phi_L"]
         ax.plot(t, (w @ [math.cos(phil), math.sin(phil), 0]) / FT, "k-", lw=0.8, label="tow point, along line")
         ax.plot(t, (w @ [math.sin(phil), -math.cos(phil), 0]) / FT, "k--", lw=0.8, label="tow point, transverse")
