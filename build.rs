@@ -4,12 +4,19 @@
 //!    interface), checks it, and generates `$OUT_DIR/vars.rs`: the GUID, one value-reference
 //!    constant per variable and the variable table (`src/fmi2/vars.rs` includes it).
 //! 2. Unless `TOWED_SYSTEM_NESTED` (recursion guard) or `TOWED_SYSTEM_SKIP_FMU` (for
-//!    `cargo check`, clippy, IDEs) is set: runs a nested `cargo build --lib --release` of this
-//!    package in a separate target directory and packages `fmu/TowedSystem.fmu`
-//!    (modelDescription.xml with the GUID filled in, binaries/linux64/TowedSystem.so,
-//!    documentation/index.html). The old archive is deleted first, so a failed build never
-//!    leaves a stale one behind. The archive's zip comment records a hash of every input;
-//!    a run with the skip variable deletes an archive whose hash no longer matches.
+//!    `cargo check`, clippy, IDEs) is set: runs a nested build of this package's library
+//!    (profile `fmu`: release code, no debug information) in a separate target directory and
+//!    packages `fmu/TowedSystem.fmu` (modelDescription.xml with the GUID filled in,
+//!    binaries/linux64/TowedSystem.so, documentation/index.html). The nested build is
+//!    portable: `cargo-zigbuild build --target x86_64-unknown-linux-gnu.2.17` links against
+//!    glibc 2.17's symbol versions; ziglang and cargo-zigbuild are installed from the Python
+//!    package index into `<target>/portable-toolchain/venv` when missing, and a machine where
+//!    that fails gets an error saying what to do, never a silently non-portable binary.
+//!    `TOWED_SYSTEM_NATIVE_FMU=1` opts in to a plain native `cargo build` instead, which the
+//!    packaged description and documentation then state. The old archive is deleted first,
+//!    so a failed build never leaves a stale one behind. The archive's zip comment records a
+//!    hash of every input and the build mode; a run with the skip variable deletes an
+//!    archive whose hash no longer matches.
 
 use std::collections::BTreeSet;
 use std::env;
@@ -28,6 +35,17 @@ const DOC: &str = "modelDescription/documentation/index.html";
 const GUARD: &str = "TOWED_SYSTEM_NESTED";
 const SKIP: &str = "TOWED_SYSTEM_SKIP_FMU";
 const FMU: &str = "fmu/TowedSystem.fmu";
+/// Opt-in (`=1`) to a plain native build of the FMU's binary instead of the portable one.
+const NATIVE: &str = "TOWED_SYSTEM_NATIVE_FMU";
+/// The portable binary: x86-64 Linux, linked against glibc 2.17's symbol versions (the
+/// manylinux2014 baseline) by cargo-zigbuild, whose target suffix selects the glibc version.
+const PORTABLE_TARGET: &str = "x86_64-unknown-linux-gnu";
+const PORTABLE_GLIBC: &str = "2.17";
+/// The portable toolchain, from the Python package index, installed into
+/// `<target>/portable-toolchain/venv` when missing.
+const TOOLCHAIN: [&str; 2] = ["ziglang==0.17.1", "cargo-zigbuild==0.24.1"];
+/// The Cargo profile of the packaged binary (Cargo.toml: release without debug information).
+const FMU_PROFILE: &str = "fmu";
 
 /// One `<ScalarVariable>` of the description.
 #[derive(Debug)]
@@ -54,6 +72,7 @@ fn main() {
     println!("cargo:rerun-if-changed={DOC}");
     println!("cargo:rerun-if-env-changed={GUARD}");
     println!("cargo:rerun-if-env-changed={SKIP}");
+    println!("cargo:rerun-if-env-changed={NATIVE}");
 
     let text =
         fs::read_to_string(root.join(XML)).unwrap_or_else(|e| panic!("cannot read {XML}: {e}"));
@@ -76,7 +95,9 @@ fn main() {
     let stamp = format!("towed_system sources {}", sources_hash(&root, &inputs));
     if env::var_os(SKIP).is_some() {
         // No nested build; but an archive built from other sources must not survive.
-        if archive_stamp(&root.join(FMU)).is_some_and(|s| s != stamp) {
+        // (The build mode after the sources' hash does not matter here.)
+        if archive_stamp(&root.join(FMU)).is_some_and(|s| s.split(" build ").next() != Some(&stamp))
+        {
             let _ = fs::remove_file(root.join(FMU));
         }
         return;
@@ -86,12 +107,20 @@ fn main() {
 
     let fmu = root.join(FMU);
     let _ = fs::remove_file(&fmu);
-    let so = nested_build(&root, &out);
-    let xml = text.replace("@GUID@", &guid);
+    let bin = nested_build(&root, &out);
+    let xml = bin.describe(&text.replace("@GUID@", &guid));
     let doc =
         fs::read_to_string(root.join(DOC)).unwrap_or_else(|e| panic!("cannot read {DOC}: {e}"));
-    let doc = doc.replace("<!-- VARIABLES -->", &variables_html(&vars));
-    package(&fmu, &xml, &so, &doc, &stamp);
+    let doc = doc
+        .replace("<!-- VARIABLES -->", &variables_html(&vars))
+        .replace("<!-- PLATFORMS -->", &bin.platforms_html());
+    package(
+        &fmu,
+        &xml,
+        &bin,
+        &doc,
+        &format!("{stamp} build {}", bin.mode()),
+    );
     // Date the archive before this run started, so that cargo's rerun-if-changed check
     // (file newer than the start of the last run) does not see our own output as a change.
     let earlier = started
@@ -479,23 +508,146 @@ fn lib_sources(dir: &Path) -> Vec<PathBuf> {
     out
 }
 
-/// Builds the release cdylib in its own target directory and returns the path of the .so.
-fn nested_build(root: &Path, out_dir: &Path) -> PathBuf {
-    // OUT_DIR = <target>/[<triple>/]<profile>/build/<pkg>-<hash>/out: put the nested target
-    // directory next to the outer profile directories.
-    let target = out_dir
-        .ancestors()
-        .nth(4)
-        .map(Path::to_path_buf)
-        .unwrap_or_else(|| root.join("target"));
+/// The library the archive carries, and how it was built.
+struct Binary {
+    library: PathBuf,
+    /// FMI 2.0 platform folder (`binaries/<platform>/`) and file extension in the archive.
+    platform: &'static str,
+    extension: &'static str,
+    /// The Rust target triple it was built for.
+    target: String,
+    /// A plain native build (`TOWED_SYSTEM_NATIVE_FMU=1`) rather than the portable one.
+    native: bool,
+}
+
+impl Binary {
+    /// The build mode recorded in the archive's zip comment.
+    fn mode(&self) -> String {
+        if self.native {
+            format!("native {}", self.target)
+        } else {
+            format!("portable {PORTABLE_TARGET}.{PORTABLE_GLIBC}")
+        }
+    }
+
+    /// The model description as packaged: a native build says so in the root element's
+    /// `description` attribute.
+    fn describe(&self, xml: &str) -> String {
+        if !self.native {
+            return xml.to_string();
+        }
+        let root = xml
+            .find("<fmiModelDescription")
+            .unwrap_or_else(|| panic!("{XML}: no fmiModelDescription element"));
+        let key = "description=\"";
+        let at = xml[root..]
+            .find(key)
+            .map(|i| root + i + key.len())
+            .unwrap_or_else(|| panic!("{XML}: fmiModelDescription has no description"));
+        let end = at
+            + xml[at..]
+                .find('"')
+                .unwrap_or_else(|| panic!("{XML}: unterminated description"));
+        format!(
+            "{} NATIVE BUILD ({NATIVE}=1, {}): the binary needs the C library of the machine \
+             it was built on, or newer; its portability was not checked.{}",
+            &xml[..end],
+            self.target,
+            &xml[end..]
+        )
+    }
+
+    /// The documentation's paragraph on the binary the archive carries.
+    fn platforms_html(&self) -> String {
+        let entry = format!("binaries/{}/TowedSystem.{}", self.platform, self.extension);
+        if self.native {
+            format!(
+                "<p><b>This archive holds a native build</b> (<code>{NATIVE}=1</code>) for \
+                 <code>{}</code>: <code>{entry}</code>, built and linked on the build machine. \
+                 It needs that machine's C library (on Linux: its glibc version) or newer, and its \
+                 portability was not checked; the description of the model says so too.</p>",
+                self.target
+            )
+        } else {
+            format!(
+                "<p>This archive carries one binary, <code>{entry}</code>, for x86-64 Linux with \
+                 glibc {PORTABLE_GLIBC} or newer (the manylinux2014 baseline: CentOS/RHEL 7 and \
+                 later, including Rocky 8 and 9; Ubuntu 14.04 and later; Debian 8 and later). It is \
+                 linked by cargo-zigbuild against glibc {PORTABLE_GLIBC}'s symbol versions, needs \
+                 no library beyond glibc's own (libc, libm, libpthread, libdl, the loader) and \
+                 GCC's libgcc_s, uses only baseline x86-64 instructions (SSE2) and carries no \
+                 debug information.</p>"
+            )
+        }
+    }
+}
+
+/// The Cargo target directory of the outer build.
+fn target_dir(root: &Path, out_dir: &Path) -> PathBuf {
+    // OUT_DIR = <target>/[<triple>/]<profile>/build/<pkg>-<hash>/out.
+    let triple = env::var("TARGET").unwrap_or_default();
+    let up = out_dir.ancestors().nth(4).map(Path::to_path_buf);
+    match up {
+        Some(p) if !triple.is_empty() && p.file_name().is_some_and(|n| n == triple.as_str()) => {
+            p.parent().map(Path::to_path_buf).unwrap_or(p)
+        }
+        Some(p) => p,
+        None => root.join("target"),
+    }
+}
+
+/// Builds the cdylib (profile `fmu`) in its own target directory: the portable binary by
+/// default, a plain native one with `TOWED_SYSTEM_NATIVE_FMU=1`. Panics, naming what to do,
+/// when the portable toolchain cannot be had: never a silent fallback to a native build.
+fn nested_build(root: &Path, out_dir: &Path) -> Binary {
+    let target = target_dir(root, out_dir);
     let nested = target.join("fmu-nested");
-    let cargo = env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-    let mut cmd = Command::new(cargo);
+    let native = match env::var(NATIVE) {
+        Err(_) => false,
+        Ok(v) if v.is_empty() || v == "0" => false,
+        Ok(v) if v == "1" => true,
+        Ok(v) => panic!("{NATIVE}={v}: set it to 1 for a native build of the FMU, or unset it"),
+    };
+    let triple = if native {
+        env::var("TARGET").expect("TARGET")
+    } else {
+        PORTABLE_TARGET.to_string()
+    };
+    let (platform, file, extension) = fmi_platform(&triple);
+    let mut cmd = if native {
+        let cargo = env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+        let mut c = Command::new(cargo);
+        c.args(["build", "--target", &triple]);
+        c
+    } else {
+        rust_target_installed(PORTABLE_TARGET);
+        let tools = portable_toolchain(&target.join("portable-toolchain"));
+        let bin = tools.join("venv").join("bin");
+        let path = env::join_paths(
+            std::iter::once(bin.clone())
+                .chain(env::split_paths(&env::var_os("PATH").unwrap_or_default())),
+        )
+        .expect("PATH");
+        let mut c = Command::new(bin.join("cargo-zigbuild"));
+        c.arg("build")
+            .arg("--target")
+            .arg(format!("{PORTABLE_TARGET}.{PORTABLE_GLIBC}"))
+            // zig is found as `python3 -m ziglang` in the tools' venv; its caches and
+            // cargo-zigbuild's wrapper scripts stay in the tools' folder.
+            .env("PATH", path)
+            .env("XDG_CACHE_HOME", tools.join("cache"))
+            .env("ZIG_GLOBAL_CACHE_DIR", tools.join("cache").join("zig"))
+            // Baseline x86-64 code: no flags of the outer build (e.g. target-cpu=native)
+            // from the environment or a Cargo config.
+            .env("CARGO_ENCODED_RUSTFLAGS", "")
+            .env_remove("RUSTFLAGS");
+        c
+    };
     cmd.current_dir(root)
         .args([
-            "build",
             "--lib",
-            "--release",
+            "--profile",
+            FMU_PROFILE,
             "--locked",
             "--offline",
             "--manifest-path",
@@ -508,27 +660,152 @@ fn nested_build(root: &Path, out_dir: &Path) -> PathBuf {
         .env_remove("CARGO_BUILD_BUILD_DIR")
         .env_remove("CARGO_BUILD_TARGET_DIR")
         .env_remove("RUSTC_WORKSPACE_WRAPPER");
+    let what = if native {
+        format!("native `cargo build --lib --profile {FMU_PROFILE} --target {triple}`")
+    } else {
+        format!("portable `cargo-zigbuild build --lib --profile {FMU_PROFILE} --target {PORTABLE_TARGET}.{PORTABLE_GLIBC}`")
+    };
     let status = cmd
         .status()
-        .unwrap_or_else(|e| panic!("cannot run the nested cargo build: {e}"));
+        .unwrap_or_else(|e| panic!("cannot run the {what} for the FMU binary: {e}"));
     if !status.success() {
-        panic!("the nested `cargo build --lib --release` for the FMU binary failed ({status})");
+        panic!("the {what} for the FMU binary failed ({status})");
     }
-    let so = nested.join("release").join("libtowed_system.so");
-    if !so.is_file() {
-        panic!("the nested build did not produce {}", so.display());
+    let library = nested.join(&triple).join(FMU_PROFILE).join(file);
+    if !library.is_file() {
+        panic!("the nested build did not produce {}", library.display());
     }
-    so
+    Binary {
+        library,
+        platform,
+        extension,
+        target: triple,
+        native,
+    }
+}
+
+/// FMI 2.0 platform folder, Cargo's file name of the cdylib and the extension in the archive.
+fn fmi_platform(triple: &str) -> (&'static str, &'static str, &'static str) {
+    let (arch, os) = (triple.split('-').next().unwrap_or(""), triple);
+    let x64 = arch == "x86_64";
+    if os.contains("-linux-") && (x64 || arch == "i686") {
+        (
+            if x64 { "linux64" } else { "linux32" },
+            "libtowed_system.so",
+            "so",
+        )
+    } else if os.contains("-apple-darwin") {
+        // FMI 2.0 names darwin64 only; importers use it for arm64 too.
+        ("darwin64", "libtowed_system.dylib", "dylib")
+    } else if os.contains("-windows-") && (x64 || arch == "i686") {
+        (
+            if x64 { "win64" } else { "win32" },
+            "towed_system.dll",
+            "dll",
+        )
+    } else {
+        panic!("FMI 2.0 names no binaries folder for the target {triple}")
+    }
+}
+
+/// Panics with the command to run when the Rust standard library for `triple` is missing
+/// (it is there when `triple` is the host's; `rustup target add` otherwise).
+fn rust_target_installed(triple: &str) {
+    let rustc = env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
+    let sysroot = Command::new(&rustc)
+        .args(["--print", "sysroot"])
+        .output()
+        .ok()
+        .filter(|o| o.status.success())
+        .map(|o| PathBuf::from(String::from_utf8_lossy(&o.stdout).trim()));
+    let lib = |s: &Path| s.join("lib").join("rustlib").join(triple).join("lib");
+    if sysroot.as_deref().is_some_and(|s| lib(s).is_dir()) {
+        return;
+    }
+    let added = Command::new("rustup")
+        .args(["target", "add", triple])
+        .status()
+        .is_ok_and(|s| s.success());
+    if !added {
+        panic!(
+            "the portable FMU binary is built for {triple}, whose Rust standard library is not \
+             installed: run `rustup target add {triple}` (or set {NATIVE}=1 for a native build)"
+        );
+    }
+}
+
+/// The portable toolchain (ziglang and cargo-zigbuild from the Python package index) in a
+/// venv under `dir`: reused when its stamp names the pinned versions, installed otherwise.
+/// Returns `dir`. Panics with what to run when it cannot be installed.
+fn portable_toolchain(dir: &Path) -> PathBuf {
+    let venv = dir.join("venv");
+    let stamp = dir.join("installed");
+    let want = TOOLCHAIN.join(" ");
+    let zigbuild = venv.join("bin").join("cargo-zigbuild");
+    if fs::read_to_string(&stamp).is_ok_and(|s| s.trim() == want) && zigbuild.is_file() {
+        return dir.to_path_buf();
+    }
+    let fail = |why: String| -> ! {
+        panic!(
+            "cannot install the portable FMU toolchain ({want}) into {}: {why}\n\
+             The FMU's binary is linked against glibc {PORTABLE_GLIBC} so that it loads on older \
+             Linux systems; building it needs Python 3 with venv and pip (Debian/Ubuntu: \
+             `apt-get install python3-venv`) and access to the Python package index. \
+             Or set {NATIVE}=1 for a native build that needs this machine's glibc or newer.",
+            venv.display()
+        )
+    };
+    let _ = fs::remove_dir_all(dir);
+    fs::create_dir_all(dir).unwrap_or_else(|e| fail(format!("cannot create the folder: {e}")));
+    let python = env::var("PYTHON3").unwrap_or_else(|_| "python3".into());
+    let run = |cmd: &mut Command, what: &str| match cmd.output() {
+        Ok(o) if o.status.success() => {}
+        Ok(o) => fail(format!(
+            "`{what}` failed ({}):\n{}{}",
+            o.status,
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        )),
+        Err(e) => fail(format!("cannot run `{what}`: {e}")),
+    };
+    run(
+        Command::new(&python).arg("-m").arg("venv").arg(&venv),
+        &format!("{python} -m venv"),
+    );
+    run(
+        Command::new(venv.join("bin").join("python"))
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--disable-pip-version-check",
+                "--no-input",
+                "-q",
+            ])
+            .args(TOOLCHAIN),
+        &format!("pip install {want}"),
+    );
+    if !zigbuild.is_file() {
+        fail(format!("pip installed no {}", zigbuild.display()));
+    }
+    fs::write(&stamp, &want).unwrap_or_else(|e| fail(format!("cannot write the stamp: {e}")));
+    println!(
+        "cargo:warning=installed the portable FMU toolchain ({want}) into {}",
+        venv.display()
+    );
+    dir.to_path_buf()
 }
 
 /// Writes the archive to a temporary file and renames it into place.
-fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
+fn package(fmu: &Path, xml: &str, bin: &Binary, doc: &str, stamp: &str) {
     use zip::write::SimpleFileOptions;
     let tmp = fmu.with_extension("fmu.tmp");
     if let Some(d) = fmu.parent() {
         fs::create_dir_all(d).unwrap_or_else(|e| panic!("cannot create {}: {e}", d.display()));
     }
+    let so = &bin.library;
     let binary = fs::read(so).unwrap_or_else(|e| panic!("cannot read {}: {e}", so.display()));
+    let entry = format!("binaries/{}/TowedSystem.{}", bin.platform, bin.extension);
     let file =
         fs::File::create(&tmp).unwrap_or_else(|e| panic!("cannot create {}: {e}", tmp.display()));
     let mut z = zip::ZipWriter::new(file);
@@ -537,7 +814,7 @@ fn package(fmu: &Path, xml: &str, so: &Path, doc: &str, stamp: &str) {
         .unix_permissions(0o644);
     let entries: [(&str, &[u8], u32); 3] = [
         ("modelDescription.xml", xml.as_bytes(), 0o644),
-        ("binaries/linux64/TowedSystem.so", &binary, 0o755),
+        (entry.as_str(), &binary, 0o755),
         ("documentation/index.html", doc.as_bytes(), 0o644),
     ];
     for (name, bytes, mode) in entries {
