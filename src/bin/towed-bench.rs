@@ -9,6 +9,11 @@
 //! which the stepper solves on its planar fast path; the `3-D` rows add a lateral tow-point
 //! motion of 1.524 m (5 ft) amplitude in phase, which takes the general path.
 //!
+//! `towed-bench --libraries [--repeats N] A.so B.so ...` runs the C-ABI benchmark through the
+//! linked-in functions and built libraries of these sources (e.g. the portable binary of
+//! fmu/TowedSystem.fmu and a native build), loaded with `dlopen`, side by side, and checks
+//! that their outputs agree to the bit.
+//!
 //! `towed-bench --profile SCHEME COMM SECONDS [3d]` runs only the core on the default scenario
 //! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s; `3d` adds
 //! the lateral motion) for a profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench
@@ -75,9 +80,111 @@ fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -
     runs.swap_remove(repeats / 2)
 }
 
-/// Wall time [s] of `duration` simulated seconds through the exported C functions with
-/// communication step `comm`: per step set the three inputs, fmi2DoStep, get 5 outputs.
-fn fmu_run(duration: f64, comm: f64) -> f64 {
+type InstantiateFn = unsafe extern "C" fn(
+    fmi2String,
+    fmi2Type,
+    fmi2String,
+    fmi2String,
+    *const fmi2CallbackFunctions,
+    fmi2Boolean,
+    fmi2Boolean,
+) -> fmi2Component;
+type SetupFn = unsafe extern "C" fn(
+    fmi2Component,
+    fmi2Boolean,
+    fmi2Real,
+    fmi2Real,
+    fmi2Boolean,
+    fmi2Real,
+) -> fmi2Status;
+type ModeFn = unsafe extern "C" fn(fmi2Component) -> fmi2Status;
+type SetRealFn = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Real,
+) -> fmi2Status;
+type GetRealFn = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *mut fmi2Real,
+) -> fmi2Status;
+type DoStepFn = unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
+type FreeFn = unsafe extern "C" fn(fmi2Component);
+
+/// The FMI functions the C-ABI benchmark calls: this crate's own, linked in, or those of a
+/// built library loaded with `dlopen` (`--libraries`).
+struct Api {
+    name: String,
+    instantiate: InstantiateFn,
+    setup: SetupFn,
+    enter_init: ModeFn,
+    exit_init: ModeFn,
+    set_real: SetRealFn,
+    get_real: GetRealFn,
+    do_step: DoStepFn,
+    free: FreeFn,
+}
+
+impl Api {
+    /// This crate's functions.
+    fn linked() -> Api {
+        Api {
+            name: "linked in".into(),
+            instantiate: fmi2Instantiate,
+            setup: fmi2SetupExperiment,
+            enter_init: fmi2EnterInitializationMode,
+            exit_init: fmi2ExitInitializationMode,
+            set_real: fmi2SetReal,
+            get_real: fmi2GetReal,
+            do_step: fmi2DoStep,
+            free: fmi2FreeInstance,
+        }
+    }
+
+    /// The functions of the shared library at `path`, built from these sources (never
+    /// unloaded: the benchmark ends with the process).
+    fn load(path: &str) -> Api {
+        let c = CString::new(path).expect("path");
+        // SAFETY: dlopen with a NUL-terminated path; the handle is never closed, so the
+        // function pointers taken from it stay valid for the life of the process.
+        let h = unsafe { libc::dlopen(c.as_ptr(), libc::RTLD_NOW | libc::RTLD_LOCAL) };
+        if h.is_null() {
+            // SAFETY: after a failed dlopen, dlerror returns a NUL-terminated message.
+            let e = unsafe { std::ffi::CStr::from_ptr(libc::dlerror()) };
+            panic!("dlopen {path}: {}", e.to_string_lossy());
+        }
+        let sym = |name: &str| {
+            let n = CString::new(name).expect("name");
+            // SAFETY: h is a live handle and n NUL-terminated.
+            let p = unsafe { libc::dlsym(h, n.as_ptr()) };
+            assert!(!p.is_null(), "{path} does not export {name}");
+            p
+        };
+        // SAFETY: the library is built from this crate: each symbol is this crate's function
+        // of that name, with the signature of the field it is stored in.
+        unsafe {
+            use std::mem::transmute as cast;
+            Api {
+                name: path.to_string(),
+                instantiate: cast::<*mut libc::c_void, InstantiateFn>(sym("fmi2Instantiate")),
+                setup: cast::<*mut libc::c_void, SetupFn>(sym("fmi2SetupExperiment")),
+                enter_init: cast::<*mut libc::c_void, ModeFn>(sym("fmi2EnterInitializationMode")),
+                exit_init: cast::<*mut libc::c_void, ModeFn>(sym("fmi2ExitInitializationMode")),
+                set_real: cast::<*mut libc::c_void, SetRealFn>(sym("fmi2SetReal")),
+                get_real: cast::<*mut libc::c_void, GetRealFn>(sym("fmi2GetReal")),
+                do_step: cast::<*mut libc::c_void, DoStepFn>(sym("fmi2DoStep")),
+                free: cast::<*mut libc::c_void, FreeFn>(sym("fmi2FreeInstance")),
+            }
+        }
+    }
+}
+
+/// Wall time [s] of `duration` simulated seconds through the C functions of `api` with
+/// communication step `comm` (per step set the three inputs, fmi2DoStep, get 5 outputs), and
+/// the outputs after every step.
+fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
     let motion = ShipMotion::paper(20.0 * KNOT);
     let cb = fmi2CallbackFunctions {
         logger: None,
@@ -102,11 +209,14 @@ fn fmu_run(duration: f64, comm: f64) -> f64 {
         vars::BODY_POSITION_Z,
         vars::BODY_TENSION,
     ];
+    let steps = (duration / comm).round() as usize;
+    let mut rows = Vec::with_capacity(steps);
     let mut out = [0.0; 5];
+    let ok = |s: Status, what: &str| assert_eq!(s, Status::Ok, "{}: {what}", api.name);
     // SAFETY: valid NUL-terminated strings, callbacks and arrays that outlive the calls; the
     // component is used only between fmi2Instantiate and fmi2FreeInstance.
     unsafe {
-        let c = fmi2Instantiate(
+        let c = (api.instantiate)(
             name.as_ptr(),
             FMI2_CO_SIMULATION,
             guid.as_ptr(),
@@ -115,29 +225,94 @@ fn fmu_run(duration: f64, comm: f64) -> f64 {
             0,
             0,
         );
-        assert!(!c.is_null());
-        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), Status::Ok);
-        assert_eq!(fmi2EnterInitializationMode(c), Status::Ok);
+        assert!(!c.is_null(), "{}: fmi2Instantiate", api.name);
+        ok((api.setup)(c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
+        ok((api.enter_init)(c), "fmi2EnterInitializationMode");
         let v0 = motion.velocity(0.0);
-        assert_eq!(fmi2SetReal(c, vin.as_ptr(), 3, v0.as_ptr()), Status::Ok);
-        assert_eq!(fmi2ExitInitializationMode(c), Status::Ok);
-        let steps = (duration / comm).round() as usize;
+        ok(
+            (api.set_real)(c, vin.as_ptr(), 3, v0.as_ptr()),
+            "fmi2SetReal",
+        );
+        ok((api.exit_init)(c), "fmi2ExitInitializationMode");
         let start = Instant::now();
         for k in 0..steps {
             let t = k as f64 * comm;
             let v = motion.velocity(t);
-            assert_eq!(fmi2SetReal(c, vin.as_ptr(), 3, v.as_ptr()), Status::Ok);
-            assert_eq!(fmi2DoStep(c, t, comm, 1), Status::Ok);
-            assert_eq!(
-                fmi2GetReal(c, vout.as_ptr(), 5, out.as_mut_ptr()),
-                Status::Ok
+            ok(
+                (api.set_real)(c, vin.as_ptr(), 3, v.as_ptr()),
+                "fmi2SetReal",
             );
+            ok((api.do_step)(c, t, comm, 1), "fmi2DoStep");
+            ok(
+                (api.get_real)(c, vout.as_ptr(), 5, out.as_mut_ptr()),
+                "fmi2GetReal",
+            );
+            rows.push(out);
         }
         let wall = start.elapsed().as_secs_f64();
-        fmi2FreeInstance(c);
+        (api.free)(c);
         assert!(out.iter().all(|x| x.is_finite()));
-        wall
+        (wall, rows)
     }
+}
+
+/// `--libraries [--repeats N] A.so B.so ...`: the C-ABI benchmark through this program's own
+/// (linked-in) functions and each built library, taking turns so that the machine's load
+/// falls on all alike; fails unless their outputs agree to the bit at every step.
+fn libraries(args: &[String]) {
+    let usage = "usage: towed-bench --libraries [--repeats N] LIBRARY.so [LIBRARY.so ...]";
+    let mut args = args.to_vec();
+    let mut repeats = 15;
+    if let Some(i) = args.iter().position(|a| a == "--repeats") {
+        repeats = args.get(i + 1).and_then(|n| n.parse().ok()).unwrap_or(0);
+        args.drain(i..(i + 2).min(args.len()));
+    }
+    if args.is_empty() || repeats == 0 {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    }
+    let apis: Vec<Api> = std::iter::once(Api::linked())
+        .chain(args.iter().map(|p| Api::load(p)))
+        .collect();
+    let duration = 60.0;
+    println!(
+        "FMU through the C ABI (set inputs, fmi2DoStep, get outputs), default scenario, \
+         SecondOrder, {duration} s simulated, median of {repeats} (the libraries take turns):"
+    );
+    for comm in [0.01, 0.1] {
+        let mut walls = vec![Vec::new(); apis.len()];
+        let mut first: Option<Vec<[f64; 5]>> = None;
+        for _ in 0..repeats {
+            for (api, w) in apis.iter().zip(&mut walls) {
+                let (wall, rows) = fmu_run(api, duration, comm);
+                w.push(wall);
+                let bits = |r: &[[f64; 5]]| -> Vec<u64> {
+                    r.iter().flatten().map(|x| x.to_bits()).collect()
+                };
+                match &first {
+                    None => first = Some(rows),
+                    Some(f) => assert!(
+                        bits(f) == bits(&rows),
+                        "{} and {} differ at {comm}-s steps",
+                        apis[0].name,
+                        api.name
+                    ),
+                }
+            }
+        }
+        for (api, w) in apis.iter().zip(&mut walls) {
+            w.sort_by(f64::total_cmp);
+            let m = w[repeats / 2];
+            println!(
+                "  step {comm:>5} s: {m:.3} s wall (range {:.3}-{:.3}), {:>5.0}x real time  {}",
+                w[0],
+                w[repeats - 1],
+                duration / m,
+                api.name
+            );
+        }
+    }
+    println!("Outputs bit-identical across the libraries at every step.");
 }
 
 /// Heap bytes of a simulation's state and scratch memory (capacities of its arrays).
@@ -190,6 +365,9 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.first().map(String::as_str) == Some("--profile") {
         return profile(&args[1..]);
+    }
+    if args.first().map(String::as_str) == Some("--libraries") {
+        return libraries(&args[1..]);
     }
     let quick = args.iter().any(|a| a == "--quick");
     let (duration, repeats) = if quick { (4.0, 1) } else { (60.0, 5) };
@@ -255,7 +433,10 @@ fn main() {
     println!();
     println!("FMU through the C ABI (set inputs, fmi2DoStep, get outputs), default scenario, SecondOrder:");
     for comm in [0.01, 0.1] {
-        let mut walls: Vec<f64> = (0..repeats).map(|_| fmu_run(duration, comm)).collect();
+        let api = Api::linked();
+        let mut walls: Vec<f64> = (0..repeats)
+            .map(|_| fmu_run(&api, duration, comm).0)
+            .collect();
         walls.sort_by(f64::total_cmp);
         let w = walls[repeats / 2];
         println!(
