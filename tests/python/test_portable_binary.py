@@ -1,0 +1,187 @@
+"""Issue 15: the packaged binary loads on every Linux importer's machine. It is read from
+fmu/TowedSystem.fmu as shipped: its ELF version requirements (glibc 2.17 at most), the
+libraries it needs, its instruction set (baseline x86-64), its size and debug sections; the
+external checker fmutool (fmu-manipulation-toolbox) and fmpy's validate_fmu find the archive
+compliant; and it computes the same numbers to the bit as the natively built code (here
+through towed-bench's C-ABI benchmark, and in test_fmu.py's
+test_simulate_fmu_equals_the_core_library through fmpy)."""
+
+from __future__ import annotations
+
+import io
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import capstone
+import pytest
+from conftest import REPO, _cargo_env
+from elftools.elf.constants import SH_FLAGS
+from elftools.elf.dynamic import DynamicSection
+from elftools.elf.elffile import ELFFile
+from elftools.elf.gnuversions import GNUVerNeedSection, GNUVerSymSection
+
+BINARY = "binaries/linux64/TowedSystem.so"
+# The manylinux2014 baseline: RHEL/CentOS 7's glibc.
+GLIBC_MAX = (2, 17)
+# glibc's own libraries, the loader, and GCC's runtime support library.
+ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
+                  "libgcc_s.so.1"}
+# The stripped library is 0.63 MB. The release profile's line tables alone add about 5 MB and
+# the symbol table 0.14 MB, so 1 MiB fails on either coming back while leaving the code 60 %
+# room to grow.
+SIZE_MAX = 1 << 20
+
+
+@pytest.fixture(scope="module")
+def binary(towed_fmu) -> bytes:
+    with zipfile.ZipFile(towed_fmu) as z:
+        assert BINARY in z.namelist(), f"{towed_fmu} has no {BINARY}: {z.namelist()}"
+        return z.read(BINARY)
+
+
+@pytest.fixture(scope="module")
+def elf(binary) -> ELFFile:
+    return ELFFile(io.BytesIO(binary))
+
+
+def _version(name: str) -> tuple[int, ...]:
+    return tuple(int(x) for x in name.split("_", 1)[1].split("."))
+
+
+def test_it_is_an_x86_64_shared_library(elf):
+    assert elf.elfclass == 64 and elf["e_machine"] == "EM_X86_64" and elf["e_type"] == "ET_DYN"
+
+
+def test_no_glibc_symbol_version_above_2_17_and_no_library_outside_glibc(elf):
+    needed = sorted(t.needed for s in elf.iter_sections() if isinstance(s, DynamicSection)
+                    for t in s.iter_tags() if t.entry.d_tag == "DT_NEEDED")
+    assert needed, "no DT_NEEDED entries: not a dynamically linked library?"
+    outside = [n for n in needed if n not in ALLOWED_NEEDED]
+    assert not outside, f"needs libraries outside glibc and libgcc_s: {outside}"
+
+    verneed = next(s for s in elf.iter_sections() if isinstance(s, GNUVerNeedSection))
+    versym = next(s for s in elf.iter_sections() if isinstance(s, GNUVerSymSection))
+    dynsym = elf.get_section_by_name(".dynsym")
+    # vna_other (the index .gnu.version uses) -> (library, version name)
+    required = {aux["vna_other"]: (vn.name, aux.name)
+                for vn, auxs in verneed.iter_versions() for aux in auxs}
+    assert required, "no version requirements at all"
+    by_version: dict[str, list[str]] = {}
+    for i, sym in enumerate(dynsym.iter_symbols()):
+        ndx = versym.get_symbol(i)["ndx"]
+        if ndx in required:
+            by_version.setdefault(required[ndx][1], []).append(sym.name)
+    too_new, foreign = [], []
+    for lib, name in required.values():
+        if name.startswith("GLIBC_"):
+            if _version(name) > GLIBC_MAX:
+                too_new.append(f"{name} ({lib}): {', '.join(sorted(by_version.get(name, [])))}")
+        elif not (lib == "libgcc_s.so.1" and name.startswith("GCC_")):
+            foreign.append(f"{name} ({lib})")
+    assert not too_new, f"symbol versions newer than GLIBC_{'.'.join(map(str, GLIBC_MAX))}: {too_new}"
+    assert not foreign, f"version requirements outside glibc and libgcc_s: {foreign}"
+    glibc = [n for _, n in required.values() if n.startswith("GLIBC_")]
+    print(f"\nnewest glibc symbol version: {max(glibc, key=_version)}; needed: {needed}")
+
+
+def test_undefined_unversioned_symbols_are_weak(elf):
+    """A strong undefined symbol without a version binds to whatever the loading system's
+    glibc has (or fails to load there); Rust's standard library asks for newer functions
+    (statx, gettid, ...) weakly and falls back when they are missing."""
+    versym = next(s for s in elf.iter_sections() if isinstance(s, GNUVerSymSection))
+    strong = [sym.name for i, sym in enumerate(elf.get_section_by_name(".dynsym").iter_symbols())
+              if sym.name and sym["st_shndx"] == "SHN_UNDEF" and versym.get_symbol(i)["ndx"] in ("VER_NDX_GLOBAL", 1)
+              and sym["st_info"]["bind"] != "STB_WEAK"]
+    assert not strong, f"strong undefined symbols without a version: {strong}"
+
+
+def test_size_and_no_debug_information(elf, binary):
+    names = [s.name for s in elf.iter_sections()]
+    debug = [n for n in names if n.startswith((".debug", ".zdebug", ".gnu_debug"))]
+    assert not debug, f"debug sections in the packaged library: {debug}"
+    assert ".symtab" not in names, "the packaged library is not stripped (.symtab present)"
+    assert len(binary) <= SIZE_MAX, f"{len(binary)} bytes > {SIZE_MAX}"
+    # The FMI functions stay exported.
+    exported = {s.name for s in elf.get_section_by_name(".dynsym").iter_symbols() if s["st_shndx"] != "SHN_UNDEF"}
+    assert {"fmi2Instantiate", "fmi2DoStep", "fmi2GetReal", "fmi2FreeInstance"} <= exported
+
+
+# Instruction groups of baseline x86-64 (SSE2 and older): capstone tags every instruction of a
+# later extension (SSE3, SSSE3, SSE4, AVX, FMA, BMI, ...) with that extension's group.
+BASELINE_GROUPS = {getattr(capstone.x86, "X86_GRP_" + g) for g in
+                   ("JUMP", "CALL", "RET", "INT", "IRET", "BRANCH_RELATIVE", "PRIVILEGE", "MODE64",
+                    "SSE1", "SSE2", "CMOV", "FPU", "MMX")}
+# Not baseline although capstone may give them no group (cmpxchg16b is x86-64-v2).
+NOT_BASELINE = {"popcnt", "lzcnt", "movbe", "cmpxchg16b", "crc32", "rdrand", "rdseed"}
+
+
+def test_only_baseline_x86_64_instructions(elf):
+    """No code for CPU features beyond baseline x86-64 (as a target-cpu or target-feature
+    flag would produce). tzcnt is allowed: its encoding is `rep bsf`, which a CPU without
+    BMI1 executes as bsf, with the same result for the non-zero inputs LLVM emits it for."""
+    cs = capstone.Cs(capstone.CS_ARCH_X86, capstone.CS_MODE_64)
+    cs.detail = True
+    names = {getattr(capstone.x86, n): n[8:] for n in dir(capstone.x86) if n.startswith("X86_GRP_")}
+    found: dict[str, list[str]] = {}
+    count = 0
+    for sec in elf.iter_sections():
+        if not sec["sh_flags"] & SH_FLAGS.SHF_EXECINSTR:
+            continue
+        data, addr, end = sec.data(), sec["sh_addr"], sec["sh_addr"] + sec["sh_size"]
+        while addr < end:  # capstone stops at bytes it cannot decode (padding): skip them
+            last = addr
+            for ins in cs.disasm(data[addr - sec["sh_addr"]:], addr):
+                count += 1
+                last = ins.address + ins.size
+                extra = set(ins.groups) - BASELINE_GROUPS
+                if ins.mnemonic == "tzcnt" and ins.bytes[0] == 0xF3:
+                    continue
+                if extra or ins.mnemonic in NOT_BASELINE:
+                    key = ",".join(sorted(names.get(g, str(g)) for g in extra)) or ins.mnemonic
+                    found.setdefault(key, []).append(f"{ins.address:#x} {ins.mnemonic} {ins.op_str}")
+            addr = last if last > addr else addr + 1
+    assert count > 50_000, f"only {count} instructions decoded"
+    assert not found, "beyond baseline x86-64: " + "; ".join(f"{k}: {v[:3]} ({len(v)})" for k, v in found.items())
+
+
+def test_fmutool_check_finds_it_compliant(towed_fmu):
+    fmutool = Path(sys.executable).with_name("fmutool")
+    r = subprocess.run([str(fmutool), "-input", str(towed_fmu), "-check"], capture_output=True, text=True,
+                       timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    assert "This FMU seems to be compliant with FMI-2.0." in out, out
+    assert "No semantic error against the FMI-2 standard." in out, out
+    assert not re.search(r"^\s*(ERROR|WARNING)\b", out, re.M), out
+
+
+def test_description_and_documentation_name_the_platform(towed_fmu):
+    """The portable archive does not call itself a native build, and its documentation says
+    which platform and glibc it carries."""
+    with zipfile.ZipFile(towed_fmu) as z:
+        xml = z.read("modelDescription.xml").decode()
+        doc = z.read("documentation/index.html").decode()
+        binaries = [n for n in z.namelist() if n.startswith("binaries/") and not n.endswith("/")]
+        comment = z.comment.decode()
+    assert binaries == [BINARY]
+    assert "NATIVE BUILD" not in xml
+    assert "portable x86_64-unknown-linux-gnu.2.17" in comment, comment
+    assert "<!-- PLATFORMS -->" not in doc
+    assert f"<code>{BINARY}</code>, for x86-64 Linux with glibc 2.17 or newer" in doc
+
+
+def test_same_results_to_the_bit_as_the_natively_linked_code(binary, tmp_path):
+    """towed-bench --libraries runs the default scenario (60 s at 0.01-s and 0.1-s steps)
+    through its own natively linked FMI functions and through the packaged binary loaded with
+    dlopen, and fails unless the outputs agree to the bit at every step: the portable build
+    (zig's linker, glibc 2.17's symbol versions) changes no floating-point result."""
+    so = tmp_path / "TowedSystem.so"
+    so.write_bytes(binary)
+    r = subprocess.run(["cargo", "run", "--release", "-q", "--bin", "towed-bench", "--", "--libraries", "--repeats",
+                        "1", str(so)], cwd=REPO, capture_output=True, text=True, env=_cargo_env(), timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Outputs bit-identical across the libraries at every step." in r.stdout, r.stdout
+    assert r.stdout.count(str(so)) == 2 and r.stdout.count("linked in") == 2, r.stdout
