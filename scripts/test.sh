@@ -1,12 +1,29 @@
 #!/usr/bin/env bash
-# Runs every test: the Rust unit and integration tests (physics and the C ABI in-process),
-# then the Python tests that drive the built fmu/TowedSystem.fmu as a user would.
-# Installs what it needs: Rust crates via cargo, valgrind (Debian) for the memcheck run, a
-# Python virtual environment in .venv/ (reused when present), and Debian's libtbb12 for ecospy.
+# Runs every test: the house rules first (rustfmt, clippy), then the Rust unit and
+# integration tests (physics and the C ABI in-process), then the Python tests that drive the
+# built fmu/TowedSystem.fmu as a user would.
+# Installs what it needs: rustfmt and clippy (rustup) when missing, Rust crates via cargo,
+# the portable FMU toolchain (build.rs: ziglang and cargo-zigbuild in
+# target/portable-toolchain/), valgrind (Debian) for the memcheck run, a Python virtual
+# environment in .venv/ (reused when present), and Debian's libtbb12 for ecospy.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo build --release (also packages fmu/TowedSystem.fmu)"
+for tool in fmt clippy; do
+  if ! cargo "$tool" --version >/dev/null 2>&1; then
+    echo "== installing the Rust component for cargo $tool"
+    component=$([ "$tool" = fmt ] && echo rustfmt || echo clippy)
+    rustup component add "$component" || { echo "cargo $tool is missing: run \`rustup component add $component\`" >&2; exit 1; }
+  fi
+done
+
+echo "== cargo fmt --check"
+cargo fmt --check
+
+echo "== cargo clippy --release --all-targets -- -D warnings (no nested FMU build: TOWED_SYSTEM_SKIP_FMU)"
+TOWED_SYSTEM_SKIP_FMU=1 cargo clippy --release --all-targets -- -D warnings
+
+echo "== cargo build --release (also packages fmu/TowedSystem.fmu, the portable binary)"
 cargo build --release
 
 echo "== cargo test --release"
