@@ -789,8 +789,10 @@ fn portable_toolchain(dir: &Path) -> PathBuf {
         fail(format!("pip installed no {}", zigbuild.display()));
     }
     fs::write(&stamp, &want).unwrap_or_else(|e| fail(format!("cannot write the stamp: {e}")));
-    println!(
-        "cargo:warning=installed the portable FMU toolchain ({want}) into {}",
+    // On stderr (cargo shows it with -vv or on failure): a cargo:warning would be replayed on
+    // every later build until this script runs again.
+    eprintln!(
+        "installed the portable FMU toolchain ({want}) into {}",
         venv.display()
     );
     dir.to_path_buf()
