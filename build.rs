@@ -42,8 +42,11 @@ const NATIVE: &str = "TOWED_SYSTEM_NATIVE_FMU";
 const PORTABLE_TARGET: &str = "x86_64-unknown-linux-gnu";
 const PORTABLE_GLIBC: &str = "2.17";
 /// The portable toolchain, from the Python package index, installed into
-/// `<target>/portable-toolchain/venv` when missing.
+/// `<target>/portable-toolchain/venv` (or `$TOWED_SYSTEM_TOOLCHAIN_DIR/venv`) when missing,
+/// with the Python interpreter `$TOWED_SYSTEM_PYTHON` (default `python3`).
 const TOOLCHAIN: [&str; 2] = ["ziglang==0.17.1", "cargo-zigbuild==0.24.1"];
+const TOOLCHAIN_DIR: &str = "TOWED_SYSTEM_TOOLCHAIN_DIR";
+const PYTHON: &str = "TOWED_SYSTEM_PYTHON";
 /// The Cargo profile of the packaged binary (Cargo.toml: release without debug information).
 const FMU_PROFILE: &str = "fmu";
 
@@ -621,7 +624,13 @@ fn nested_build(root: &Path, out_dir: &Path) -> Binary {
         c
     } else {
         rust_target_installed(PORTABLE_TARGET);
-        let tools = portable_toolchain(&target.join("portable-toolchain"));
+        println!("cargo:rerun-if-env-changed={TOOLCHAIN_DIR}");
+        println!("cargo:rerun-if-env-changed={PYTHON}");
+        let tools = portable_toolchain(
+            &env::var_os(TOOLCHAIN_DIR)
+                .map(PathBuf::from)
+                .unwrap_or_else(|| target.join("portable-toolchain")),
+        );
         let bin = tools.join("venv").join("bin");
         let path = env::join_paths(
             std::iter::once(bin.clone())
@@ -757,7 +766,7 @@ fn portable_toolchain(dir: &Path) -> PathBuf {
     };
     let _ = fs::remove_dir_all(dir);
     fs::create_dir_all(dir).unwrap_or_else(|e| fail(format!("cannot create the folder: {e}")));
-    let python = env::var("PYTHON3").unwrap_or_else(|_| "python3".into());
+    let python = env::var(PYTHON).unwrap_or_else(|_| "python3".into());
     let run = |cmd: &mut Command, what: &str| match cmd.output() {
         Ok(o) if o.status.success() => {}
         Ok(o) => fail(format!(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import re
+import shutil
 import subprocess
 import sys
 import zipfile
@@ -185,3 +186,34 @@ def test_same_results_to_the_bit_as_the_natively_linked_code(binary, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Outputs bit-identical across the libraries at every step." in r.stdout, r.stdout
     assert r.stdout.count(str(so)) == 2 and r.stdout.count("linked in") == 2, r.stdout
+
+
+def test_a_build_that_cannot_install_the_portable_toolchain_fails_loudly(tmp_path):
+    """No silent native fallback: a copy of the sources built where the toolchain cannot be
+    installed (here: no Python interpreter at the given path, an empty toolchain folder) fails
+    with a message that says what to install or set, and leaves no archive (an earlier one is
+    deleted)."""
+    copy = tmp_path / "repo"
+    copy.mkdir()
+    for name in ("Cargo.lock", "build.rs"):
+        shutil.copy2(REPO / name, copy / name)
+    # Another package name, so that the copy's build script has units of its own in the shared
+    # target folder (the root package's do not depend on its path) and leaves ours alone.
+    manifest = (REPO / "Cargo.toml").read_text()
+    assert manifest.startswith('[package]\nname = "towed_system"\n'), manifest[:60]
+    (copy / "Cargo.toml").write_text(manifest.replace('name = "towed_system"', 'name = "towed_system_probe"', 1))
+    for name in ("src", "modelDescription"):
+        shutil.copytree(REPO / name, copy / name)
+    (copy / "fmu").mkdir()
+    (copy / "fmu" / "TowedSystem.fmu").write_bytes(b"an archive of an earlier build")
+    env = _cargo_env()
+    env.pop("TOWED_SYSTEM_NATIVE_FMU", None)
+    # The shared target folder lets the copy reuse the compiled build dependencies.
+    env.setdefault("CARGO_TARGET_DIR", str(REPO / "target"))
+    env.update(TOWED_SYSTEM_TOOLCHAIN_DIR=str(tmp_path / "tools"), TOWED_SYSTEM_PYTHON=str(tmp_path / "no-python"))
+    r = subprocess.run(["cargo", "check", "--release", "--lib", "--offline"], cwd=copy, env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode != 0, r.stderr
+    assert "cannot install the portable FMU toolchain (ziglang==" in r.stderr, r.stderr
+    assert "apt-get install python3-venv" in r.stderr and "TOWED_SYSTEM_NATIVE_FMU=1" in r.stderr, r.stderr
+    assert not (copy / "fmu" / "TowedSystem.fmu").exists()
