@@ -159,21 +159,22 @@ def _fmt(v):
     return str(v)
 
 
-def read_rows(path):
-    """The rows of a results.csv (numbers parsed), [] when it does not exist."""
+def read_rows(path, keyed=True):
+    """The rows of a results.csv (numbers parsed; keyed=False for another table of this
+    package, e.g. aggregate.csv), [] when it does not exist."""
     path = Path(path)
     if not path.is_file():
         return []
     rows = []
     with open(path, newline="") as fh:
         for r in csv.DictReader(fh):
-            if r.get("key") is None or r.get("status") is None:
+            if keyed and (r.get("key") is None or r.get("status") is None):
                 continue  # a torn last line of an interrupted write
             out = {}
             for k, v in r.items():
                 if k in ("key", "status", "message") or v is None:
                     out[k] = v
-                elif k == "seed":
+                elif k in ("seed", "pid", "runs", "ok", "slack", "failed"):
                     out[k] = int(v)
                 else:
                     try:
@@ -230,7 +231,7 @@ def connect(workers=None, scheduler=None, connect_timeout=5.0):
             raise StudyError(f"--scheduler {scheduler}: no Dask scheduler answered within {connect_timeout:g} s "
                              f"({type(e).__name__}: {e}).") from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.ERROR)
     return Client(cluster)
 
