@@ -55,7 +55,10 @@ def ship_fmu_for(study) -> Path:
 
 
 def _check_names(section, values, md, fmu_name):
+    """Check names, types and declared ranges; returns the values with Reals as floats (so that
+    4082 and 4082.0 give the same run key)."""
     vars_ = {v.name: v for v in md.modelVariables}
+    out = {}
     params = sorted(n for n, v in vars_.items() if v.causality == "parameter")
     for k, val in values.items():
         v = vars_.get(k)
@@ -73,6 +76,8 @@ def _check_names(section, values, md, fmu_name):
         if v.type in ("Real", "Integer") and not lo <= val <= hi:
             raise StudyError(f"[{section}] \"{k}\" = {val!r} is outside the range [{v.min}, {v.max}] that "
                              f"{fmu_name} declares ({v.description}).")
+        out[k] = float(val) if v.type == "Real" else val
+    return out
 
 
 def _refusal(section, values, message, fmu_name, extra=""):
@@ -96,8 +101,8 @@ def check_against_fmus(study):
     except Exception as e:
         raise StudyError(f"[fmu] towed: {study.tow_fmu} is not a readable FMU ({e}).") from None
     ship_md = read_model_description(str(ship_path))
-    _check_names("parameters", study.parameters, tow_md, "TowedSystem.fmu")
-    _check_names("ship", study.ship, ship_md, "the ship FMU")
+    study.parameters = _check_names("parameters", study.parameters, tow_md, "TowedSystem.fmu")
+    study.ship = _check_names("ship", study.ship, ship_md, "the ship FMU")
     study.fingerprints = {"tow": fingerprint(study.tow_fmu), "ship": fingerprint(ship_path)}
 
     tow = FmuInstance(study.tow_fmu, "check")
