@@ -128,7 +128,7 @@ def main(argv=None):
         print(f"  warm study: {wall:.1f} s for {args.runs} runs -> {rates[n] * 3600:.0f} runs/h, "
               f"{rates[n] * args.duration:.0f} simulated s per wall s")
         print(f"  per run on the worker: {statistics.median(run2):.2f} s median ({statistics.median(run_s):.2f} s cold); "
-              f"client wall per run x workers - worker time: "
+              f"study overhead per run (checks, files, aggregate: wall x workers - worker time): "
               f"{(wall * n - sum(run2)) / args.runs * 1e3:.0f} ms")
         print(f"  no-op task round trip: {noop * 1e3:.2f} ms per task")
         print(f"  resident memory per worker: " + ", ".join(f"{v / 2**20:.0f} MiB" for v in mem.values()))
@@ -140,13 +140,13 @@ def main(argv=None):
         for n, r in rates.items():
             if n > 1:
                 print(f"\nscaling 1 -> {n} workers: {r / rates[1]:.2f}x, efficiency {r / rates[1] / n:.0%}")
-    n_max = max(rates)
-    per_core = rates[n_max] / n_max  # the rate per core with every core of this machine busy
-    need = 10_000 / 3600.0 / per_core
-    print(f"\non paper: 10 000 runs like these in one hour need {10_000 / 3600:.2f} runs/s; at "
-          f"{per_core * 3600:.0f} runs/h per core that is {math.ceil(need)} cores: "
-          f"{math.ceil(need / 32)} machines of 32 cores, or {math.ceil(need / 2)} like this one (2 cores), at the "
-          f"measured efficiency and if the file system serves the FMUs")
+    print("\non paper: 10 000 runs like these in one hour need "
+          f"{10_000 / 3600:.2f} runs/s (if the file system serves the FMUs to every worker)")
+    for n, r in sorted(rates.items()):
+        per_core = r / n
+        need = math.ceil(10_000 / 3600.0 / per_core)
+        print(f"  at the rate per core measured with {n} worker(s), {per_core * 3600:.0f} runs/h: {need} cores = "
+              f"{math.ceil(need / 32)} machine(s) of 32 cores, or {math.ceil(need / 2)} like this one")
     return 0
 
 
