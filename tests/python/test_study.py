@@ -169,17 +169,20 @@ def test_killed_worker_run_is_redone(reference, tmp_path):
     def on_result(client, row, meta):
         if killed:
             return
-        pids = set(client.run(os.getpid).values())
-        busy = pids - {meta["pid"]}  # the other worker has not delivered yet: it is mid-run
-        killed["pid"] = busy.pop()
+        pids = client.run(os.getpid)  # worker address -> process id
+        processing = client.processing()  # worker address -> the tasks the scheduler has given it
+        busy = [a for a, keys in processing.items() if keys and a in pids]
+        addr = next((a for a in busy if pids[a] != meta["pid"]), busy[0])
+        killed.update(pid=pids[addr], keys={k.removeprefix("towrun-") for k in processing[addr]})
         os.kill(killed["pid"], signal.SIGKILL)
 
     res = runner.run_study(path, workers=2, progress=False, plots=False, on_result=on_result)
-    assert killed
-    meta = runner.read_rows(out / "runs-meta.csv", keyed=False)
-    assert len(meta) == 6
-    assert all(m["pid"] != killed["pid"] for m in meta[1:])  # nothing came back from the dead worker
+    assert killed and killed["keys"]
     assert res["ran"] == 6 and res["missing"] == 0
+    meta = {m["key"]: m for m in runner.read_rows(out / "runs-meta.csv", keyed=False)}
+    assert len(meta) == 6
+    # the runs the dead worker held were run again by another process
+    assert all(meta[k]["pid"] != killed["pid"] for k in killed["keys"])
     same_rows(runner.read_rows(out / "results.csv"), reference["rows"])
 
 
