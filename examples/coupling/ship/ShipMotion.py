@@ -54,7 +54,7 @@ and split into wave.components equal bins; component i has a frequency
 omega_i drawn uniformly inside bin i, amplitude a_i = sqrt(2 S(omega_i) d_omega)
 and a phase eps_i uniform in [0, 2 pi). A is the normalisation that makes the
 discrete sum hold exactly sum a_i^2 / 2 = H_s^2 / 16 (DNV's closed form
-1 - 0.287 ln gamma is within 1 % of it). Frequencies and phases come from
+A = 1 - 0.287 ln gamma, used by jonswap(), gives H_s within 1 %). Frequencies and phases come from
 numpy.random.default_rng(wave.seed) with dtype float64 (frequency offsets
 first, then phases), so a seed gives the same record bit for bit in every
 process; the random frequencies make the record non-periodic (equal spacing
@@ -77,8 +77,8 @@ jumps, and the displacement starts at 0 (the tow point starts where the ship
 is; velocities are the exact time derivatives of the displacements). The
 RAOs are the regular-wave table, used per component: an illustrative,
 smooth stern-point response of a ~100 m vessel (heave tends to 1 m/m in long
-waves, where the ship follows the surface, and to 0 in short ones, with a
-pitch-heave peak near 8 s); its 8-s row is chosen so that a 1-m regular wave
+waves, where the ship follows the surface, and is small in short ones, 0.2 m/m
+at 4 s and held there below 4 s, with a pitch-heave peak near 8 s); its 8-s row is chosen so that a 1-m regular wave
 at 8 s gives the 10-ft heave and 2.5-ft surge of Schram & Reyle's dynamic
 experiment. It is not the output of a seakeeping code: replace _RAO_TABLE
 with your ship's RAOs at its tow point. The encounter frequency uses the
