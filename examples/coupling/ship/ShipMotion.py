@@ -47,7 +47,7 @@ seas, 0 = following), in deep water:
 
     S(omega) = A * (5/16) H_s^2 omega_p^4 omega^-5 exp(-5/4 (omega_p/omega)^4)
                * gamma ** exp(-(omega - omega_p)^2 / (2 sigma^2 omega_p^2)),
-    sigma = 0.07 (omega <= omega_p), 0.09 (omega > omega_p)   [DNV-RP-C205 3.5.5]
+    sigma = 0.07 (omega <= omega_p), 0.09 (omega > omega_p)   [DNV-RP-C205, JONSWAP]
 
 The spectrum is cut to [0.6, 4] omega_p (it holds 99.5 % of the energy there)
 and split into wave.components equal bins; component i has a frequency
