@@ -29,7 +29,7 @@ Options:
   --dt S            output (communication) step [s]     (default 0.05)
   --scheme NAME     second-order | paper                (default second-order)
   --max-substep S   largest substep [s]                 (default 0.02)
-  --tolerance E     relative tolerance of the implicit solve (default 1e-7)
+  --tolerance E     tolerance of the Newton solve, η = √E (default 1e-7)
   --output PATH     CSV time history                    (default out/default_run.csv)
   -h, --help        this text
 ";

@@ -3,7 +3,6 @@
 //! self-convergence orders, 3-D mode coupling and the typed failures.
 
 use towed_system::model::params::KNOT;
-use towed_system::model::state::LAGGED_LEVELS;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
 use towed_system::scenario::ShipMotion;
@@ -445,7 +444,14 @@ fn failures_are_typed_and_atomic() {
     let e = sim.step(0.5, plunge, plunge).unwrap_err();
     println!("plunge: {e}");
     assert!(matches!(e.kind, FailureKind::Slack { .. }), "{e}");
-    assert!(e.node == Some(0) && e.time > before.state.time && e.to_string().contains("node 0"));
+    // (The node is where the Newton solve finds the line going slack: the tow point, which
+    // plunges; the fixed-point scheme before it found it at the body, from its T sweep.)
+    let node = e.node.expect("the slack node");
+    assert!(e.time > before.state.time && e.to_string().contains(&format!("node {node}")));
+    assert!(
+        e.to_string().contains("acceleration"),
+        "the input is named: {e}"
+    );
     check_atomic(&sim);
     // A hanging line whose tow point accelerates downward faster than the body can fall
     // (W_B/M_B = 8.7 m/s²): the tension drops below T_min.
@@ -479,9 +485,9 @@ fn failures_are_typed_and_atomic() {
         .contains("version"));
 }
 
-/// `solver.tolerance` controls the iteration error: against a run solved to 1e-12, the
-/// tension and body position errors fall with the tolerance (both schemes), tighter
-/// tolerances take more passes, and the default's error is far below the discretisation
+/// `solver.tolerance` controls the Newton iteration's error: against a run solved to 1e-12,
+/// the tension and body position errors fall with the tolerance (both schemes), tighter
+/// tolerances take more iterations, and the default's error is far below the discretisation
 /// error of the default mesh (≈ 1 mm in the body position, ≈ 1 N in the tension).
 #[test]
 fn solver_tolerance_controls_the_iteration_error() {
@@ -499,7 +505,7 @@ fn solver_tolerance_controls_the_iteration_error() {
                 passes += sim
                     .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
                     .unwrap()
-                    .corrector_passes as u64;
+                    .newton_iterations as u64;
             }
             let o = sim.outputs();
             (o.tow_tension, o.body_position, passes)
@@ -510,7 +516,7 @@ fn solver_tolerance_controls_the_iteration_error() {
             let (t, x, passes) = run(tol);
             let dt = (t - t_ref).abs();
             let dx = (0..3).map(|k| (x[k] - x_ref[k]).abs()).fold(0.0, f64::max);
-            println!("{scheme:?} tolerance {tol:e}: tension error {dt:.2e} N, body {dx:.2e} m, {passes} passes");
+            println!("{scheme:?} tolerance {tol:e}: tension error {dt:.2e} N, body {dx:.2e} m, {passes} Newton iterations");
             assert!(
                 dt < last.0 && passes > last.1,
                 "{scheme:?} {tol:e}: error {dt} after {}, passes {passes} after {}",
@@ -528,143 +534,126 @@ fn solver_tolerance_controls_the_iteration_error() {
     }
 }
 
-/// A first iterate extrapolated far off (here a history that puts the next tension 200 kN
-/// higher, past the Courant limit) costs a failed attempt, not the step: the substep is
-/// solved again from the old level, bit for bit as if nothing had been extrapolated.
-#[test]
-fn a_failed_extrapolated_attempt_is_repeated_from_the_old_level() {
-    use towed_system::model::state::LAGGED_TENSION;
-    use towed_system::scenario::ShipMotion;
+/// Tensions at s = k·L/8 and the body position after `t_end` of the paper's experiment at
+/// 0.1-s communication steps (a kink of the input every step), with `segments` and `tolerance`.
+fn kinked_outputs(segments: usize, tolerance: f64, t_end: f64) -> (Vec<f64>, [f64; 3], u64, u64) {
     let motion = ShipMotion::paper(20.0 * KNOT);
-    let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
-    for k in 0..20 {
-        let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
-        sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+    let mut p = Params::default();
+    p.cable.segments = segments;
+    p.solver.tolerance = tolerance;
+    let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
+    let (mut iterations, mut substeps) = (0u64, 0u64);
+    for k in 0..(t_end / 0.1).round() as usize {
+        let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+        let r = sim
+            .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
             .unwrap();
+        iterations += r.newton_iterations as u64;
+        substeps += r.substeps as u64;
     }
-    let mut wild = sim.snapshot();
-    assert_eq!(wild.state.lagged.count as usize, LAGGED_LEVELS);
-    for back in 1..=LAGGED_LEVELS {
-        let st = &mut wild.state;
-        for (x, t) in st
-            .lagged
-            .field_mut(back, LAGGED_TENSION)
-            .iter_mut()
-            .zip(&st.tension)
-        {
-            *x = t - 2e5 * back as f64;
-        }
-    }
-    let mut plain = wild.clone();
-    plain.state.lagged.count = 0;
-    let (t0, t1) = (0.2, 0.21);
-    let mut a = Simulation::from_snapshot(&wild).unwrap();
-    let mut b = Simulation::from_snapshot(&plain).unwrap();
-    let ra = a
-        .step(t1 - a.time(), motion.velocity(t0), motion.velocity(t1))
-        .expect("the step survives the wild extrapolation");
-    let rb = b
-        .step(t1 - b.time(), motion.velocity(t0), motion.velocity(t1))
-        .unwrap();
-    let (sa, sb) = (a.state(), b.state());
-    for (x, y) in [
-        (&sa.u, &sb.u),
-        (&sa.v, &sb.v),
-        (&sa.w, &sb.w),
-        (&sa.phi, &sb.phi),
-        (&sa.theta, &sb.theta),
-        (&sa.tension, &sb.tension),
-    ] {
-        assert!(
-            x.iter()
-                .zip(y.iter())
-                .all(|(p, q)| p.to_bits() == q.to_bits()),
-            "the repeated solve differs from a plain one"
-        );
-    }
-    assert_eq!(
-        sa.anderson, sb.anderson,
-        "the iteration's memory was restored before the repeat"
-    );
+    let s = sim.state();
+    let t = (0..=8).map(|k| s.tension[k * segments / 8]).collect();
+    (t, sim.outputs().body_position, iterations, substeps)
+}
+
+/// One Newton step per substep (from the linear predictor) is the converged level to far
+/// below the discretisation error: on the default scenario with a kinked 0.1-s input, the
+/// difference from the same levels solved to a tolerance of 1e-12 is below 1e-3 of the grid
+/// error (N = 80 against N = 160) in the tensions and the body position, and the default run
+/// takes one iteration per substep but for a few.
+#[test]
+fn one_newton_step_is_the_converged_level_to_far_below_the_grid_error() {
+    let t_end = 12.0;
+    let (t1, x1, its, subs) = kinked_outputs(80, 1e-7, t_end);
+    let (tc, xc, its_c, _) = kinked_outputs(80, 1e-12, t_end);
+    let (tf, xf, _, _) = kinked_outputs(160, 1e-12, t_end);
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+    };
+    let (newton_t, grid_t) = (diff(&t1, &tc), diff(&tc, &tf));
+    let (newton_x, grid_x) = (diff(&x1, &xc), diff(&xc, &xf));
     println!(
-        "passes after the first: {} with the failed attempt, {} without",
-        ra.corrector_passes, rb.corrector_passes
+        "Newton at the default tolerance against converged: {newton_t:.2e} N, {newton_x:.2e} m; \
+         grid error {grid_t:.2e} N, {grid_x:.2e} m; {:.4} iterations per substep ({:.3} converged)",
+        its as f64 / subs as f64,
+        its_c as f64 / subs as f64
     );
+    assert!(newton_t < 1e-3 * grid_t, "{newton_t} N against {grid_t} N");
+    assert!(newton_x < 1e-3 * grid_x, "{newton_x} m against {grid_x} m");
     assert!(
-        ra.corrector_passes > rb.corrector_passes,
-        "the failed attempt's passes are counted"
+        (its as f64) < 1.25 * subs as f64,
+        "{its} iterations, {subs} substeps"
     );
 }
 
-/// The first iterate of a substep is extrapolated from the previous time levels kept in the
-/// state. That only moves where the iteration starts: against runs that start every substep
-/// from the old level (the levels dropped from the state before each step), the results
-/// agree within the iteration's tolerance, and at 0.01-s steps SecondOrder saves about 1.8
-/// passes per substep.
+/// After a jump of the input (the tow point's velocity jumps by 0.5 m/s at a step's start) the
+/// first Newton correction is large and a second iteration fires; the step then agrees with
+/// the converged solve.
 #[test]
-fn extrapolated_first_iterate_saves_passes_and_stays_within_the_tolerance() {
-    use towed_system::scenario::ShipMotion;
-    for scheme in [Scheme::SecondOrder, Scheme::Paper] {
-        let motion = ShipMotion::paper(20.0 * KNOT);
-        let run = |extrapolate: bool| {
+fn an_input_jump_fires_a_second_newton_iteration() {
+    let run = |tolerance: f64| {
+        let mut p = Params::default();
+        p.solver.tolerance = tolerance;
+        let v = [20.0 * KNOT, 0.0, 0.0];
+        let mut sim = Simulation::new(p, v).unwrap();
+        for _ in 0..50 {
+            sim.step(0.1, v, v).unwrap();
+        }
+        let jumped = [v[0] + 0.5, 0.0, 0.0];
+        let r = sim.step(0.1, jumped, jumped).unwrap();
+        let mut later = 0u32;
+        for _ in 0..10 {
+            later += sim.step(0.1, jumped, jumped).unwrap().newton_iterations;
+        }
+        (r, later, sim.outputs())
+    };
+    let (r, later, o) = run(1e-7);
+    let (_, _, oc) = run(1e-12);
+    println!(
+        "input jump: {} Newton iterations over {} substeps; the second second {later}; \
+         against converged {:.2e} N, {:.2e} m",
+        r.newton_iterations,
+        r.substeps,
+        (o.tow_tension - oc.tow_tension).abs(),
+        (o.body_position[0] - oc.body_position[0]).abs()
+    );
+    assert!(r.newton_iterations > r.substeps, "{r:?}");
+    assert!((o.tow_tension - oc.tow_tension).abs() < 0.05);
+    assert!((o.body_position[0] - oc.body_position[0]).abs() < 1e-5);
+}
+
+/// Impulsive starts: the paper's motion switched on at t = 0 without its build-up (the tow
+/// point's vertical velocity jumps by 2.4 m/s within the first 0.01-s step), light and heavy
+/// bodies, 10 … 20 kn. An inextensible line can follow that (MoorDyn's extensible one does,
+/// with its smallest tension at 24 kN at 15 kn and 47 kN at 20 kn for the default body): the
+/// runs go through and the substeps' τ stays positive.
+#[test]
+fn impulsive_starts_run_through_without_false_slack() {
+    let om = 2.0 * std::f64::consts::PI / 8.0;
+    for (mass, weight) in [(4082.0, 35590.0), (2000.0, 16000.0)] {
+        for knots in [10.0, 15.0, 20.0] {
             let mut p = Params::default();
-            p.solver.scheme = scheme;
-            if scheme == Scheme::Paper {
-                p.solver.max_substep = 0.005; // the paper's δK
-            }
-            let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
-            let (mut passes, mut substeps) = (0u64, 0u64);
-            for k in 0..2000 {
-                if !extrapolate {
-                    let mut snap = sim.snapshot();
-                    snap.state.lagged.count = 0;
-                    sim.restore(&snap).unwrap();
-                }
+            p.body.mass = mass;
+            p.body.weight_in_water = weight;
+            let c = knots * KNOT;
+            let vel = |t: f64| {
+                let f = if t > 0.0 { om * (om * t).cos() } else { 0.0 };
+                [c + 0.762 * f, 3.048 * f, 0.0]
+            };
+            let mut sim = Simulation::new(p, vel(0.0)).unwrap();
+            let mut lowest = f64::INFINITY;
+            for k in 0..1000 {
                 let (t0, t1) = (k as f64 * 0.01, (k + 1) as f64 * 0.01);
-                let r = sim
-                    .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
-                    .unwrap();
-                passes += r.corrector_passes as u64;
-                substeps += r.substeps as u64;
+                let v0 = if k == 0 { vel(0.0) } else { vel(t0) };
+                if let Err(e) = sim.step(t1 - sim.time(), v0, vel(t1)) {
+                    panic!("{mass} kg at {knots} kn: {e}");
+                }
+                lowest = sim.state().tau.iter().fold(lowest, |m, &t| m.min(t));
             }
-            let o = sim.outputs();
-            (
-                o.tow_tension,
-                o.body_position,
-                passes as f64 / substeps as f64,
-                sim.state().lagged.count,
-            )
-        };
-        let (t_a, x_a, passes_a, count) = run(true);
-        let (t_b, x_b, passes_b, _) = run(false);
-        let dt = (t_a - t_b).abs();
-        let dx = (0..3).map(|k| (x_a[k] - x_b[k]).abs()).fold(0.0, f64::max);
-        println!("{scheme:?}: {passes_a:.3} passes per substep extrapolated, {passes_b:.3} from the old level; differences {dt:.2e} N, {dx:.2e} m");
-        // (The Paper scheme's substep varies between 0.01/2 and 0.01/3 with the tension here,
-        // which restarts the history.)
-        let kept = if scheme == Scheme::SecondOrder {
-            LAGGED_LEVELS
-        } else {
-            1
-        };
-        assert!(
-            count as usize >= kept,
-            "{scheme:?}: {count} previous levels kept"
-        );
-        assert!(
-            dt < 0.05 && dx < 1e-5,
-            "{scheme:?}: the starting point moved the result by {dt} N, {dx} m"
-        );
-        // Measured: SecondOrder saves 1.8 passes per substep, the Paper scheme (whose passes
-        // after the first iterate only the tension) 0.26.
-        let saved = if scheme == Scheme::SecondOrder {
-            1.2
-        } else {
-            0.05
-        };
-        assert!(
-            passes_a < passes_b - saved,
-            "{scheme:?}: {passes_a} passes per substep against {passes_b}"
-        );
+            println!("impulsive start, {mass} kg body at {knots} kn: smallest substep tension {lowest:.0} N");
+            assert!(lowest > 0.0, "{mass} kg at {knots} kn: {lowest} N");
+        }
     }
 }

@@ -312,7 +312,7 @@ fn start_mode(p: &Params, mode: &Mode, plane: Plane) -> Simulation {
         snap.state.w[i] = 0.0;
         snap.state.prev_velocity[i] = [0.0; 3];
     }
-    snap.state.prev_dt = 0.0;
+    snap.state.forget_history();
     Simulation::from_snapshot(&snap).expect("perturbed snapshot")
 }
 
@@ -338,7 +338,7 @@ struct Run {
     t_end: f64,
     /// Substep used [s].
     dt: f64,
-    /// Corrector passes per substep (0 for Paper).
+    /// Newton iterations per substep.
     passes_per_step: f64,
 }
 
@@ -374,7 +374,7 @@ fn run_mode(
     while sim.time() < t_end - 1e-9 {
         let rep = sim.step(dt, [0.0; 3], [0.0; 3]).expect("step");
         assert_eq!(rep.substeps, 1);
-        passes += rep.corrector_passes as u64;
+        passes += rep.newton_iterations as u64;
         steps += 1;
         run.t.push(sim.time());
         run.y0.push(lateral_slope(&sim, plane, 0));
@@ -600,7 +600,7 @@ fn tip_mass_frequencies_match_bessel_equation() {
             let rel = (2.0 * PI / period) / om - 1.0;
             worst = worst.max(rel.abs());
             println!(
-                "mode {} {plane:?}-plane, N = {n}: T_num = {period:.9} s, T = {:.9} s, ω_num/ω − 1 = {rel:+.3e}, profile error {:.3e}, dt {:.5} s, corrector passes per substep {:.2}",
+                "mode {} {plane:?}-plane, N = {n}: T_num = {period:.9} s, T = {:.9} s, ω_num/ω − 1 = {rel:+.3e}, profile error {:.3e}, dt {:.5} s, Newton iterations per substep {:.2}",
                 k + 1,
                 mode.period(),
                 run.profile_error,
@@ -635,7 +635,7 @@ fn convergence_study(scheme: Scheme) -> (Vec<f64>, Vec<f64>) {
         let e = period / mode.period() - 1.0;
         println!(
             "{scheme:?} N = {n}: T_num = {period:.9} s (T = {:.9}), rel. period error {e:+.3e}, profile error {:.3e} \
-             at t = {:.3} s, corrector passes per substep {:.2}",
+             at t = {:.3} s, Newton iterations per substep {:.2}",
             mode.period(),
             run.profile_error,
             run.t_end,
@@ -763,7 +763,7 @@ fn energy_is_conserved_without_drag() {
         println!(
             "{scheme:?} N = {n}, {periods} periods: E_eq = {e_eq:.6} J, E_osc = {e_osc:.6e} J (linear theory {e_lin:.6e} J), \
              max |E − E(0)|/E_osc = {drift:.3e}, final (E − E(0))/E_osc = {final_drift:+.3e}, amplitude last/first period = {ratio:.5} \
-             (first {:.4e}, last {:.4e} rad), corrector passes per substep {:.2}",
+             (first {:.4e}, last {:.4e} rad), Newton iterations per substep {:.2}",
             amp[0],
             amp[periods - 1],
             run.passes_per_step

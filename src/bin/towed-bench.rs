@@ -1,5 +1,5 @@
 //! `towed-bench`: speed of the dynamics core on the built-in scenario (the paper's dynamic
-//! experiment): ns per node per substep, corrector passes per substep, real-time factor of
+//! experiment): ns per node per substep, Newton iterations per substep, real-time factor of
 //! the core and of the FMU through its C ABI (in process, as an importer calls it), the
 //! scaling with the number of segments, and the memory of an instance. Run:
 //! `cargo run --release --bin towed-bench` (`-- --quick` for a smoke run). Wall times are
@@ -57,7 +57,7 @@ fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
             .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
             .expect("step");
         substeps += r.substeps as u64;
-        passes += r.corrector_passes as u64;
+        passes += r.newton_iterations as u64;
     }
     Measure {
         wall: start.elapsed().as_secs_f64(),
@@ -179,7 +179,7 @@ fn profile(args: &[String]) {
     };
     let m = run_once(&p, duration, comm, lateral);
     println!(
-        "{scheme}: {} substeps, {:.3} corrector passes per substep, {:.1} ns per node per substep",
+        "{scheme}: {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
         m.substeps,
         m.passes as f64 / m.substeps as f64,
         m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
@@ -204,7 +204,7 @@ fn main() {
         "comm",
         "substep",
         "substeps",
-        "passes/substep",
+        "newton/substep",
         "ns/node/sub",
         "x realtime"
     );

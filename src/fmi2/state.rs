@@ -7,16 +7,16 @@
 //! everything before it. A blob is restorable in any instance of the same FMU, in any
 //! process; anything truncated, corrupted or written by another FMU is refused.
 
+use crate::model::codec::{fnv1a, Reader};
 use crate::model::{Params, Snapshot};
 
 use super::instance::{param_value, set_param_value, Mode};
 use super::vars::{self, Causality};
 
 const MAGIC: &[u8; 6] = b"TSFMU2";
-/// Version of the serialized FMU state (3: the core snapshot carries the tension iteration's
-/// memory; 4: and the previous time levels; 5: and the previous level's tension; 6: and up to
-/// 26 previous levels with their phases in the communication step).
-pub const STATE_VERSION: u32 = 6;
+/// Version of the serialized FMU state (7: the core snapshot of the Newton substep, format 6,
+/// written with the crate's one codec).
+pub const STATE_VERSION: u32 = 7;
 
 /// Everything an instance needs to continue from a saved point.
 #[derive(Clone, Debug, PartialEq)]
@@ -35,54 +35,6 @@ pub struct SavedState {
     pub params: Params,
     /// The core's state, when a simulation exists.
     pub snapshot: Option<Snapshot>,
-}
-
-fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-struct Reader<'a> {
-    b: &'a [u8],
-    pos: usize,
-}
-
-impl Reader<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], String> {
-        let end = self
-            .pos
-            .checked_add(n)
-            .filter(|&e| e <= self.b.len())
-            .ok_or("truncated")?;
-        let s = &self.b[self.pos..end];
-        self.pos = end;
-        Ok(s)
-    }
-    fn u32(&mut self) -> Result<u32, String> {
-        let mut a = [0u8; 4];
-        a.copy_from_slice(self.take(4)?);
-        Ok(u32::from_le_bytes(a))
-    }
-    fn u64(&mut self) -> Result<u64, String> {
-        let mut a = [0u8; 8];
-        a.copy_from_slice(self.take(8)?);
-        Ok(u64::from_le_bytes(a))
-    }
-    fn f64(&mut self) -> Result<f64, String> {
-        Ok(f64::from_bits(self.u64()?))
-    }
-    fn finite(&mut self, what: &str) -> Result<f64, String> {
-        let x = self.f64()?;
-        if x.is_finite() {
-            Ok(x)
-        } else {
-            Err(format!("{what} is not finite"))
-        }
-    }
 }
 
 impl SavedState {
@@ -137,10 +89,7 @@ impl SavedState {
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         let mut t = [0u8; 8];
         t.copy_from_slice(tail);
-        let mut r = Reader {
-            b: body,
-            pos: MAGIC.len(),
-        };
+        let mut r = Reader::new(body, MAGIC.len());
         let version = r.u32().map_err(|e| bad(&e))?;
         if version != STATE_VERSION {
             return Err(bad(&format!(
@@ -206,7 +155,7 @@ impl SavedState {
             }
             k => return Err(format!("bad snapshot flag {k}")),
         };
-        if r.pos != r.b.len() {
+        if r.left() != 0 {
             return Err("trailing bytes".into());
         }
         let needs_sim = matches!(

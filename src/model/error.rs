@@ -7,20 +7,26 @@ use super::params::ParamError;
 /// Why a step (or the steady-state solve) failed. The state is left exactly as it was.
 #[derive(Clone, Debug, PartialEq)]
 pub enum FailureKind {
-    /// The tension fell below `solver.minTension`: the characteristics vanish (slack cable).
+    /// The tension fell below `solver.minTension` (or the Newton solve was driving it there
+    /// at the finest substeps): the characteristics vanish (slack cable).
     Slack {
-        /// The offending tension [N].
+        /// The offending tension [N] (the lowest the solve reached).
         tension: f64,
         /// The configured minimum [N].
         min_tension: f64,
+        /// The tow point's acceleration over the substep [m/s²]: the input that made the line
+        /// go slack (a line cannot follow a tow point that falls faster than the body sinks).
+        tow_acceleration: [f64; 3],
     },
-    /// The line is going slack at the body: the body solve lost convergence while the
-    /// tension fell toward zero (where the characteristic wave speed vanishes).
+    /// The line is going slack: the Newton solve lost convergence while the tension fell
+    /// toward zero (where the characteristic wave speed vanishes).
     SlackOnset {
         /// The tension the solve had reached [N].
         tension: f64,
         /// The tension at the start of the substep [N].
         from: f64,
+        /// The tow point's acceleration over the substep [m/s²].
+        tow_acceleration: [f64; 3],
     },
     /// A boundary Newton solve did not converge.
     NewtonDiverged {
@@ -29,11 +35,9 @@ pub enum FailureKind {
         /// Final residual norm (scaled).
         residual: f64,
     },
-    /// The implicit solve of a substep (the tension iteration, and the corrector of the
-    /// second-order scheme) did not converge.
+    /// The Newton solve of a substep's new level did not converge.
     CorrectorDiverged {
-        /// Last change between passes in units of its tolerance (`solver.tolerance` for the
-        /// tension residual, 1000 times that of the substep's change for the angles).
+        /// The last scaled correction in units of its tolerance √`solver.tolerance`.
         change: f64,
     },
     /// A quantity became NaN or infinite.
@@ -85,19 +89,33 @@ pub struct StepError {
 impl fmt::Display for StepError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match &self.kind {
-            FailureKind::Slack { tension, min_tension } => write!(
+            FailureKind::Slack {
+                tension,
+                min_tension,
+                tow_acceleration: a,
+            } => write!(
                 f,
-                "slack cable: tension {tension:.6} N is below solver.minTension = {min_tension} N"
+                "slack cable: the tension falls to {tension:.6} N (solver.minTension = {min_tension} N); \
+                 the tow point's acceleration over the substep was ({:.3}, {:.3}, {:.3}) m/s², \
+                 more than the line can follow (ramp the input more gently)",
+                a[0], a[1], a[2]
             )?,
-            FailureKind::SlackOnset { tension, from } => write!(
+            FailureKind::SlackOnset {
+                tension,
+                from,
+                tow_acceleration: a,
+            } => write!(
                 f,
-                "slack cable: the tension at the body fell from {from:.1} N toward zero ({tension:.1} N when the body solve lost convergence)"
+                "slack cable: the tension fell from {from:.1} N toward zero ({tension:.1} N when the \
+                 Newton solve lost convergence); the tow point's acceleration over the substep was \
+                 ({:.3}, {:.3}, {:.3}) m/s²",
+                a[0], a[1], a[2]
             )?,
             FailureKind::NewtonDiverged { boundary, residual } => {
                 write!(f, "the {boundary} Newton solve did not converge (residual {residual:.3e})")?
             }
             FailureKind::CorrectorDiverged { change } => {
-                write!(f, "the implicit solve of the substep did not converge (last change {change:.3e} times its tolerance, solver.tolerance)")?
+                write!(f, "the Newton solve of the substep did not converge (last correction {change:.3e} times its tolerance, from solver.tolerance)")?
             }
             FailureKind::NonFinite { quantity } => write!(f, "{quantity} became non-finite")?,
             FailureKind::ThetaSingular { theta } => write!(

@@ -4,21 +4,30 @@
 //! - [`frame`]: the local frame (e_x, e_y, e_z) of the line;
 //! - [`hydro`]: hydrodynamic loading of cable and body;
 //! - [`steady`]: the steady towing equilibrium (initial condition);
-//! - [`stepper`]: the method-of-characteristics substep;
+//! - [`scheme`]: the method of characteristics' equations of a substep (old level, feet,
+//!   characteristic relations, cell equations);
+//! - [`boundary`]: the towed body and the tow point;
+//! - [`solver`]: numerics with no physics (dual numbers, small dense and banded solves);
+//! - [`step`]: the substep, Newton's method on the new level assembled from those;
 //! - [`sim`]: [`Simulation`], the facade that owns parameters, state and stepper;
 //! - [`snapshot`]: copies of the dynamic state, and their versioned byte form.
 
-pub mod anderson;
+#![forbid(unsafe_code)]
+
+pub mod boundary;
+pub mod codec;
 pub mod error;
 pub mod fastmath;
 pub mod frame;
 pub mod hydro;
 pub mod params;
+pub mod scheme;
 pub mod sim;
 pub mod snapshot;
+pub mod solver;
 pub mod state;
 pub mod steady;
-pub mod stepper;
+pub mod step;
 
 pub use error::{FailureKind, InitError, StepError};
 pub use params::{BodyParams, CableParams, ParamError, Params, Scheme, SolverParams, WaterParams};
@@ -27,11 +36,8 @@ pub use snapshot::{Snapshot, SnapshotError};
 pub use state::State;
 
 /// Largest |θ| accepted [rad] (85°): near ±90° the angle φ is undefined and the
-/// characteristic relations become singular (`EQUATIONS.md` §8).
+/// characteristic relations become singular (`docs/NUMERICS.md` §1).
 pub const THETA_LIMIT: f64 = 85.0 * std::f64::consts::PI / 180.0;
-
-/// The angles' tolerance is this multiple of `solver.tolerance` (see [`params::SolverParams::tolerance`]).
-pub const ANGLE_TOL_FACTOR: f64 = 1000.0;
 
 /// Values derived once from the parameters for the hot loop.
 #[derive(Clone, Debug)]
@@ -64,10 +70,8 @@ pub struct Derived {
     pub min_tension: f64,
     /// Force scale of the body residual [N].
     pub f_ref: f64,
-    /// Tolerance of the tension residual, relative to the largest tension.
+    /// `solver.tolerance`: the Newton iteration's tolerance (see [`step::Stepper::newton_tolerance`]).
     pub tension_tol: f64,
-    /// Tolerance of the angles' change between passes, relative to their change over the substep.
-    pub angle_tol: f64,
 }
 
 impl Derived {
@@ -100,7 +104,6 @@ impl Derived {
                 .max(p.body_inertia() * 9.80665)
                 .max(1.0),
             tension_tol: p.solver.tolerance,
-            angle_tol: ANGLE_TOL_FACTOR * p.solver.tolerance,
         }
     }
 }

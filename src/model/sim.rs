@@ -3,9 +3,9 @@
 use super::error::{FailureKind, InitError, StepError};
 use super::frame::Trig;
 use super::params::Params;
-use super::state::{Phase, State};
+use super::state::State;
 use super::steady::steady_line;
-use super::stepper::Stepper;
+use super::step::Stepper;
 use super::Derived;
 
 /// Number of output stations along the line: s = k·L/10, k = 0 (body) … 10 (tow point).
@@ -20,7 +20,7 @@ pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 const SUBSTEP_ROUNDING: f64 = 1e-9;
 
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
-/// Courant condition inside it, or an iteration inside a substep fails to converge.
+/// Courant condition inside it, or a substep's Newton solve fails to converge.
 const COURANT_RETRIES: u32 = 4;
 
 /// The step an importer's call asks for, from the simulation's time `now` to the end of the
@@ -47,8 +47,8 @@ pub fn communication_step(now: f64, t: f64, h: f64) -> f64 {
 pub struct StepReport {
     /// Substeps taken.
     pub substeps: u32,
-    /// Corrector passes summed over the substeps (passes after the first; the Paper scheme iterates only the tension).
-    pub corrector_passes: u32,
+    /// Newton iterations summed over the substeps (one per substep unless a correction was large).
+    pub newton_iterations: u32,
     /// Smallest tension on the line at the end of the step [N].
     pub min_tension: f64,
 }
@@ -140,8 +140,8 @@ impl Simulation {
             state.theta[i] = line.theta[i];
             state.tension[i] = line.tension[i];
             state.prev_velocity[i] = tow_velocity;
-            state.prev_tension[i] = line.tension[i];
         }
+        state.forget_history();
         state.min_tension = line.tension.iter().cloned().fold(f64::INFINITY, f64::min);
         let derived = Derived::new(&params);
         Ok(Simulation {
@@ -223,8 +223,7 @@ impl Simulation {
         // The fewest equal substeps no longer than the target, where a step that is a whole
         // number of target substeps up to rounding (0.1 s at δK = 0.005 s arrives as
         // 0.1000000000000014 s from the importer's time arithmetic) takes that number: one
-        // more would make its substeps a different length from the neighbouring steps', and
-        // the first iterate's extrapolation and the iteration's memory work best on equal ones.
+        // more would make its substeps a different length from the neighbouring steps'.
         let wanted = ((h / self.target_substep()) * (1.0 - SUBSTEP_ROUNDING))
             .ceil()
             .max(1.0);
@@ -235,6 +234,9 @@ impl Simulation {
         }
         let mut n = wanted as u64;
         let mut tries = 0;
+        // A jump of the input at the step's start (the tow point's own motion starts from
+        // `v_start`), named in a slack error.
+        let jump: [f64; 3] = std::array::from_fn(|k| v_start[k] - self.state.tow_velocity[k]);
         loop {
             match self.try_step(h, n, v_start, v_end) {
                 Ok(report) => {
@@ -248,6 +250,33 @@ impl Simulation {
                 {
                     tries += 1;
                     n *= 2;
+                }
+                // A line still going slack at the finest substeps is slack.
+                Err(StepError {
+                    kind:
+                        FailureKind::SlackOnset {
+                            tension,
+                            mut tow_acceleration,
+                            ..
+                        },
+                    node,
+                    time,
+                }) => {
+                    let dt = h / n as f64;
+                    if time <= t0 + dt * (1.0 + 1e-9) {
+                        for k in 0..3 {
+                            tow_acceleration[k] += jump[k] / dt;
+                        }
+                    }
+                    return Err(StepError {
+                        kind: FailureKind::Slack {
+                            tension,
+                            min_tension: self.params.solver.min_tension,
+                            tow_acceleration,
+                        },
+                        node,
+                        time,
+                    });
                 }
                 Err(e) => return Err(e),
             }
@@ -265,7 +294,7 @@ impl Simulation {
         self.work.copy_from(&self.state);
         let t0 = self.state.time;
         let dt = h / n as f64;
-        let mut passes = 0u32;
+        let mut iterations = 0u32;
         for k in 1..=n {
             let f = k as f64 / n as f64;
             let vel = [
@@ -278,14 +307,10 @@ impl Simulation {
                 // the first substep then starts from v_start.
                 self.work.tow_velocity = v0;
             }
-            let phase = Phase {
-                k: k as u32,
-                n: n as u32,
-            };
             let info = self
                 .stepper
-                .substep(&self.derived, &mut self.work, dt, vel, phase)?;
-            passes = passes.saturating_add(info.passes);
+                .substep(&self.derived, &mut self.work, dt, vel)?;
+            iterations = iterations.saturating_add(info.iterations);
         }
         self.work.time = t0 + h;
         let min_t = self
@@ -296,10 +321,10 @@ impl Simulation {
             .fold(f64::INFINITY, f64::min);
         self.work.min_tension = min_t;
         self.work.last_substeps = n as u32;
-        self.work.last_corrector_passes = passes;
+        self.work.last_newton_iterations = iterations;
         Ok(StepReport {
             substeps: n as u32,
-            corrector_passes: passes,
+            newton_iterations: iterations,
             min_tension: min_t,
         })
     }
@@ -521,40 +546,6 @@ mod tests {
         }
     }
 
-    /// The phase rule of the first iterate (`stepper::Rule::Phase`) saves passes at 0.1-s
-    /// steps, where the ramp's kink at every step's start left the polynomial rules' history
-    /// straddling it, and moves the results only within the iteration's tolerance.
-    #[test]
-    fn the_phase_rule_saves_passes_at_long_steps_within_the_tolerance() {
-        use crate::model::params::KNOT;
-        use crate::scenario::ShipMotion;
-        let motion = ShipMotion::paper(20.0 * KNOT);
-        let run = |phase_rule: bool| {
-            let mut sim = Simulation::new(Params::default(), motion.velocity(0.0)).unwrap();
-            sim.stepper.phase_rule = phase_rule;
-            let (mut passes, mut substeps) = (0u64, 0u64);
-            for k in 0..300 {
-                let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
-                let r = sim
-                    .step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
-                    .unwrap();
-                passes += r.corrector_passes as u64;
-                substeps += r.substeps as u64;
-            }
-            (sim.outputs(), passes as f64 / substeps as f64)
-        };
-        let ((with, p_with), (without, p_without)) = (run(true), run(false));
-        let dx = (0..3)
-            .map(|k| (with.body_position[k] - without.body_position[k]).abs())
-            .fold(0.0, f64::max);
-        let dt = (with.tow_tension - without.tow_tension)
-            .abs()
-            .max((with.body_tension - without.body_tension).abs());
-        println!("phase rule: {p_with:.3} passes after the first per substep, without {p_without:.3}; differences {dt:.2e} N, {dx:.2e} m");
-        assert!(p_with < p_without - 0.3, "{p_with} against {p_without}");
-        assert!(dt < 0.05 && dx < 1e-5, "{dt} N, {dx} m");
-    }
-
     /// The planar fast path (`Stepper::is_planar`) is the general path without its exactly-zero
     /// out-of-plane half: the same values (up to the sign of a zero, which `==` ignores) for
     /// both schemes and communication steps; it serves every substep of a planar run and none
@@ -576,13 +567,12 @@ mod tests {
                         (&a.phi, &b.phi, "phi"),
                         (&a.theta, &b.theta, "theta"),
                         (&a.tension, &b.tension, "T"),
+                        (&a.tau, &b.tau, "tau"),
+                        (&a.tau_prev, &b.tau_prev, "tau_prev"),
                     ] {
                         assert!(x == y, "{name} differs: {what}");
                     }
-                    assert!(
-                        a.lagged.values == b.lagged.values && a.anderson == b.anderson,
-                        "{what}"
-                    );
+                    assert!(a.prev == b.prev, "{what}");
                     assert_eq!(fast.outputs(), general.outputs(), "{what}");
                     assert_eq!(general.stepper.planar_substeps, 0);
                     match lateral {

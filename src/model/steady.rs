@@ -73,6 +73,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
             FailureKind::Slack {
                 tension: t0,
                 min_tension: d.min_tension,
+                tow_acceleration: [0.0; 3],
             },
             0,
         ));
@@ -101,6 +102,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
                 FailureKind::Slack {
                     tension: y[0],
                     min_tension: d.min_tension,
+                    tow_acceleration: [0.0; 3],
                 },
                 i,
             ));
@@ -128,6 +130,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
                     FailureKind::Slack {
                         tension: y[0],
                         min_tension: d.min_tension,
+                        tow_acceleration: [0.0; 3],
                     },
                     i,
                 ));

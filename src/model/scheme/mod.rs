@@ -1,0 +1,18 @@
+//! The scheme: what the substep's equations are, with no solver in them
+//! (`docs/NUMERICS.md` §3–5).
+//!
+//! - [`old`]: the old level's data the new level's equations read (feet rows, wave speeds,
+//!   velocities, frames), prepared once per substep;
+//! - [`node`]: at one node, the characteristic relations (with their feet) and the node's
+//!   share of the cell equations, over dual numbers;
+//! - [`cell`]: the cell equations K_y (tangential compatibility, chord form) and E_y
+//!   (tangential equation of motion) between two nodes, linearised.
+
+#![forbid(unsafe_code)]
+
+pub mod cell;
+pub mod node;
+pub mod old;
+
+pub use node::{NodeEval, Unknowns};
+pub use old::OldLevel;

@@ -1,0 +1,175 @@
+//! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
+
+use crate::model::frame::Trig;
+use crate::model::params::Scheme;
+use crate::model::state::State;
+use crate::model::Derived;
+
+/// The fields of a packed row of the old level (foot interpolation reads them together).
+pub mod row {
+    /// U
+    pub const U: usize = 0;
+    /// W
+    pub const W: usize = 1;
+    /// φ
+    pub const PHI: usize = 2;
+    /// θ
+    pub const THETA: usize = 3;
+    /// cos θ
+    pub const CT: usize = 4;
+    /// q = −V cos θ + W sin θ
+    pub const Q: usize = 5;
+    /// V
+    pub const V: usize = 6;
+    /// K = −U sin θ
+    pub const K: usize = 7;
+    /// 𝓗 = −(f_x + W_t cos φ)/μ
+    pub const H: usize = 8;
+    /// 𝓛 = −(f_z + W_t sin φ sin θ)/μ
+    pub const L: usize = 9;
+    /// Fields of a row.
+    pub const LEN: usize = 10;
+    /// The fields the in-plane relations read (the others belong to the (W, θ) relations).
+    pub const IN_PLANE: [usize; 4] = [U, PHI, Q, H];
+}
+
+/// BDF2 (or backward Euler) weights: D y = a0 y^{n+1} + a1 y^n + a2 y^{n−1}.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Bdf {
+    /// Weight of the new level [1/s].
+    pub a0: f64,
+    /// Weight of level n [1/s].
+    pub a1: f64,
+    /// Weight of level n−1 [1/s].
+    pub a2: f64,
+}
+
+impl Bdf {
+    /// Variable-step BDF2 for a substep `dt` after one of `prev_dt` (backward Euler without a
+    /// previous substep, or when the ratio exceeds 2, short of BDF2's zero-stability limit
+    /// 1 + √2).
+    pub fn new(dt: f64, prev_dt: f64) -> Bdf {
+        if prev_dt > 0.0 {
+            let om = dt / prev_dt;
+            if om <= 2.0 {
+                return Bdf {
+                    a0: (1.0 + 2.0 * om) / ((1.0 + om) * dt),
+                    a1: -(1.0 + om) / dt,
+                    a2: om * om / ((1.0 + om) * dt),
+                };
+            }
+        }
+        Bdf {
+            a0: 1.0 / dt,
+            a1: -1.0 / dt,
+            a2: 0.0,
+        }
+    }
+}
+
+/// Level n per node, prepared once per substep.
+#[derive(Clone, Debug, Default)]
+pub struct OldLevel {
+    /// Packed rows (see [`row`]).
+    pub rows: Vec<[f64; row::LEN]>,
+    /// c♭ = √(τ/μ) of the last substep's τ (SecondOrder: the wave speed's variation along the
+    /// line, §4.1).
+    pub cflat: Vec<f64>,
+    /// Global velocity uⁿ.
+    pub vel: Vec<[f64; 3]>,
+    /// Tangent e_yⁿ.
+    pub ey: Vec<[f64; 3]>,
+    /// The level-n part of the SecondOrder tangential load ḡ (§5.2): −(μ/2Δt)Vⁿ + ½W_t (cos θ
+    /// sin φ)ⁿ − ½f_yⁿ.
+    pub gn: Vec<f64>,
+    /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9).
+    pub hist: Vec<[f64; 3]>,
+    /// The body's hydrodynamic force at level n [N].
+    pub body_force: [f64; 3],
+    /// The output's time-derivative weights.
+    pub bdf: Bdf,
+}
+
+impl OldLevel {
+    /// Room for `nodes` nodes.
+    pub fn new(nodes: usize) -> OldLevel {
+        OldLevel {
+            rows: vec![[0.0; row::LEN]; nodes],
+            cflat: vec![0.0; nodes],
+            vel: vec![[0.0; 3]; nodes],
+            ey: vec![[0.0; 3]; nodes],
+            gn: vec![0.0; nodes],
+            hist: vec![[0.0; 3]; nodes],
+            body_force: [0.0; 3],
+            bdf: Bdf::new(1.0, 0.0),
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        let f = std::mem::size_of::<f64>();
+        (self.rows.capacity() * row::LEN
+            + self.cflat.capacity()
+            + self.gn.capacity()
+            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity()))
+            * f
+    }
+
+    /// Fills everything from the state `s` for a substep of `dt`.
+    pub fn prepare(&mut self, d: &Derived, s: &State, dt: f64) {
+        let second = d.scheme == Scheme::SecondOrder;
+        let bdf = if second {
+            Bdf::new(dt, s.prev_dt)
+        } else {
+            Bdf::new(dt, 0.0)
+        };
+        self.bdf = bdf;
+        let half_mu_dt = 0.5 * d.mu / dt;
+        for i in 0..s.nodes() {
+            let tr = Trig::new(s.phi[i], s.theta[i]);
+            let (u, v, w) = (s.u[i], s.v[i], s.w[i]);
+            let cur = if d.still_water {
+                [0.0; 3]
+            } else {
+                tr.to_local(d.current)
+            };
+            let ([fx, fz], _) = d.cable.normal(u - cur[0], w - cur[2]);
+            let fy = d.cable.tangential(v - cur[1]);
+            self.rows[i] = [
+                u,
+                w,
+                s.phi[i],
+                s.theta[i],
+                tr.ct,
+                -v * tr.ct + w * tr.st,
+                v,
+                -u * tr.st,
+                -(fx + d.wt * tr.cp) * d.inv_mu,
+                -(fz + d.wt * tr.sp * tr.st) * d.inv_mu,
+            ];
+            self.cflat[i] = (s.tau[i].max(0.0) * d.inv_mu).sqrt();
+            let g = tr.to_global([u, v, w]);
+            self.vel[i] = g;
+            self.ey[i] = tr.ey_arr();
+            self.gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
+            let p = if bdf.a2 != 0.0 {
+                s.prev_velocity[i]
+            } else {
+                [0.0; 3]
+            };
+            self.hist[i] = [
+                bdf.a1 * g[0] + bdf.a2 * p[0],
+                bdf.a1 * g[1] + bdf.a2 * p[1],
+                bdf.a1 * g[2] + bdf.a2 * p[2],
+            ];
+        }
+        let vb = self.vel[0];
+        let rel = nalgebra::Vector3::new(
+            vb[0] - d.current[0],
+            vb[1] - d.current[1],
+            vb[2] - d.current[2],
+        );
+        let f = d.body.force(&rel);
+        self.body_force = [f.x, f.y, f.z];
+    }
+}

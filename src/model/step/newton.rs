@@ -1,0 +1,298 @@
+//! One Newton iteration on the whole new level (`docs/NUMERICS.md` §7): every node's
+//! equations at the iterate, the local eliminations, the reduced banded system in
+//! (τ₀; V₁, τ₁; …; V_{N−1}, τ_{N−1}; τ_N), its solve and the update.
+
+use super::Stepper;
+use crate::model::boundary::{body, top};
+use crate::model::error::{FailureKind, StepError};
+use crate::model::scheme::cell::{compatibility, tangential, NodeShare};
+use crate::model::scheme::node::{eval, Ctx};
+use crate::model::scheme::{NodeEval, Unknowns};
+use crate::model::solver::dense;
+use crate::model::solver::Dual;
+use crate::model::Derived;
+
+/// Field indices of a node's unknowns.
+const U: usize = 0;
+const V: usize = 1;
+const W: usize = 2;
+const PHI: usize = 3;
+const THETA: usize = 4;
+const TAU: usize = 5;
+
+/// The dual variable of field `f`, or None for a field held constant (W and θ when planar).
+#[inline(always)]
+fn var<const PLANAR: bool>(f: usize) -> Option<usize> {
+    if PLANAR {
+        [Some(0), Some(1), None, Some(2), None, Some(3)][f]
+    } else {
+        Some(f)
+    }
+}
+
+/// The iterate at node `i` as duals.
+#[inline(always)]
+fn seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unknowns<K> {
+    std::array::from_fn(|f| match var::<PLANAR>(f) {
+        Some(k) => Dual::var(x[f][i], k),
+        None => Dual::cst(x[f][i]),
+    })
+}
+
+/// A dual over the node's own variables, as a dual over all six unknowns.
+#[inline(always)]
+fn widen<const K: usize, const PLANAR: bool>(a: Dual<K>) -> Dual<6> {
+    Dual {
+        v: a.v,
+        d: std::array::from_fn(|f| var::<PLANAR>(f).map_or(0.0, |k| a.d[k])),
+    }
+}
+
+/// A node's linearised dependence on its reduced unknowns x (one or two of V, τ):
+/// δX = base + cols·δx over (U, V, W, φ, θ, τ).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Local {
+    pub base: [f64; 6],
+    pub cols: [[f64; 2]; 6],
+}
+
+/// Solves the local rows (`rows[r]`, over the fields `y`) for δy given the reduced fields
+/// `xs`; None when singular.
+fn eliminate<const K: usize, const PLANAR: bool>(
+    rows: &[Dual<K>],
+    y: &[usize],
+    xs: &[usize],
+) -> Option<Local> {
+    let m = rows.len();
+    let mut a = [[0.0; dense::MAX]; dense::MAX];
+    let mut b = [[0.0; dense::RHS]; dense::MAX];
+    let d = |r: &Dual<K>, f: usize| var::<PLANAR>(f).map_or(0.0, |k| r.d[k]);
+    for (ri, r) in rows.iter().enumerate() {
+        for (c, &f) in y.iter().enumerate() {
+            a[ri][c] = d(r, f);
+        }
+        b[ri][0] = -r.v;
+        for (j, &f) in xs.iter().enumerate() {
+            b[ri][1 + j] = -d(r, f);
+        }
+    }
+    if !dense::solve(&mut a, &mut b, m, 1 + xs.len()) {
+        return None;
+    }
+    let mut out = Local::default();
+    for (c, &f) in y.iter().enumerate() {
+        out.base[f] = b[c][0];
+        for j in 0..xs.len() {
+            out.cols[f][j] = b[c][1 + j];
+        }
+    }
+    for (j, &f) in xs.iter().enumerate() {
+        out.cols[f][j] = 1.0;
+    }
+    Some(out)
+}
+
+/// The band column of node `i`'s `j`-th reduced unknown (of `n` segments).
+#[inline(always)]
+pub fn column(i: usize, j: usize, n: usize) -> usize {
+    if i == 0 {
+        0
+    } else if i == n {
+        2 * n - 1
+    } else {
+        2 * i - 1 + j
+    }
+}
+
+/// Reduced unknowns of node `i`: τ at the ends, (V, τ) inside.
+#[inline(always)]
+pub fn reduced(i: usize, n: usize) -> usize {
+    if i == 0 || i == n {
+        1
+    } else {
+        2
+    }
+}
+
+/// What one iteration reports: the scaled correction, the largest Courant number, and the
+/// lowest τ the full Newton step aimed at (with its node).
+pub struct Iteration {
+    pub correction: f64,
+    pub courant: (f64, usize),
+    pub target: (f64, usize),
+}
+
+impl Stepper {
+    /// The local rows of node `i` and their elimination.
+    #[allow(clippy::too_many_arguments)]
+    fn local<const K: usize, const PLANAR: bool>(
+        ctx: &Ctx,
+        i: usize,
+        n: usize,
+        x: &Unknowns<K>,
+        e: &NodeEval<K>,
+        tow: [f64; 3],
+        body_scale: f64,
+    ) -> Option<Local> {
+        let (a, b) = (e.alpha, e.beta);
+        let yz: &[usize] = if PLANAR {
+            &[U, V, PHI]
+        } else {
+            &[U, V, PHI, W, THETA]
+        };
+        if i == 0 {
+            let f = body::rows(ctx, x[TAU], e, body_scale);
+            let rows = [b[0], f[0], f[1], b[1], f[2]];
+            eliminate::<K, PLANAR>(&rows[..yz.len()], yz, &[TAU])
+        } else if i == n {
+            let f = top::rows(e, tow);
+            let rows = [f[0], f[1], a[0], f[2], a[1]];
+            eliminate::<K, PLANAR>(&rows[..yz.len()], yz, &[TAU])
+        } else {
+            let y: &[usize] = if PLANAR {
+                &[U, PHI]
+            } else {
+                &[U, PHI, W, THETA]
+            };
+            let rows = [a[0], b[0], a[1], b[1]];
+            eliminate::<K, PLANAR>(&rows[..y.len()], y, &[V, TAU])
+        }
+    }
+
+    /// One Newton iteration from the iterate `self.x`; updates it.
+    pub(super) fn iterate<const K: usize, const PLANAR: bool>(
+        &mut self,
+        d: &Derived,
+        dt: f64,
+        tow: [f64; 3],
+        body_scale: f64,
+        t_new: f64,
+    ) -> Result<Iteration, StepError> {
+        let n = d.n;
+        let ctx = Ctx {
+            d,
+            old: &self.old,
+            dt,
+            k: dt / d.h,
+        };
+        self.band.clear();
+        let mut courant = (0.0f64, 0usize);
+        let mut prev: Option<NodeShare> = None;
+        for i in 0..=n {
+            let xi = seed::<K, PLANAR>(&self.x, i);
+            let e = eval::<K, PLANAR>(&ctx, i, &xi);
+            if !(e.courant <= courant.0) {
+                courant = (e.courant, i);
+            }
+            let local = Self::local::<K, PLANAR>(&ctx, i, n, &xi, &e, tow, body_scale)
+                .ok_or_else(|| singular(i, n, t_new))?;
+            self.lin[i] = local;
+            let share = NodeShare {
+                vel: e.vel.map(widen::<K, PLANAR>),
+                ey: e.ey.map(widen::<K, PLANAR>),
+                g: widen::<K, PLANAR>(e.g),
+            };
+            if let Some(a) = prev {
+                let c = i - 1;
+                let rows = [
+                    compatibility(&a, &share),
+                    tangential(&a, &share, self.x[TAU][c], self.x[TAU][i], d.h),
+                ];
+                for (r, row) in rows.iter().enumerate() {
+                    let band_row = 2 * c + r;
+                    let mut rhs = -row.r;
+                    for (node, dr) in [(c, &row.da), (i, &row.db)] {
+                        let l = &self.lin[node];
+                        for f in 0..6 {
+                            rhs -= dr[f] * l.base[f];
+                        }
+                        for j in 0..reduced(node, n) {
+                            let mut coef = 0.0;
+                            for f in 0..6 {
+                                coef += dr[f] * l.cols[f][j];
+                            }
+                            self.band.set(band_row, column(node, j, n), coef);
+                        }
+                    }
+                    self.band.set_rhs(band_row, rhs);
+                }
+            }
+            prev = Some(share);
+        }
+        let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
+        // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
+        // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
+        let mut lambda = 1.0f64;
+        let mut target = (f64::INFINITY, 0usize);
+        for i in 0..=n {
+            let l = &self.lin[i];
+            let mut delta = l.base[TAU];
+            for j in 0..reduced(i, n) {
+                delta += l.cols[TAU][j] * dx[column(i, j, n)];
+            }
+            let tau = self.x[TAU][i];
+            if !(tau + delta >= target.0) {
+                target = (tau + delta, i);
+            }
+            if tau + lambda * delta < 0.1 * tau {
+                lambda = 0.9 * tau / -delta;
+            }
+        }
+        let tmax = self.x[TAU].iter().fold(0.0f64, |m, &t| m.max(t));
+        let mut corr = 0.0f64;
+        for i in 0..=n {
+            let l = &self.lin[i];
+            let nx = reduced(i, n);
+            for f in 0..6 {
+                let mut delta = l.base[f];
+                for j in 0..nx {
+                    delta += l.cols[f][j] * dx[column(i, j, n)];
+                }
+                let old = self.x[f][i];
+                self.x[f][i] = if lambda < 1.0 {
+                    old + lambda * delta
+                } else {
+                    old + delta
+                };
+                let scale = match f {
+                    TAU => tmax.max(d.min_tension).max(1.0),
+                    PHI | THETA => 1.0,
+                    _ => 1.0 + old.abs(),
+                };
+                corr = corr.max(delta.abs() / scale);
+            }
+        }
+        if !corr.is_finite() {
+            return Err(StepError {
+                kind: FailureKind::NonFinite {
+                    quantity: "Newton correction",
+                },
+                node: None,
+                time: t_new,
+            });
+        }
+        Ok(Iteration {
+            correction: corr,
+            courant,
+            target,
+        })
+    }
+}
+
+fn singular(i: usize, n: usize, t_new: f64) -> StepError {
+    let boundary = if i == 0 {
+        "body"
+    } else if i == n {
+        "tow point"
+    } else {
+        "line"
+    };
+    StepError {
+        kind: FailureKind::NewtonDiverged {
+            boundary,
+            residual: f64::NAN,
+        },
+        node: Some(i),
+        time: t_new,
+    }
+}

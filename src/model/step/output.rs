@@ -1,0 +1,146 @@
+//! The new level's checks, its output tension and the commit (`docs/NUMERICS.md` §8–9).
+
+use super::{acceleration, Stepper};
+use crate::model::boundary::body;
+use crate::model::error::{FailureKind, StepError};
+use crate::model::frame::Trig;
+use crate::model::params::Scheme;
+use crate::model::state::State;
+use crate::model::{Derived, THETA_LIMIT};
+
+impl Stepper {
+    /// Finiteness, the Courant condition, slack (judged on the substep's τ) and θ near ±90°.
+    pub(super) fn check(
+        &self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        tow_vel: [f64; 3],
+        courant: (f64, usize),
+        t_new: f64,
+    ) -> Result<(), StepError> {
+        let n = d.n;
+        let err = |kind, node| StepError {
+            kind,
+            node: Some(node),
+            time: t_new,
+        };
+        let names = ["U", "V", "W", "phi", "theta", "tension"];
+        // The common case in one branch-free sweep (a NaN fails every comparison).
+        let finite = self.x.iter().all(|a| {
+            a[..=n]
+                .iter()
+                .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+        });
+        if !finite {
+            for i in 0..=n {
+                for (f, name) in names.iter().enumerate() {
+                    if !self.x[f][i].is_finite() {
+                        return Err(err(FailureKind::NonFinite { quantity: name }, i));
+                    }
+                }
+            }
+        }
+        if !(courant.0 <= 1.0) {
+            return Err(err(FailureKind::Courant { courant: courant.0 }, courant.1));
+        }
+        let fine = self.x[5][..=n]
+            .iter()
+            .fold(true, |ok, &t| ok & (t >= d.min_tension))
+            && self.x[4][..=n]
+                .iter()
+                .fold(true, |ok, x| ok & (x.abs() <= THETA_LIMIT));
+        if fine {
+            return Ok(());
+        }
+        for i in 0..=n {
+            let t = self.x[5][i];
+            if t < d.min_tension {
+                return Err(err(
+                    FailureKind::Slack {
+                        tension: t,
+                        min_tension: d.min_tension,
+                        tow_acceleration: acceleration(s, dt, tow_vel),
+                    },
+                    i,
+                ));
+            }
+            let th = self.x[4][i];
+            if th.abs() > THETA_LIMIT {
+                return Err(err(FailureKind::ThetaSingular { theta: th }, i));
+            }
+        }
+        Ok(())
+    }
+
+    /// Moves the new level into `s`: level n becomes n−1, the iterate level n + 1, with its
+    /// output tension; the tow point advances by the trapezoid (exact for a linear velocity).
+    pub(super) fn commit(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) {
+        let n = d.n;
+        for i in 0..=n {
+            s.prev_velocity[i] = self.old.vel[i];
+        }
+        {
+            let [p0, p1, p2, p3, p4] = &mut s.prev;
+            let fields = [
+                (&mut s.u, p0),
+                (&mut s.v, p1),
+                (&mut s.w, p2),
+                (&mut s.phi, p3),
+                (&mut s.theta, p4),
+            ];
+            for (f, (cur, prev)) in fields.into_iter().enumerate() {
+                std::mem::swap(cur, prev);
+                cur.copy_from_slice(&self.x[f]);
+            }
+        }
+        std::mem::swap(&mut s.tau, &mut s.tau_prev);
+        s.tau.copy_from_slice(&self.x[5]);
+        self.output_tension(d, s);
+        for k in 0..3 {
+            s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
+        }
+        s.prev_tow_velocity = s.tow_velocity;
+        s.tow_velocity = tow_vel;
+        s.prev_dt = dt;
+        s.time += dt;
+    }
+
+    /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself. SecondOrder:
+    /// the body's equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations
+    /// from the body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
+    fn output_tension(&self, d: &Derived, s: &mut State) {
+        if d.scheme == Scheme::Paper {
+            s.tension.copy_from_slice(&s.tau);
+            return;
+        }
+        let old = &self.old;
+        let a0 = old.bdf.a0;
+        let load = |i: usize| {
+            let tr = Trig::new(s.phi[i], s.theta[i]);
+            let (ey, vel) = (tr.ey_arr(), tr.to_global([s.u[i], s.v[i], s.w[i]]));
+            let h = &old.hist[i];
+            let ay = a0 * s.v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
+            let vr = if d.still_water {
+                s.v[i]
+            } else {
+                s.v[i] - (ey[0] * d.current[0] + ey[1] * d.current[1] + ey[2] * d.current[2])
+            };
+            (
+                d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr),
+                ey,
+                vel,
+            )
+        };
+        let (mut g_prev, ey0, vel0) = load(0);
+        let mut t = body::output_tension(d, ey0, vel0, old.hist[0], a0);
+        s.tension[0] = t;
+        let half_h = 0.5 * d.h;
+        for i in 1..=d.n {
+            let (g, _, _) = load(i);
+            t += half_h * (g_prev + g);
+            s.tension[i] = t;
+            g_prev = g;
+        }
+    }
+}
