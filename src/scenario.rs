@@ -7,7 +7,7 @@ use crate::model::{InitError, Params, Simulation, StepError};
 ///
 /// Tow-point displacement about the steady motion: (a_x, a_y, a_z)·sin(Ωt), all in phase,
 /// started smoothly: the velocity is (a·Ω)·cos(Ωt)·(1 − exp(−(t/τ)²)), τ = one period, which
-/// has zero value, slope and curvature at t = 0 (`EQUATIONS.md` §8).
+/// has zero value, slope and curvature at t = 0 (the paper's experiment).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShipMotion {
     /// Steady tow speed C along +X [m/s].

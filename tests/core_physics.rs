@@ -166,7 +166,7 @@ fn steady_tow_is_kept_by_the_stepper() {
     }
 }
 
-/// A smooth ship motion about steady towing (EQUATIONS.md §11.3b, scaled to the default scenario).
+/// A smooth ship motion about steady towing (scaled to the default scenario).
 fn smooth_motion(t: f64) -> [f64; 3] {
     let r = 1.0 - (-(t / 2.0f64).powi(2)).exp();
     let s = (0.8 * t).sin() * r;

@@ -1,4 +1,4 @@
-//! The local frame of the line (`EQUATIONS.md` §1).
+//! The local frame of the line (`docs/NUMERICS.md` §1).
 //!
 //! e_x = (sin φ, −cos φ, 0) is the in-plane normal, e_y = (cos θ cos φ, cos θ sin φ, sin θ)
 //! the tangent (pointing toward the ship), e_z = e_x × e_y the out-of-plane normal.

@@ -1,7 +1,7 @@
 //! Hydrodynamic loading of the cable and the body (relative to a uniform current).
 //!
 //! Cable, per unit length, components along the local axes (clean convention of
-//! `EQUATIONS.md` §2; the paper's I = −f_x, G = f_y, H = −f_z):
+//! `docs/NUMERICS.md` §2; the paper's I = −f_x, G = f_y, H = −f_z):
 //! - normal drag (cross-flow form): f_n = −R_n·|v_n|·v_n, R_n = ½ρ·w·C_n, v_n = U_r e_x + W_r e_z;
 //! - fairing lift: f_L = ½ρ·w·C_L·|v_n|·(e_y × v_n) = ½ρ·w·C_L·|v_n|·(W_r e_x − U_r e_z):
 //!   perpendicular to v_n in the normal plane, magnitude ½ρ·w·C_L·|v_n|²;

@@ -20,11 +20,11 @@ pub const FOOT: f64 = 0.3048;
 pub enum Scheme {
     /// The published first-order scheme: coefficients frozen at the old point directly below
     /// the new one, linear interpolation of the foot points, backward-Euler time derivatives.
-    /// Anti-dissipative in undamped tests (see `EQUATIONS.md` §4.1).
+    /// Anti-dissipative in undamped tests (see `docs/NUMERICS.md` §4.3).
     Paper,
-    /// Predictor–corrector: coefficients averaged along each characteristic, quadratic
-    /// foot-point interpolation, BDF2 for the body and tension time derivatives, the
-    /// corrector iterated to convergence (`EQUATIONS.md` §5). The default.
+    /// Coefficients averaged along each characteristic, quadratic foot-point interpolation,
+    /// the tension taken once per substep at t^{n+½} (midpoint rule), the new level solved
+    /// by Newton's method (`docs/NUMERICS.md` §4.1, §7). The default.
     SecondOrder,
 }
 

@@ -1,4 +1,4 @@
-//! The steady towing equilibrium (`EQUATIONS.md` §6), the initial condition of every run.
+//! The steady towing equilibrium (`docs/NUMERICS.md` §1), the initial condition of every run.
 //!
 //! For a tow point moving at a constant velocity u_tow through a uniform current the whole
 //! line translates rigidly with u_tow, so ∂_t = 0 at every material point. The equations of
