@@ -1,6 +1,8 @@
 //! `towed-system`: runs the built-in scenario (steady state, then the paper's dynamic
 //! experiment) and writes the time history as CSV. `towed-system --help` lists the options.
 
+#![forbid(unsafe_code)]
+
 use std::io::Write;
 use std::process::ExitCode;
 use std::time::Instant;

@@ -1,6 +1,8 @@
 //! The paper's dynamic experiment: sinusoidal tow-point motion about steady towing, and the
 //! transfer function (resultant body amplitude / resultant ship amplitude).
 
+#![forbid(unsafe_code)]
+
 use crate::model::{InitError, Params, Simulation, StepError};
 
 /// Sinusoidal tow-point motion superposed on steady towing at `speed` along +X.

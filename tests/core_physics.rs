@@ -248,6 +248,30 @@ fn kinked_input_converges_at_second_order() {
     for &o in &orders[1..] {
         assert!((1.8..3.0).contains(&o), "orders {orders:?}");
     }
+    // Each family of outputs alone, N = 40 → 320: the tensions (T/T_ref at s = k·L/8) and
+    // the body position; the constraint force converges as fast as the kinematics.
+    let family = |pick: &dyn Fn(usize) -> bool| -> Vec<f64> {
+        let sub: Vec<Vec<f64>> = runs[1..]
+            .iter()
+            .map(|r| {
+                r.iter()
+                    .enumerate()
+                    .filter(|(k, _)| pick(*k))
+                    .map(|(_, x)| *x)
+                    .collect()
+            })
+            .collect();
+        let e: Vec<f64> = sub.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
+        e.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
+    };
+    let tension = family(&|k| k < 27 && k % 3 == 2);
+    let position = family(&|k| k >= 27);
+    println!(
+        "kinked input, N = 40 … 320: tension orders {tension:?}, position orders {position:?}"
+    );
+    for o in tension.iter().chain(&position) {
+        assert!(*o >= 1.9, "tension {tension:?}, position {position:?}");
+    }
 }
 
 /// The tension inside a communication step follows the input, without the odd-even mode: the

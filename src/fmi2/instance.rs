@@ -5,6 +5,8 @@
 //! returns [`Status::Error`], which puts the instance into the error state, where only the
 //! calls the standard allows there are accepted (getters, FMU-state calls, reset, free).
 
+#![forbid(unsafe_code)]
+
 use crate::model::{communication_step, Outputs, Params, Scheme, Simulation};
 
 use super::logger::{Category, Logger};

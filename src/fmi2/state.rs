@@ -7,6 +7,8 @@
 //! everything before it. A blob is restorable in any instance of the same FMU, in any
 //! process; anything truncated, corrupted or written by another FMU is refused.
 
+#![forbid(unsafe_code)]
+
 use crate::model::codec::{fnv1a, Reader};
 use crate::model::{Params, Snapshot};
 

@@ -1,5 +1,7 @@
 //! Decoding of `fmuResourceLocation`: a `file:` URI (RFC 8089) to a local path.
 
+#![forbid(unsafe_code)]
+
 /// The local path of a `file:` URI: `file:///a%20b/res`, `file://localhost/a/res` and
 /// `file:/a/res` all give `/a b/res` (without a trailing slash). Anything else is refused.
 pub fn file_uri_to_path(uri: &str) -> Result<String, String> {

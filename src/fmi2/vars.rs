@@ -4,6 +4,8 @@
 //! [`VARIABLES`]. Renaming or removing a variable in the XML breaks the build of the code that
 //! uses it, so the description and the Rust side cannot drift apart.
 
+#![forbid(unsafe_code)]
+
 /// The FMI base type of a variable.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum VarType {

@@ -416,8 +416,8 @@ def test_refused_step_is_discarded_with_the_state_unchanged(md, unzipped, vr, ou
     run_steps(f, vr, out_vrs, 0.0, [DT] * 10, velocity)
     before = f.getReal(out_vrs)
     state = f.getFMUstate()
-    # the ship's velocity ramps to a 100 m/s plunge within the step: the cable goes slack
-    f.setReal([vr["towPoint.velocity.y"]], [-100.0])
+    # the ship's velocity ramps to 100 m/s astern within the step: the cable goes slack
+    f.setReal([vr["towPoint.velocity.x"]], [-100.0])
     with pytest.raises(FMICallException) as e:
         f.doStep(1.0, 1.0)
     assert e.value.status == 2  # fmi2Discard

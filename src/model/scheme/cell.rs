@@ -1,70 +1,77 @@
 //! The cell equations between nodes i and i+1 (`docs/NUMERICS.md` §5): tangential
 //! compatibility K_y in chord form at the new level, and the tangential equation of motion
-//! E_y, each with its derivatives with respect to the two nodes' unknowns (U, V, W, φ, θ, τ).
+//! E_y, linearised in the two nodes' reduced unknowns (V, τ inside, τ at the ends).
 
-use crate::model::solver::Dual;
+/// A node quantity linearised in the node's reduced unknowns δx: v + b + c·δx (`b` the change
+/// the node's local elimination makes at δx = 0).
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Lin {
+    /// The value at the iterate.
+    pub v: f64,
+    /// The change at δx = 0.
+    pub b: f64,
+    /// The change per unit of each reduced unknown.
+    pub c: [f64; 2],
+}
 
-/// What a cell equation needs of one node: velocity, tangent and tangential load, over the
-/// node's six unknowns.
-#[derive(Clone, Copy, Debug)]
+/// What the cell equations need of one node, linearised.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct NodeShare {
     /// u^{n+1}.
-    pub vel: [Dual<6>; 3],
+    pub vel: [Lin; 3],
     /// e_y^{n+1}.
-    pub ey: [Dual<6>; 3],
+    pub ey: [Lin; 3],
     /// The tangential load g.
-    pub g: Dual<6>,
+    pub g: Lin,
+    /// τ.
+    pub tau: Lin,
 }
 
-/// One linearised cell equation: R + ∂R/∂X_a δX_a + ∂R/∂X_b δX_b.
-#[derive(Clone, Copy, Debug)]
+/// One linearised cell equation: ca·δx_a + cb·δx_b = rhs.
+#[derive(Clone, Copy, Debug, Default)]
 pub struct CellRow {
-    /// The residual R.
-    pub r: f64,
-    /// ∂R/∂X_a over (U, V, W, φ, θ, τ) of the lower node.
-    pub da: [f64; 6],
-    /// ∂R/∂X_b of the upper node.
-    pub db: [f64; 6],
+    /// Minus the residual at δx = 0.
+    pub rhs: f64,
+    /// Coefficients of the lower node's reduced unknowns.
+    pub ca: [f64; 2],
+    /// Coefficients of the upper node's.
+    pub cb: [f64; 2],
 }
-
-/// τ's index among a node's unknowns.
-const TAU: usize = 5;
 
 /// K_y: m·(u_b − u_a) = 0 with m = e_y,a + e_y,b, the bisector of the two tangents (the chord
 /// direction of a circular arc): the trapezoid rule of ∂_s V = W θ_s − U cos θ φ_s to O(δh²)
 /// and exact for a rigidly translating line (§5.1).
 pub fn compatibility(a: &NodeShare, b: &NodeShare) -> CellRow {
-    let mut row = CellRow {
-        r: 0.0,
-        da: [0.0; 6],
-        db: [0.0; 6],
-    };
+    let mut r = 0.0;
+    let mut lin = 0.0;
+    let mut row = CellRow::default();
     for k in 0..3 {
         let m = a.ey[k].v + b.ey[k].v;
         let du = b.vel[k].v - a.vel[k].v;
-        row.r += m * du;
-        for j in 0..6 {
-            row.da[j] += a.ey[k].d[j] * du - m * a.vel[k].d[j];
-            row.db[j] += b.ey[k].d[j] * du + m * b.vel[k].d[j];
+        r += m * du;
+        lin += (a.ey[k].b + b.ey[k].b) * du + m * (b.vel[k].b - a.vel[k].b);
+        for j in 0..2 {
+            row.ca[j] += a.ey[k].c[j] * du - m * a.vel[k].c[j];
+            row.cb[j] += b.ey[k].c[j] * du + m * b.vel[k].c[j];
         }
     }
+    row.rhs = -(r + lin);
     row
 }
 
 /// E_y: τ_b − τ_a − ½δh (g_a + g_b) = 0, the tangential equation ∂_s T = g by the trapezoid
 /// rule (§5.2).
-pub fn tangential(a: &NodeShare, b: &NodeShare, tau_a: f64, tau_b: f64, h: f64) -> CellRow {
+pub fn tangential(a: &NodeShare, b: &NodeShare, h: f64) -> CellRow {
     let half_h = 0.5 * h;
+    let r = b.tau.v - a.tau.v - half_h * (a.g.v + b.g.v);
+    let lin = b.tau.b - a.tau.b - half_h * (a.g.b + b.g.b);
     let mut row = CellRow {
-        r: tau_b - tau_a - half_h * (a.g.v + b.g.v),
-        da: [0.0; 6],
-        db: [0.0; 6],
+        rhs: -(r + lin),
+        ..CellRow::default()
     };
-    for j in 0..6 {
-        row.da[j] = -half_h * a.g.d[j];
-        row.db[j] = -half_h * b.g.d[j];
+    for j in 0..2 {
+        row.ca[j] = -a.tau.c[j] - half_h * a.g.c[j];
+        row.cb[j] = b.tau.c[j] - half_h * b.g.c[j];
     }
-    row.da[TAU] -= 1.0;
-    row.db[TAU] += 1.0;
     row
 }

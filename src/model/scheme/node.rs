@@ -147,7 +147,7 @@ fn second_order<const K: usize, const PLANAR: bool>(
     i: usize,
     x: &Unknowns<K>,
     p: &Point<K>,
-    c: Dual<K>,
+    c: Dual<1>,
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
     let (old, k, n) = (ctx.old, ctx.k, ctx.old.rows.len() - 1);
@@ -168,7 +168,10 @@ fn second_order<const K: usize, const PLANAR: bool>(
         let j0 = if i == 0 { 0 } else { i - 1 };
         (j0, xf + (i - j0) as f64)
     };
-    let f = quadratic::<K, PLANAR>(&old.rows, j0, xi);
+    // Foot location and values depend on τ alone: interpolated over one variable, then lifted.
+    let f1 = quadratic::<1, PLANAR>(&old.rows, j0, xi);
+    let f = f1.map(lift::<K>);
+    let cm = lift::<K>(cm);
     let g = cm * (f[row::CT] + p.ct) * (0.5 * sign) + (f[row::Q] + p.q) * 0.5;
     let j = (f[row::V] + x[1]) * 0.5 - cm * sign;
     let kk = (f[row::K] + p.kk) * 0.5;
@@ -188,7 +191,7 @@ fn paper<const K: usize, const PLANAR: bool>(
     i: usize,
     x: &Unknowns<K>,
     _p: &Point<K>,
-    c: Dual<K>,
+    c: Dual<1>,
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
     let rows = &ctx.old.rows;
@@ -197,8 +200,9 @@ fn paper<const K: usize, const PLANAR: bool>(
     let (a, b) = (&rows[i], &rows[nb]);
     let mut f = [Dual::cst(0.0); row::LEN];
     for fi in [row::U, row::W, row::PHI, row::THETA] {
-        f[fi] = xf * (b[fi] - a[fi]) + a[fi];
+        f[fi] = lift::<K>(xf * (b[fi] - a[fi]) + a[fi]);
     }
+    let c = lift::<K>(c);
     let g = c * (sign * a[row::CT]) + a[row::Q];
     let j = Dual::cst(a[row::V]) - c * sign;
     let cst = Dual::cst;
@@ -217,6 +221,14 @@ fn paper<const K: usize, const PLANAR: bool>(
     )
 }
 
+/// A dual over τ alone as a dual over the node's `K` variables, τ being the last.
+#[inline(always)]
+fn lift<const K: usize>(a: Dual<1>) -> Dual<K> {
+    let mut d = [0.0; K];
+    d[K - 1] = a.d[0];
+    Dual { v: a.v, d }
+}
+
 /// Evaluates node `i` of `n` at the iterate `x`. `PLANAR`: W = θ = 0 with nothing out of
 /// the plane (the (W, θ) relations are identically zero and skipped).
 pub fn eval<const K: usize, const PLANAR: bool>(
@@ -227,7 +239,8 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     let d = ctx.d;
     let n = ctx.old.rows.len() - 1;
     let p = point::<K, PLANAR>(d, x);
-    let c = (x[5].pos() * d.inv_mu).sqrt();
+    // The wave speed depends on τ alone (the last variable).
+    let c = (Dual::<1>::var(x[5].v, 0).pos() * d.inv_mu).sqrt();
     let second = d.scheme == Scheme::SecondOrder;
     let family = |sign: f64| {
         if second {

@@ -3,6 +3,9 @@
 //! allocation after construction. No physics: the substep's reduced system in
 //! (τ₀; V₁, τ₁; …; τ_N) is one instance (`docs/NUMERICS.md` §7).
 
+/// Widest stored row: 2·kl + ku + 1 ≤ [`MAX_WIDTH`].
+pub const MAX_WIDTH: usize = 8;
+
 /// A square banded matrix with `kl` sub- and `ku` superdiagonals, its right-hand side, and
 /// the room for the fill-in of the pivoting (`kl` more superdiagonals).
 #[derive(Clone, Debug)]
@@ -10,8 +13,8 @@ pub struct Band {
     n: usize,
     kl: usize,
     ku: usize,
-    /// Row-major: row r holds columns r − kl … r + ku + kl at r·width + (c + kl − r).
-    a: Vec<f64>,
+    /// Row r holds columns r − kl … r + ku + kl at (c + kl − r).
+    rows: Vec<[f64; MAX_WIDTH]>,
     /// The right-hand side, overwritten by the solution.
     b: Vec<f64>,
 }
@@ -24,14 +27,14 @@ pub enum BandError {
 }
 
 impl Band {
-    /// An all-zero system of order `n` with bandwidths `kl`, `ku`.
+    /// An all-zero system of order `n` with bandwidths `kl`, `ku` (2·kl + ku + 1 ≤ 8).
     pub fn new(n: usize, kl: usize, ku: usize) -> Band {
-        let width = 2 * kl + ku + 1;
+        assert!(2 * kl + ku < MAX_WIDTH, "bandwidths {kl}, {ku} too wide");
         Band {
             n,
             kl,
             ku,
-            a: vec![0.0; n * width],
+            rows: vec![[0.0; MAX_WIDTH]; n],
             b: vec![0.0; n],
         }
     }
@@ -43,31 +46,27 @@ impl Band {
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        (self.a.capacity() + self.b.capacity()) * std::mem::size_of::<f64>()
-    }
-
-    fn width(&self) -> usize {
-        2 * self.kl + self.ku + 1
-    }
-
-    #[inline(always)]
-    fn idx(&self, r: usize, c: usize) -> usize {
-        debug_assert!(c + self.kl >= r && c <= r + self.ku + self.kl);
-        r * self.width() + (c + self.kl - r)
+        (self.rows.capacity() * MAX_WIDTH + self.b.capacity()) * std::mem::size_of::<f64>()
     }
 
     /// Zeros the matrix and the right-hand side.
     pub fn clear(&mut self) {
-        self.a.fill(0.0);
+        self.rows.fill([0.0; MAX_WIDTH]);
         self.b.fill(0.0);
+    }
+
+    /// Zeros row `r` (and its right-hand side): a row written afresh.
+    #[inline(always)]
+    pub fn clear_row(&mut self, r: usize) {
+        self.rows[r] = [0.0; MAX_WIDTH];
+        self.b[r] = 0.0;
     }
 
     /// Sets A[r][c] (within the band: r − kl ≤ c ≤ r + ku).
     #[inline(always)]
     pub fn set(&mut self, r: usize, c: usize, x: f64) {
         assert!(c + self.kl >= r && c <= r + self.ku && c < self.n);
-        let k = self.idx(r, c);
-        self.a[k] = x;
+        self.rows[r][c + self.kl - r] = x;
     }
 
     /// A[r][c] (zero outside the stored band).
@@ -75,7 +74,7 @@ impl Band {
         if c + self.kl < r || c > r + self.ku + self.kl || c >= self.n {
             0.0
         } else {
-            self.a[self.idx(r, c)]
+            self.rows[r][c + self.kl - r]
         }
     }
 
@@ -88,13 +87,15 @@ impl Band {
     /// Solves in place (the matrix is destroyed) and returns the solution x.
     pub fn solve(&mut self) -> Result<&[f64], BandError> {
         let (n, kl, ku) = (self.n, self.kl, self.ku);
+        let (rows, b) = (&mut self.rows[..n], &mut self.b[..n]);
         for k in 0..n {
             let last_row = (k + kl).min(n - 1);
-            // Pivot: the largest |A[r][k]|, r = k … k + kl (the first of equals).
+            // Pivot: the largest |A[r][k]|, r = k … k + kl (the first of equals); A[r][k]
+            // sits at kl − (r − k) in row r.
             let mut p = k;
-            let mut best = self.a[self.idx(k, k)].abs();
+            let mut best = rows[k][kl].abs();
             for r in k + 1..=last_row {
-                let x = self.a[self.idx(r, k)].abs();
+                let x = rows[r][kl - (r - k)].abs();
                 if x > best {
                     best = x;
                     p = r;
@@ -103,38 +104,42 @@ impl Band {
             if !(best > 0.0 && best.is_finite()) {
                 return Err(BandError::Singular(k));
             }
-            // Columns row k (after the swap) may reach: k … k + ku + kl.
-            let last_col = (k + ku + kl).min(n - 1);
+            // Columns k … k + ku + kl: at kl + j in row k, kl − (p − k) + j in row p.
+            let span = (k + ku + kl).min(n - 1) - k;
             if p != k {
-                for c in k..=last_col {
-                    let (i, j) = (self.idx(k, c), self.idx(p, c));
-                    self.a.swap(i, j);
+                let d = p - k;
+                let (top, bottom) = rows.split_at_mut(p);
+                let (rk, rp) = (&mut top[k], &mut bottom[0]);
+                for j in 0..=span {
+                    std::mem::swap(&mut rk[kl + j], &mut rp[kl - d + j]);
                 }
-                self.b.swap(k, p);
+                b.swap(k, p);
             }
-            let inv = 1.0 / self.a[self.idx(k, k)];
-            for r in k + 1..=last_row {
-                let irk = self.idx(r, k);
-                let l = self.a[irk] * inv;
+            let (top, bottom) = rows.split_at_mut(k + 1);
+            let rk = &top[k];
+            let inv = 1.0 / rk[kl];
+            for (d, rr) in bottom[..last_row - k].iter_mut().enumerate() {
+                let d = d + 1;
+                let l = rr[kl - d] * inv;
                 if l == 0.0 {
                     continue;
                 }
-                self.a[irk] = 0.0;
-                for c in k + 1..=last_col {
-                    let (irc, ikc) = (self.idx(r, c), self.idx(k, c));
-                    self.a[irc] -= l * self.a[ikc];
+                rr[kl - d] = 0.0;
+                for j in 1..=span {
+                    rr[kl - d + j] -= l * rk[kl + j];
                 }
-                self.b[r] -= l * self.b[k];
+                b[k + d] -= l * b[k];
             }
         }
         // Back substitution on the upper triangle (bandwidth ku + kl).
         for k in (0..n).rev() {
-            let last_col = (k + ku + kl).min(n - 1);
-            let mut s = self.b[k];
-            for c in k + 1..=last_col {
-                s -= self.a[self.idx(k, c)] * self.b[c];
+            let span = (k + ku + kl).min(n - 1) - k;
+            let rk = &rows[k];
+            let mut s = b[k];
+            for j in 1..=span {
+                s -= rk[kl + j] * b[k + j];
             }
-            self.b[k] = s / self.a[self.idx(k, k)];
+            b[k] = s / rk[kl];
         }
         Ok(&self.b)
     }

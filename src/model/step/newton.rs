@@ -5,7 +5,7 @@
 use super::Stepper;
 use crate::model::boundary::{body, top};
 use crate::model::error::{FailureKind, StepError};
-use crate::model::scheme::cell::{compatibility, tangential, NodeShare};
+use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
 use crate::model::scheme::node::{eval, Ctx};
 use crate::model::scheme::{NodeEval, Unknowns};
 use crate::model::solver::dense;
@@ -39,13 +39,31 @@ fn seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unkn
     })
 }
 
-/// A dual over the node's own variables, as a dual over all six unknowns.
+/// The field of dual variable `k` (the inverse of [`var`]).
 #[inline(always)]
-fn widen<const K: usize, const PLANAR: bool>(a: Dual<K>) -> Dual<6> {
-    Dual {
-        v: a.v,
-        d: std::array::from_fn(|f| var::<PLANAR>(f).map_or(0.0, |k| a.d[k])),
+fn field<const PLANAR: bool>(k: usize) -> usize {
+    if PLANAR {
+        [U, V, PHI, TAU][k]
+    } else {
+        k
     }
+}
+
+/// A node quantity `q` linearised in the node's reduced unknowns through its local
+/// elimination `l`.
+#[inline(always)]
+fn reduce<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Local) -> Lin {
+    let mut out = Lin {
+        v: q.v,
+        ..Lin::default()
+    };
+    for k in 0..K {
+        let f = field::<PLANAR>(k);
+        out.b += q.d[k] * l.base[f];
+        out.c[0] += q.d[k] * l.cols[f][0];
+        out.c[1] += q.d[k] * l.cols[f][1];
+    }
+    out
 }
 
 /// A node's linearised dependence on its reduced unknowns x (one or two of V, τ):
@@ -175,49 +193,43 @@ impl Stepper {
             dt,
             k: dt / d.h,
         };
-        self.band.clear();
         let mut courant = (0.0f64, 0usize);
-        let mut prev: Option<NodeShare> = None;
+        let mut prev = NodeShare::default();
         for i in 0..=n {
             let xi = seed::<K, PLANAR>(&self.x, i);
             let e = eval::<K, PLANAR>(&ctx, i, &xi);
             if !(e.courant <= courant.0) {
                 courant = (e.courant, i);
             }
-            let local = Self::local::<K, PLANAR>(&ctx, i, n, &xi, &e, tow, body_scale)
+            let l = Self::local::<K, PLANAR>(&ctx, i, n, &xi, &e, tow, body_scale)
                 .ok_or_else(|| singular(i, n, t_new))?;
-            self.lin[i] = local;
+            self.lin[i] = l;
             let share = NodeShare {
-                vel: e.vel.map(widen::<K, PLANAR>),
-                ey: e.ey.map(widen::<K, PLANAR>),
-                g: widen::<K, PLANAR>(e.g),
+                vel: e.vel.map(|q| reduce::<K, PLANAR>(&q, &l)),
+                ey: e.ey.map(|q| reduce::<K, PLANAR>(&q, &l)),
+                g: reduce::<K, PLANAR>(&e.g, &l),
+                tau: Lin {
+                    v: xi[TAU].v,
+                    b: l.base[TAU],
+                    c: l.cols[TAU],
+                },
             };
-            if let Some(a) = prev {
+            if i > 0 {
                 let c = i - 1;
-                let rows = [
-                    compatibility(&a, &share),
-                    tangential(&a, &share, self.x[TAU][c], self.x[TAU][i], d.h),
-                ];
+                let rows = [compatibility(&prev, &share), tangential(&prev, &share, d.h)];
                 for (r, row) in rows.iter().enumerate() {
                     let band_row = 2 * c + r;
-                    let mut rhs = -row.r;
-                    for (node, dr) in [(c, &row.da), (i, &row.db)] {
-                        let l = &self.lin[node];
-                        for f in 0..6 {
-                            rhs -= dr[f] * l.base[f];
-                        }
-                        for j in 0..reduced(node, n) {
-                            let mut coef = 0.0;
-                            for f in 0..6 {
-                                coef += dr[f] * l.cols[f][j];
-                            }
-                            self.band.set(band_row, column(node, j, n), coef);
-                        }
+                    self.band.clear_row(band_row);
+                    for j in 0..reduced(c, n) {
+                        self.band.set(band_row, column(c, j, n), row.ca[j]);
                     }
-                    self.band.set_rhs(band_row, rhs);
+                    for j in 0..reduced(i, n) {
+                        self.band.set(band_row, column(i, j, n), row.cb[j]);
+                    }
+                    self.band.set_rhs(band_row, row.rhs);
                 }
             }
-            prev = Some(share);
+            prev = share;
         }
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
