@@ -78,14 +78,20 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
     let (rn, rl) = (d.cable.rn, d.cable.rl);
     let vn = (ur * ur + wr * wr).sqrt();
     let fx = -(vn * ur) * rn + vn * wr * rl;
-    let fz = -(vn * wr) * rn - vn * ur * rl;
+    // (K and 𝓛 belong to the (W, θ) relations, which the planar path skips.)
+    let (kk, ll) = if PLANAR {
+        (Dual::cst(0.0), Dual::cst(0.0))
+    } else {
+        let fz = -(vn * wr) * rn - vn * ur * rl;
+        (-(u * st), -(fz + sp * st * d.wt) * d.inv_mu)
+    };
     Point {
         sp,
         ct,
         q: -(v * ct) + w * st,
-        kk: -(u * st),
+        kk,
         hh: -(fx + cp * d.wt) * d.inv_mu,
-        ll: -(fz + sp * st * d.wt) * d.inv_mu,
+        ll,
         fy: -(vr.abs() * vr) * d.cable.rt,
         vel,
         ey,
@@ -170,13 +176,28 @@ fn second_order<const K: usize, const PLANAR: bool>(
     };
     // Foot location and values depend on τ alone: interpolated over one variable, then lifted.
     let f1 = quadratic::<1, PLANAR>(&old.rows, j0, xi);
-    let f = f1.map(lift::<K>);
+    let mut f = [Dual::cst(0.0); row::LEN];
+    if PLANAR {
+        for fi in [row::U, row::PHI, row::CT, row::Q, row::H] {
+            f[fi] = lift::<K>(f1[fi]);
+        }
+    } else {
+        for fi in 0..row::LEN {
+            f[fi] = lift::<K>(f1[fi]);
+        }
+    }
     let cm = lift::<K>(cm);
     let g = cm * (f[row::CT] + p.ct) * (0.5 * sign) + (f[row::Q] + p.q) * 0.5;
-    let j = (f[row::V] + x[1]) * 0.5 - cm * sign;
-    let kk = (f[row::K] + p.kk) * 0.5;
     let hh = (f[row::H] + p.hh) * 0.5;
-    let ll = (f[row::L] + p.ll) * 0.5;
+    let (j, kk, ll) = if PLANAR {
+        (Dual::cst(0.0), Dual::cst(0.0), Dual::cst(0.0))
+    } else {
+        (
+            (f[row::V] + x[1]) * 0.5 - cm * sign,
+            (f[row::K] + p.kk) * 0.5,
+            (f[row::L] + p.ll) * 0.5,
+        )
+    };
     let courant = if den > 0.0 { xf.v } else { f64::INFINITY };
     (
         relations::<K, PLANAR>(x, &f, g, j, kk, hh, ll, ctx.dt),

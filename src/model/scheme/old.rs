@@ -88,6 +88,12 @@ pub struct OldLevel {
     pub body_force: [f64; 3],
     /// The output's time-derivative weights.
     pub bdf: Bdf,
+    /// The frames of the level last committed (sin φ, cos φ, sin θ, cos θ) and the angles
+    /// they belong to: reused when the state's angles are bitwise these (the same values as
+    /// evaluating them again; a restored or other state is evaluated afresh).
+    pub frames: Vec<[f64; 4]>,
+    /// The angles (φ, θ) of `frames`.
+    pub frame_angles: Vec<[f64; 2]>,
 }
 
 impl OldLevel {
@@ -102,6 +108,8 @@ impl OldLevel {
             hist: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
+            frames: vec![[0.0; 4]; nodes],
+            frame_angles: vec![[f64::NAN; 2]; nodes],
         }
     }
 
@@ -111,8 +119,24 @@ impl OldLevel {
         (self.rows.capacity() * row::LEN
             + self.cflat.capacity()
             + self.gn.capacity()
-            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity()))
+            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity())
+            + 4 * self.frames.capacity()
+            + 2 * self.frame_angles.capacity())
             * f
+    }
+
+    /// The frame of node `i` at angles (φ, θ): the kept one if it belongs to exactly these.
+    #[inline(always)]
+    pub fn frame(&mut self, i: usize, phi: f64, theta: f64) -> Trig {
+        let [a, b] = self.frame_angles[i];
+        if a.to_bits() == phi.to_bits() && b.to_bits() == theta.to_bits() {
+            let [sp, cp, st, ct] = self.frames[i];
+            return Trig { sp, cp, st, ct };
+        }
+        let t = Trig::new(phi, theta);
+        self.frames[i] = [t.sp, t.cp, t.st, t.ct];
+        self.frame_angles[i] = [phi, theta];
+        t
     }
 
     /// Fills everything from the state `s` for a substep of `dt`.
@@ -126,7 +150,7 @@ impl OldLevel {
         self.bdf = bdf;
         let half_mu_dt = 0.5 * d.mu / dt;
         for i in 0..s.nodes() {
-            let tr = Trig::new(s.phi[i], s.theta[i]);
+            let tr = self.frame(i, s.phi[i], s.theta[i]);
             let (u, v, w) = (s.u[i], s.v[i], s.w[i]);
             let cur = if d.still_water {
                 [0.0; 3]

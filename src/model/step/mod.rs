@@ -32,7 +32,7 @@ pub struct Stepper {
     /// Each node's local elimination at the current iteration.
     lin: Vec<Local>,
     /// The reduced system.
-    band: Band,
+    band: Band<2, 2>,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
     pub(crate) planar_fast_path: bool,
     /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
@@ -54,7 +54,7 @@ impl Stepper {
             old: OldLevel::new(nodes),
             x: std::array::from_fn(|_| vec![0.0; nodes]),
             lin: vec![Local::default(); nodes],
-            band: Band::new(2 * n, 2, 2),
+            band: Band::new(2 * n),
             planar_fast_path: true,
             planar_substeps: 0,
         }

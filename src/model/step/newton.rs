@@ -33,10 +33,15 @@ fn var<const PLANAR: bool>(f: usize) -> Option<usize> {
 /// The iterate at node `i` as duals.
 #[inline(always)]
 fn seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unknowns<K> {
-    std::array::from_fn(|f| match var::<PLANAR>(f) {
-        Some(k) => Dual::var(x[f][i], k),
-        None => Dual::cst(x[f][i]),
-    })
+    let mut out = [Dual::cst(0.0); 6];
+    for f in 0..6 {
+        let v = x[f][i];
+        out[f] = match var::<PLANAR>(f) {
+            Some(k) => Dual::var(v, k),
+            None => Dual::cst(v),
+        };
+    }
+    out
 }
 
 /// The field of dual variable `k` (the inverse of [`var`]).
@@ -74,38 +79,38 @@ pub struct Local {
     pub cols: [[f64; 2]; 6],
 }
 
-/// Solves the local rows (`rows[r]`, over the fields `y`) for δy given the reduced fields
+/// Solves the `M` local rows (over the fields `y`) for δy given the `R − 1` reduced fields
 /// `xs`; None when singular.
-fn eliminate<const K: usize, const PLANAR: bool>(
-    rows: &[Dual<K>],
-    y: &[usize],
-    xs: &[usize],
+#[inline(always)]
+fn eliminate<const K: usize, const PLANAR: bool, const M: usize, const R: usize>(
+    rows: [Dual<K>; M],
+    y: [usize; M],
+    xs: [usize; 2],
 ) -> Option<Local> {
-    let m = rows.len();
-    let mut a = [[0.0; dense::MAX]; dense::MAX];
-    let mut b = [[0.0; dense::RHS]; dense::MAX];
+    let mut a = [[0.0; M]; M];
+    let mut b = [[0.0; R]; M];
     let d = |r: &Dual<K>, f: usize| var::<PLANAR>(f).map_or(0.0, |k| r.d[k]);
     for (ri, r) in rows.iter().enumerate() {
         for (c, &f) in y.iter().enumerate() {
             a[ri][c] = d(r, f);
         }
         b[ri][0] = -r.v;
-        for (j, &f) in xs.iter().enumerate() {
-            b[ri][1 + j] = -d(r, f);
+        for j in 0..R - 1 {
+            b[ri][1 + j] = -d(r, xs[j]);
         }
     }
-    if !dense::solve(&mut a, &mut b, m, 1 + xs.len()) {
+    if !dense::solve(&mut a, &mut b) {
         return None;
     }
     let mut out = Local::default();
     for (c, &f) in y.iter().enumerate() {
         out.base[f] = b[c][0];
-        for j in 0..xs.len() {
+        for j in 0..R - 1 {
             out.cols[f][j] = b[c][1 + j];
         }
     }
-    for (j, &f) in xs.iter().enumerate() {
-        out.cols[f][j] = 1.0;
+    for j in 0..R - 1 {
+        out.cols[xs[j]][j] = 1.0;
     }
     Some(out)
 }
@@ -153,27 +158,29 @@ impl Stepper {
         body_scale: f64,
     ) -> Option<Local> {
         let (a, b) = (e.alpha, e.beta);
-        let yz: &[usize] = if PLANAR {
-            &[U, V, PHI]
-        } else {
-            &[U, V, PHI, W, THETA]
-        };
+        // (In the plane the leading rows and columns of the general case: the same bits.)
+        let ends = [TAU, TAU];
         if i == 0 {
             let f = body::rows(ctx, x[TAU], e, body_scale);
-            let rows = [b[0], f[0], f[1], b[1], f[2]];
-            eliminate::<K, PLANAR>(&rows[..yz.len()], yz, &[TAU])
+            if PLANAR {
+                eliminate::<K, PLANAR, 3, 2>([b[0], f[0], f[1]], [U, V, PHI], ends)
+            } else {
+                let rows = [b[0], f[0], f[1], b[1], f[2]];
+                eliminate::<K, PLANAR, 5, 2>(rows, [U, V, PHI, W, THETA], ends)
+            }
         } else if i == n {
             let f = top::rows(e, tow);
-            let rows = [f[0], f[1], a[0], f[2], a[1]];
-            eliminate::<K, PLANAR>(&rows[..yz.len()], yz, &[TAU])
-        } else {
-            let y: &[usize] = if PLANAR {
-                &[U, PHI]
+            if PLANAR {
+                eliminate::<K, PLANAR, 3, 2>([f[0], f[1], a[0]], [U, V, PHI], ends)
             } else {
-                &[U, PHI, W, THETA]
-            };
+                let rows = [f[0], f[1], a[0], f[2], a[1]];
+                eliminate::<K, PLANAR, 5, 2>(rows, [U, V, PHI, W, THETA], ends)
+            }
+        } else if PLANAR {
+            eliminate::<K, PLANAR, 2, 3>([a[0], b[0]], [U, PHI], [V, TAU])
+        } else {
             let rows = [a[0], b[0], a[1], b[1]];
-            eliminate::<K, PLANAR>(&rows[..y.len()], y, &[V, TAU])
+            eliminate::<K, PLANAR, 4, 3>(rows, [U, PHI, W, THETA], [V, TAU])
         }
     }
 
@@ -204,16 +211,19 @@ impl Stepper {
             let l = Self::local::<K, PLANAR>(&ctx, i, n, &xi, &e, tow, body_scale)
                 .ok_or_else(|| singular(i, n, t_new))?;
             self.lin[i] = l;
-            let share = NodeShare {
-                vel: e.vel.map(|q| reduce::<K, PLANAR>(&q, &l)),
-                ey: e.ey.map(|q| reduce::<K, PLANAR>(&q, &l)),
+            let mut share = NodeShare {
                 g: reduce::<K, PLANAR>(&e.g, &l),
                 tau: Lin {
                     v: xi[TAU].v,
                     b: l.base[TAU],
                     c: l.cols[TAU],
                 },
+                ..NodeShare::default()
             };
+            for k in 0..3 {
+                share.vel[k] = reduce::<K, PLANAR>(&e.vel[k], &l);
+                share.ey[k] = reduce::<K, PLANAR>(&e.ey[k], &l);
+            }
             if i > 0 {
                 let c = i - 1;
                 let rows = [compatibility(&prev, &share), tangential(&prev, &share, d.h)];

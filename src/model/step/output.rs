@@ -109,15 +109,20 @@ impl Stepper {
     /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself. SecondOrder:
     /// the body's equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations
     /// from the body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
-    fn output_tension(&self, d: &Derived, s: &mut State) {
+    fn output_tension(&mut self, d: &Derived, s: &mut State) {
         if d.scheme == Scheme::Paper {
             s.tension.copy_from_slice(&s.tau);
             return;
         }
+        // The new level's frames, kept for the next substep's old level.
+        for i in 0..=d.n {
+            self.old.frame(i, s.phi[i], s.theta[i]);
+        }
         let old = &self.old;
         let a0 = old.bdf.a0;
         let load = |i: usize| {
-            let tr = Trig::new(s.phi[i], s.theta[i]);
+            let [sp, cp, st, ct] = old.frames[i];
+            let tr = Trig { sp, cp, st, ct };
             let (ey, vel) = (tr.ey_arr(), tr.to_global([s.u[i], s.v[i], s.w[i]]));
             let h = &old.hist[i];
             let ay = a0 * s.v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
