@@ -57,7 +57,7 @@ impl<const KL: usize, const KU: usize> Band<KL, KU> {
     /// Sets A[r][c] (within the band: r − KL ≤ c ≤ r + KU).
     #[inline(always)]
     pub fn set(&mut self, r: usize, c: usize, x: f64) {
-        assert!(c + KL >= r && c <= r + KU && c < self.n);
+        debug_assert!(c + KL >= r && c <= r + KU && c < self.n);
         self.rows[r][c + KL - r] = x;
     }
 
