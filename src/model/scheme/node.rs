@@ -61,9 +61,14 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
     } else {
         theta.sin_cos()
     };
-    let h = v * ct - w * st;
-    let vel = [u * sp + h * cp, -u * cp + h * sp, v * st + w * ct];
-    let ey = [ct * cp, ct * sp, st];
+    // In the plane (θ = W = 0 exactly, cos θ = 1) these are exact identities: the same bits
+    // as the general expressions.
+    let (h, vz, ey) = if PLANAR {
+        (v, Dual::cst(0.0), [cp, sp, st])
+    } else {
+        (v * ct - w * st, v * st + w * ct, [ct * cp, ct * sp, st])
+    };
+    let vel = [u * sp + h * cp, -u * cp + h * sp, vz];
     let (ur, vr, wr) = if d.still_water {
         (u, v, w)
     } else {
@@ -76,8 +81,17 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
         )
     };
     let (rn, rl) = (d.cable.rn, d.cable.rl);
-    let vn = (ur * ur + wr * wr).sqrt();
-    let fx = -(vn * ur) * rn + vn * wr * rl;
+    // (In the plane W_r = 0 and there is no fairing lift, rl = 0: exact identities again.)
+    let vn = if PLANAR {
+        (ur * ur).sqrt()
+    } else {
+        (ur * ur + wr * wr).sqrt()
+    };
+    let fx = if PLANAR {
+        -(vn * ur) * rn
+    } else {
+        -(vn * ur) * rn + vn * wr * rl
+    };
     // (K and 𝓛 belong to the (W, θ) relations, which the planar path skips.)
     let (kk, ll) = if PLANAR {
         (Dual::cst(0.0), Dual::cst(0.0))
@@ -88,7 +102,7 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
     Point {
         sp,
         ct,
-        q: -(v * ct) + w * st,
+        q: if PLANAR { -v } else { -(v * ct) + w * st },
         kk,
         hh: -(fx + cp * d.wt) * d.inv_mu,
         ll,
