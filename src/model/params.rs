@@ -111,12 +111,12 @@ pub struct SolverParams {
     /// Smallest tension T_min [N] allowed anywhere on the line; below it the step fails as slack;
     /// default 1; allowed (0, 1e9].
     pub min_tension: f64,
-    /// Relative tolerance ε of the implicit solve in each substep [-]: the tension residual
-    /// against the largest tension must be below ε, the angles' change between passes below
-    /// 1000·ε of their change over the substep. Default 1e-7 (the iteration error is then far
-    /// below the discretisation error of the default mesh); allowed [1e-12, 1e-4]. Tighter
-    /// values cost passes and make results depend more smoothly on the inputs (finite-
-    /// difference sensitivities, comparisons across importers).
+    /// Tolerance ε of the Newton solve in each substep [-]: it iterates again while the scaled
+    /// correction (τ against the largest τ, the angles in radians, the velocities against
+    /// 1 + |value|) exceeds √ε, which leaves a remainder of about 0.02·ε
+    /// (`docs/NUMERICS.md` §7.3). Default 1e-7 (one iteration for most substeps; the remainder
+    /// is far below the discretisation error of the default mesh); allowed [1e-12, 1e-4].
+    /// Tighter values cost iterations.
     pub tolerance: f64,
 }
 
