@@ -1,5 +1,5 @@
-//! Hanging cable with a tip mass, no fluid forces: the analytic checks of
-//! `EQUATIONS.md` §9 and §11.2.
+//! Hanging cable with a tip mass, no fluid forces: analytic checks of the scheme
+//! (`docs/NUMERICS.md` §4) on the linear modes of a hanging line.
 //!
 //! Every test compares a number measured from the dynamic scheme with an independent
 //! reference (closed-form travel time, Bessel-function frequency equation, exact linear mode
