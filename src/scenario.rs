@@ -1,13 +1,15 @@
 //! The paper's dynamic experiment: sinusoidal tow-point motion about steady towing, and the
 //! transfer function (resultant body amplitude / resultant ship amplitude).
 
+#![forbid(unsafe_code)]
+
 use crate::model::{InitError, Params, Simulation, StepError};
 
 /// Sinusoidal tow-point motion superposed on steady towing at `speed` along +X.
 ///
 /// Tow-point displacement about the steady motion: (a_x, a_y, a_z)·sin(Ωt), all in phase,
 /// started smoothly: the velocity is (a·Ω)·cos(Ωt)·(1 − exp(−(t/τ)²)), τ = one period, which
-/// has zero value, slope and curvature at t = 0 (`EQUATIONS.md` §8).
+/// has zero value, slope and curvature at t = 0 (the paper's experiment).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ShipMotion {
     /// Steady tow speed C along +X [m/s].

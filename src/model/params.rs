@@ -20,11 +20,11 @@ pub const FOOT: f64 = 0.3048;
 pub enum Scheme {
     /// The published first-order scheme: coefficients frozen at the old point directly below
     /// the new one, linear interpolation of the foot points, backward-Euler time derivatives.
-    /// Anti-dissipative in undamped tests (see `EQUATIONS.md` §4.1).
+    /// Anti-dissipative in undamped tests (see `docs/NUMERICS.md` §4.3).
     Paper,
-    /// Predictor–corrector: coefficients averaged along each characteristic, quadratic
-    /// foot-point interpolation, BDF2 for the body and tension time derivatives, the
-    /// corrector iterated to convergence (`EQUATIONS.md` §5). The default.
+    /// Coefficients averaged along each characteristic, quadratic foot-point interpolation,
+    /// the tension taken once per substep at t^{n+½} (midpoint rule), the new level solved
+    /// by Newton's method (`docs/NUMERICS.md` §4.1, §7). The default.
     SecondOrder,
 }
 
@@ -111,12 +111,12 @@ pub struct SolverParams {
     /// Smallest tension T_min [N] allowed anywhere on the line; below it the step fails as slack;
     /// default 1; allowed (0, 1e9].
     pub min_tension: f64,
-    /// Relative tolerance ε of the implicit solve in each substep [-]: the tension residual
-    /// against the largest tension must be below ε, the angles' change between passes below
-    /// 1000·ε of their change over the substep. Default 1e-7 (the iteration error is then far
-    /// below the discretisation error of the default mesh); allowed [1e-12, 1e-4]. Tighter
-    /// values cost passes and make results depend more smoothly on the inputs (finite-
-    /// difference sensitivities, comparisons across importers).
+    /// Tolerance ε of the Newton solve in each substep [-]: it iterates again while the scaled
+    /// correction (τ against the largest τ, the angles in radians, the velocities against
+    /// 1 + |value|) exceeds √ε, which leaves a remainder of about 0.02·ε
+    /// (`docs/NUMERICS.md` §7.3). Default 1e-7 (one iteration for most substeps; the remainder
+    /// is far below the discretisation error of the default mesh); allowed [1e-12, 1e-4].
+    /// Tighter values cost iterations.
     pub tolerance: f64,
 }
 

@@ -1,4 +1,4 @@
-//! The steady towing equilibrium (`EQUATIONS.md` §6), the initial condition of every run.
+//! The steady towing equilibrium (`docs/NUMERICS.md` §1), the initial condition of every run.
 //!
 //! For a tow point moving at a constant velocity u_tow through a uniform current the whole
 //! line translates rigidly with u_tow, so ∂_t = 0 at every material point. The equations of
@@ -73,6 +73,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
             FailureKind::Slack {
                 tension: t0,
                 min_tension: d.min_tension,
+                tow_acceleration: [0.0; 3],
             },
             0,
         ));
@@ -101,6 +102,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
                 FailureKind::Slack {
                     tension: y[0],
                     min_tension: d.min_tension,
+                    tow_acceleration: [0.0; 3],
                 },
                 i,
             ));
@@ -128,6 +130,7 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
                     FailureKind::Slack {
                         tension: y[0],
                         min_tension: d.min_tension,
+                        tow_acceleration: [0.0; 3],
                     },
                     i,
                 ));
