@@ -250,3 +250,9 @@ def test_impulsive_start_matches_moordyn(runs, case):
     transient, responds as MoorDyn does."""
     check_impulsive_start(runs, case)
 
+@pytest.mark.parametrize("case", STARTS_OF_THE_FALSE_SLACK_ISSUE, ids=_id)
+def test_impulsive_start_of_the_false_slack_issue_runs_through_and_matches_moordyn(runs, case):
+    """The paper motion switched on within the issue's 0.01-s first step (MoorDyn's peer
+    case at 15 and 20 kn, where MoorDyn's smallest node tension stays at 34 and 36 kN): runs
+    through and, after the transient, responds as MoorDyn does."""
+    check_impulsive_start(runs, case)
