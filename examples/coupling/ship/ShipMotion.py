@@ -38,6 +38,15 @@ integrated once per communication step, semi-implicitly (resistance linearised
 about the old speed), which is unconditionally stable for this first-order
 equation.
 
+The inputs towForce.y and towForce.z [N] are the towline force on the ship in
+heave (Y, up) and sway (Z, lateral), in the same earth frame and with the same
+sign convention as towForce.x (the force on the ship). They make the three
+towForce inputs and the three tow-point velocity outputs a full mechanical port
+(the OSP-IS LinearMechanicalPort `towPoint`, to match TowedSystem's), but this
+prescribed-motion ship does not respond to them: its heave and sway are the
+wave motions above whatever their values, and they enter no output (also not
+in two-way runs, which integrate the surge only).
+
 Irregular seas (wave.spectrum = 1; the default 0 is the regular wave above)
 --------------------------------------------------------------------------
 Long-crested waves from a JONSWAP spectrum of significant wave height
@@ -194,8 +203,10 @@ class ShipMotion(Fmi2Slave):
         self.seed = 1
         self.components = 400
         self.buildup = 20.0
-        # input
+        # inputs (towForceY, towForceZ: accepted, not used; see the module docstring)
         self.towForceX = 0.0
+        self.towForceY = 0.0
+        self.towForceZ = 0.0
         # outputs
         self.vx = self.U
         self.vy = 0.0
@@ -266,6 +277,11 @@ class ShipMotion(Fmi2Slave):
         reg(Real, "ship.position.x", "shipX", "ship mean position along X [m]", **out)
         reg(Real, "ship.thrust", "thrust", "constant thrust [N] (two-way)", **out)
         reg(Real, "wave.elevation", "eta", "wave elevation at the ship [m] (with the ramp or build-up)", **out)
+        # registered last so that the value references of the variables above stay as they were
+        for c, axis in (("y", "Y (up, heave)"), ("z", "Z (lateral, sway)")):
+            reg(Real, f"towForce.{c}", f"towForce{c.upper()}",
+                f"towline force on the ship along {axis} [N]; not used (prescribed heave and sway)",
+                causality=Fmi2Causality.input, variability=Fmi2Variability.continuous)
 
     def to_xml(self, model_options=dict()):
         # pythonfmu 0.7 lists the outputs under ModelStructure/Outputs only; FMI 2.0
