@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import ctypes
+import math
 import os
 import subprocess
 import sys
@@ -21,14 +22,17 @@ SHIP_BUILD_DIR = HERE / "ship" / "build"  # git-ignored (examples/coupling/.giti
 STOP_TIME = 120.0
 STEP = 0.05
 
-# ship output -> tow input (one-way); the two-way run adds FORCE_CONNECTION.
+# ship output -> tow input (one-way); the two-way run adds FORCE_CONNECTIONS.
 VELOCITY_CONNECTIONS = [
     ("towPoint.velocity.x", "towPoint.velocity.x"),
     ("towPoint.velocity.y", "towPoint.velocity.y"),
     ("towPoint.velocity.z", "towPoint.velocity.z"),
 ]
-# tow output -> ship input
-FORCE_CONNECTION = ("towPoint.force.x", "towForce.x")
+# tow output -> ship input: the force on the ship, all three axes (the ship integrates the surge
+# only, with twoWay = true; it takes towForce.y and .z and ignores them)
+FORCE_CONNECTIONS = [(f"towPoint.force.{c}", f"towForce.{c}") for c in "xyz"]
+# the surge axis: libcosim's ECCO power bond (run_ecco.py)
+FORCE_CONNECTION = FORCE_CONNECTIONS[0]
 
 # What each runner returns (besides "time"): name in the result -> (instance, variable)
 RECORDED = {
@@ -80,20 +84,42 @@ def build_ship_fmu(out_dir: str | os.PathLike = SHIP_BUILD_DIR, python: str | No
     return fmu
 
 
-# The ship FMU's OSP-IS groups: (element, group name, [(variable, causality, unit)]). Its
-# tow-point velocity outputs are the counterpart of TowedSystem's LinearVelocity group
-# `towPoint.velocity` (inside its LinearMechanicalPort `towPoint`); `towForce` holds the tow-force
-# inputs it has. ShipMotion takes the surge force only (heave and sway are prescribed motions),
-# so its force group has one variable and it has no full 3-D LinearMechanicalPort.
+# The ship FMU's OSP-IS groups: (element, group name, members), a member being a variable
+# (name, causality, unit or None) or a nested group. The LinearMechanicalPort `towPoint` is the
+# counterpart of TowedSystem's port of the same name: Force (the tow-force inputs, the force on the
+# ship) first, then LinearVelocity (the tow-point velocity outputs), as the OSP-IS schema orders
+# them and as libcosim pairs the nested groups of a VariableGroupConnection (by position).
+# `wave` is a Generic group (no semantics in OSP-IS) of the sea-state parameters and the elevation.
 SHIP_OSP_GROUPS = [
-    ("LinearVelocity", "towPoint.velocity",
-     [(f"towPoint.velocity.{c}", "output", "m/s") for c in "xyz"]),
-    ("Force", "towForce", [("towForce.x", "input", "N")]),
+    ("LinearMechanicalPort", "towPoint", [
+        ("Force", "towForce", [(f"towForce.{c}", "input", "N") for c in "xyz"]),
+        ("LinearVelocity", "towPoint.velocity", [(f"towPoint.velocity.{c}", "output", "m/s") for c in "xyz"]),
+    ]),
     ("Generic", "towPoint.displacement",
      [(f"towPoint.displacement.{c}", "output", "m") for c in "xyz"]),
+    ("Generic", "wave", [
+        ("wave.spectrum", "parameter", None),
+        ("wave.period", "parameter", "s"),
+        ("wave.amplitude", "parameter", "m"),
+        ("wave.heading", "parameter", "deg"),
+        ("wave.rampTime", "parameter", "s"),
+        ("wave.Hs", "parameter", "m"),
+        ("wave.Tp", "parameter", "s"),
+        ("wave.gamma", "parameter", None),
+        ("wave.seed", "parameter", None),
+        ("wave.components", "parameter", None),
+        ("wave.buildup", "parameter", "s"),
+        ("wave.elevation", "output", "m"),
+    ]),
 ]
-# SI exponents of the units the groups use (OSP-IS BaseUnit attributes).
-OSP_UNITS = {"m/s": {"m": 1, "s": -1}, "N": {"kg": 1, "m": 1, "s": -2}, "m": {"m": 1}}
+# The units the groups use (OSP-IS Unit = FMI 2.0 fmi2Unit: SI exponents, factor, offset).
+OSP_UNITS = {
+    "m/s": {"m": 1, "s": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "m": {"m": 1},
+    "s": {"s": 1},
+    "deg": {"rad": 1, "factor": math.pi / 180.0},
+}
 OSP_MD_NS = "http://opensimulationplatform.com/MSMI/OSPModelDescription"
 
 
@@ -114,24 +140,36 @@ def write_ship_sidecar(fmu: str | os.PathLike) -> Path:
     causality = {v.name: v.causality for v in md.modelVariables}
     lines = ['<?xml version="1.0" encoding="UTF-8"?>',
              "<!-- Written by examples/coupling/coupling_common.py (write_ship_sidecar) from the ship FMU's",
-             "     modelDescription.xml. towForce.x: the force the towline exerts ON THE SHIP along X;",
-             "     towPoint.velocity: the tow point's velocity (X forward, Y up, Z lateral), the same",
+             "     modelDescription.xml. Port towPoint: towForce.x/y/z, the force the towline exerts ON THE",
+             "     SHIP (the ship integrates the X component in two-way runs and ignores Y and Z), and",
+             "     towPoint.velocity, the tow point's velocity (X forward, Y up, Z lateral): the same",
              "     quantities as TowedSystem's port towPoint. -->",
              f'<OspModelDescription xmlns="{OSP_MD_NS}" version="0.1">',
              "    <UnitDefinitions>"]
     for unit, exps in OSP_UNITS.items():
         base = " ".join(f'{k}="{exps.get(k, 0)}"' for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"))
-        lines += [f'        <Unit name="{unit}">', f'            <BaseUnit {base} factor="1" offset="0"/>',
+        factor = repr(exps["factor"]) if "factor" in exps else "1"
+        lines += [f'        <Unit name="{unit}">', f'            <BaseUnit {base} factor="{factor}" offset="0"/>',
                   "        </Unit>"]
     lines += ["    </UnitDefinitions>", "    <VariableGroups>"]
-    for kind, group, members in SHIP_OSP_GROUPS:
-        lines.append(f'        <{kind} name="{group}">')
-        for name, want, unit in members:
+
+    def group_lines(kind, group, members, depth):
+        pad = "    " * depth
+        lines.append(f'{pad}<{kind} name="{group}">')
+        for member in members:
+            if len(member) == 3 and isinstance(member[2], list):
+                group_lines(*member, depth + 1)
+                continue
+            name, want, unit = member
             if causality.get(name) != want:
                 raise RuntimeError(f"{fmu}: OSP group {group} needs {name} as an {want}, "
                                    f"the FMU has {causality.get(name, 'no such variable')}")
-            lines.append(f'            <Variable ref="{name}" unit="{unit}"/>')
-        lines.append(f"        </{kind}>")
+            attr = f' unit="{unit}"' if unit else ""
+            lines.append(f'{pad}    <Variable ref="{name}"{attr}/>')
+        lines.append(f"{pad}</{kind}>")
+
+    for kind, group, members in SHIP_OSP_GROUPS:
+        group_lines(kind, group, members, 2)
     lines += ["    </VariableGroups>", "</OspModelDescription>", ""]
     path = sidecar_path(fmu)
     path.write_text("\n".join(lines), encoding="utf-8")

@@ -17,6 +17,14 @@ and sets the next step from |P_tow,k - P_ship,k| h_k (a PI controller). `energy(
 the same products into E_tow = sum P_tow,k h_k and E_ship = sum P_ship,k h_k; their
 difference is the energy residual of the bond (zero for an exact exchange).
 
+The system has the six connections of the full tow-point port (velocities ship -> tow, forces
+tow -> ship, as OspSystemStructure.xml), but the power bond is the surge axis only. libcosim's
+bonds are scalar (add_power_bond takes one input and one output of each side), so the heave and
+sway would be two more bonds. They are left out: X is the only axis along which the ship's motion
+depends on the force it receives (ShipMotion's heave and sway are prescribed and ignore
+towForce.y and .z), so a heave or sway bond would measure the sampling of the force against a
+motion that does not answer it, not an exchange of energy between two models.
+
 libcosim's ECCO never rejects or repeats a step: it only chooses the next step size. It
 needs from the FMUs variable communication steps (TowedSystem: canHandleVariableCommunication-
 StepSize="true"; its step ends are rounded to whole nanoseconds, as libcosim's clock) and
@@ -113,7 +121,8 @@ def run(tow_fmu=common.TOW_FMU, ship_fmu=None, stop_time=common.STOP_TIME, step=
 
     for ship_var, tow_var in common.VELOCITY_CONNECTIONS:
         connect("ship", ship_var, "tow", tow_var)
-    connect("tow", common.FORCE_CONNECTION[0], "ship", common.FORCE_CONNECTION[1])
+    for tow_var, ship_var in common.FORCE_CONNECTIONS:
+        connect("tow", tow_var, "ship", ship_var)
     if algorithm is not None:
         rc = algorithm.add_power_bond(index["tow"], refs["tow"]["towPoint.force.x"],
                                       refs["tow"]["towPoint.velocity.x"], index["ship"],

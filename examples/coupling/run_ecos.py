@@ -2,7 +2,7 @@
 
 The system is built with ecospy's structure API (EcosSimulationStructure):
 two models, three real connections ship.towPoint.velocity.{x,y,z} ->
-tow.towPoint.velocity.{x,y,z} (plus tow.towPoint.force.x -> ship.towForce.x
+tow.towPoint.velocity.{x,y,z} (plus tow.towPoint.force.{x,y,z} -> ship.towForce.{x,y,z}
 when two_way=True) and a parameter set.
 
 ecos' fixed-step algorithm is the same Jacobi scheme as libcosim's: each step
@@ -56,7 +56,8 @@ def run_ecos(
         for a, b in common.VELOCITY_CONNECTIONS:
             ss.make_real_connection(f"ship::{a}", f"tow::{b}")
         if two_way:
-            ss.make_real_connection(f"tow::{common.FORCE_CONNECTION[0]}", f"ship::{common.FORCE_CONNECTION[1]}")
+            for a, b in common.FORCE_CONNECTIONS:
+                ss.make_real_connection(f"tow::{a}", f"ship::{b}")
         if not ss.add_parameter_set("initial", params):
             raise RuntimeError("ecos: could not add the parameter set")
 

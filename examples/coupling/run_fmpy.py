@@ -126,7 +126,7 @@ def run_fmpy(
     inst = {"ship": ship, "tow": tow}
     connections = [(ship, a, tow, b) for a, b in common.VELOCITY_CONNECTIONS]
     if two_way:
-        connections.append((tow, common.FORCE_CONNECTION[0], ship, common.FORCE_CONNECTION[1]))
+        connections += [(tow, a, ship, b) for a, b in common.FORCE_CONNECTIONS]
     params = {"ship": dict(ship_params or {}), "tow": dict(tow_params or {})}
     params["ship"].setdefault("twoWay", bool(two_way))
 

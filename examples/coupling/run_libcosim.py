@@ -1,9 +1,10 @@
 """Ship-motion FMU + TowedSystem FMU co-simulated with OSP libcosim (libcosimpy).
 
 The system is OspSystemStructure.xml beside this script (fixed-step algorithm,
-base step 0.05 s; the velocities connected by a VariableGroupConnection of the two
-FMUs' OSP-IS groups). run_libcosim() writes a copy with absolute FMU paths, the
-chosen step, parameters and (two_way=True) the tow-force connection, and runs it.
+base step 0.05 s; the two FMUs connected by one VariableGroupConnection of their OSP-IS
+LinearMechanicalPorts `towPoint`: velocities ship -> tow, forces tow -> ship). run_libcosim()
+writes a copy with absolute FMU paths, the chosen step and parameters (twoWay from two_way:
+the one-way system is the same structure, the ship ignoring the force), and runs it.
 
 libcosim's fixed-step algorithm is a Jacobi scheme: all simulators step from
 t_k with the inputs they received from outputs at t_k, then outputs are
@@ -49,27 +50,33 @@ def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, s
                      connections="group"):
     """Write an OspSystemStructure.xml for the coupled system to `path`.
 
-    connections="group" keeps the template's VariableGroupConnection of the velocity groups
+    connections="group" keeps the template's VariableGroupConnection of the two `towPoint` ports
     (libcosim then needs both OSP-IS model descriptions beside the FMUs: checked here);
-    "single" replaces it by the three equivalent VariableConnections."""
+    "single" replaces it by the six equivalent VariableConnections (three velocities ship -> tow,
+    three forces tow -> ship); "velocity" by the three velocity connections only (no force
+    connection: the one-way system as it was wired before the ship had a full port).
+    two_way sets the ship's twoWay; the connections do not depend on it."""
     ET.register_namespace("", NS)
     tree = ET.parse(OSP_TEMPLATE)
     root = tree.getroot()
     conns = root.find(_q("Connections"))
-    if connections == "single":
+    if connections in ("single", "velocity"):
         for group in conns.findall(_q("VariableGroupConnection")):
             conns.remove(group)
-        for ship_var, tow_var in common.VELOCITY_CONNECTIONS:
+        pairs = [("ship", a, "tow", b) for a, b in common.VELOCITY_CONNECTIONS]
+        if connections == "single":
+            pairs += [("tow", a, "ship", b) for a, b in common.FORCE_CONNECTIONS]
+        for src, src_var, dst, dst_var in pairs:
             vc = ET.SubElement(conns, _q("VariableConnection"))
-            ET.SubElement(vc, _q("Variable"), simulator="ship", name=ship_var)
-            ET.SubElement(vc, _q("Variable"), simulator="tow", name=tow_var)
+            ET.SubElement(vc, _q("Variable"), simulator=src, name=src_var)
+            ET.SubElement(vc, _q("Variable"), simulator=dst, name=dst_var)
     elif connections == "group":
         for fmu in (tow_fmu, ship_fmu):
             if not common.sidecar_path(fmu).is_file():
                 raise FileNotFoundError(f"{common.sidecar_path(fmu)} is missing: libcosim needs it beside {fmu} "
                                         "for the VariableGroupConnection (cargo build --release / build_ship.py write it)")
     else:
-        raise ValueError(f"connections must be 'group' or 'single', not {connections!r}")
+        raise ValueError(f"connections must be 'group', 'single' or 'velocity', not {connections!r}")
     root.find(_q("BaseStepSize")).text = repr(float(step))
     params = {"ship": {"twoWay": bool(two_way), **(ship_params or {})}, "tow": dict(tow_params or {})}
     sources = {"ship": ship_fmu, "tow": tow_fmu}
@@ -87,10 +94,6 @@ def write_osp_config(path, tow_fmu, ship_fmu, step=common.STEP, two_way=False, s
             ET.SubElement(iv, _q(kind), value=text)
         if len(ivs) == 0:
             sim.remove(ivs)
-    if two_way:
-        vc = ET.SubElement(conns, _q("VariableConnection"))
-        ET.SubElement(vc, _q("Variable"), simulator="tow", name=common.FORCE_CONNECTION[0])
-        ET.SubElement(vc, _q("Variable"), simulator="ship", name=common.FORCE_CONNECTION[1])
     tree.write(path, encoding="utf-8", xml_declaration=True)
     return Path(path)
 
@@ -127,9 +130,12 @@ def run_libcosim(
     tow_params=None,
     log_level="WARNING",
     connections="group",
+    recorded=None,
 ):
     """Run the coupled system in libcosim; return the same dict as run_fmpy().
-    connections: "group" (the VariableGroupConnection) or "single" (see write_osp_config)."""
+    connections: "group" (the VariableGroupConnection), "single" or "velocity" (see
+    write_osp_config). recorded: {key: (instance, variable)} to record instead of
+    common.RECORDED (inputs read back after each step are the values the FMU used over it)."""
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
@@ -149,7 +155,8 @@ def run_libcosim(
             name: {v.name.decode(): v.reference for v in execution.slave_variables(i)}
             for name, i in index.items()
         }
-        for who, var in common.RECORDED.values():
+        recorded = common.RECORDED if recorded is None else recorded
+        for who, var in recorded.values():
             observer.start_time_series(index[who], refs[who][var], CosimVariableType.REAL)
         step_ns = int(round(step * 1e9))
         if not execution.simulate_until(n * step_ns):
@@ -157,7 +164,7 @@ def run_libcosim(
 
             raise RuntimeError(f"libcosim simulation failed: {get_last_error_message()}")
         out = {}
-        for key, (who, var) in common.RECORDED.items():
+        for key, (who, var) in recorded.items():
             times, steps, values = _real_samples(observer, index[who], refs[who][var], n + 1)
             if not np.array_equal(steps, np.arange(n + 1)):
                 raise RuntimeError(f"unexpected step numbers from libcosim for {key}")

@@ -1,5 +1,5 @@
 """Two-way coupling study (fmpy master): ship.towPoint.velocity -> tow and
-tow.towPoint.force.x -> ship.towForce.x, ship.twoWay = true, at communication
+tow.towPoint.force.{x,y,z} -> ship.towForce.{x,y,z}, ship.twoWay = true, at communication
 steps 0.01, 0.02, 0.05 and 0.1 s.
 
 For each step it runs one-way and two-way and reports stability indicators (finite, ship-speed excursion,

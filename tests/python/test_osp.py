@@ -5,9 +5,14 @@
   LinearMechanicalPort (force outputs, velocity inputs), the position/velocity groups, every
   cable station, the units with the description's SI exponents.
 - The ship FMU's sidecar (examples/coupling/coupling_common.write_ship_sidecar) names
-  variables the ship FMU has, with the causality its groups need.
-- examples/coupling/OspSystemStructure.xml connects the two by a VariableGroupConnection, and
-  libcosim gives results identical to the bit to those of the single connections.
+  variables the ship FMU has, with the causality its groups need: a LinearMechanicalPort
+  `towPoint` that pairs with TowedSystem's (Force with Force, LinearVelocity with
+  LinearVelocity, outputs against inputs, same units) and a Generic `wave` group of every
+  wave.* variable.
+- examples/coupling/OspSystemStructure.xml connects the two by one VariableGroupConnection of
+  the two ports, and libcosim gives results identical to the bit to those of the six single
+  connections, one-way and two-way; one-way, the connected force changes nothing (identical to
+  the velocity connections alone).
 - The two-way system runs with libcosim's ECCO algorithm (examples/coupling/run_ecco.py), its
   step adapts, its bond energy residual stays within a stated bound, it matches the 0.01-s
   fixed-step run within stated tolerances, and the tow point's known drift against the ship
@@ -108,24 +113,54 @@ def test_tow_sidecar_is_what_the_model_description_implies(towed_fmu, md):
 def test_ship_sidecar_names_ship_variables(osp_fmus):
     from fmpy import read_model_description
 
-    _, ship = osp_fmus
-    groups, _ = _groups(common.sidecar_path(ship))
-    by_name = {v.name: v for v in read_model_description(str(ship)).modelVariables}
-    assert groups["towPoint.velocity"][:2] == ("LinearVelocity", [f"towPoint.velocity.{c}" for c in "xyz"])
-    assert groups["towForce"][:2] == ("Force", ["towForce.x"])
-    for name, (_, refs, _, _) in groups.items():
-        for ref in refs:
-            assert by_name[ref].causality == ("input" if name == "towForce" else "output"), ref
+    tow, ship = osp_fmus
+    groups, units = _groups(common.sidecar_path(ship))
+    tow_groups, _ = _groups(tow.with_name("TowedSystem_OspModelDescription.xml"))
+    md = read_model_description(str(ship))
+    by_name = {v.name: v for v in md.modelVariables}
+    xyz = lambda p: [f"{p}.{c}" for c in "xyz"]  # noqa: E731
+    assert groups["towPoint"] == ("LinearMechanicalPort", [], [], ["towForce", "towPoint.velocity"])
+    assert groups["towForce"] == ("Force", xyz("towForce"), ["N"] * 3, [])
+    assert groups["towPoint.velocity"] == ("LinearVelocity", xyz("towPoint.velocity"), ["m/s"] * 3, [])
+    # the port pairs with TowedSystem's as libcosim pairs them (nested groups by position, then
+    # their variables by position): the same kinds, sizes and units, every output against an input
+    for mine, theirs in zip(groups["towPoint"][3], tow_groups["towPoint"][3], strict=True):
+        (kind, refs, unit_refs, _), (tkind, trefs, tunits, _) = groups[mine], tow_groups[theirs]
+        assert (kind, unit_refs) == (tkind, tunits)
+        assert len(refs) == len(trefs) == 3
+        want = "input" if kind == "Force" else "output"
+        assert [by_name[r].causality for r in refs] == [want] * 3, (mine, refs)
+    # every wave.* variable of the FMU is in the Generic group `wave`, with its causality
+    wave = sorted(v.name for v in md.modelVariables if v.name.startswith("wave."))
+    assert len(wave) == 12
+    assert groups["wave"][0] == "Generic" and sorted(groups["wave"][1]) == wave
+    for ref in groups["wave"][1]:
+        assert by_name[ref].causality == ("output" if ref == "wave.elevation" else "parameter"), ref
+    for name, (kind, refs, _, _) in groups.items():
+        if kind == "LinearVelocity" or name == "towPoint.displacement":
+            assert all(by_name[r].causality == "output" for r in refs), name
+    # every unit a variable names is defined, with its SI exponents
+    used = {u for g in groups.values() for u in g[2] if u is not None}
+    assert used == set(units) == {"N", "m/s", "m", "s", "deg"}
+    assert {k: v for k, v in units["N"].items() if v != "0"} == {"kg": "1", "m": "1", "s": "-2", "factor": "1"}
+    assert units["deg"]["rad"] == "1" and float(units["deg"]["factor"]) == pytest.approx(0.0174532925199433)
+
+
+# the ship's tow-force inputs and the tow's force outputs, recorded besides common.RECORDED
+PORT_RECORDED = dict(common.RECORDED, **{f"tow.force.{c}": ("tow", f"towPoint.force.{c}") for c in "yz"},
+                     **{f"ship.towForce.{c}": ("ship", f"towForce.{c}") for c in "xyz"})
+# an oblique regular sea, so that all six connections carry a signal (sway for .z)
+PORT_SHIP = {"wave.rampTime": 5.0, "wave.heading": 150.0}
 
 
 @pytest.mark.parametrize("two_way", [False, True], ids=["one-way", "two-way"])
 def test_group_connection_equals_single_connections(osp_fmus, two_way):
-    """The VariableGroupConnection of the velocity groups is the three single connections:
-    libcosim's results are identical to the bit (30 s at 0.05 s, waves ramped in 5 s)."""
+    """The VariableGroupConnection of the two towPoint ports is the six single connections:
+    libcosim's results are identical to the bit (30 s at 0.05 s, oblique sea ramped in 5 s)."""
     tow, ship = osp_fmus
-    ship_params = {"wave.rampTime": 5.0}
-    group = run_libcosim(tow, ship, 30.0, 0.05, two_way=two_way, ship_params=ship_params, connections="group")
-    single = run_libcosim(tow, ship, 30.0, 0.05, two_way=two_way, ship_params=ship_params, connections="single")
+    run = dict(two_way=two_way, ship_params=PORT_SHIP, recorded=PORT_RECORDED)
+    group = run_libcosim(tow, ship, 30.0, 0.05, connections="group", **run)
+    single = run_libcosim(tow, ship, 30.0, 0.05, connections="single", **run)
     assert group.keys() == single.keys()
     for key in group:
         assert np.array_equal(group[key], single[key]), key
@@ -133,6 +168,27 @@ def test_group_connection_equals_single_connections(osp_fmus, two_way):
     tension = group["towPoint.tension"][group["time"] > 10.0]
     assert np.ptp(tension) > 5e3, np.ptp(tension)
     assert np.ptp(group["ship.towPoint.velocity.y"]) > 3.0
+    # and the forces, all three: the ship's input over step k is the tow's output at t_k
+    force = {"x": group["towPoint.force.x"], "y": group["tow.force.y"], "z": group["tow.force.z"]}
+    for c, f in force.items():
+        assert np.array_equal(group[f"ship.towForce.{c}"][1:], f[:-1]), c
+    assert np.ptp(force["y"]) > 1e3 and np.ptp(force["z"]) > 100.0, (np.ptp(force["y"]), np.ptp(force["z"]))
+    # the ship integrates its surge in the two-way run only
+    assert (np.ptp(group["ship.speed"]) > 1e-4) == two_way, np.ptp(group["ship.speed"])
+
+
+def test_connected_force_changes_nothing_one_way(osp_fmus):
+    """One-way (twoWay = false) the structure still connects the forces; the ship ignores them:
+    every recorded output is identical to the bit to a run with the velocity connections only."""
+    tow, ship = osp_fmus
+    port = run_libcosim(tow, ship, 30.0, 0.05, ship_params=PORT_SHIP, recorded=PORT_RECORDED)
+    bare = run_libcosim(tow, ship, 30.0, 0.05, ship_params=PORT_SHIP, recorded=PORT_RECORDED,
+                        connections="velocity")
+    for key in PORT_RECORDED:
+        if key.startswith("ship.towForce."):  # the inputs: connected in one run, not in the other
+            assert np.ptp(port[key][1:]) > 1.0 and not np.any(bare[key]), key
+        else:
+            assert np.array_equal(port[key], bare[key]), key
 
 
 def test_group_connection_needs_the_sidecars(osp_fmus, tmp_path):
