@@ -443,7 +443,7 @@ def _analytic_one(case):
         return {**case, "fmu": s, "exact": {"top_tension": wb + wt * case["length"],
                                             "body_depth": case["length"], "layback": 0.0}}
     if kind == "wave":
-        # hanging line of EQUATIONS.md §11.2 (L = 100 m, μ = 2 kg/m, W_t = 15 N/m,
+        # hanging line of docs/NUMERICS.md §10 (L = 100 m, μ = 2 kg/m, W_t = 15 N/m,
         # W_B = 1000 N, M = 150 kg, no fluid): a lateral (Z) velocity pulse
         # w* = a sin²(πt/τ) at the tow point, i.e. a smooth displacement step a·τ/2, travels
         # down; the half-rise time at station s is t(s) + τ/2 with t(s) = ∫_s^L ds/c.

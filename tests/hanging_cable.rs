@@ -1,5 +1,5 @@
 //! Hanging cable with a tip mass, no fluid forces: analytic checks of the scheme
-//! (`docs/NUMERICS.md` §4) on the linear modes of a hanging line.
+//! (`docs/NUMERICS.md` §4) on the linear modes of a hanging line (§10).
 //!
 //! Every test compares a number measured from the dynamic scheme with an independent
 //! reference (closed-form travel time, Bessel-function frequency equation, exact linear mode
@@ -19,7 +19,7 @@ fn bessel01(x: f64) -> (f64, f64, f64, f64) {
 }
 
 // ---------------------------------------------------------------------------------------
-// The §11.2 case and its analytic solution (§9).
+// The hanging-line case and its analytic solution (`docs/NUMERICS.md` §10).
 // ---------------------------------------------------------------------------------------
 
 const L: f64 = 100.0;
@@ -27,7 +27,7 @@ const MU: f64 = 2.0;
 const WT: f64 = 15.0;
 const WB: f64 = 1000.0;
 const MB: f64 = 150.0;
-/// ω₁, ω₂ quoted in EQUATIONS.md §11.2 [rad/s].
+/// ω₁, ω₂ quoted in `docs/NUMERICS.md` §10 [rad/s].
 const OMEGA1_NOTE: f64 = 0.282_075_393_804;
 const OMEGA2_NOTE: f64 = 0.991_086_143_111;
 
@@ -61,7 +61,7 @@ fn zeta(omega: f64, s: f64) -> f64 {
     2.0 * omega * (MU * t0(s)).sqrt() / WT
 }
 
-/// Frequency equation of §9:
+/// Frequency equation of `docs/NUMERICS.md` §10:
 /// F(ω) = J0(ζ_L)[Mω²Y0(ζ0) − (W_t ζ0/2)Y1(ζ0)] − Y0(ζ_L)[Mω²J0(ζ0) − (W_t ζ0/2)J1(ζ0)].
 fn frequency_equation(omega: f64) -> f64 {
     let z0 = zeta(omega, 0.0);
@@ -434,8 +434,8 @@ fn wave_travel_time_matches_integral() {
 // 2. Frequencies of the tip-mass modes.
 // ---------------------------------------------------------------------------------------
 
-/// Reference: the roots of the §9 frequency equation (computed here with `libm`'s Bessel
-/// functions and checked against the values quoted in §11.2), and the exact linear mode
+/// Reference: the roots of the frequency equation of `docs/NUMERICS.md` §10 (computed here with `libm`'s Bessel
+/// functions and checked against the values quoted there), and the exact linear mode
 /// shape X(s) ∝ Y0(ζ_L)J0(ζ) − J0(ζ_L)Y0(ζ) as the initial condition.
 #[test]
 fn tip_mass_frequencies_match_bessel_equation() {
@@ -524,9 +524,10 @@ fn convergence_study(scheme: Scheme) -> (Vec<f64>, Vec<f64>) {
 }
 
 /// Reference: ω1 from the Bessel equation and the exact linear solution
-/// φ_lin(s, t) = π/2 − asin(ε X'(s) cos ωt). Acceptance bands of §5 for the second-order
-/// scheme: period-error order ≥ 1.9 and profile-error order ≥ 1.7 (the note measured period
-/// orders 2.06, 2.03 and profile errors 1.76e-5, 4.91e-6, 1.45e-6 on these grids).
+/// φ_lin(s, t) = π/2 − asin(ε X'(s) cos ωt) (`docs/NUMERICS.md` §10). Acceptance bands for
+/// the second-order scheme: period-error order ≥ 1.9 and profile-error order ≥ 1.7 (the
+/// scheme's design measured period orders 2.06, 2.03 and profile errors 1.76e-5, 4.91e-6,
+/// 1.45e-6 on these grids; the run prints today's).
 #[test]
 fn hanging_cable_period_converges_at_second_order() {
     let (po, pr) = convergence_study(Scheme::SecondOrder);
@@ -541,7 +542,8 @@ fn hanging_cable_period_converges_at_second_order() {
 }
 
 /// Reference: as above; the Paper scheme is first order: profile-error order in [0.85, 1.2]
-/// (§5; the note measured 2.06e-2, 1.02e-2, 5.08e-3, orders 1.01).
+/// (the paper's scheme as first derived gave profile errors 2.06e-2, 1.02e-2, 5.08e-3,
+/// orders 1.01; the run prints today's).
 #[test]
 fn paper_scheme_profile_converges_at_first_order() {
     let (_, pr) = convergence_study(Scheme::Paper);
