@@ -15,7 +15,7 @@ use std::ffi::{c_char, c_int, c_uint, c_void, CStr};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 
 use super::instance::{Call, Instance, Status, StatusAnswer};
-use super::logger::{Category, Logger, LoggerFn};
+use super::logger::{Category, Logger, Sink};
 use super::state::SavedState;
 use super::uri::file_uri_to_path;
 use super::vars::GUID;
@@ -47,6 +47,37 @@ pub type fmi2StatusKind = c_int;
 
 /// `fmi2CoSimulation`.
 pub const FMI2_CO_SIMULATION: fmi2Type = 1;
+
+/// `fmi2CallbackLogger`: `void logger(fmi2ComponentEnvironment, fmi2String instanceName,
+/// fmi2Status status, fmi2String category, fmi2String message, ...)`.
+pub type LoggerFn =
+    unsafe extern "C" fn(fmi2ComponentEnvironment, fmi2String, c_int, fmi2String, fmi2String, ...);
+
+/// The importer's logger callback as the safe layer's [`Sink`].
+///
+/// # Safety
+/// `callback`, if given, must be callable with the FMI logger signature and accept `env` for
+/// as long as the returned sink lives (the FMI contract: the callback functions stay valid
+/// until `fmi2FreeInstance`).
+unsafe fn importer_sink(callback: Option<LoggerFn>, env: fmi2ComponentEnvironment) -> Option<Sink> {
+    let cb = callback?;
+    Some(Box::new(
+        move |name: &CStr, status: c_int, category: &CStr, message: &CStr| {
+            // SAFETY: the callback has the FMI logger signature (this function's contract);
+            // the strings are NUL-terminated and outlive the call; the message holds no
+            // unescaped `%` (the logger escapes it), so no variadic argument is read.
+            unsafe {
+                cb(
+                    env,
+                    name.as_ptr(),
+                    status,
+                    category.as_ptr(),
+                    message.as_ptr(),
+                )
+            };
+        },
+    ))
+}
 
 /// `fmi2CallbackFunctions`.
 #[repr(C)]
@@ -254,14 +285,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
         let (name, guid, resources) =
             unsafe { (text(instanceName), text(fmuGUID), text(fmuResourceLocation)) };
         // SAFETY: the logger's validity is the caller's contract.
-        let logger = unsafe {
-            Logger::new(
-                f.logger,
-                f.componentEnvironment,
-                name.as_deref().unwrap_or(""),
-                loggingOn != 0,
-            )
-        };
+        let sink = unsafe { importer_sink(f.logger, f.componentEnvironment) };
+        let logger = Logger::new(sink, name.as_deref().unwrap_or(""), loggingOn != 0);
         let refuse = |msg: String| {
             logger.log(
                 Status::Error,

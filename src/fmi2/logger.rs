@@ -6,16 +6,16 @@
 //! Messages are pre-formatted: every `%` is doubled, because importers pass the message to
 //! a printf-like function as the format string.
 
-#![deny(unsafe_op_in_unsafe_fn)]
+#![forbid(unsafe_code)]
 
-use std::ffi::{c_char, c_int, c_void, CString};
+use std::ffi::{c_int, CStr, CString};
 
 use super::instance::Status;
 
-/// `fmi2CallbackLogger`: `void logger(fmi2ComponentEnvironment, fmi2String instanceName,
-/// fmi2Status status, fmi2String category, fmi2String message, ...)`.
-pub type LoggerFn =
-    unsafe extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char, ...);
+/// Where an instance's messages go: called with the instance name, the status, the category
+/// and the escaped message. The FMI layer (`ffi.rs`) builds it around the importer's C
+/// callback; it holds the only `unsafe` of logging.
+pub type Sink = Box<dyn Fn(&CStr, c_int, &CStr, &CStr)>;
 
 /// A log category of the model description.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -66,29 +66,27 @@ pub fn escape(message: &str) -> CString {
 }
 
 /// The logger of one instance.
-#[derive(Debug)]
 pub struct Logger {
-    callback: Option<LoggerFn>,
-    env: *mut c_void,
+    sink: Option<Sink>,
     name: CString,
     enabled: [bool; 3],
 }
 
+impl std::fmt::Debug for Logger {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Logger")
+            .field("sink", &self.sink.is_some())
+            .field("name", &self.name)
+            .field("enabled", &self.enabled)
+            .finish()
+    }
+}
+
 impl Logger {
-    /// A logger that calls `callback` (if any) with `env` and the instance name.
-    ///
-    /// # Safety
-    /// `callback`, if given, must be callable with the FMI logger signature for as long as
-    /// the logger lives, and accept `env`.
-    pub unsafe fn new(
-        callback: Option<LoggerFn>,
-        env: *mut c_void,
-        name: &str,
-        logging_on: bool,
-    ) -> Logger {
+    /// A logger that passes its messages to `sink` (if any) under the instance's name.
+    pub fn new(sink: Option<Sink>, name: &str, logging_on: bool) -> Logger {
         Logger {
-            callback,
-            env,
+            sink,
             name: escape(name),
             enabled: [true, true, logging_on],
         }
@@ -96,12 +94,7 @@ impl Logger {
 
     /// A logger that drops everything (for tests of the safe layer).
     pub fn silent() -> Logger {
-        Logger {
-            callback: None,
-            env: std::ptr::null_mut(),
-            name: CString::default(),
-            enabled: [true, true, false],
-        }
+        Logger::new(None, "", false)
     }
 
     /// Turns categories on or off; `categories` empty means all of them (for `on`) or only
@@ -133,7 +126,7 @@ impl Logger {
 
     /// Whether a message in `category` would be passed on.
     pub fn is_enabled(&self, category: Category) -> bool {
-        self.callback.is_some()
+        self.sink.is_some()
             && (self.enabled[category.index()] || self.enabled[Category::All.index()])
     }
 
@@ -142,21 +135,13 @@ impl Logger {
         if !self.is_enabled(category) {
             return;
         }
-        if let Some(cb) = self.callback {
-            let msg = escape(message);
-            let cat = escape(category.name());
-            // SAFETY: `new` requires the callback to have the FMI logger signature; all
-            // strings are NUL-terminated and outlive the call; the message holds no
-            // unescaped `%`, so no variadic argument is read.
-            unsafe {
-                cb(
-                    self.env,
-                    self.name.as_ptr(),
-                    status as c_int,
-                    cat.as_ptr(),
-                    msg.as_ptr(),
-                )
-            };
+        if let Some(sink) = &self.sink {
+            sink(
+                &self.name,
+                status as c_int,
+                &escape(category.name()),
+                &escape(message),
+            );
         }
     }
 }

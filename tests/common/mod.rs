@@ -8,9 +8,9 @@ use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::ptr::null_mut;
 use std::sync::Mutex;
 
+use towed_system::fmi2::ffi::LoggerFn;
 pub use towed_system::fmi2::ffi::*;
 pub use towed_system::fmi2::instance::Status;
-use towed_system::fmi2::logger::LoggerFn;
 pub use towed_system::fmi2::vars::{self, GUID};
 
 /// Messages of one instance: (status, category, message).
