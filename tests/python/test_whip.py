@@ -23,8 +23,9 @@ following the piecewise-linear ramp in 2-ms calls, as in test_impulsive_start.py
   the acceleration step, not a slack of the continuum line (EA 1e9 N does not remove it: the
   elastic line's ringing after an acceleration step does not shrink with EA). From
   ``WHIP_FROM`` on both codes follow the same whip; at t = 1 s TowedSystem's top tension is
-  389.3 kN, 1.5 % above MoorDyn's 383.7 kN, the angles −68.8° and −69.1°. TowedSystem must run through this plunge,
-  taken as one 1-s communication step (the case the fixed-point scheme refused as slack).
+  389.3 kN, 1.5 % above MoorDyn's 383.7 kN, the angles −68.8° and −69.1°. TowedSystem must
+  run through this plunge taken as one 1-s communication step (the case the fixed-point
+  scheme refused as slack).
 """
 
 from __future__ import annotations
@@ -147,7 +148,8 @@ def check_agreement(got, ref):
     assert dphi[-1] < END_TOLERANCE["angle_deg"]
 
 
-@pytest.mark.parametrize("speed, onset", [(30.0, 0.0), (100.0, ROUNDED_ONSET)], ids=["30-m/s", "100-m/s-rounded"])
+@pytest.mark.parametrize("speed, onset", [(30.0, 0.0), (100.0, ROUNDED_ONSET)],
+                         ids=["30-m/s", "100-m/s-rounded"])
 def test_taut_plunge_follows_moordyn(fmu, moordyn_plunges, speed, onset):
     """Where MoorDyn's line stays taut throughout, TowedSystem runs through and follows it."""
     ref = moordyn_plunges.run(speed, onset)
