@@ -79,6 +79,30 @@ pub struct Local {
     pub cols: [[f64; 2]; 6],
 }
 
+impl Local {
+    /// The change of field `f` for the node's reduced changes `dx` (one or two of them).
+    #[inline(always)]
+    fn delta(&self, f: usize, dx: ([f64; 2], usize)) -> f64 {
+        let mut delta = self.base[f];
+        delta += self.cols[f][0] * dx.0[0];
+        if dx.1 == 2 {
+            delta += self.cols[f][1] * dx.0[1];
+        }
+        delta
+    }
+}
+
+/// Node `i`'s reduced changes in the band's solution `dx`, and how many there are.
+#[inline(always)]
+fn reduced_dx(dx: &[f64], i: usize, n: usize) -> ([f64; 2], usize) {
+    let c = column(i, 0, n);
+    if reduced(i, n) == 2 {
+        ([dx[c], dx[c + 1]], 2)
+    } else {
+        ([dx[c], 0.0], 1)
+    }
+}
+
 /// Solves the `M` local rows (over the fields `y`) for δy given the `R − 1` reduced fields
 /// `xs`; None when singular.
 #[inline(always)]
@@ -220,9 +244,14 @@ impl Stepper {
                 },
                 ..NodeShare::default()
             };
-            for k in 0..3 {
+            // (In the plane the Z components are constants: their reduction is the value.)
+            for k in 0..if PLANAR { 2 } else { 3 } {
                 share.vel[k] = reduce::<K, PLANAR>(&e.vel[k], &l);
                 share.ey[k] = reduce::<K, PLANAR>(&e.ey[k], &l);
+            }
+            if PLANAR {
+                share.vel[2].v = e.vel[2].v;
+                share.ey[2].v = e.ey[2].v;
             }
             if i > 0 {
                 let c = i - 1;
@@ -247,11 +276,7 @@ impl Stepper {
         let mut lambda = 1.0f64;
         let mut target = (f64::INFINITY, 0usize);
         for i in 0..=n {
-            let l = &self.lin[i];
-            let mut delta = l.base[TAU];
-            for j in 0..reduced(i, n) {
-                delta += l.cols[TAU][j] * dx[column(i, j, n)];
-            }
+            let delta = self.lin[i].delta(TAU, reduced_dx(dx, i, n));
             let tau = self.x[TAU][i];
             if !(tau + delta >= target.0) {
                 target = (tau + delta, i);
@@ -262,26 +287,21 @@ impl Stepper {
         }
         let tmax = self.x[TAU].iter().fold(0.0f64, |m, &t| m.max(t));
         let mut corr = 0.0f64;
-        for i in 0..=n {
-            let l = &self.lin[i];
-            let nx = reduced(i, n);
-            for f in 0..6 {
-                let mut delta = l.base[f];
-                for j in 0..nx {
-                    delta += l.cols[f][j] * dx[column(i, j, n)];
-                }
-                let old = self.x[f][i];
-                self.x[f][i] = if lambda < 1.0 {
+        for f in 0..6 {
+            let scale = |old: f64| match f {
+                TAU => tmax.max(d.min_tension).max(1.0),
+                PHI | THETA => 1.0,
+                _ => 1.0 + old.abs(),
+            };
+            for (i, (x, l)) in self.x[f].iter_mut().zip(&self.lin).enumerate() {
+                let delta = l.delta(f, reduced_dx(dx, i, n));
+                let old = *x;
+                *x = if lambda < 1.0 {
                     old + lambda * delta
                 } else {
                     old + delta
                 };
-                let scale = match f {
-                    TAU => tmax.max(d.min_tension).max(1.0),
-                    PHI | THETA => 1.0,
-                    _ => 1.0 + old.abs(),
-                };
-                corr = corr.max(delta.abs() / scale);
+                corr = corr.max(delta.abs() / scale(old));
             }
         }
         if !corr.is_finite() {
