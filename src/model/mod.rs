@@ -7,7 +7,7 @@
 //! - [`scheme`]: the method of characteristics' equations of a substep (old level, feet,
 //!   characteristic relations, cell equations);
 //! - [`boundary`]: the towed body and the tow point;
-//! - [`solver`]: numerics with no physics (dual numbers, small dense and banded solves);
+//! - [`solver`]: numerics with no physics (dual numbers, small dense solves, the staircase solve);
 //! - [`step`]: the substep, Newton's method on the new level assembled from those;
 //! - [`sim`]: [`Simulation`], the facade that owns parameters, state and stepper;
 //! - [`snapshot`]: copies of the dynamic state, and their versioned byte form.

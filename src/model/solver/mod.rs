@@ -1,11 +1,11 @@
 //! Numerics with no physics: dual numbers for exact local Jacobians, small dense solves, and
-//! the banded solve of the reduced system (each tested alone).
+//! the staircase solve of the reduced system (each tested alone).
 
 #![forbid(unsafe_code)]
 
-pub mod band;
 pub mod dense;
 pub mod dual;
+pub mod stair;
 
-pub use band::{Band, BandError};
 pub use dual::Dual;
+pub use stair::{StairError, Staircase};

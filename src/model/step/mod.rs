@@ -16,7 +16,7 @@ use newton::Local;
 
 use super::error::{FailureKind, StepError};
 use super::scheme::OldLevel;
-use super::solver::Band;
+use super::solver::Staircase;
 use super::state::State;
 use super::Derived;
 
@@ -32,7 +32,7 @@ pub struct Stepper {
     /// Each node's local elimination at the current iteration.
     lin: Vec<Local>,
     /// The reduced system.
-    band: Band<2, 2>,
+    band: Staircase,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
     pub(crate) planar_fast_path: bool,
     /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
@@ -54,7 +54,7 @@ impl Stepper {
             old: OldLevel::new(nodes),
             x: std::array::from_fn(|_| vec![0.0; nodes]),
             lin: vec![Local::default(); nodes],
-            band: Band::new(2 * n),
+            band: Staircase::new(n),
             planar_fast_path: true,
             planar_substeps: 0,
         }

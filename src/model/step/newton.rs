@@ -92,7 +92,7 @@ impl Local {
     }
 }
 
-/// Node `i`'s reduced changes in the band's solution `dx`, and how many there are.
+/// Node `i`'s reduced changes in the solution `dx`, and how many there are.
 #[inline(always)]
 fn reduced_dx(dx: &[f64], i: usize, n: usize) -> ([f64; 2], usize) {
     let c = column(i, 0, n);
@@ -139,7 +139,7 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize, const R: usize>
     Some(out)
 }
 
-/// The band column of node `i`'s `j`-th reduced unknown (of `n` segments).
+/// The solution index of node `i`'s `j`-th reduced unknown (of `n` segments).
 #[inline(always)]
 pub fn column(i: usize, j: usize, n: usize) -> usize {
     if i == 0 {
@@ -257,15 +257,7 @@ impl Stepper {
                 let c = i - 1;
                 let rows = [compatibility(&prev, &share), tangential(&prev, &share, d.h)];
                 for (r, row) in rows.iter().enumerate() {
-                    let band_row = 2 * c + r;
-                    self.band.clear_row(band_row);
-                    for j in 0..reduced(c, n) {
-                        self.band.set(band_row, column(c, j, n), row.ca[j]);
-                    }
-                    for j in 0..reduced(i, n) {
-                        self.band.set(band_row, column(i, j, n), row.cb[j]);
-                    }
-                    self.band.set_rhs(band_row, row.rhs);
+                    self.band.set(c, r, row.ca, row.cb, row.rhs);
                 }
             }
             prev = share;
