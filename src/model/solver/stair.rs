@@ -81,85 +81,103 @@ impl Staircase {
     /// Solves (the rows are destroyed) and returns the solution in node order.
     pub fn solve(&mut self) -> Result<&[f64], StairError> {
         let n = self.cells.len();
+        let singular = |c: usize, j: usize| StairError::Singular(first(c) + j);
         // The row left over from the previous cell, on this cell's lower node (slots 0, 1).
-        let mut carry: Option<Row> = None;
+        let mut carry = [0.0; 5];
         for c in 0..n {
             let [r0, r1] = self.cells[c];
-            let mut rows = [r0, r1, [0.0; 5]];
-            let mut live = 2;
-            if let Some(k) = carry {
-                rows = [k, r0, r1];
-                live = 3;
-            }
-            let mut piv = [[0.0; 5]; 2];
-            for (j, p) in piv.iter_mut().enumerate().take(unknowns(c, n)) {
-                let col = first(c) + j;
-                // The largest |a| in column j among the live rows (the first of equals).
-                let mut best = 0;
-                for r in 1..live {
-                    if rows[r][j].abs() > rows[best][j].abs() {
-                        best = r;
-                    }
-                }
-                let a = rows[best][j];
-                if !(a != 0.0 && a.is_finite()) {
-                    return Err(StairError::Singular(col));
-                }
-                rows.swap(best, 0);
-                *p = rows[0];
-                let inv = 1.0 / a;
-                for row in rows.iter_mut().take(live).skip(1) {
-                    let l = row[j] * inv;
-                    row[j] = 0.0;
-                    for k in j + 1..5 {
-                        row[k] -= l * p[k];
-                    }
-                }
-                rows.rotate_left(1);
-                live -= 1;
-            }
-            self.cells[c] = piv;
-            // What is left: one row on node c+1 alone (two at the last cell of one segment).
-            let mut k = [0.0; 5];
-            k[0] = rows[0][2];
-            k[1] = rows[0][3];
-            k[RHS] = rows[0][RHS];
-            carry = Some(k);
-            if c == n - 1 {
-                // The last node's one unknown from the row left over.
-                let a = k[0];
-                if !(a != 0.0 && a.is_finite()) {
-                    return Err(StairError::Singular(2 * n - 1));
-                }
-                self.x[2 * n - 1] = k[RHS] / a;
-            }
+            let (p0, p1, left) = if c == 0 {
+                let (p0, left) = pivot2(r0, r1, 0).ok_or(singular(0, 0))?;
+                (p0, [0.0; 5], left)
+            } else {
+                let (p0, [o1, o2]) = pivot3([carry, r0, r1], 0).ok_or(singular(c, 0))?;
+                let (p1, left) = pivot2(o1, o2, 1).ok_or(singular(c, 1))?;
+                (p0, p1, left)
+            };
+            self.cells[c] = [p0, p1];
+            // What is left: one row on node c+1 alone.
+            carry = [left[2], left[3], 0.0, 0.0, left[RHS]];
         }
+        // The last node's one unknown from the row left over.
+        let a = carry[0];
+        if !(a != 0.0 && a.is_finite()) {
+            return Err(StairError::Singular(2 * n - 1));
+        }
+        self.x[2 * n - 1] = carry[RHS] / a;
         // Back substitution, from the top node down.
         for c in (0..n).rev() {
             let nb = first(c + 1);
-            let xb = [
-                self.x[nb],
-                if unknowns(c + 1, n) == 2 {
-                    self.x[nb + 1]
-                } else {
-                    0.0
-                },
-            ];
-            let p = &self.cells[c];
-            let na = first(c);
-            let m = unknowns(c, n);
-            let mut xa = [0.0; 2];
-            for j in (0..m).rev() {
-                let mut s = p[j][RHS] - p[j][2] * xb[0] - p[j][3] * xb[1];
-                if j + 1 < m {
-                    s -= p[j][j + 1] * xa[j + 1];
-                }
-                xa[j] = s / p[j][j];
+            let xb = [self.x[nb], if c + 1 < n { self.x[nb + 1] } else { 0.0 }];
+            let [p0, p1] = &self.cells[c];
+            if c == 0 {
+                self.x[0] = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1]) / p0[0];
+            } else {
+                let x1 = (p1[RHS] - p1[2] * xb[0] - p1[3] * xb[1]) / p1[1];
+                let x0 = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0];
+                let na = first(c);
+                self.x[na] = x0;
+                self.x[na + 1] = x1;
             }
-            self.x[na..na + m].copy_from_slice(&xa[..m]);
         }
         Ok(&self.x)
     }
+}
+
+/// Whether `a` can be a pivot.
+#[inline(always)]
+fn pivot_ok(a: f64) -> bool {
+    a != 0.0 && a.is_finite()
+}
+
+/// Row `o` less `p`'s multiple that zeros its column `j`.
+#[inline(always)]
+fn reduce(o: &mut Row, p: &Row, inv: f64, j: usize) {
+    let l = o[j] * inv;
+    o[j] = 0.0;
+    for k in j + 1..5 {
+        o[k] -= l * p[k];
+    }
+}
+
+/// Column `j` of two rows eliminated by the one with the larger |a| (the first of equals):
+/// the pivot row and the other, reduced; None without a pivot.
+#[inline(always)]
+fn pivot2(a: Row, b: Row, j: usize) -> Option<(Row, Row)> {
+    let (p, mut o) = if b[j].abs() > a[j].abs() {
+        (b, a)
+    } else {
+        (a, b)
+    };
+    if !pivot_ok(p[j]) {
+        return None;
+    }
+    reduce(&mut o, &p, 1.0 / p[j], j);
+    Some((p, o))
+}
+
+/// Column `j` of three rows eliminated likewise: the pivot row and the other two, reduced,
+/// in their order.
+#[inline(always)]
+fn pivot3(r: [Row; 3], j: usize) -> Option<(Row, [Row; 2])> {
+    let mut best = 0;
+    if r[1][j].abs() > r[0][j].abs() {
+        best = 1;
+    }
+    if r[2][j].abs() > r[best][j].abs() {
+        best = 2;
+    }
+    let (p, mut o) = match best {
+        0 => (r[0], [r[1], r[2]]),
+        1 => (r[1], [r[0], r[2]]),
+        _ => (r[2], [r[0], r[1]]),
+    };
+    if !pivot_ok(p[j]) {
+        return None;
+    }
+    let inv = 1.0 / p[j];
+    reduce(&mut o[0], &p, inv, j);
+    reduce(&mut o[1], &p, inv, j);
+    Some((p, o))
 }
 
 #[cfg(test)]
