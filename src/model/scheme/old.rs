@@ -171,10 +171,14 @@ impl OldLevel {
                 -(fx + d.wt * tr.cp) * d.inv_mu,
                 -(fz + d.wt * tr.sp * tr.st) * d.inv_mu,
             ];
-            self.cflat[i] = (s.tau[i].max(0.0) * d.inv_mu).sqrt();
             let g = tr.to_global([u, v, w]);
             self.vel[i] = g;
             self.ey[i] = tr.ey_arr();
+            if !second {
+                // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
+                continue;
+            }
+            self.cflat[i] = (s.tau[i].max(0.0) * d.inv_mu).sqrt();
             self.gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
             let p = if bdf.a2 != 0.0 {
                 s.prev_velocity[i]
