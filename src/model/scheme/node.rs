@@ -53,13 +53,7 @@ struct Point<const K: usize> {
     ey: [Dual<K>; 3],
 }
 
-/// The new point at the iterate. `second`: the SecondOrder scheme, which reads every field;
-/// the Paper scheme reads the frame, velocity and tangential load only (the rest zero).
-fn point<const K: usize, const PLANAR: bool>(
-    d: &Derived,
-    x: &Unknowns<K>,
-    second: bool,
-) -> Point<K> {
+fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Point<K> {
     let [u, v, w, phi, theta, _] = *x;
     let (sp, cp) = phi.sin_cos();
     let (st, ct) = if PLANAR {
@@ -86,23 +80,6 @@ fn point<const K: usize, const PLANAR: bool>(
             w - (ct * cz - st * hc),
         )
     };
-    let fy = -(vr.abs() * vr) * d.cable.rt;
-    let zero = Dual::cst(0.0);
-    if !second {
-        // (The Paper relations freeze their coefficients at the old level: the new point's
-        // normal loads and q are not read.)
-        return Point {
-            sp,
-            ct,
-            q: zero,
-            kk: zero,
-            hh: zero,
-            ll: zero,
-            fy,
-            vel,
-            ey,
-        };
-    }
     let (rn, rl) = (d.cable.rn, d.cable.rl);
     // (In the plane W_r = 0 and there is no fairing lift, rl = 0: exact identities again.)
     let vn = if PLANAR {
@@ -117,7 +94,7 @@ fn point<const K: usize, const PLANAR: bool>(
     };
     // (K and 𝓛 belong to the (W, θ) relations, which the planar path skips.)
     let (kk, ll) = if PLANAR {
-        (zero, zero)
+        (Dual::cst(0.0), Dual::cst(0.0))
     } else {
         let fz = -(vn * wr) * rn - vn * ur * rl;
         (-(u * st), -(fz + sp * st * d.wt) * d.inv_mu)
@@ -129,7 +106,7 @@ fn point<const K: usize, const PLANAR: bool>(
         kk,
         hh: -(fx + cp * d.wt) * d.inv_mu,
         ll,
-        fy,
+        fy: -(vr.abs() * vr) * d.cable.rt,
         vel,
         ey,
     }
@@ -296,10 +273,10 @@ pub fn eval<const K: usize, const PLANAR: bool>(
 ) -> NodeEval<K> {
     let d = ctx.d;
     let n = ctx.old.rows.len() - 1;
-    let second = d.scheme == Scheme::SecondOrder;
-    let p = point::<K, PLANAR>(d, x, second);
+    let p = point::<K, PLANAR>(d, x);
     // The wave speed depends on τ alone (the last variable).
     let c = (Dual::<1>::var(x[5].v, 0).pos() * d.inv_mu).sqrt();
+    let second = d.scheme == Scheme::SecondOrder;
     let family = |sign: f64| {
         if second {
             second_order::<K, PLANAR>(ctx, i, x, &p, c, sign)
