@@ -40,12 +40,13 @@ pub struct CellRow {
 
 /// K_y: m·(u_b − u_a) = 0 with m = e_y,a + e_y,b, the bisector of the two tangents (the chord
 /// direction of a circular arc): the trapezoid rule of ∂_s V = W θ_s − U cos θ φ_s to O(δh²)
-/// and exact for a rigidly translating line (§5.1).
-pub fn compatibility(a: &NodeShare, b: &NodeShare) -> CellRow {
+/// and exact for a rigidly translating line (§5.1). `PLANAR`: both nodes in the towing plane,
+/// whose Z components (exact zeros) are skipped.
+pub fn compatibility<const PLANAR: bool>(a: &NodeShare, b: &NodeShare) -> CellRow {
     let mut r = 0.0;
     let mut lin = 0.0;
     let mut row = CellRow::default();
-    for k in 0..3 {
+    for k in 0..if PLANAR { 2 } else { 3 } {
         let m = a.ey[k].v + b.ey[k].v;
         let du = b.vel[k].v - a.vel[k].v;
         r += m * du;

@@ -255,7 +255,10 @@ impl Stepper {
             }
             if i > 0 {
                 let c = i - 1;
-                let rows = [compatibility(&prev, &share), tangential(&prev, &share, d.h)];
+                let rows = [
+                    compatibility::<PLANAR>(&prev, &share),
+                    tangential(&prev, &share, d.h),
+                ];
                 for (r, row) in rows.iter().enumerate() {
                     self.band.set(c, r, row.ca, row.cb, row.rhs);
                 }
