@@ -1,0 +1,263 @@
+//! The staircase system of the substep's reduced unknowns, solved by Gaussian elimination
+//! with partial pivoting in O(N), with no allocation after construction. No physics: the
+//! unknowns are grouped by node (one at the two ends, two inside), and cell c's two rows
+//! couple only node c's and node c+1's (`docs/NUMERICS.md` §7). Eliminating cell by cell,
+//! node c's unknowns are pivoted among cell c's two rows and the one row left over from cell
+//! c−1 (which has nothing on node c+1); the row left over carries to cell c+1. These are the
+//! candidates a banded LU with partial pivoting (kl = ku = 2) has in the same columns, over
+//! the fixed structure instead of a general band.
+
+/// A working row: node c's two columns, node c+1's two, the right-hand side.
+type Row = [f64; 5];
+/// The right-hand side's slot in a [`Row`].
+const RHS: usize = 4;
+
+/// The system of `n` cells over `n + 1` nodes.
+#[derive(Clone, Debug)]
+pub struct Staircase {
+    /// Cell c's two rows as assembled; overwritten by its two pivot rows.
+    cells: Vec<[Row; 2]>,
+    /// The solution, in node order (τ₀; V₁, τ₁; …; τ_N).
+    x: Vec<f64>,
+}
+
+/// Why a solve failed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum StairError {
+    /// No nonzero, finite pivot for this unknown (the matrix is singular).
+    Singular(usize),
+}
+
+/// The unknowns of node `i` of `n + 1`.
+#[inline(always)]
+fn unknowns(i: usize, n: usize) -> usize {
+    if i == 0 || i == n {
+        1
+    } else {
+        2
+    }
+}
+
+/// The first unknown of node `i` in the solution.
+#[inline(always)]
+pub fn first(i: usize) -> usize {
+    if i == 0 {
+        0
+    } else {
+        2 * i - 1
+    }
+}
+
+impl Staircase {
+    /// An all-zero system of `n ≥ 1` cells.
+    pub fn new(n: usize) -> Self {
+        let n = n.max(1);
+        Staircase {
+            cells: vec![[[0.0; 5]; 2]; n],
+            x: vec![0.0; 2 * n],
+        }
+    }
+
+    /// Cells.
+    pub fn cells(&self) -> usize {
+        self.cells.len()
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        (self.cells.capacity() * 10 + self.x.capacity()) * std::mem::size_of::<f64>()
+    }
+
+    /// Sets row `r` (0 or 1) of cell `c`: coefficients `a` of node c's unknowns, `b` of node
+    /// c+1's (the second of each ignored where the node has one), right-hand side `rhs`.
+    #[inline(always)]
+    pub fn set(&mut self, c: usize, r: usize, a: [f64; 2], b: [f64; 2], rhs: f64) {
+        let n = self.cells.len();
+        let keep = |v: [f64; 2], i: usize| if unknowns(i, n) == 2 { v } else { [v[0], 0.0] };
+        let (a, b) = (keep(a, c), keep(b, c + 1));
+        self.cells[c][r] = [a[0], a[1], b[0], b[1], rhs];
+    }
+
+    /// Solves (the rows are destroyed) and returns the solution in node order.
+    pub fn solve(&mut self) -> Result<&[f64], StairError> {
+        let n = self.cells.len();
+        let singular = |c: usize, j: usize| StairError::Singular(first(c) + j);
+        // The row left over from the previous cell, on this cell's lower node (slots 0, 1).
+        let mut carry = [0.0; 5];
+        for c in 0..n {
+            let [r0, r1] = self.cells[c];
+            let (p0, p1, left) = if c == 0 {
+                let (p0, left) = pivot2(r0, r1, 0).ok_or(singular(0, 0))?;
+                (p0, [0.0; 5], left)
+            } else {
+                let (p0, [o1, o2]) = pivot3([carry, r0, r1], 0).ok_or(singular(c, 0))?;
+                let (p1, left) = pivot2(o1, o2, 1).ok_or(singular(c, 1))?;
+                (p0, p1, left)
+            };
+            self.cells[c] = [p0, p1];
+            // What is left: one row on node c+1 alone.
+            carry = [left[2], left[3], 0.0, 0.0, left[RHS]];
+        }
+        // The last node's one unknown from the row left over.
+        let a = carry[0];
+        if !(a != 0.0 && a.is_finite()) {
+            return Err(StairError::Singular(2 * n - 1));
+        }
+        self.x[2 * n - 1] = carry[RHS] / a;
+        // Back substitution, from the top node down.
+        for c in (0..n).rev() {
+            let nb = first(c + 1);
+            let xb = [self.x[nb], if c + 1 < n { self.x[nb + 1] } else { 0.0 }];
+            let [p0, p1] = &self.cells[c];
+            if c == 0 {
+                self.x[0] = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1]) / p0[0];
+            } else {
+                let x1 = (p1[RHS] - p1[2] * xb[0] - p1[3] * xb[1]) / p1[1];
+                let x0 = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0];
+                let na = first(c);
+                self.x[na] = x0;
+                self.x[na + 1] = x1;
+            }
+        }
+        Ok(&self.x)
+    }
+}
+
+/// Whether `a` can be a pivot.
+#[inline(always)]
+fn pivot_ok(a: f64) -> bool {
+    a != 0.0 && a.is_finite()
+}
+
+/// Row `o` less `p`'s multiple that zeros its column `j`.
+#[inline(always)]
+fn reduce(o: &mut Row, p: &Row, inv: f64, j: usize) {
+    let l = o[j] * inv;
+    o[j] = 0.0;
+    for k in j + 1..5 {
+        o[k] -= l * p[k];
+    }
+}
+
+/// Column `j` of two rows eliminated by the one with the larger |a| (the first of equals):
+/// the pivot row and the other, reduced; None without a pivot.
+#[inline(always)]
+fn pivot2(a: Row, b: Row, j: usize) -> Option<(Row, Row)> {
+    let (p, mut o) = if b[j].abs() > a[j].abs() {
+        (b, a)
+    } else {
+        (a, b)
+    };
+    if !pivot_ok(p[j]) {
+        return None;
+    }
+    reduce(&mut o, &p, 1.0 / p[j], j);
+    Some((p, o))
+}
+
+/// Column `j` of three rows eliminated likewise: the pivot row and the other two, reduced,
+/// in their order.
+#[inline(always)]
+fn pivot3(r: [Row; 3], j: usize) -> Option<(Row, [Row; 2])> {
+    let mut best = 0;
+    if r[1][j].abs() > r[0][j].abs() {
+        best = 1;
+    }
+    if r[2][j].abs() > r[best][j].abs() {
+        best = 2;
+    }
+    let (p, mut o) = match best {
+        0 => (r[0], [r[1], r[2]]),
+        1 => (r[1], [r[0], r[2]]),
+        _ => (r[2], [r[0], r[1]]),
+    };
+    if !pivot_ok(p[j]) {
+        return None;
+    }
+    let inv = 1.0 / p[j];
+    reduce(&mut o[0], &p, inv, j);
+    reduce(&mut o[1], &p, inv, j);
+    Some((p, o))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+
+    /// A reproducible pseudo-random sequence in [−1, 1).
+    fn lcg(seed: &mut u64) -> f64 {
+        *seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (*seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// Random staircase systems of `n` cells, some with weak or zero diagonals (which need
+    /// the pivoting), against nalgebra's dense LU.
+    fn against_dense(n: usize, seed: &mut u64) {
+        let m = 2 * n;
+        for trial in 0..4 {
+            let mut st = Staircase::new(n);
+            let mut dense = DMatrix::<f64>::zeros(m, m);
+            let mut rhs = DVector::<f64>::zeros(m);
+            for c in 0..n {
+                for r in 0..2 {
+                    let row = 2 * c + r;
+                    let mut a = [0.0; 2];
+                    let mut b = [0.0; 2];
+                    for j in 0..unknowns(c, n) {
+                        a[j] = lcg(seed);
+                        let col = first(c) + j;
+                        if col == row && trial % 2 == 1 {
+                            a[j] *= 1e-3; // a weak diagonal
+                        }
+                        if col == row && trial == 3 && c % 3 == 0 {
+                            a[j] = 0.0; // a zero diagonal
+                        }
+                        dense[(row, col)] = a[j];
+                    }
+                    for j in 0..unknowns(c + 1, n) {
+                        b[j] = lcg(seed);
+                        dense[(row, first(c + 1) + j)] = b[j];
+                    }
+                    let y = lcg(seed) * 10.0;
+                    rhs[row] = y;
+                    st.set(c, r, a, b, y);
+                }
+            }
+            let want = dense.clone().lu().solve(&rhs).expect("regular");
+            let got = st.solve().expect("regular").to_vec();
+            let scale = want.amax().max(1.0);
+            for r in 0..m {
+                assert!(
+                    (got[r] - want[r]).abs() < 1e-9 * scale,
+                    "n={n} trial {trial} unknown {r}: {} vs {}",
+                    got[r],
+                    want[r]
+                );
+            }
+            let res = &dense * DVector::from_vec(got) - &rhs;
+            assert!(res.amax() < 1e-10 * scale * (m as f64), "{}", res.amax());
+        }
+    }
+
+    #[test]
+    fn matches_a_dense_lu_with_partial_pivoting() {
+        let mut seed = 7u64;
+        for n in [1, 2, 3, 5, 40, 160] {
+            against_dense(n, &mut seed);
+        }
+    }
+
+    #[test]
+    fn a_singular_matrix_is_reported_with_its_unknown() {
+        // Two cells; node 1's V column all zero.
+        let mut st = Staircase::new(2);
+        st.set(0, 0, [1.0, 0.0], [0.0, 1.0], 1.0);
+        st.set(0, 1, [2.0, 0.0], [0.0, 3.0], 1.0);
+        st.set(1, 0, [0.0, 1.0], [1.0, 0.0], 1.0);
+        st.set(1, 1, [0.0, 2.0], [1.0, 0.0], 1.0);
+        assert_eq!(st.solve().unwrap_err(), StairError::Singular(1));
+    }
+}
