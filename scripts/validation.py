@@ -396,9 +396,11 @@ def fmu_transfer(params=None, speed=None, period=PAPER_PERIOD, amp=PAPER_AMP, pe
     speed = tow_speed() if speed is None else speed
     dur = periods * period
     r = fmu_run(params, motion(speed, amp, period), dur, stepwise=stepwise)
+    low = np.minimum(r["top_tension"], r["body_tension"])
     out = {"speed": speed, "period": period, "wall": r["wall"], "duration": dur,
            "failed": r["failed"], "substep_min": r["substep_min"], "substep_max": r["substep_max"],
-           "min_tension": float(min(r["top_tension"].min(), r["body_tension"].min()))}
+           "min_tension": float(low.min()), "min_tension_t": float(r["t"][np.argmin(low)]),
+           "negative_tension_steps": int((low < 0.0).sum())}
     if r["failed"]:
         out.update(transfer=float("nan"))
         return out
@@ -723,6 +725,7 @@ def _limit_one(item):
     if kind == "period":  # slack: heave too violent (20 kn, paper amplitudes, short periods)
         r = fmu_transfer({}, None, x, periods=8, fit=3, stepwise=True)
         return {"kind": kind, "period": x, "failed": r["failed"], "min_tension": r["min_tension"],
+                "min_tension_t": r["min_tension_t"], "negative_tension_steps": r["negative_tension_steps"],
                 "transfer": r["transfer"]}
     if kind == "short":  # 2.5-s heave with other schemes / communication steps
         T, dt, sch = x
