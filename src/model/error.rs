@@ -93,13 +93,28 @@ impl fmt::Display for StepError {
                 tension,
                 min_tension,
                 tow_acceleration: a,
-            } => write!(
-                f,
-                "slack cable: the tension falls to {tension:.6} N (solver.minTension = {min_tension} N); \
-                 the tow point's acceleration over the substep was ({:.3}, {:.3}, {:.3}) m/s², \
-                 more than the line can follow (ramp the input more gently)",
-                a[0], a[1], a[2]
-            )?,
+            } => {
+                if tension < min_tension {
+                    write!(
+                        f,
+                        "slack cable: the tension falls to {tension:.6} N, below solver.minTension = \
+                         {min_tension} N"
+                    )?;
+                } else {
+                    write!(
+                        f,
+                        "slack cable: the tension falls to {tension:.6} N and the line cannot stay \
+                         taut (the Newton solve loses convergence as the tension falls toward zero; \
+                         solver.minTension = {min_tension} N)"
+                    )?;
+                }
+                write!(
+                    f,
+                    "; the tow point's acceleration over the substep was ({:.3}, {:.3}, {:.3}) m/s², \
+                     more than the line can follow (ramp the input more gently)",
+                    a[0], a[1], a[2]
+                )?
+            }
             FailureKind::SlackOnset {
                 tension,
                 from,
