@@ -137,12 +137,13 @@ fn quadratic<const K: usize, const PLANAR: bool>(
     out
 }
 
-/// The pair of relations (U and W rows) along one characteristic with foot values `f`,
-/// averaged coefficients G and J, and the new point `p`.
+/// The pair of relations (U and W rows) along one characteristic with foot values `f` (which
+/// depend on τ alone: duals over that one variable), averaged coefficients G and J, and the
+/// new point `p`.
 #[allow(clippy::too_many_arguments)]
 fn relations<const K: usize, const PLANAR: bool>(
     x: &Unknowns<K>,
-    f: &[Dual<K>; row::LEN],
+    f: &[Dual<1>; row::LEN],
     g: Dual<K>,
     j: Dual<K>,
     kk: Dual<K>,
@@ -151,12 +152,12 @@ fn relations<const K: usize, const PLANAR: bool>(
     dt: f64,
 ) -> [Dual<K>; 2] {
     let [u, _, w, phi, theta, _] = *x;
-    let dphi = phi - f[row::PHI];
-    let ru = u - f[row::U] + g * dphi + hh * dt;
+    let dphi = phi.sub_last(f[row::PHI]);
+    let ru = u.sub_last(f[row::U]) + g * dphi + hh * dt;
     if PLANAR {
         return [ru, Dual::cst(0.0)];
     }
-    let rw = w - f[row::W] + j * (theta - f[row::THETA]) + kk * dphi + ll * dt;
+    let rw = w.sub_last(f[row::W]) + j * theta.sub_last(f[row::THETA]) + kk * dphi + ll * dt;
     [ru, rw]
 }
 
@@ -188,28 +189,18 @@ fn second_order<const K: usize, const PLANAR: bool>(
         let j0 = if i == 0 { 0 } else { i - 1 };
         (j0, xf + (i - j0) as f64)
     };
-    // Foot location and values depend on τ alone: interpolated over one variable, then lifted.
-    let f1 = quadratic::<1, PLANAR>(&old.rows, j0, xi);
-    let mut f = [Dual::cst(0.0); row::LEN];
-    if PLANAR {
-        for fi in [row::U, row::PHI, row::CT, row::Q, row::H] {
-            f[fi] = lift::<K>(f1[fi]);
-        }
-    } else {
-        for fi in 0..row::LEN {
-            f[fi] = lift::<K>(f1[fi]);
-        }
-    }
-    let cm = lift::<K>(cm);
-    let g = cm * (f[row::CT] + p.ct) * (0.5 * sign) + (f[row::Q] + p.q) * 0.5;
-    let hh = (f[row::H] + p.hh) * 0.5;
+    // Foot location and values depend on τ alone: interpolated and combined over that one
+    // variable.
+    let f = quadratic::<1, PLANAR>(&old.rows, j0, xi);
+    let g = p.ct.add_last(f[row::CT]).mul_last(cm) * (0.5 * sign) + p.q.add_last(f[row::Q]) * 0.5;
+    let hh = p.hh.add_last(f[row::H]) * 0.5;
     let (j, kk, ll) = if PLANAR {
         (Dual::cst(0.0), Dual::cst(0.0), Dual::cst(0.0))
     } else {
         (
-            (f[row::V] + x[1]) * 0.5 - cm * sign,
-            (f[row::K] + p.kk) * 0.5,
-            (f[row::L] + p.ll) * 0.5,
+            (x[1].add_last(f[row::V]) * 0.5).sub_last(cm * sign),
+            p.kk.add_last(f[row::K]) * 0.5,
+            p.ll.add_last(f[row::L]) * 0.5,
         )
     };
     let courant = if den > 0.0 { xf.v } else { f64::INFINITY };
@@ -235,11 +226,10 @@ fn paper<const K: usize, const PLANAR: bool>(
     let (a, b) = (&rows[i], &rows[nb]);
     let mut f = [Dual::cst(0.0); row::LEN];
     for fi in [row::U, row::W, row::PHI, row::THETA] {
-        f[fi] = lift::<K>(xf * (b[fi] - a[fi]) + a[fi]);
+        f[fi] = xf * (b[fi] - a[fi]) + a[fi];
     }
-    let c = lift::<K>(c);
-    let g = c * (sign * a[row::CT]) + a[row::Q];
-    let j = Dual::cst(a[row::V]) - c * sign;
+    let g = lift::<K>(c * (sign * a[row::CT]) + a[row::Q]);
+    let j = lift::<K>(Dual::cst(a[row::V]) - c * sign);
     let cst = Dual::cst;
     (
         relations::<K, PLANAR>(

@@ -87,6 +87,36 @@ impl<const K: usize> Dual<K> {
     pub fn sq(self) -> Self {
         self * self
     }
+
+    /// x + o for an `o` that depends on the last variable alone (a dual over that one
+    /// variable): x + o with `o` lifted to `K` variables, without the additions of zeros
+    /// (the same values up to the sign of a zero derivative).
+    #[inline(always)]
+    pub fn add_last(self, o: Dual<1>) -> Self {
+        let mut d = self.d;
+        d[K - 1] += o.d[0];
+        Dual { v: self.v + o.v, d }
+    }
+
+    /// x − o for an `o` over the last variable alone (see [`Dual::add_last`]).
+    #[inline(always)]
+    pub fn sub_last(self, o: Dual<1>) -> Self {
+        let mut d = self.d;
+        d[K - 1] -= o.d[0];
+        Dual { v: self.v - o.v, d }
+    }
+
+    /// x·o for an `o` over the last variable alone (see [`Dual::add_last`]): the product
+    /// rule's second term only in the last derivative.
+    #[inline(always)]
+    pub fn mul_last(self, o: Dual<1>) -> Self {
+        let mut d = [0.0; K];
+        for (r, x) in d.iter_mut().zip(&self.d) {
+            *r = x * o.v;
+        }
+        d[K - 1] = self.d[K - 1] * o.v + self.v * o.d[0];
+        Dual { v: self.v * o.v, d }
+    }
 }
 
 impl<const K: usize> Add for Dual<K> {
@@ -195,6 +225,7 @@ mod tests {
     use super::*;
 
     type D2 = Dual<2>;
+    type D3 = Dual<3>;
 
     /// f(x, y) = √(x² + y²)·sin(x)/(1 + y) − |x − y|·x, its exact gradient, at a few points.
     #[test]
@@ -222,6 +253,33 @@ mod tests {
                 f.d[1]
             );
             let _ = c;
+        }
+    }
+
+    /// The operations with a dual over the last variable alone give the values of the
+    /// same operations with it lifted (derivatives equal up to the sign of a zero).
+    #[test]
+    fn operations_with_a_dual_over_the_last_variable_are_those_of_its_lift() {
+        for &(x, y, t, dt) in &[
+            (0.7, -0.3, 2.5, -1.25),
+            (-1.2, 2.5, 0.0, 3.0),
+            (3.0, 0.1, -0.4, 0.0),
+        ] {
+            let a = D3::var(x, 0) * D3::var(y, 1) + D3::var(y, 2) * 0.75;
+            let o = Dual::<1> { v: t, d: [dt] };
+            let lifted = Dual::<3> {
+                v: t,
+                d: [0.0, 0.0, dt],
+            };
+            for (mixed, full) in [
+                (a.add_last(o), a + lifted),
+                (a.sub_last(o), a - lifted),
+                (a.mul_last(o), a * lifted),
+                (a.mul_last(o), lifted * a),
+            ] {
+                assert_eq!(mixed.v.to_bits(), full.v.to_bits());
+                assert_eq!(mixed.d, full.d);
+            }
         }
     }
 
