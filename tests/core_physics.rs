@@ -231,9 +231,11 @@ fn self_convergence_orders() {
 }
 
 /// Test 6b: self-convergence of SecondOrder when the input has a kink every few substeps: the
-/// paper's experiment at 0.1-s communication steps, ramped over each step. The trapezoid's
-/// odd-even mode of the tension, excited at every kink, made this first order (0.95, 0.83)
-/// before the corrector damped it (`RING_DAMPING` in `stepper.rs`).
+/// paper's experiment at 0.1-s communication steps, ramped over each step. A scheme that
+/// takes the tension at both ends of the substep (the trapezoid rule) has an odd-even mode of
+/// the tension that every kink excites, and converged at first order here (orders 0.95,
+/// 0.83, undamped); taking it once
+/// per substep (`docs/NUMERICS.md` §4.1) keeps the scheme second order.
 #[test]
 fn kinked_input_converges_at_second_order() {
     let motion = ShipMotion::paper(20.0 * KNOT);
