@@ -234,8 +234,8 @@ fn self_convergence_orders() {
 /// paper's experiment at 0.1-s communication steps, ramped over each step. A scheme that
 /// takes the tension at both ends of the substep (the trapezoid rule) has an odd-even mode of
 /// the tension that every kink excites, and converged at first order here (orders 0.95,
-/// 0.83, undamped); taking it once
-/// per substep (`docs/NUMERICS.md` §4.1) keeps the scheme second order.
+/// 0.83, undamped); taking it once per substep (`docs/NUMERICS.md` §4.1) keeps the scheme
+/// second order.
 #[test]
 fn kinked_input_converges_at_second_order() {
     let motion = ShipMotion::paper(20.0 * KNOT);
