@@ -232,13 +232,7 @@ fn instantiate_refuses_wrong_guid_type_and_name() {
         .err()
         .expect("refused");
     assert!(log.lock().unwrap().iter().any(|m| m.2.contains("GUID")));
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: null_mut(),
-    };
+    let cb = fmi2CallbackFunctions::with_logger(None, null_mut());
     let g = CString::new(GUID).unwrap();
     let name = CString::new("x").unwrap();
     assert!(unsafe { fmi2Instantiate(name.as_ptr(), 0, g.as_ptr(), null(), &cb, 0, 0) }.is_null());

@@ -186,13 +186,7 @@ impl Api {
 /// the outputs after every step.
 fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
     let motion = ShipMotion::paper(20.0 * KNOT);
-    let cb = fmi2CallbackFunctions {
-        logger: None,
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: std::ptr::null_mut(),
-    };
+    let cb = fmi2CallbackFunctions::with_logger(None, std::ptr::null_mut());
     let (name, guid) = (
         CString::new("bench").unwrap(),
         CString::new(vars::GUID).unwrap(),

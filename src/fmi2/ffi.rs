@@ -95,6 +95,20 @@ pub struct fmi2CallbackFunctions {
     pub componentEnvironment: fmi2ComponentEnvironment,
 }
 
+impl fmi2CallbackFunctions {
+    /// The callbacks an importer passes: `logger` with `env` (no logger: no messages), and
+    /// none of the optional memory or step-finished functions.
+    pub fn with_logger(logger: Option<LoggerFn>, env: fmi2ComponentEnvironment) -> Self {
+        fmi2CallbackFunctions {
+            logger,
+            allocateMemory: None,
+            freeMemory: None,
+            stepFinished: None,
+            componentEnvironment: env,
+        }
+    }
+}
+
 const MAGIC: u64 = 0x5473_7973_466d_7532; // "TsysFmu2"
 
 /// What an `fmi2Component` points to.
@@ -940,13 +954,7 @@ mod tests {
     use super::*;
 
     fn instance() -> fmi2Component {
-        let cb = fmi2CallbackFunctions {
-            logger: None,
-            allocateMemory: None,
-            freeMemory: None,
-            stepFinished: None,
-            componentEnvironment: std::ptr::null_mut(),
-        };
+        let cb = fmi2CallbackFunctions::with_logger(None, std::ptr::null_mut());
         let guid = std::ffi::CString::new(GUID).unwrap();
         // SAFETY: valid strings and callbacks.
         let c = unsafe {

@@ -37,19 +37,17 @@ extern "C" fn record(
 
 /// Callbacks with the recording logger writing into `log`.
 pub fn callbacks(log: &Log) -> Box<fmi2CallbackFunctions> {
-    Box::new(fmi2CallbackFunctions {
-        // SAFETY: see `record`.
-        logger: Some(unsafe {
-            std::mem::transmute::<
-                extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char),
-                LoggerFn,
-            >(record)
-        }),
-        allocateMemory: None,
-        freeMemory: None,
-        stepFinished: None,
-        componentEnvironment: log as *const Log as *mut c_void,
-    })
+    // SAFETY: see `record`.
+    let logger = unsafe {
+        std::mem::transmute::<
+            extern "C" fn(*mut c_void, *const c_char, c_int, *const c_char, *const c_char),
+            LoggerFn,
+        >(record)
+    };
+    Box::new(fmi2CallbackFunctions::with_logger(
+        Some(logger),
+        log as *const Log as *mut c_void,
+    ))
 }
 
 /// An instance with its log; freed on drop.
