@@ -246,20 +246,11 @@ pub fn outputs() -> Vec<u32> {
         .collect()
 }
 
-/// FNV-1a 64, the checksum of the serialized states.
-pub fn fnv1a(bytes: &[u8]) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for &b in bytes {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0000_0100_0000_01b3);
-    }
-    h
-}
-
-/// Rewrites the trailing checksum of a blob (outer FMU state or inner core snapshot).
+/// Rewrites the trailing checksum of a blob (outer FMU state or inner core snapshot) with the
+/// codec's own checksum, so that a mutated blob reaches the checks behind the checksum.
 pub fn reseal(b: &mut [u8]) {
     let n = b.len() - 8;
-    let s = fnv1a(&b[..n]);
+    let s = towed_system::model::codec::fnv1a(&b[..n]);
     b[n..].copy_from_slice(&s.to_le_bytes());
 }
 
