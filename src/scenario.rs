@@ -33,8 +33,9 @@ impl ShipMotion {
     /// Tow-point velocity at time t [m/s].
     pub fn velocity(&self, t: f64) -> [f64; 3] {
         let om = 2.0 * std::f64::consts::PI / self.period;
-        let ramp = 1.0 - (-(t / self.period).powi(2)).exp();
-        let f = om * (om * t).cos() * ramp;
+        let x = t / self.period;
+        let ramp = 1.0 - libm::exp(-(x * x));
+        let f = om * libm::cos(om * t) * ramp;
         [
             self.speed + self.amplitude[0] * f,
             self.amplitude[1] * f,
@@ -125,7 +126,8 @@ pub fn harmonic(ts: &[f64], xs: &[f64], omega: f64) -> (f64, f64) {
     let mut atb = nalgebra::Vector4::<f64>::zeros();
     let t_mid = 0.5 * (ts[0] + ts[ts.len() - 1]);
     for (&t, &x) in ts.iter().zip(xs) {
-        let row = nalgebra::Vector4::new(1.0, (omega * t).cos(), (omega * t).sin(), t - t_mid);
+        let (s, c) = libm::sincos(omega * t);
+        let row = nalgebra::Vector4::new(1.0, c, s, t - t_mid);
         ata += row * row.transpose();
         atb += row * x;
     }
@@ -142,7 +144,7 @@ pub fn resultant_amplitude(a: [f64; 3], b: [f64; 3]) -> f64 {
     let bb: f64 = b.iter().map(|x| x * x).sum();
     let ab: f64 = a.iter().zip(&b).map(|(x, y)| x * y).sum();
     let mean = 0.5 * (aa + bb);
-    let dev = (0.25 * (aa - bb).powi(2) + ab * ab).sqrt();
+    let dev = (0.25 * (aa - bb) * (aa - bb) + ab * ab).sqrt();
     (mean + dev).sqrt()
 }
 

@@ -2,6 +2,10 @@
 //! closed-form steady shapes, the exact hanging cable, equilibrium preservation,
 //! self-convergence orders, 3-D mode coupling and the typed failures.
 
+// The closed-form references and the test inputs use the platform's maths library; the
+// library's own code may not (clippy.toml), and nothing here reaches it but as an importer's input.
+#![allow(clippy::disallowed_methods)]
+
 use towed_system::model::params::KNOT;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};

@@ -17,10 +17,10 @@ fn instance(name: &str) -> Fmu {
 
 fn input(t: f64) -> [f64; 3] {
     let w = 2.0 * std::f64::consts::PI / 8.0;
-    let ramp = 1.0 - (-(t / 8.0).powi(2)).exp();
+    let ramp = 1.0 - libm::exp(-(t / 8.0) * (t / 8.0));
     [
-        10.2889 + 0.3 * w * (w * t).cos() * ramp,
-        0.8 * w * (w * t).cos() * ramp,
+        10.2889 + 0.3 * w * libm::cos(w * t) * ramp,
+        0.8 * w * libm::cos(w * t) * ramp,
         0.2 * ramp,
     ]
 }

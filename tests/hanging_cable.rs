@@ -6,6 +6,9 @@
 //! shape, energy conservation). Measured numbers are printed; run with
 //! `cargo test --release --test hanging_cable -- --nocapture` to see them.
 #![allow(clippy::needless_range_loop)]
+// The analytic references and the test inputs use the platform's maths library; the library's
+// own code may not (clippy.toml), and nothing here reaches it but as an importer's input.
+#![allow(clippy::disallowed_methods)]
 
 use std::f64::consts::{FRAC_PI_2, PI};
 

@@ -5,6 +5,10 @@
 //! Each test prints what it tried (`cargo test --release --test robustness -- --nocapture`).
 //! The long versions (10-hour run, 1-hour fuzz, valgrind) are in `scripts/robustness-long.sh`.
 
+// The test inputs use the platform's maths library, as an importer's would; the library's own
+// code may not (clippy.toml).
+#![allow(clippy::disallowed_methods)]
+
 mod common;
 
 use std::ffi::c_char;

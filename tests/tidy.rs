@@ -6,7 +6,10 @@
 //!   bare section numbers in `src/` (`(§5.2)`) are sections of `docs/NUMERICS.md`;
 //! - the physics (`src/model`) never names the FMI layer;
 //! - every source file is under `#![forbid(unsafe_code)]` but the FMI exports and the
-//!   benchmark (an importer of those exports, as the C-ABI tests are).
+//!   benchmark (an importer of those exports, as the C-ABI tests are);
+//! - no platform maths: clippy.toml denies f64's and f32's transcendental and fused methods,
+//!   `scripts/test.sh` runs clippy with `-D warnings`, and `src/` allows them only in test
+//!   modules.
 
 use std::collections::BTreeSet;
 use std::fs;
@@ -335,6 +338,54 @@ fn unsafe_code_is_forbidden_outside_the_fmi_exports() {
             "{f} holds unsafe code"
         );
     }
+}
+
+/// The methods of f64 (and f32) that call the platform's maths library or fuse operations: their
+/// last bits differ between hosts (C libraries, versions, FMA or not), so nothing that reaches
+/// a state may call them (clippy.toml).
+const PLATFORM_MATHS: [&str; 27] = [
+    "sin", "cos", "tan", "sin_cos", "asin", "acos", "atan", "atan2", "sinh", "cosh", "tanh",
+    "asinh", "acosh", "atanh", "exp", "exp2", "exp_m1", "ln", "log", "log2", "log10", "ln_1p",
+    "powf", "powi", "cbrt", "hypot", "mul_add",
+];
+
+#[test]
+fn platform_maths_is_denied_by_clippy_in_the_library() {
+    let config = fs::read_to_string(root().join("clippy.toml")).expect("clippy.toml");
+    let denied: BTreeSet<String> = config
+        .lines()
+        .filter(|l| !l.trim_start().starts_with('#'))
+        .filter_map(|l| l.split("path = \"").nth(1))
+        .filter_map(|r| r.split('"').next())
+        .map(str::to_string)
+        .collect();
+    for ty in ["f64", "f32"] {
+        for f in PLATFORM_MATHS {
+            let path = format!("{ty}::{f}");
+            assert!(denied.contains(&path), "clippy.toml does not deny {path}");
+        }
+    }
+    let script = fs::read_to_string(root().join("scripts/test.sh")).expect("scripts/test.sh");
+    assert!(
+        script.lines().any(|l| !l.trim_start().starts_with('#')
+            && l.contains("cargo clippy --release --all-targets -- -D warnings")),
+        "scripts/test.sh does not run clippy with -D warnings"
+    );
+    // In the library, an exemption belongs to a test module (an oracle), never to the code.
+    let mut sources = Vec::new();
+    files(&root().join("src"), &[".rs"], &mut sources);
+    let mut exempt = Vec::new();
+    for f in &sources {
+        let text = fs::read_to_string(root().join(f)).expect("readable");
+        let code = text.split("#[cfg(test)]").next().unwrap_or("");
+        if code.contains("disallowed_methods") {
+            exempt.push(f.clone());
+        }
+    }
+    assert!(
+        exempt.is_empty(),
+        "these files allow the platform's maths outside their tests: {exempt:?}"
+    );
 }
 
 #[test]

@@ -5,9 +5,12 @@
 //! vectorise (it was 11 % of the run time). This is the classic fdlibm construction: a
 //! Cody–Waite reduction by π/2 in three parts and the fdlibm minimax kernels on [−π/4, π/4],
 //! evaluated for both functions at once, without branches on the data (the quadrant is
-//! selected by bit arithmetic, so that a loop over [`sin_cos_slices`] vectorises). Error ≤ 1
-//! ulp-ish on |x| ≤ 1e5 (tested against the library to 2 ulp); outside that range, and for
-//! non-finite x, it defers to the library.
+//! selected by bit arithmetic, so that a loop over it vectorises: [`super::frame::frames`]).
+//! Only correctly rounded operations, so its values are the same bits in every lane of a
+//! vector as in scalar code (`super::simd`). Error ≤ 1
+//! ulp-ish on |x| ≤ 1e5 (tested against the platform's library to 2 ulp); outside that
+//! range, and for non-finite x, it defers to the `libm` crate (musl's algorithms in Rust: the
+//! same bits on every host, unlike the platform's library).
 
 // The constants are written as fdlibm publishes them (more digits than an f64 holds).
 #![allow(clippy::excessive_precision)]
@@ -43,32 +46,22 @@ const LIMIT: f64 = 1e5;
 #[inline(always)]
 pub fn sin_cos(x: f64) -> (f64, f64) {
     if !(x.abs() <= LIMIT) {
-        return x.sin_cos();
+        return libm::sincos(x);
     }
     kernel(x)
 }
 
-/// (sin x, cos x) of every element of `x` into `s`, `c` (equal lengths): the values of
-/// [`sin_cos`], with the range check hoisted out of the loop so that the compiler can
-/// vectorise it.
+/// Whether [`kernel`] takes every element of `x` (|x| ≤ [`LIMIT`], no NaN): a branch-free
+/// sweep, so that a loop over `kernel` needs no range check inside.
 #[inline]
-pub fn sin_cos_slices(x: &[f64], s: &mut [f64], c: &mut [f64]) {
-    let (s, c) = (&mut s[..x.len()], &mut c[..x.len()]);
-    if x.iter().fold(true, |ok, v| ok & (v.abs() <= LIMIT)) {
-        for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
-            (*s, *c) = kernel(*x);
-        }
-    } else {
-        for ((x, s), c) in x.iter().zip(s.iter_mut()).zip(c.iter_mut()) {
-            (*s, *c) = sin_cos(*x);
-        }
-    }
+pub fn in_range(x: &[f64]) -> bool {
+    x.iter().fold(true, |ok, v| ok & (v.abs() <= LIMIT))
 }
 
 /// The reduction and the kernels for |x| ≤ [`LIMIT`], without branches: the quadrant is
-/// selected by bit arithmetic.
+/// selected by bit arithmetic. [`sin_cos`]'s values where [`in_range`] holds.
 #[inline(always)]
-fn kernel(x: f64) -> (f64, f64) {
+pub fn kernel(x: f64) -> (f64, f64) {
     // Round to nearest by the 1.5·2⁵² trick (baseline x86-64 has no rounding instruction:
     // `f64::round` is a library call there). y's last mantissa bits hold k mod 4.
     let y = x * std::f64::consts::FRAC_2_PI + ROUNDER;
@@ -100,6 +93,8 @@ mod tests {
     }
 
     #[test]
+    // The platform's sin_cos as an independent oracle; it reaches no result (clippy.toml).
+    #[allow(clippy::disallowed_methods)]
     fn agrees_with_the_library_to_two_ulp() {
         // Dense sweep of the angles the line takes, plus large and awkward arguments.
         let mut worst: f64 = 0.0;
@@ -127,22 +122,12 @@ mod tests {
             assert!((s * s + c * c - 1.0).abs() < 4.0 * f64::EPSILON, "x = {x}");
         }
         assert!(worst <= 2.0, "worst error {worst} ulp");
-        // The slice form gives the scalar form's bits, also when some element is out of range.
-        for extra in [0.0, 1e7, f64::NAN] {
-            let mut x: Vec<f64> = xs.iter().step_by(97).cloned().collect();
-            x.push(extra);
-            let (mut s, mut c) = (vec![0.0; x.len()], vec![0.0; x.len()]);
-            sin_cos_slices(&x, &mut s, &mut c);
-            for (i, &xi) in x.iter().enumerate() {
-                let (ss, cc) = sin_cos(xi);
-                assert!(
-                    s[i].to_bits() == ss.to_bits() && c[i].to_bits() == cc.to_bits(),
-                    "x = {xi}"
-                );
-            }
+        assert!(in_range(&xs));
+        for x in [1.000_000_1e5, -1e7, f64::NAN, f64::INFINITY] {
+            assert!(!in_range(&[0.0, x, 1.0]), "{x}");
         }
-        // Outside the reduction range and for non-finite input: the library's answer.
-        assert_eq!(sin_cos(1e7), 1e7f64.sin_cos());
+        // Outside the reduction range and for non-finite input: libm's answer.
+        assert_eq!(sin_cos(1e7), libm::sincos(1e7));
         assert!(sin_cos(f64::NAN).0.is_nan() && sin_cos(f64::INFINITY).1.is_nan());
     }
 }

@@ -113,7 +113,7 @@ mod tests {
         .force(3.0, 0.0, 4.0);
         assert!((lift[0] * 3.0 + lift[2] * 4.0).abs() < 1e-12, "lift ⟂ v_n");
         assert!(
-            ((lift[0].hypot(lift[2])) - 0.5 * 25.0).abs() < 1e-12,
+            (libm::hypot(lift[0], lift[2]) - 0.5 * 25.0).abs() < 1e-12,
             "|lift| = ½ρwC_L|v_n|²"
         );
     }

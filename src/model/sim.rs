@@ -450,7 +450,7 @@ impl Simulation {
             body_position: body,
             body_velocity: self.node_velocity(0),
             body_depth: tp[1] - body[1],
-            body_layback: (tp[0] - body[0]).hypot(tp[2] - body[2]),
+            body_layback: libm::hypot(tp[0] - body[0], tp[2] - body[2]),
             body_tension: s.tension[0],
             stations,
             substeps: s.last_substeps,
@@ -505,10 +505,14 @@ mod tests {
         p.solver.scheme = scheme;
         let vel = |t: f64| {
             let z = match lateral {
-                Some(t0) if t >= t0 => 0.4 * (t - t0).sin(),
+                Some(t0) if t >= t0 => 0.4 * libm::sin(t - t0),
                 _ => 0.0,
             };
-            [10.0 + 0.2 * (0.8 * t).cos(), 1.5 * (0.8 * t).cos() - 1.5, z]
+            [
+                10.0 + 0.2 * libm::cos(0.8 * t),
+                1.5 * libm::cos(0.8 * t) - 1.5,
+                z,
+            ]
         };
         let mut sim = Simulation::new(p, vel(0.0)).unwrap();
         sim.stepper.planar_fast_path = fast;
@@ -607,8 +611,8 @@ mod tests {
                 let t = k as f64 * 0.1;
                 sim.step(
                     0.1,
-                    [10.0, 0.3 * t.sin(), 0.5 * t.cos()],
-                    [10.0, 0.3 * (t + 0.1).sin(), 0.5 * (t + 0.1).cos()],
+                    [10.0, 0.3 * libm::sin(t), 0.5 * libm::cos(t)],
+                    [10.0, 0.3 * libm::sin(t + 0.1), 0.5 * libm::cos(t + 0.1)],
                 )
                 .unwrap();
             }

@@ -78,8 +78,8 @@ pub fn steady_line(params: &Params, u_tow: [f64; 3]) -> Result<SteadyLine, StepE
             0,
         ));
     }
-    let phi0 = b.y.atan2(b.x);
-    let theta0 = (b.z / t0).clamp(-1.0, 1.0).asin();
+    let phi0 = libm::atan2(b.y, b.x);
+    let theta0 = libm::asin((b.z / t0).clamp(-1.0, 1.0));
     let mut line = SteadyLine {
         tension: vec![0.0; n + 1],
         phi: vec![0.0; n + 1],

@@ -241,7 +241,7 @@ mod tests {
             assert_eq!(f.v.to_bits(), plain.to_bits());
             let sg = (x - y).signum();
             let fx = (x / rv) * sv / (1.0 + y) + rv * cv / (1.0 + y) - sg * x - (x - y).abs();
-            let fy = (y / rv) * sv / (1.0 + y) - rv * sv / (1.0 + y).powi(2) + sg * x;
+            let fy = (y / rv) * sv / (1.0 + y) - rv * sv / ((1.0 + y) * (1.0 + y)) + sg * x;
             assert!(
                 (f.d[0] - fx).abs() < 1e-13 * (1.0 + fx.abs()),
                 "{} {fx}",
