@@ -3,10 +3,12 @@
 
 use std::process::Command;
 
-#[test]
-fn benchmark_quick_mode_prints_all_sections() {
+use towed_system::model::simd::{Simd, SimdPath};
+
+/// Runs `towed-bench ARGS`, which must succeed, and returns what it printed.
+fn bench(args: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
-        .arg("--quick")
+        .args(args)
         .output()
         .expect("run towed-bench");
     assert!(
@@ -14,7 +16,12 @@ fn benchmark_quick_mode_prints_all_sections() {
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let text = String::from_utf8_lossy(&out.stdout);
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+#[test]
+fn benchmark_quick_mode_prints_all_sections() {
+    let text = bench(&["--quick"]);
     println!("{text}");
     let rows: Vec<&str> = text
         .lines()
@@ -22,12 +29,29 @@ fn benchmark_quick_mode_prints_all_sections() {
         .collect();
     assert!(rows.len() >= 8, "{text}");
     assert!(rows.iter().any(|r| r.contains(" 3-D ")), "{text}");
+    // The SIMD path's row pair: the default rows on the detected path and on the baseline.
+    let simd = Simd::detect().path();
+    let baseline_rows = rows.iter().filter(|r| r.contains(" Baseline ")).count();
+    if simd == SimdPath::Baseline {
+        assert_eq!(baseline_rows, rows.len(), "{text}");
+    } else {
+        assert_eq!(baseline_rows, 4, "{text}");
+        assert_eq!(
+            rows.len() - baseline_rows,
+            rows.iter()
+                .filter(|r| r.contains(&format!(" {simd:?} ")))
+                .count(),
+            "{text}"
+        );
+    }
     for row in rows {
         let motion = row.split_whitespace().nth(1);
         assert!(matches!(motion, Some("2-D" | "3-D")), "{row}");
+        let path = row.split_whitespace().nth(2);
+        assert!(matches!(path, Some("Baseline" | "Avx2")), "{row}");
         let nums: Vec<f64> = row
             .split_whitespace()
-            .skip(2)
+            .skip(3)
             .map(|x| x.parse::<f64>().expect(row))
             .collect();
         assert_eq!(nums.len(), 7, "{row}");
@@ -41,16 +65,7 @@ fn benchmark_quick_mode_prints_all_sections() {
 fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
     let bin = env!("CARGO_BIN_EXE_towed-bench");
     for scheme in ["second-order", "paper"] {
-        let out = Command::new(bin)
-            .args(["--profile", scheme, "0.1", "1"])
-            .output()
-            .expect("run towed-bench");
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-        let text = String::from_utf8_lossy(&out.stdout);
+        let text = bench(&["--profile", scheme, "0.1", "1"]);
         assert!(
             text.starts_with(scheme)
                 && text.contains("substeps")
@@ -58,15 +73,14 @@ fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
             "{text}"
         );
     }
-    let out = Command::new(bin)
-        .args(["--profile", "second-order", "0.1", "1", "3d"])
-        .output()
-        .expect("run towed-bench");
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    for (args, path) in [
+        (&["3d"][..], Simd::detect().path()),
+        (&["3d", "baseline"], SimdPath::Baseline),
+        (&["baseline"], SimdPath::Baseline),
+    ] {
+        let text = bench(&[&["--profile", "second-order", "0.1", "1"][..], args].concat());
+        assert!(text.contains(&format!("({path:?} SIMD path)")), "{text}");
+    }
     for bad in [
         &["--profile"][..],
         &["--profile", "rk4", "0.1", "1"],

@@ -14,10 +14,15 @@
 //! fmu/TowedSystem.fmu and a native build), loaded with `dlopen`, side by side, and checks
 //! that their outputs agree to the bit.
 //!
-//! `towed-bench --profile SCHEME COMM SECONDS [3d]` runs only the core on the default scenario
-//! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s; `3d` adds
-//! the lateral motion) for a profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench
-//! --profile second-order 0.1 10`: instruction counts do not depend on the machine's load.
+//! `towed-bench --profile SCHEME COMM SECONDS [3d] [baseline]` runs only the core on the default
+//! scenario (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s;
+//! `3d` adds the lateral motion; `baseline` forces the baseline SIMD path) for a profiler, e.g.
+//! `valgrind --tool=callgrind target/release/towed-bench --profile second-order 0.1 10`:
+//! instruction counts do not depend on the machine's load.
+//!
+//! The `simd` column names the path of the data-parallel kernels (`src/model/simd.rs`): the
+//! detected one (`Avx2` on a CPU with AVX2) for every row, and a `Baseline` twin of the
+//! default rows; both compute the same bits.
 
 use std::ffi::CString;
 use std::ptr::null;
@@ -28,6 +33,7 @@ use towed_system::fmi2::instance::Status;
 use towed_system::fmi2::vars;
 
 use towed_system::model::params::KNOT;
+use towed_system::model::simd::Simd;
 use towed_system::model::{Params, Scheme, Simulation};
 use towed_system::scenario::ShipMotion;
 
@@ -50,9 +56,10 @@ fn motion(lateral: bool) -> ShipMotion {
     m
 }
 
-fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
+fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool, simd: Simd) -> Measure {
     let motion = motion(lateral);
     let mut sim = Simulation::new(p.clone(), motion.velocity(0.0)).expect("steady state");
+    sim.set_simd(simd);
     let steps = (duration / comm).round() as usize;
     let (mut substeps, mut passes) = (0u64, 0u64);
     let start = Instant::now();
@@ -72,9 +79,16 @@ fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
     }
 }
 
-fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -> Measure {
+fn median(
+    p: &Params,
+    duration: f64,
+    comm: f64,
+    lateral: bool,
+    simd: Simd,
+    repeats: usize,
+) -> Measure {
     let mut runs: Vec<Measure> = (0..repeats)
-        .map(|_| run_once(p, duration, comm, lateral))
+        .map(|_| run_once(p, duration, comm, lateral, simd))
         .collect();
     runs.sort_by(|a, b| a.wall.total_cmp(&b.wall));
     runs.swap_remove(repeats / 2)
@@ -317,7 +331,8 @@ fn instance_bytes(p: &Params) -> usize {
 
 /// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
 fn profile(args: &[String]) {
-    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d]";
+    let usage =
+        "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d] [baseline]";
     let (Some(scheme), Some(comm), Some(duration)) = (
         args.first(),
         args.get(1).and_then(|x| x.parse::<f64>().ok()),
@@ -338,17 +353,21 @@ fn profile(args: &[String]) {
             std::process::exit(2);
         }
     }
-    let lateral = match args.get(3).map(String::as_str) {
-        None => false,
-        Some("3d") => true,
-        Some(_) => {
-            eprintln!("{usage}");
-            std::process::exit(2);
+    let (mut lateral, mut simd) = (false, Simd::detect());
+    for a in &args[3..] {
+        match a.as_str() {
+            "3d" => lateral = true,
+            "baseline" => simd = Simd::baseline(),
+            _ => {
+                eprintln!("{usage}");
+                std::process::exit(2);
+            }
         }
-    };
-    let m = run_once(&p, duration, comm, lateral);
+    }
+    let m = run_once(&p, duration, comm, lateral, simd);
     println!(
-        "{scheme}: {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
+        "{scheme} ({:?} SIMD path): {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
+        simd.path(),
         m.substeps,
         m.passes as f64 / m.substeps as f64,
         m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
@@ -369,9 +388,10 @@ fn main() {
         "TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}"
     );
     println!(
-        "{:<12} {:>6} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
+        "{:<12} {:>6} {:>8} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
         "scheme",
         "motion",
+        "simd",
         "segments",
         "comm",
         "substep",
@@ -384,37 +404,45 @@ fn main() {
     // Paper scheme at the paper's δK, both at 0.1-s and 0.01-s communication steps (the
     // first iterate is extrapolated from the previous substeps, which a ramp of many
     // substeps with a kink at every communication point makes harder), the same with lateral
-    // motion (3-D), then the scaling.
-    let mut cases: Vec<(Scheme, usize, f64, f64, bool)> = vec![];
+    // motion (3-D), then the scaling. The default scenario's rows on the baseline SIMD path
+    // follow their detected-path twins.
+    let (detected, baseline) = (Simd::detect(), Simd::baseline());
+    let mut cases: Vec<(Scheme, usize, f64, f64, bool, Simd)> = vec![];
     for lateral in [false, true] {
-        cases.extend([
-            (Scheme::SecondOrder, 80, 0.02, 0.1, lateral),
-            (Scheme::SecondOrder, 80, 0.02, 0.01, lateral),
-            (Scheme::Paper, 80, 0.005, 0.1, lateral),
-            (Scheme::Paper, 80, 0.005, 0.01, lateral),
-        ]);
+        for (scheme, max_substep, comm) in [
+            (Scheme::SecondOrder, 0.02, 0.1),
+            (Scheme::SecondOrder, 0.02, 0.01),
+            (Scheme::Paper, 0.005, 0.1),
+            (Scheme::Paper, 0.005, 0.01),
+        ] {
+            cases.push((scheme, 80, max_substep, comm, lateral, detected));
+            if scheme == Scheme::SecondOrder && detected.path() != baseline.path() {
+                cases.push((scheme, 80, max_substep, comm, lateral, baseline));
+            }
+        }
     }
-    cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false));
+    cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false, detected));
     let scaling: &[usize] = if quick {
         &[20, 40]
     } else {
         &[20, 40, 80, 160, 320, 640, 1280]
     };
     for &n in scaling {
-        cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false));
+        cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false, detected));
     }
-    for (scheme, n, max_substep, comm, lateral) in cases {
+    for (scheme, n, max_substep, comm, lateral, simd) in cases {
         let mut p = Params::default();
         p.solver.scheme = scheme;
         p.cable.segments = n;
         p.solver.max_substep = max_substep;
         let dur = if n >= 640 && !quick { 10.0 } else { duration };
-        let m = median(&p, dur, comm, lateral, repeats);
+        let m = median(&p, dur, comm, lateral, simd, repeats);
         let ns = m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64);
         println!(
-            "{:<12} {:>6} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
+            "{:<12} {:>6} {:>8} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
             format!("{scheme:?}"),
             if lateral { "3-D" } else { "2-D" },
+            format!("{:?}", simd.path()),
             n,
             comm,
             dur / m.substeps as f64,

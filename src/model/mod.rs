@@ -10,6 +10,7 @@
 //! - [`solver`]: numerics with no physics (dual numbers, small dense solves, the staircase solve);
 //! - [`step`]: the substep, Newton's method on the new level assembled from those;
 //! - [`sim`]: [`Simulation`], the facade that owns parameters, state and stepper;
+//! - [`simd`]: the SIMD path (AVX2 or baseline) detected once per instance, and its dispatch;
 //! - [`snapshot`]: copies of the dynamic state, and their versioned byte form.
 
 #![forbid(unsafe_code)]
@@ -23,6 +24,7 @@ pub mod hydro;
 pub mod params;
 pub mod scheme;
 pub mod sim;
+pub mod simd;
 pub mod snapshot;
 pub mod solver;
 pub mod state;

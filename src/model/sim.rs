@@ -3,6 +3,7 @@
 use super::error::{FailureKind, InitError, StepError};
 use super::frame::Trig;
 use super::params::Params;
+use super::simd::Simd;
 use super::state::State;
 use super::steady::steady_line;
 use super::step::Stepper;
@@ -151,6 +152,18 @@ impl Simulation {
             derived,
             state,
         })
+    }
+
+    /// The SIMD path of the stepper's data-parallel kernels (detected when the simulation was
+    /// built; not part of the state).
+    pub fn simd(&self) -> Simd {
+        self.stepper.simd
+    }
+
+    /// Runs the data-parallel kernels on `simd` from now on (e.g. [`Simd::baseline`] to compare
+    /// the paths): the results are the same bits on every path.
+    pub fn set_simd(&mut self, simd: Simd) {
+        self.stepper.simd = simd;
     }
 
     /// Heap memory held by the simulation (state, its working copy and the stepper's
@@ -479,9 +492,11 @@ impl Simulation {
         })
     }
 
-    /// Replaces parameters and state by those of `snap`.
+    /// Replaces parameters and state by those of `snap` (keeping the SIMD path).
     pub fn restore(&mut self, snap: &super::Snapshot) -> Result<(), super::SnapshotError> {
+        let simd = self.simd();
         *self = Simulation::from_snapshot(snap)?;
+        self.set_simd(simd);
         Ok(())
     }
 }

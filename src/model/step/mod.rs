@@ -16,6 +16,7 @@ use newton::Local;
 
 use super::error::{FailureKind, StepError};
 use super::scheme::OldLevel;
+use super::simd::Simd;
 use super::solver::Staircase;
 use super::state::State;
 use super::Derived;
@@ -37,6 +38,8 @@ pub struct Stepper {
     pub(crate) planar_fast_path: bool,
     /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
     pub(crate) planar_substeps: u64,
+    /// The SIMD path of the data-parallel kernels, detected once (never part of the state).
+    pub(crate) simd: Simd,
 }
 
 /// Outcome of one successful substep.
@@ -57,6 +60,7 @@ impl Stepper {
             band: Staircase::new(n),
             planar_fast_path: true,
             planar_substeps: 0,
+            simd: Simd::detect(),
         }
     }
 

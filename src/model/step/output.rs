@@ -3,7 +3,7 @@
 use super::{acceleration, Stepper};
 use crate::model::boundary::body;
 use crate::model::error::{FailureKind, StepError};
-use crate::model::frame::Trig;
+use crate::model::frame::{frames, Trig};
 use crate::model::params::Scheme;
 use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
@@ -114,10 +114,15 @@ impl Stepper {
             s.tension.copy_from_slice(&s.tau);
             return;
         }
-        // The new level's frames, kept for the next substep's old level.
-        for i in 0..=d.n {
-            self.old.frame(i, s.phi[i], s.theta[i]);
-        }
+        // The new level's frames, kept for the next substep's old level (SIMD-dispatched).
+        let o = &mut self.old;
+        frames(
+            self.simd,
+            &s.phi,
+            &s.theta,
+            &mut o.frames,
+            &mut o.frame_angles,
+        );
         let old = &self.old;
         let a0 = old.bdf.a0;
         let load = |i: usize| {
