@@ -9,10 +9,12 @@
 //! which the stepper solves on its planar fast path; the `3-D` rows add a lateral tow-point
 //! motion of 1.524 m (5 ft) amplitude in phase, which takes the general path.
 //!
-//! `towed-bench --libraries [--repeats N] A.so B.so ...` runs the C-ABI benchmark through the
-//! linked-in functions and built libraries of these sources (e.g. the portable binary of
-//! fmu/TowedSystem.fmu and a native build), loaded with `dlopen`, side by side, and checks
-//! that their outputs agree to the bit.
+//! `towed-bench --libraries [--repeats N] [--duration S] A.so B.so ...` runs the C-ABI
+//! benchmark (S = 60 simulated seconds by default) through the linked-in functions and built
+//! libraries of these sources (e.g. the portable binary of fmu/TowedSystem.fmu and a native
+//! build), loaded with `dlopen`, side by side, checks that their outputs agree to the bit, and
+//! prints the SIMD path this CPU takes and a digest of the outputs (to compare runs on other
+//! CPUs, e.g. an emulated one without AVX2, with this one).
 //!
 //! `towed-bench --profile SCHEME COMM SECONDS [3d] [baseline]` runs only the core on the default
 //! scenario (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s;
@@ -32,6 +34,7 @@ use towed_system::fmi2::ffi::*;
 use towed_system::fmi2::instance::Status;
 use towed_system::fmi2::vars;
 
+use towed_system::model::codec::fnv1a;
 use towed_system::model::params::KNOT;
 use towed_system::model::simd::Simd;
 use towed_system::model::{Params, Scheme, Simulation};
@@ -268,25 +271,35 @@ fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
 /// (linked-in) functions and each built library, taking turns so that the machine's load
 /// falls on all alike; fails unless their outputs agree to the bit at every step.
 fn libraries(args: &[String]) {
-    let usage = "usage: towed-bench --libraries [--repeats N] LIBRARY.so [LIBRARY.so ...]";
+    let usage =
+        "usage: towed-bench --libraries [--repeats N] [--duration S] LIBRARY.so [LIBRARY.so ...]";
     let mut args = args.to_vec();
-    let mut repeats = 15;
-    if let Some(i) = args.iter().position(|a| a == "--repeats") {
-        repeats = args.get(i + 1).and_then(|n| n.parse().ok()).unwrap_or(0);
-        args.drain(i..(i + 2).min(args.len()));
-    }
-    if args.is_empty() || repeats == 0 {
+    let mut option = |name: &str, default: f64| -> f64 {
+        match args.iter().position(|a| a == name) {
+            Some(i) => {
+                let v = args.get(i + 1).and_then(|n| n.parse().ok()).unwrap_or(0.0);
+                args.drain(i..(i + 2).min(args.len()));
+                v
+            }
+            None => default,
+        }
+    };
+    let repeats = option("--repeats", 15.0);
+    let duration = option("--duration", 60.0);
+    let valid = repeats >= 1.0 && repeats.fract() == 0.0 && duration >= 0.1;
+    if args.is_empty() || !valid {
         eprintln!("{usage}");
         std::process::exit(2);
     }
+    let repeats = repeats as usize;
     let apis: Vec<Api> = std::iter::once(Api::linked())
         .chain(args.iter().map(|p| Api::load(p)))
         .collect();
-    let duration = 60.0;
     println!(
         "FMU through the C ABI (set inputs, fmi2DoStep, get outputs), default scenario, \
          SecondOrder, {duration} s simulated, median of {repeats} (the libraries take turns):"
     );
+    println!("SIMD path of this CPU: {:?}", Simd::detect().path());
     for comm in [0.01, 0.1] {
         let mut walls = vec![Vec::new(); apis.len()];
         let mut first: Option<Vec<[f64; 5]>> = None;
@@ -308,6 +321,17 @@ fn libraries(args: &[String]) {
                 }
             }
         }
+        let first = first.expect("one run at least");
+        let bytes: Vec<u8> = first
+            .iter()
+            .flatten()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        println!(
+            "  step {comm:>5} s: outputs digest {:016x} ({} values)",
+            fnv1a(&bytes),
+            bytes.len() / 8
+        );
         for (api, w) in apis.iter().zip(&mut walls) {
             w.sort_by(f64::total_cmp);
             let m = w[repeats / 2];

@@ -1,14 +1,18 @@
 """Issue 15: the packaged binary loads on every Linux importer's machine. It is read from
 fmu/TowedSystem.fmu as shipped: its ELF version requirements (glibc 2.17 at most), the
-libraries it needs, its instruction set (baseline x86-64), its size and debug sections; the
-external checker fmutool (fmu-manipulation-toolbox) and fmpy's validate_fmu find the archive
-compliant; and it computes the same numbers to the bit as the natively built code (here
-through towed-bench's C-ABI benchmark, and in test_fmu.py's
+libraries it needs, its instruction set (baseline x86-64 but the SIMD dispatch's AVX2
+kernels, no FMA), its size and debug sections; the external checker fmutool
+(fmu-manipulation-toolbox) and fmpy's validate_fmu find the archive compliant; and it computes
+the same numbers to the bit as the natively built code (here through towed-bench's C-ABI
+benchmark, on this CPU and on an emulated one without AVX, and in test_fmu.py's
 test_simulate_fmu_equals_the_core_library through fmpy)."""
 
 from __future__ import annotations
 
 import io
+import json
+import os
+import platform
 import re
 import shutil
 import subprocess
@@ -34,6 +38,9 @@ ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld
 # the symbol table 0.14 MB, so 1 MiB fails on either coming back while leaving the code 60 %
 # room to grow.
 SIZE_MAX = 1 << 20
+# The data-parallel kernels run through src/model/simd.rs (today: the new level's frames,
+# frame::frames): each has one copy compiled for AVX2.
+KERNELS = 1
 
 
 @pytest.fixture(scope="module")
@@ -117,16 +124,33 @@ BASELINE_GROUPS = {getattr(capstone.x86, "X86_GRP_" + g) for g in
                     "SSE1", "SSE2", "CMOV", "FPU", "MMX")}
 # Not baseline although capstone may give them no group (cmpxchg16b is x86-64-v2).
 NOT_BASELINE = {"popcnt", "lzcnt", "movbe", "cmpxchg16b", "crc32", "rdrand", "rdseed"}
+# The SIMD dispatch's kernels (src/model/simd.rs) are compiled for AVX2: VEX-encoded AVX and
+# AVX2 instructions (capstone adds NOVLX to those that AVX-512VL would encode otherwise).
+DISPATCHED = {"AVX", "AVX2", "NOVLX"}
+# Fused multiply-add (FMA3, FMA4): never, on any path (an FMA rounds once where the baseline
+# rounds twice, so the paths would differ).
+FMA = {"FMA", "FMA4"}
+# The CPU-feature detection behind the dispatch (std_detect): cpuid, and xgetbv only after
+# cpuid reports OSXSAVE.
+DETECTION = {"cpuid", "xgetbv"}
 
 
-def test_only_baseline_x86_64_instructions(elf):
-    """No code for CPU features beyond baseline x86-64 (as a target-cpu or target-feature
-    flag would produce). tzcnt is allowed: its encoding is `rep bsf`, which a CPU without
-    BMI1 executes as bsf, with the same result for the non-zero inputs LLVM emits it for."""
+def _functions(elf: ELFFile) -> list[tuple[int, int]]:
+    """(start, end) of every function of a stripped binary, from its unwind tables (.eh_frame)."""
+    from elftools.dwarf.callframe import FDE
+    return sorted((e["initial_location"], e["initial_location"] + e["address_range"])
+                  for e in elf.get_dwarf_info().EH_CFI_entries() if isinstance(e, FDE))
+
+
+def _beyond_baseline(elf: ELFFile) -> tuple[int, list[tuple[int, str, frozenset[str]]]]:
+    """(instructions decoded, [(address, text, groups beyond baseline)]) of every instruction of
+    the executable sections beyond baseline x86-64 or in DETECTION. tzcnt is left out: its
+    encoding is `rep bsf`, which a CPU without BMI1 executes as bsf, with the same result for
+    the non-zero inputs LLVM emits it for."""
     cs = capstone.Cs(capstone.CS_ARCH_X86, capstone.CS_MODE_64)
     cs.detail = True
     names = {getattr(capstone.x86, n): n[8:] for n in dir(capstone.x86) if n.startswith("X86_GRP_")}
-    found: dict[str, list[str]] = {}
+    found = []
     count = 0
     for sec in elf.iter_sections():
         if not sec["sh_flags"] & SH_FLAGS.SHF_EXECINSTR:
@@ -137,15 +161,42 @@ def test_only_baseline_x86_64_instructions(elf):
             for ins in cs.disasm(data[addr - sec["sh_addr"]:], addr):
                 count += 1
                 last = ins.address + ins.size
-                extra = set(ins.groups) - BASELINE_GROUPS
+                extra = frozenset(names.get(g, str(g)) for g in set(ins.groups) - BASELINE_GROUPS)
                 if ins.mnemonic == "tzcnt" and ins.bytes[0] == 0xF3:
                     continue
-                if extra or ins.mnemonic in NOT_BASELINE:
-                    key = ",".join(sorted(names.get(g, str(g)) for g in extra)) or ins.mnemonic
-                    found.setdefault(key, []).append(f"{ins.address:#x} {ins.mnemonic} {ins.op_str}")
+                if extra or ins.mnemonic in NOT_BASELINE | DETECTION:
+                    found.append((ins.address, f"{ins.address:#x} {ins.mnemonic} {ins.op_str}", extra))
             addr = last if last > addr else addr + 1
+    return count, found
+
+
+def test_baseline_x86_64_but_the_dispatched_avx2_kernels_and_no_fma(elf):
+    """Baseline x86-64 code everywhere (as no target-cpu or target-feature flag would leave it)
+    except the SIMD dispatch's kernels: AVX and AVX2 instructions, in no more functions than
+    the kernels have AVX2 copies, and never an FMA instruction. That the AVX2 code runs only
+    behind its runtime check is what test_same_bits_on_an_emulated_cpu_without_avx2 shows:
+    the emulator stops a process at its first AVX instruction."""
+    count, found = _beyond_baseline(elf)
     assert count > 50_000, f"only {count} instructions decoded"
-    assert not found, "beyond baseline x86-64: " + "; ".join(f"{k}: {v[:3]} ({len(v)})" for k, v in found.items())
+    fma = [t for _, t, g in found if g & FMA or t.split()[1].startswith(("vfmadd", "vfmsub", "vfnmadd", "vfnmsub"))]
+    assert not fma, f"FMA instructions: {fma[:5]} ({len(fma)})"
+    avx = [(a, t) for a, t, g in found if g and g <= DISPATCHED]
+    other: dict[str, list[str]] = {}
+    for a, t, g in found:
+        if not (g and g <= DISPATCHED) and t.split()[1] not in DETECTION:
+            other.setdefault(",".join(sorted(g)) or t.split()[1], []).append(t)
+    assert not other, "beyond baseline x86-64 outside the dispatched kernels: " + "; ".join(
+        f"{k}: {v[:3]} ({len(v)})" for k, v in other.items())
+    assert avx, "no AVX2 code: the SIMD dispatch's kernels are missing"
+    # The functions (from the unwind tables) that hold them: one per kernel's AVX2 copy.
+    functions = _functions(elf)
+    holding = {next((f for f in functions if f[0] <= a < f[1]), None) for a, _ in avx}
+    assert None not in holding, "AVX instructions outside every function of the unwind tables"
+    assert len(holding) <= KERNELS, (
+        f"AVX instructions in {len(holding)} functions, more than the {KERNELS} dispatched kernel(s): "
+        + ", ".join(f"{a:#x}-{b:#x}" for a, b in sorted(holding)))
+    print(f"\n{len(avx)} AVX/AVX2 instructions in {len(holding)} function(s) of {len(functions)}; "
+          f"detection: {sorted({t.split()[1] for _, t, _ in found if t.split()[1] in DETECTION})}")
 
 
 def test_fmutool_check_finds_it_compliant(towed_fmu):
@@ -186,6 +237,78 @@ def test_same_results_to_the_bit_as_the_natively_linked_code(binary, tmp_path):
     assert r.returncode == 0, r.stdout + r.stderr
     assert "Outputs bit-identical across the libraries at every step." in r.stdout, r.stdout
     assert r.stdout.count(str(so)) == 2 and r.stdout.count("linked in") == 2, r.stdout
+
+
+# qemu's generic x86-64 CPU without SSE3: baseline x86-64 (SSE2) and nothing later, so no AVX.
+BASELINE_CPU = "qemu64,-sse3"
+
+
+def _qemu() -> str:
+    """Debian's user-mode emulator of x86-64 (qemu-user-static), installed with apt-get when
+    missing (as root, as CI runs); skips only where Debian's package cannot exist."""
+    for name in ("qemu-x86_64-static", "qemu-x86_64"):
+        if exe := shutil.which(name):
+            return exe
+    if shutil.which("apt-get") is None:
+        pytest.skip("no apt-get here: Debian's qemu-user-static cannot be installed")
+    if os.geteuid() != 0:
+        pytest.fail("qemu-user-static is missing: install it (`apt-get install qemu-user-static`, as root)")
+    env = dict(os.environ, DEBIAN_FRONTEND="noninteractive")
+    install = ["apt-get", "install", "-y", "-qq", "--no-install-recommends", "qemu-user-static"]
+    if subprocess.run(install, env=env, capture_output=True).returncode != 0:
+        subprocess.run(["apt-get", "update", "-qq"], env=env, check=True, capture_output=True)
+        subprocess.run(install, env=env, check=True, capture_output=True)
+    exe = shutil.which("qemu-x86_64-static")
+    assert exe, "apt-get installed qemu-user-static without qemu-x86_64-static"
+    return exe
+
+
+def _towed_bench() -> str:
+    """The natively built towed-bench (its path from cargo, wherever the target folder is)."""
+    r = subprocess.run(["cargo", "build", "--release", "-q", "--bin", "towed-bench", "--message-format=json"],
+                       cwd=REPO, capture_output=True, text=True, env=_cargo_env(), timeout=900)
+    assert r.returncode == 0, r.stderr
+    for line in r.stdout.splitlines():
+        msg = json.loads(line)
+        if msg.get("reason") == "compiler-artifact" and msg["target"]["name"] == "towed-bench" and msg["executable"]:
+            return msg["executable"]
+    raise AssertionError(f"cargo named no towed-bench executable: {r.stdout[-2000:]}")
+
+
+def _host_has_avx2() -> bool:
+    flags = next((ln for ln in Path("/proc/cpuinfo").read_text().splitlines() if ln.startswith("flags")), "")
+    return {"avx2", "fma"} <= set(flags.split())
+
+
+def test_same_bits_on_an_emulated_cpu_without_avx2(binary, tmp_path):
+    """The packaged library runs on a CPU with baseline x86-64 only and computes the same bits
+    as on this one: towed-bench --libraries drives it (and its own linked-in copy) through the
+    C ABI, natively (the AVX2 path where this CPU has it) and under qemu-user emulating a CPU
+    without SSE3 or AVX (where the first AVX instruction would stop the process with SIGILL),
+    and the digests of every output at every step (30 s of the default scenario at 0.01-s and
+    0.1-s steps) agree."""
+    if platform.machine() != "x86_64":
+        pytest.skip(f"the packaged x86-64 library and its driver run natively on x86-64 only ({platform.machine()})")
+    qemu = _qemu()
+    so = tmp_path / "TowedSystem.so"
+    so.write_bytes(binary)
+    args = [_towed_bench(), "--libraries", "--repeats", "1", "--duration", "30", str(so)]
+    runs = {}
+    for where, cmd in (("native", args), ("emulated", [qemu, "-cpu", BASELINE_CPU, *args])):
+        r = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, f"{where}: {r.returncode}\n{r.stdout}{r.stderr}"
+        assert "Outputs bit-identical across the libraries at every step." in r.stdout, r.stdout
+        path = re.search(r"^SIMD path of this CPU: (\w+)$", r.stdout, re.M)
+        digests = re.findall(r"outputs digest ([0-9a-f]{16}) \((\d+) values\)", r.stdout)
+        assert path and len(digests) == 2, r.stdout
+        runs[where] = (path.group(1), digests)
+        print(f"\n{where}: {path.group(1)} path, digests {digests}")
+    assert runs["emulated"][0] == "Baseline", runs
+    if _host_has_avx2():
+        assert runs["native"][0] == "Avx2", runs
+    else:
+        print("this CPU has no AVX2: both runs take the baseline path")
+    assert runs["native"][1] == runs["emulated"][1], runs
 
 
 def test_a_build_that_cannot_install_the_portable_toolchain_fails_loudly(tmp_path):
