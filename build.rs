@@ -579,8 +579,9 @@ impl Binary {
                  later, including Rocky 8 and 9; Ubuntu 14.04 and later; Debian 8 and later). It is \
                  linked by cargo-zigbuild against glibc {PORTABLE_GLIBC}'s symbol versions, needs \
                  no library beyond glibc's own (libc, libm, libpthread, libdl, the loader) and \
-                 GCC's libgcc_s, uses only baseline x86-64 instructions (SSE2) and carries no \
-                 debug information.</p>"
+                 GCC's libgcc_s, is baseline x86-64 code (SSE2) but for the AVX2 copies of its \
+                 SIMD kernels, which run only on a CPU that has AVX2 and give the same results, \
+                 and carries no debug information.</p>"
             )
         }
     }
