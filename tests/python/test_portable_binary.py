@@ -124,9 +124,12 @@ BASELINE_GROUPS = {getattr(capstone.x86, "X86_GRP_" + g) for g in
                     "SSE1", "SSE2", "CMOV", "FPU", "MMX")}
 # Not baseline although capstone may give them no group (cmpxchg16b is x86-64-v2).
 NOT_BASELINE = {"popcnt", "lzcnt", "movbe", "cmpxchg16b", "crc32", "rdrand", "rdseed"}
-# The SIMD dispatch's kernels (src/model/simd.rs) are compiled for AVX2: VEX-encoded AVX and
-# AVX2 instructions (capstone adds NOVLX to those that AVX-512VL would encode otherwise).
-DISPATCHED = {"AVX", "AVX2", "NOVLX"}
+# The SIMD dispatch's kernels (src/model/simd.rs) are compiled for x86-64-v3: VEX-encoded AVX
+# and AVX2 instructions (capstone adds NOVLX to those that AVX-512VL would encode otherwise), and
+# in the same functions whatever else that level has (BMI1/2, LZCNT, POPCNT, SSE3-4.2).
+AVX = {"AVX", "AVX2"}
+X86_64_V3 = AVX | {"NOVLX", "BMI", "BMI2", "SSE3", "SSSE3", "SSE41", "SSE42"}
+V3_MNEMONICS = {"lzcnt", "popcnt"}
 # Fused multiply-add (FMA3, FMA4): never, on any path (an FMA rounds once where the baseline
 # rounds twice, so the paths would differ).
 FMA = {"FMA", "FMA4"}
@@ -172,31 +175,39 @@ def _beyond_baseline(elf: ELFFile) -> tuple[int, list[tuple[int, str, frozenset[
 
 def test_baseline_x86_64_but_the_dispatched_avx2_kernels_and_no_fma(elf):
     """Baseline x86-64 code everywhere (as no target-cpu or target-feature flag would leave it)
-    except the SIMD dispatch's kernels: AVX and AVX2 instructions, in no more functions than
-    the kernels have AVX2 copies, and never an FMA instruction. That the AVX2 code runs only
-    behind its runtime check is what test_same_bits_on_an_emulated_cpu_without_avx2 shows:
-    the emulator stops a process at its first AVX instruction."""
+    but in the SIMD dispatch's kernels: the functions (from the unwind tables) that hold AVX
+    code, no more of them than the kernels have AVX2 copies, and x86-64-v3 instructions only
+    there; never an FMA instruction. That the AVX2 code runs only behind its runtime check is
+    what test_same_bits_on_an_emulated_cpu_without_avx2 shows: the emulator stops a process at
+    its first AVX instruction."""
     count, found = _beyond_baseline(elf)
     assert count > 50_000, f"only {count} instructions decoded"
-    fma = [t for _, t, g in found if g & FMA or t.split()[1].startswith(("vfmadd", "vfmsub", "vfnmadd", "vfnmsub"))]
+    def mnemonic(text: str) -> str:
+        return text.split()[1]
+
+    fma = [t for _, t, g in found if g & FMA or mnemonic(t).startswith(("vfmadd", "vfmsub", "vfnmadd", "vfnmsub"))]
     assert not fma, f"FMA instructions: {fma[:5]} ({len(fma)})"
-    avx = [(a, t) for a, t, g in found if g and g <= DISPATCHED]
+    functions = _functions(elf)
+
+    def function(address: int) -> tuple[int, int] | None:
+        return next((f for f in functions if f[0] <= address < f[1]), None)
+
+    kernels = {function(a) for a, _, g in found if g & AVX}
+    assert kernels, "no AVX2 code: the SIMD dispatch's kernels are missing"
+    assert None not in kernels, "AVX instructions outside every function of the unwind tables"
+    assert len(kernels) <= KERNELS, (
+        f"AVX instructions in {len(kernels)} functions, more than the {KERNELS} dispatched kernel(s): "
+        + ", ".join(f"{a:#x}-{b:#x}" for a, b in sorted(kernels)))
     other: dict[str, list[str]] = {}
     for a, t, g in found:
-        if not (g and g <= DISPATCHED) and t.split()[1] not in DETECTION:
-            other.setdefault(",".join(sorted(g)) or t.split()[1], []).append(t)
+        in_kernel = function(a) in kernels and (g or mnemonic(t) in V3_MNEMONICS) and g <= X86_64_V3
+        if not in_kernel and mnemonic(t) not in DETECTION:
+            other.setdefault(",".join(sorted(g)) or mnemonic(t), []).append(t)
     assert not other, "beyond baseline x86-64 outside the dispatched kernels: " + "; ".join(
         f"{k}: {v[:3]} ({len(v)})" for k, v in other.items())
-    assert avx, "no AVX2 code: the SIMD dispatch's kernels are missing"
-    # The functions (from the unwind tables) that hold them: one per kernel's AVX2 copy.
-    functions = _functions(elf)
-    holding = {next((f for f in functions if f[0] <= a < f[1]), None) for a, _ in avx}
-    assert None not in holding, "AVX instructions outside every function of the unwind tables"
-    assert len(holding) <= KERNELS, (
-        f"AVX instructions in {len(holding)} functions, more than the {KERNELS} dispatched kernel(s): "
-        + ", ".join(f"{a:#x}-{b:#x}" for a, b in sorted(holding)))
-    print(f"\n{len(avx)} AVX/AVX2 instructions in {len(holding)} function(s) of {len(functions)}; "
-          f"detection: {sorted({t.split()[1] for _, t, _ in found if t.split()[1] in DETECTION})}")
+    inside = sum(1 for a, _, _ in found if function(a) in kernels)
+    print(f"\n{inside} x86-64-v3 instructions in {len(kernels)} function(s) of {len(functions)}; "
+          f"detection: {sorted({mnemonic(t) for _, t, _ in found if mnemonic(t) in DETECTION})}")
 
 
 def test_fmutool_check_finds_it_compliant(towed_fmu):
