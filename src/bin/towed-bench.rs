@@ -9,15 +9,22 @@
 //! which the stepper solves on its planar fast path; the `3-D` rows add a lateral tow-point
 //! motion of 1.524 m (5 ft) amplitude in phase, which takes the general path.
 //!
-//! `towed-bench --libraries [--repeats N] A.so B.so ...` runs the C-ABI benchmark through the
-//! linked-in functions and built libraries of these sources (e.g. the portable binary of
-//! fmu/TowedSystem.fmu and a native build), loaded with `dlopen`, side by side, and checks
-//! that their outputs agree to the bit.
+//! `towed-bench --libraries [--repeats N] [--duration S] A.so B.so ...` runs the C-ABI
+//! benchmark (S = 60 simulated seconds by default) through the linked-in functions and built
+//! libraries of these sources (e.g. the portable binary of fmu/TowedSystem.fmu and a native
+//! build), loaded with `dlopen`, side by side, checks that their outputs agree to the bit, and
+//! prints the SIMD path this CPU takes and a digest of the outputs (to compare runs on other
+//! CPUs, e.g. an emulated one without AVX2, with this one).
 //!
-//! `towed-bench --profile SCHEME COMM SECONDS [3d]` runs only the core on the default scenario
-//! (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s; `3d` adds
-//! the lateral motion) for a profiler, e.g. `valgrind --tool=callgrind target/release/towed-bench
-//! --profile second-order 0.1 10`: instruction counts do not depend on the machine's load.
+//! `towed-bench --profile SCHEME COMM SECONDS [3d] [baseline]` runs only the core on the default
+//! scenario (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s;
+//! `3d` adds the lateral motion; `baseline` forces the baseline SIMD path) for a profiler, e.g.
+//! `valgrind --tool=callgrind target/release/towed-bench --profile second-order 0.1 10`:
+//! instruction counts do not depend on the machine's load.
+//!
+//! The `simd` column names the path of the data-parallel kernels (`src/model/simd.rs`): the
+//! detected one (`Avx2` on a CPU with AVX2) for every row, and a `Baseline` twin of the
+//! default rows; both compute the same bits.
 
 use std::ffi::CString;
 use std::ptr::null;
@@ -27,7 +34,9 @@ use towed_system::fmi2::ffi::*;
 use towed_system::fmi2::instance::Status;
 use towed_system::fmi2::vars;
 
+use towed_system::model::codec::fnv1a;
 use towed_system::model::params::KNOT;
+use towed_system::model::simd::Simd;
 use towed_system::model::{Params, Scheme, Simulation};
 use towed_system::scenario::ShipMotion;
 
@@ -50,9 +59,10 @@ fn motion(lateral: bool) -> ShipMotion {
     m
 }
 
-fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
+fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool, simd: Simd) -> Measure {
     let motion = motion(lateral);
     let mut sim = Simulation::new(p.clone(), motion.velocity(0.0)).expect("steady state");
+    sim.set_simd(simd);
     let steps = (duration / comm).round() as usize;
     let (mut substeps, mut passes) = (0u64, 0u64);
     let start = Instant::now();
@@ -72,9 +82,16 @@ fn run_once(p: &Params, duration: f64, comm: f64, lateral: bool) -> Measure {
     }
 }
 
-fn median(p: &Params, duration: f64, comm: f64, lateral: bool, repeats: usize) -> Measure {
+fn median(
+    p: &Params,
+    duration: f64,
+    comm: f64,
+    lateral: bool,
+    simd: Simd,
+    repeats: usize,
+) -> Measure {
     let mut runs: Vec<Measure> = (0..repeats)
-        .map(|_| run_once(p, duration, comm, lateral))
+        .map(|_| run_once(p, duration, comm, lateral, simd))
         .collect();
     runs.sort_by(|a, b| a.wall.total_cmp(&b.wall));
     runs.swap_remove(repeats / 2)
@@ -254,25 +271,35 @@ fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
 /// (linked-in) functions and each built library, taking turns so that the machine's load
 /// falls on all alike; fails unless their outputs agree to the bit at every step.
 fn libraries(args: &[String]) {
-    let usage = "usage: towed-bench --libraries [--repeats N] LIBRARY.so [LIBRARY.so ...]";
+    let usage =
+        "usage: towed-bench --libraries [--repeats N] [--duration S] LIBRARY.so [LIBRARY.so ...]";
     let mut args = args.to_vec();
-    let mut repeats = 15;
-    if let Some(i) = args.iter().position(|a| a == "--repeats") {
-        repeats = args.get(i + 1).and_then(|n| n.parse().ok()).unwrap_or(0);
-        args.drain(i..(i + 2).min(args.len()));
-    }
-    if args.is_empty() || repeats == 0 {
+    let mut option = |name: &str, default: f64| -> f64 {
+        match args.iter().position(|a| a == name) {
+            Some(i) => {
+                let v = args.get(i + 1).and_then(|n| n.parse().ok()).unwrap_or(0.0);
+                args.drain(i..(i + 2).min(args.len()));
+                v
+            }
+            None => default,
+        }
+    };
+    let repeats = option("--repeats", 15.0);
+    let duration = option("--duration", 60.0);
+    let valid = repeats >= 1.0 && repeats.fract() == 0.0 && duration >= 0.1;
+    if args.is_empty() || !valid {
         eprintln!("{usage}");
         std::process::exit(2);
     }
+    let repeats = repeats as usize;
     let apis: Vec<Api> = std::iter::once(Api::linked())
         .chain(args.iter().map(|p| Api::load(p)))
         .collect();
-    let duration = 60.0;
     println!(
         "FMU through the C ABI (set inputs, fmi2DoStep, get outputs), default scenario, \
          SecondOrder, {duration} s simulated, median of {repeats} (the libraries take turns):"
     );
+    println!("SIMD path of this CPU: {:?}", Simd::detect().path());
     for comm in [0.01, 0.1] {
         let mut walls = vec![Vec::new(); apis.len()];
         let mut first: Option<Vec<[f64; 5]>> = None;
@@ -294,6 +321,17 @@ fn libraries(args: &[String]) {
                 }
             }
         }
+        let first = first.expect("one run at least");
+        let bytes: Vec<u8> = first
+            .iter()
+            .flatten()
+            .flat_map(|x| x.to_le_bytes())
+            .collect();
+        println!(
+            "  step {comm:>5} s: outputs digest {:016x} ({} values)",
+            fnv1a(&bytes),
+            bytes.len() / 8
+        );
         for (api, w) in apis.iter().zip(&mut walls) {
             w.sort_by(f64::total_cmp);
             let m = w[repeats / 2];
@@ -317,7 +355,8 @@ fn instance_bytes(p: &Params) -> usize {
 
 /// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
 fn profile(args: &[String]) {
-    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d]";
+    let usage =
+        "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d] [baseline]";
     let (Some(scheme), Some(comm), Some(duration)) = (
         args.first(),
         args.get(1).and_then(|x| x.parse::<f64>().ok()),
@@ -338,17 +377,21 @@ fn profile(args: &[String]) {
             std::process::exit(2);
         }
     }
-    let lateral = match args.get(3).map(String::as_str) {
-        None => false,
-        Some("3d") => true,
-        Some(_) => {
-            eprintln!("{usage}");
-            std::process::exit(2);
+    let (mut lateral, mut simd) = (false, Simd::detect());
+    for a in &args[3..] {
+        match a.as_str() {
+            "3d" => lateral = true,
+            "baseline" => simd = Simd::baseline(),
+            _ => {
+                eprintln!("{usage}");
+                std::process::exit(2);
+            }
         }
-    };
-    let m = run_once(&p, duration, comm, lateral);
+    }
+    let m = run_once(&p, duration, comm, lateral, simd);
     println!(
-        "{scheme}: {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
+        "{scheme} ({:?} SIMD path): {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
+        simd.path(),
         m.substeps,
         m.passes as f64 / m.substeps as f64,
         m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
@@ -369,9 +412,10 @@ fn main() {
         "TowedSystem core benchmark: paper experiment, {duration} s simulated, median of {repeats}"
     );
     println!(
-        "{:<12} {:>6} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
+        "{:<12} {:>6} {:>8} {:>9} {:>6} {:>9} {:>10} {:>14} {:>12} {:>10}",
         "scheme",
         "motion",
+        "simd",
         "segments",
         "comm",
         "substep",
@@ -384,37 +428,45 @@ fn main() {
     // Paper scheme at the paper's δK, both at 0.1-s and 0.01-s communication steps (the
     // first iterate is extrapolated from the previous substeps, which a ramp of many
     // substeps with a kink at every communication point makes harder), the same with lateral
-    // motion (3-D), then the scaling.
-    let mut cases: Vec<(Scheme, usize, f64, f64, bool)> = vec![];
+    // motion (3-D), then the scaling. The default scenario's rows on the baseline SIMD path
+    // follow their detected-path twins.
+    let (detected, baseline) = (Simd::detect(), Simd::baseline());
+    let mut cases: Vec<(Scheme, usize, f64, f64, bool, Simd)> = vec![];
     for lateral in [false, true] {
-        cases.extend([
-            (Scheme::SecondOrder, 80, 0.02, 0.1, lateral),
-            (Scheme::SecondOrder, 80, 0.02, 0.01, lateral),
-            (Scheme::Paper, 80, 0.005, 0.1, lateral),
-            (Scheme::Paper, 80, 0.005, 0.01, lateral),
-        ]);
+        for (scheme, max_substep, comm) in [
+            (Scheme::SecondOrder, 0.02, 0.1),
+            (Scheme::SecondOrder, 0.02, 0.01),
+            (Scheme::Paper, 0.005, 0.1),
+            (Scheme::Paper, 0.005, 0.01),
+        ] {
+            cases.push((scheme, 80, max_substep, comm, lateral, detected));
+            if scheme == Scheme::SecondOrder && detected.path() != baseline.path() {
+                cases.push((scheme, 80, max_substep, comm, lateral, baseline));
+            }
+        }
     }
-    cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false));
+    cases.push((Scheme::SecondOrder, 80, 0.005, 0.1, false, detected));
     let scaling: &[usize] = if quick {
         &[20, 40]
     } else {
         &[20, 40, 80, 160, 320, 640, 1280]
     };
     for &n in scaling {
-        cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false));
+        cases.push((Scheme::SecondOrder, n, 1.0, 0.1, false, detected));
     }
-    for (scheme, n, max_substep, comm, lateral) in cases {
+    for (scheme, n, max_substep, comm, lateral, simd) in cases {
         let mut p = Params::default();
         p.solver.scheme = scheme;
         p.cable.segments = n;
         p.solver.max_substep = max_substep;
         let dur = if n >= 640 && !quick { 10.0 } else { duration };
-        let m = median(&p, dur, comm, lateral, repeats);
+        let m = median(&p, dur, comm, lateral, simd, repeats);
         let ns = m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64);
         println!(
-            "{:<12} {:>6} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
+            "{:<12} {:>6} {:>8} {:>9} {:>6} {:>9.5} {:>10} {:>14.2} {:>12.1} {:>10.0}",
             format!("{scheme:?}"),
             if lateral { "3-D" } else { "2-D" },
+            format!("{:?}", simd.path()),
             n,
             comm,
             dur / m.substeps as f64,
