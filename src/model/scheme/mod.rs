@@ -4,7 +4,8 @@
 //! - [`old`]: the old level's data the new level's equations read (feet rows, wave speeds,
 //!   velocities, frames), prepared once per substep;
 //! - [`node`]: at one node, the characteristic relations (with their feet) and the node's
-//!   share of the cell equations, over dual numbers;
+//!   share of the cell equations, with their derivatives written out by hand (tested against
+//!   the dual-number evaluation kept in `oracle.rs`, test code only);
 //! - [`cell`]: the cell equations K_y (tangential compatibility, chord form) and E_y
 //!   (tangential equation of motion) between two nodes, linearised.
 
@@ -13,6 +14,8 @@
 pub mod cell;
 pub mod node;
 pub mod old;
+#[cfg(test)]
+mod oracle;
 
 pub use node::{NodeEval, Unknowns};
 pub use old::OldLevel;

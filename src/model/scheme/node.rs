@@ -1,8 +1,19 @@
 //! One node of the new level: its characteristic relations with their feet on the old level
-//! (`docs/NUMERICS.md` §4), and its share of the cell equations (§5), as functions of the
-//! node's unknowns over dual numbers: one evaluation gives the values and the local Jacobian.
+//! (`docs/NUMERICS.md` §4), and its share of the cell equations (§5), with their derivatives
+//! with respect to the node's unknowns: one evaluation gives the values and the local
+//! Jacobian (§7.1).
+//!
+//! The derivatives are written out by the chain rule along the structure of the equations,
+//! so that no work goes into derivatives that are zero by construction: the wave speed, the
+//! feet's positions and the foot values depend on τ alone; the frame on φ and θ; the loads
+//! on U, W, φ, θ (and V for the friction); nothing at the new point on τ. The values are
+//! computed by the expressions of the dual-number evaluation that the tests keep as their
+//! oracle (`scheme/oracle.rs`), so they are the same bits; the derivatives agree with it to
+//! roundoff. The planar path (`PLANAR`) is the general one with the terms that are exact
+//! zeros (or factors that are exact ones) in the plane left out: the same values.
 
 use super::old::{row, OldLevel};
+use crate::model::fastmath::sin_cos;
 use crate::model::params::Scheme;
 use crate::model::solver::Dual;
 use crate::model::Derived;
@@ -40,262 +51,573 @@ pub struct NodeEval<const K: usize> {
     pub courant: f64,
 }
 
-/// The new point's frame, velocities and loads.
-struct Point<const K: usize> {
-    sp: Dual<K>,
-    ct: Dual<K>,
-    q: Dual<K>,
-    kk: Dual<K>,
-    hh: Dual<K>,
-    ll: Dual<K>,
-    fy: Dual<K>,
-    vel: [Dual<K>; 3],
-    ey: [Dual<K>; 3],
+/// Partial derivatives with respect to the node's six unknowns, in the order of [`Unknowns`].
+/// Entries that are zero by construction are stored as 0.0 and never read.
+type Grad = [f64; 6];
+
+/// The unknowns' places in [`Unknowns`] and in a [`Grad`].
+pub mod field {
+    /// U
+    pub const U: usize = 0;
+    /// V
+    pub const V: usize = 1;
+    /// W
+    pub const W: usize = 2;
+    /// φ
+    pub const PHI: usize = 3;
+    /// θ
+    pub const THETA: usize = 4;
+    /// τ
+    pub const TAU: usize = 5;
+}
+use field::{PHI, TAU, THETA, U, V, W};
+
+/// A value with its gradient as a dual over the node's `K` variables: all six (general) or
+/// (U, V, φ, τ) (planar: W and θ are held constant).
+#[inline(always)]
+fn dual<const K: usize, const PLANAR: bool>(v: f64, g: &Grad) -> Dual<K> {
+    let mut d = [0.0; K];
+    if PLANAR {
+        d[0] = g[U];
+        d[1] = g[V];
+        d[2] = g[PHI];
+        d[3] = g[TAU];
+    } else {
+        d.copy_from_slice(&g[..K]);
+    }
+    Dual { v, d }
 }
 
-fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Point<K> {
+/// The new point: frame, velocity and loads, with their derivatives over (U, V, W, φ, θ)
+/// (none depends on τ).
+struct Point {
+    sp: f64,
+    st: f64,
+    ct: f64,
+    vel: [f64; 3],
+    /// ∂u^{n+1}: X and Y over (U, V, W, φ, θ), Z over (V, W, θ).
+    dvel: [Grad; 3],
+    ey: [f64; 3],
+    /// ∂e_y^{n+1} over (φ, θ).
+    dey: [Grad; 3],
+    /// q = −V cos θ + W sin θ over (V, W, θ).
+    q: f64,
+    dq: Grad,
+    /// K = −U sin θ over (U, θ).
+    kk: f64,
+    dkk: Grad,
+    /// 𝓗 = −(f_x + W_t cos φ)/μ over (U, W, φ, θ).
+    hh: f64,
+    dhh: Grad,
+    /// 𝓛 = −(f_z + W_t sin φ sin θ)/μ over (U, W, φ, θ).
+    ll: f64,
+    dll: Grad,
+    /// f_y over (V, φ, θ).
+    fy: f64,
+    dfy: Grad,
+}
+
+#[inline(always)]
+fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
     let [u, v, w, phi, theta, _] = *x;
-    let (sp, cp) = phi.sin_cos();
-    let (st, ct) = if PLANAR {
-        (Dual::cst(0.0), Dual::cst(1.0))
-    } else {
-        theta.sin_cos()
-    };
+    let (sp, cp) = sin_cos(phi);
+    let (st, ct) = if PLANAR { (0.0, 1.0) } else { sin_cos(theta) };
     // In the plane (θ = W = 0 exactly, cos θ = 1) these are exact identities: the same bits
-    // as the general expressions.
-    let (h, vz, ey) = if PLANAR {
-        (v, Dual::cst(0.0), [cp, sp, st])
+    // as the general expressions. ∂h = (cos θ, −sin θ, −v_z), ∂v_z = (sin θ, cos θ, h) over
+    // (V, W, θ).
+    let (h, vz) = if PLANAR {
+        (v, 0.0)
     } else {
-        (v * ct - w * st, v * st + w * ct, [ct * cp, ct * sp, st])
+        (v * ct - w * st, v * st + w * ct)
     };
+    let ey = if PLANAR {
+        [cp, sp, st]
+    } else {
+        [ct * cp, ct * sp, st]
+    };
+    let dey = [
+        [0.0, 0.0, 0.0, -(ct * sp), -(st * cp), 0.0],
+        [0.0, 0.0, 0.0, ct * cp, -(st * sp), 0.0],
+        [0.0, 0.0, 0.0, 0.0, ct, 0.0],
+    ];
     let vel = [u * sp + h * cp, -u * cp + h * sp, vz];
-    let (ur, vr, wr) = if d.still_water {
-        (u, v, w)
+    let dvel = [
+        [sp, cp * ct, -(cp * st), u * cp - h * sp, -(cp * vz), 0.0],
+        [-cp, sp * ct, -(sp * st), u * sp + h * cp, -(sp * vz), 0.0],
+        [0.0, st, ct, 0.0, h, 0.0],
+    ];
+    // The relative velocity: U_r over (U, φ), V_r over (V, φ, θ), W_r over (W, φ, θ), each
+    // with a unit derivative in its own velocity.
+    let (ur, vr, wr, ur_phi, vr_phi, vr_th, wr_phi, wr_th) = if d.still_water {
+        (u, v, w, 0.0, 0.0, 0.0, 0.0, 0.0)
     } else {
         let [cx, cy, cz] = d.current;
         let hc = cp * cx + sp * cy;
+        let hc_phi = cp * cy - sp * cx;
+        // The current in the local frame: (sin φ c_x − cos φ c_y, v_c, w_c).
+        let vc = ct * hc + st * cz;
+        let wc = ct * cz - st * hc;
         (
             u - (sp * cx - cp * cy),
-            v - (ct * hc + st * cz),
-            w - (ct * cz - st * hc),
+            v - vc,
+            w - wc,
+            -hc,
+            -(ct * hc_phi),
+            -wc,
+            st * hc_phi,
+            vc,
         )
     };
-    let (rn, rl) = (d.cable.rn, d.cable.rl);
+    let (rn, rl, wt, inv_mu) = (d.cable.rn, d.cable.rl, d.wt, d.inv_mu);
     // (In the plane W_r = 0 and there is no fairing lift, rl = 0: exact identities again.)
     let vn = if PLANAR {
         (ur * ur).sqrt()
     } else {
         (ur * ur + wr * wr).sqrt()
     };
-    let fx = if PLANAR {
-        -(vn * ur) * rn
+    // ∂|v_n| = (U_r ∂U_r + W_r ∂W_r)/|v_n|, taken as zero at |v_n| = 0.
+    let inv_vn = if vn > 0.0 { 1.0 / vn } else { 0.0 };
+    let (a, b) = (ur * inv_vn, wr * inv_vn);
+    let vn_phi = if PLANAR {
+        a * ur_phi
     } else {
-        -(vn * ur) * rn + vn * wr * rl
+        a * ur_phi + b * wr_phi
     };
+    let vn_th = b * wr_th;
+    // P = |v_n| U_r and Q = |v_n| W_r over (U, W, φ, θ).
+    let dp = [a * ur + vn, b * ur, vn_phi * ur + vn * ur_phi, vn_th * ur];
+    let dq = [
+        a * wr,
+        b * wr + vn,
+        vn_phi * wr + vn * wr_phi,
+        vn_th * wr + vn * wr_th,
+    ];
+    let (fx, dfx) = if PLANAR {
+        (-(vn * ur) * rn, dp.map(|p| -p * rn))
+    } else {
+        let mut dfx = [0.0; 4];
+        for (o, (p, q)) in dfx.iter_mut().zip(dp.iter().zip(&dq)) {
+            *o = -p * rn + q * rl;
+        }
+        (-(vn * ur) * rn + vn * wr * rl, dfx)
+    };
+    let hh = -(fx + cp * wt) * inv_mu;
+    let dhh = [
+        -dfx[0] * inv_mu,
+        0.0,
+        -dfx[1] * inv_mu,
+        -(dfx[2] - sp * wt) * inv_mu,
+        -dfx[3] * inv_mu,
+        0.0,
+    ];
     // (K and 𝓛 belong to the (W, θ) relations, which the planar path skips.)
-    let (kk, ll) = if PLANAR {
-        (Dual::cst(0.0), Dual::cst(0.0))
+    let (kk, dkk, ll, dll) = if PLANAR {
+        (0.0, [0.0; 6], 0.0, [0.0; 6])
     } else {
         let fz = -(vn * wr) * rn - vn * ur * rl;
-        (-(u * st), -(fz + sp * st * d.wt) * d.inv_mu)
+        let mut dfz = [0.0; 4];
+        for (o, (p, q)) in dfz.iter_mut().zip(dp.iter().zip(&dq)) {
+            *o = -q * rn - p * rl;
+        }
+        (
+            -(u * st),
+            [-st, 0.0, 0.0, 0.0, -(u * ct), 0.0],
+            -(fz + sp * st * wt) * inv_mu,
+            [
+                -dfz[0] * inv_mu,
+                0.0,
+                -dfz[1] * inv_mu,
+                -(dfz[2] + cp * st * wt) * inv_mu,
+                -(dfz[3] + sp * ct * wt) * inv_mu,
+                0.0,
+            ],
+        )
     };
+    // f_y = −R_t |V_r| V_r: ∂f_y = −2 R_t |V_r| ∂V_r.
+    let fy_vr = -2.0 * vr.abs() * d.cable.rt;
     Point {
         sp,
+        st,
         ct,
-        q: if PLANAR { -v } else { -(v * ct) + w * st },
-        kk,
-        hh: -(fx + cp * d.wt) * d.inv_mu,
-        ll,
-        fy: -(vr.abs() * vr) * d.cable.rt,
         vel,
+        dvel,
         ey,
+        dey,
+        q: if PLANAR { -v } else { -(v * ct) + w * st },
+        dq: [0.0, -ct, st, 0.0, vz, 0.0],
+        kk,
+        dkk,
+        hh,
+        dhh,
+        ll,
+        dll,
+        fy: -(vr.abs() * vr) * d.cable.rt,
+        dfy: [0.0, fy_vr, 0.0, fy_vr * vr_phi, fy_vr * vr_th, 0.0],
     }
 }
 
-/// Quadratic Lagrange interpolation of rows j0 … j0+2 at ξ cells above j0 (the fields the
-/// relations read).
-fn quadratic<const K: usize, const PLANAR: bool>(
-    rows: &[[f64; row::LEN]],
-    j0: usize,
-    xi: Dual<K>,
-) -> [Dual<K>; row::LEN] {
-    let w0 = (xi - 1.0) * (xi - 2.0) * 0.5;
-    let w1 = -(xi * (xi - 2.0));
-    let w2 = xi * (xi - 1.0) * 0.5;
-    let (a, b, c) = (&rows[j0], &rows[j0 + 1], &rows[j0 + 2]);
-    let mut out = [Dual::cst(0.0); row::LEN];
-    let mut one = |f: usize| out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
-    if PLANAR {
-        for f in [row::U, row::PHI, row::CT, row::Q, row::H] {
-            one(f);
-        }
-    } else {
-        for f in 0..row::LEN {
-            one(f);
-        }
-    }
-    out
+/// The wave speed c = √(max(τ, 0)/μ) and dc/dτ (zero where c = 0).
+#[inline(always)]
+fn wave_speed(tau: f64, inv_mu: f64) -> (f64, f64) {
+    let c = ((if tau > 0.0 { tau } else { 0.0 }) * inv_mu).sqrt();
+    (c, if c > 0.0 { 0.5 / c * inv_mu } else { 0.0 })
 }
 
-/// The pair of relations (U and W rows) along one characteristic with foot values `f` (which
-/// depend on τ alone: duals over that one variable), averaged coefficients G and J, and the
-/// new point `p`.
-#[allow(clippy::too_many_arguments)]
-fn relations<const K: usize, const PLANAR: bool>(
-    x: &Unknowns<K>,
-    f: &[Dual<1>; row::LEN],
-    g: Dual<K>,
-    j: Dual<K>,
-    kk: Dual<K>,
-    hh: Dual<K>,
-    ll: Dual<K>,
+/// The fields of a foot row that a path reads.
+const PLANAR_FIELDS: [usize; 5] = [row::U, row::PHI, row::CT, row::Q, row::H];
+const ALL_FIELDS: [usize; row::LEN] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
+
+/// A characteristic's foot values and their derivatives (in τ alone).
+struct Foot {
+    f: [f64; row::LEN],
+    df: [f64; row::LEN],
+}
+
+/// A characteristic's averaged coefficients Ḡ, J̄, K̄, 𝓗̄, 𝓛̄ with their gradients. For
+/// Paper (`SECOND` false) they are frozen at the old node: Ḡ and J̄ depend on τ alone, the
+/// others are constants, and only those derivatives are read.
+struct Coef {
+    g: f64,
+    dg: Grad,
+    j: f64,
+    dj: Grad,
+    kk: f64,
+    dkk: Grad,
+    hh: f64,
+    dhh: Grad,
+    ll: f64,
+    dll: Grad,
+}
+
+/// The pair of relations (U and W rows) along one characteristic with foot `ft` and
+/// coefficients `c`, with their gradients (§4).
+#[inline(always)]
+fn relations<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    x: &[f64; 6],
+    ft: &Foot,
+    c: &Coef,
     dt: f64,
 ) -> [Dual<K>; 2] {
     let [u, _, w, phi, theta, _] = *x;
-    let dphi = phi.sub_last(f[row::PHI]);
-    let ru = u.sub_last(f[row::U]) + g * dphi + hh * dt;
+    let (f, df) = (&ft.f, &ft.df);
+    let dphi = phi - f[row::PHI];
+    let ru = u - f[row::U] + c.g * dphi + c.hh * dt;
+    // ∂/∂τ of −U_p + Ḡ(φ − φ_p) common to both schemes.
+    let ru_tau = c.dg[TAU] * dphi - df[row::U] - c.g * df[row::PHI];
+    let gu = if SECOND {
+        [
+            1.0 + c.dhh[U] * dt,
+            c.dg[V] * dphi,
+            c.dg[W] * dphi + c.dhh[W] * dt,
+            c.g + c.dhh[PHI] * dt,
+            c.dg[THETA] * dphi + c.dhh[THETA] * dt,
+            ru_tau + c.dhh[TAU] * dt,
+        ]
+    } else {
+        [1.0, 0.0, 0.0, c.g, 0.0, ru_tau]
+    };
+    let ru = dual::<K, PLANAR>(ru, &gu);
     if PLANAR {
         return [ru, Dual::cst(0.0)];
     }
-    let rw = w.sub_last(f[row::W]) + j * theta.sub_last(f[row::THETA]) + kk * dphi + ll * dt;
-    [ru, rw]
+    let dth = theta - f[row::THETA];
+    let rw = w - f[row::W] + c.j * dth + c.kk * dphi + c.ll * dt;
+    let rw_tau = c.dj[TAU] * dth - df[row::W] - c.j * df[row::THETA] - c.kk * df[row::PHI];
+    let gw = if SECOND {
+        [
+            c.dkk[U] * dphi + c.dll[U] * dt,
+            c.dj[V] * dth,
+            1.0 + c.dll[W] * dt,
+            c.kk + c.dll[PHI] * dt,
+            c.j + c.dkk[THETA] * dphi + c.dll[THETA] * dt,
+            rw_tau + c.dkk[TAU] * dphi + c.dll[TAU] * dt,
+        ]
+    } else {
+        [0.0, 0.0, 1.0, c.kk, c.j, rw_tau]
+    };
+    [ru, dual::<K, PLANAR>(rw, &gw)]
 }
 
-/// The SecondOrder relations of one family (`sign` +1: α from below, −1: β from above) at
-/// node `i` (§4.1–4.2).
-fn second_order<const K: usize, const PLANAR: bool>(
+/// The SecondOrder foot and coefficients of one family (`sign` +1: α from below, −1: β from
+/// above) at node `i` (§4.1–4.2), and the family's Courant number.
+#[inline(always)]
+fn second_order<const PLANAR: bool>(
     ctx: &Ctx,
     i: usize,
-    x: &Unknowns<K>,
-    p: &Point<K>,
-    c: Dual<1>,
+    x: &[f64; 6],
+    p: &Point,
+    (c, dc): (f64, f64),
     sign: f64,
-) -> ([Dual<K>; 2], f64) {
+) -> (Foot, Coef, f64) {
     let (old, k, n) = (ctx.old, ctx.k, ctx.old.rows.len() - 1);
     let cf = &old.cflat;
     // The old level's wave-speed difference across the cell the foot lies in.
-    let dc = if sign > 0.0 {
+    let dcf = if sign > 0.0 {
         cf[i] - cf[i - 1]
     } else {
         cf[i + 1] - cf[i]
     };
-    let den = 1.0 + sign * 0.5 * k * dc;
-    let xf = c * (k / den);
-    let cm = c - xf * (sign * 0.5 * dc);
-    let (j0, xi) = if sign > 0.0 {
+    let den = 1.0 + sign * 0.5 * k * dcf;
+    let kd = k / den;
+    let xf = c * kd;
+    let dxf = dc * kd;
+    let slope = sign * 0.5 * dcf;
+    let cm = c - xf * slope;
+    let dcm = dc - dxf * slope;
+    // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
+    let (j0, xi, dxi) = if sign > 0.0 {
         let j0 = if i == n { n - 2 } else { i - 1 };
-        (j0, Dual::cst((i - j0) as f64) - xf)
+        (j0, (i - j0) as f64 - xf, -dxf)
     } else {
         let j0 = if i == 0 { 0 } else { i - 1 };
-        (j0, xf + (i - j0) as f64)
+        (j0, xf + (i - j0) as f64, dxf)
     };
-    // Foot location and values depend on τ alone: interpolated and combined over that one
-    // variable.
-    let f = quadratic::<1, PLANAR>(&old.rows, j0, xi);
-    let g = p.ct.add_last(f[row::CT]).mul_last(cm) * (0.5 * sign) + p.q.add_last(f[row::Q]) * 0.5;
-    let hh = p.hh.add_last(f[row::H]) * 0.5;
-    let (j, kk, ll) = if PLANAR {
-        (Dual::cst(0.0), Dual::cst(0.0), Dual::cst(0.0))
+    // Quadratic Lagrange weights at ξ and their derivatives in τ.
+    let (xm1, xm2) = (xi - 1.0, xi - 2.0);
+    let w0 = xm1 * xm2 * 0.5;
+    let w1 = -(xi * xm2);
+    let w2 = xi * xm1 * 0.5;
+    let dw0 = (xm2 + xm1) * 0.5 * dxi;
+    let dw1 = -(xm2 + xi) * dxi;
+    let dw2 = (xm1 + xi) * 0.5 * dxi;
+    let (ra, rb, rc) = (&old.rows[j0], &old.rows[j0 + 1], &old.rows[j0 + 2]);
+    let mut ft = Foot {
+        f: [0.0; row::LEN],
+        df: [0.0; row::LEN],
+    };
+    let mut one = |m: usize| {
+        ft.f[m] = w0 * ra[m] + w1 * rb[m] + w2 * rc[m];
+        ft.df[m] = dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m];
+    };
+    if PLANAR {
+        for m in PLANAR_FIELDS {
+            one(m);
+        }
     } else {
-        (
-            (x[1].add_last(f[row::V]) * 0.5).sub_last(cm * sign),
-            p.kk.add_last(f[row::K]) * 0.5,
-            p.ll.add_last(f[row::L]) * 0.5,
-        )
+        for m in ALL_FIELDS {
+            one(m);
+        }
+    }
+    let (f, df) = (&ft.f, &ft.df);
+    let half = 0.5 * sign;
+    let ct_sum = p.ct + f[row::CT];
+    let g = ct_sum * cm * half + (p.q + f[row::Q]) * 0.5;
+    let dg = [
+        0.0,
+        p.dq[V] * 0.5,
+        p.dq[W] * 0.5,
+        0.0,
+        -p.st * cm * half + p.dq[THETA] * 0.5,
+        (df[row::CT] * cm + ct_sum * dcm) * half + df[row::Q] * 0.5,
+    ];
+    let hh = (p.hh + f[row::H]) * 0.5;
+    let dhh = p.dhh.map(|x| x * 0.5);
+    let dhh = [dhh[U], 0.0, dhh[W], dhh[PHI], dhh[THETA], df[row::H] * 0.5];
+    let coef = if PLANAR {
+        Coef {
+            g,
+            dg,
+            j: 0.0,
+            dj: [0.0; 6],
+            kk: 0.0,
+            dkk: [0.0; 6],
+            hh,
+            dhh,
+            ll: 0.0,
+            dll: [0.0; 6],
+        }
+    } else {
+        let dll = p.dll.map(|x| x * 0.5);
+        Coef {
+            g,
+            dg,
+            j: (x[V] + f[row::V]) * 0.5 - cm * sign,
+            dj: [0.0, 0.5, 0.0, 0.0, 0.0, df[row::V] * 0.5 - dcm * sign],
+            kk: (p.kk + f[row::K]) * 0.5,
+            dkk: [
+                p.dkk[U] * 0.5,
+                0.0,
+                0.0,
+                0.0,
+                p.dkk[THETA] * 0.5,
+                df[row::K] * 0.5,
+            ],
+            hh,
+            dhh,
+            ll: (p.ll + f[row::L]) * 0.5,
+            dll: [dll[U], 0.0, dll[W], dll[PHI], dll[THETA], df[row::L] * 0.5],
+        }
     };
-    let courant = if den > 0.0 { xf.v } else { f64::INFINITY };
+    let courant = if den > 0.0 { xf } else { f64::INFINITY };
+    (ft, coef, courant)
+}
+
+/// The Paper foot and coefficients of one family at node `i`: coefficients frozen at the old
+/// node i, the wave speed of τ = T^{n+1}, feet linear between node i and its neighbour
+/// (§4.3); and the family's Courant number.
+#[inline(always)]
+fn paper<const PLANAR: bool>(
+    ctx: &Ctx,
+    i: usize,
+    (c, dc): (f64, f64),
+    sign: f64,
+) -> (Foot, Coef, f64) {
+    let rows = &ctx.old.rows;
+    let nb = if sign > 0.0 { i - 1 } else { i + 1 };
+    let xf = c * ctx.k;
+    let dxf = dc * ctx.k;
+    let (a, b) = (&rows[i], &rows[nb]);
+    let mut ft = Foot {
+        f: [0.0; row::LEN],
+        df: [0.0; row::LEN],
+    };
+    let mut one = |m: usize| {
+        ft.f[m] = xf * (b[m] - a[m]) + a[m];
+        ft.df[m] = dxf * (b[m] - a[m]);
+    };
+    if PLANAR {
+        for m in [row::U, row::PHI] {
+            one(m);
+        }
+    } else {
+        for m in [row::U, row::W, row::PHI, row::THETA] {
+            one(m);
+        }
+    }
+    let tau_only = |v: f64| [0.0, 0.0, 0.0, 0.0, 0.0, v];
+    let coef = Coef {
+        g: c * (sign * a[row::CT]) + a[row::Q],
+        dg: tau_only(dc * (sign * a[row::CT])),
+        j: a[row::V] - c * sign,
+        dj: tau_only(-(dc * sign)),
+        kk: a[row::K],
+        dkk: [0.0; 6],
+        hh: a[row::H],
+        dhh: [0.0; 6],
+        ll: a[row::L],
+        dll: [0.0; 6],
+    };
+    (ft, coef, xf)
+}
+
+/// The relations of one family (`sign` +1: α, −1: β) at node `i`, and its Courant number.
+#[inline(always)]
+fn family<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    ctx: &Ctx,
+    i: usize,
+    x: &[f64; 6],
+    p: &Point,
+    c: (f64, f64),
+    sign: f64,
+) -> ([Dual<K>; 2], f64) {
+    let (ft, coef, courant) = if SECOND {
+        second_order::<PLANAR>(ctx, i, x, p, c, sign)
+    } else {
+        paper::<PLANAR>(ctx, i, c, sign)
+    };
     (
-        relations::<K, PLANAR>(x, &f, g, j, kk, hh, ll, ctx.dt),
+        relations::<K, PLANAR, SECOND>(x, &ft, &coef, ctx.dt),
         courant,
     )
 }
 
-/// The Paper relations of one family at node `i`: coefficients frozen at the old node i,
-/// the wave speed of τ = T^{n+1}, feet linear between node i and its neighbour (§4.3).
-fn paper<const K: usize, const PLANAR: bool>(
-    ctx: &Ctx,
-    i: usize,
-    x: &Unknowns<K>,
-    _p: &Point<K>,
-    c: Dual<1>,
-    sign: f64,
-) -> ([Dual<K>; 2], f64) {
-    let rows = &ctx.old.rows;
-    let nb = if sign > 0.0 { i - 1 } else { i + 1 };
-    let xf = c * ctx.k;
-    let (a, b) = (&rows[i], &rows[nb]);
-    let mut f = [Dual::cst(0.0); row::LEN];
-    for fi in [row::U, row::W, row::PHI, row::THETA] {
-        f[fi] = xf * (b[fi] - a[fi]) + a[fi];
-    }
-    let g = lift::<K>(c * (sign * a[row::CT]) + a[row::Q]);
-    let j = lift::<K>(Dual::cst(a[row::V]) - c * sign);
-    let cst = Dual::cst;
-    (
-        relations::<K, PLANAR>(
-            x,
-            &f,
-            g,
-            j,
-            cst(a[row::K]),
-            cst(a[row::H]),
-            cst(a[row::L]),
-            ctx.dt,
-        ),
-        xf.v,
-    )
-}
-
-/// A dual over τ alone as a dual over the node's `K` variables, τ being the last.
-#[inline(always)]
-fn lift<const K: usize>(a: Dual<1>) -> Dual<K> {
-    let mut d = [0.0; K];
-    d[K - 1] = a.d[0];
-    Dual { v: a.v, d }
-}
-
-/// Evaluates node `i` of `n` at the iterate `x`. `PLANAR`: W = θ = 0 with nothing out of
-/// the plane (the (W, θ) relations are identically zero and skipped).
+/// Evaluates node `i` of `n` at the iterate `x`: the values and their derivatives with
+/// respect to the node's unknowns. `x` is the iterate as Newton seeds it: each unknown the
+/// variable of its own column (in the plane W and θ constants); only its values are read.
+/// `PLANAR`: W = θ = 0 with nothing out of the plane (the (W, θ) relations are identically
+/// zero and skipped).
 pub fn eval<const K: usize, const PLANAR: bool>(
     ctx: &Ctx,
     i: usize,
     x: &Unknowns<K>,
 ) -> NodeEval<K> {
+    debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
+    let xv = x.map(|a| a.v);
+    if ctx.d.scheme == Scheme::SecondOrder {
+        eval_scheme::<K, PLANAR, true>(ctx, i, &xv)
+    } else {
+        eval_scheme::<K, PLANAR, false>(ctx, i, &xv)
+    }
+}
+
+/// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper).
+#[inline(always)]
+fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    ctx: &Ctx,
+    i: usize,
+    x: &[f64; 6],
+) -> NodeEval<K> {
     let d = ctx.d;
-    let n = ctx.old.rows.len() - 1;
-    let p = point::<K, PLANAR>(d, x);
-    // The wave speed depends on τ alone (the last variable).
-    let c = (Dual::<1>::var(x[5].v, 0).pos() * d.inv_mu).sqrt();
-    let second = d.scheme == Scheme::SecondOrder;
-    let family = |sign: f64| {
-        if second {
-            second_order::<K, PLANAR>(ctx, i, x, &p, c, sign)
-        } else {
-            paper::<K, PLANAR>(ctx, i, x, &p, c, sign)
-        }
-    };
-    let zero = ([Dual::cst(0.0); 2], 0.0);
-    let (alpha, ca) = if i > 0 { family(1.0) } else { zero };
-    let (beta, cb) = if i < n { family(-1.0) } else { zero };
     let old = ctx.old;
-    let dot = |a: &[f64; 3], b: &[Dual<K>; 3]| b[0] * a[0] + b[1] * a[1] + b[2] * a[2];
+    let n = old.rows.len() - 1;
+    let p = point::<PLANAR>(d, x);
+    let c = wave_speed(x[TAU], d.inv_mu);
+    let zero = ([Dual::cst(0.0); 2], 0.0);
+    let (alpha, ca) = if i > 0 {
+        family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, 1.0)
+    } else {
+        zero
+    };
+    let (beta, cb) = if i < n {
+        family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, -1.0)
+    } else {
+        zero
+    };
+    // E_y's load (§5.2): the partials of e_yⁿ·u^{n+1} (A) and uⁿ·e_y^{n+1} (B), and of
+    // cos θ sin φ, which is e_y's Y component.
+    let (oey, ovel) = (&old.ey[i], &old.vel[i]);
+    let dot = |a: &[f64; 3], b: &[f64; 3]| b[0] * a[0] + b[1] * a[1] + b[2] * a[2];
+    let (dv, de) = (&p.dvel, &p.dey);
+    let a_at = |m: usize| oey[0] * dv[0][m] + oey[1] * dv[1][m];
+    let (a_v, a_w, a_th, b_th) = if PLANAR {
+        (a_at(V), 0.0, 0.0, 0.0)
+    } else {
+        (
+            a_at(V) + oey[2] * dv[2][V],
+            a_at(W) + oey[2] * dv[2][W],
+            a_at(THETA) + oey[2] * dv[2][THETA],
+            ovel[0] * de[0][THETA] + ovel[1] * de[1][THETA] + ovel[2] * de[2][THETA],
+        )
+    };
+    let b_phi = ovel[0] * de[0][PHI] + ovel[1] * de[1][PHI];
     let load = p.ct * p.sp;
-    let g = if second {
+    let (load_phi, load_th) = (de[1][PHI], de[1][THETA]);
+    let fy = &p.dfy;
+    let (gv, gg) = if SECOND {
         let half_mu_dt = 0.5 * d.mu / ctx.dt;
-        (dot(&old.ey[i], &p.vel) + x[1] - dot(&old.vel[i], &p.ey)) * half_mu_dt
-            + load * (0.5 * d.wt)
-            - p.fy * 0.5
-            + old.gn[i]
+        let half_wt = 0.5 * d.wt;
+        (
+            (dot(oey, &p.vel) + x[V] - dot(ovel, &p.ey)) * half_mu_dt + load * half_wt - p.fy * 0.5
+                + old.gn[i],
+            [
+                a_at(U) * half_mu_dt,
+                (a_v + 1.0) * half_mu_dt - fy[V] * 0.5,
+                a_w * half_mu_dt,
+                (a_at(PHI) - b_phi) * half_mu_dt + load_phi * half_wt - fy[PHI] * 0.5,
+                (a_th - b_th) * half_mu_dt + load_th * half_wt - fy[THETA] * 0.5,
+                0.0,
+            ],
+        )
     } else {
         let mu_dt = d.mu / ctx.dt;
-        (x[1] - dot(&old.vel[i], &p.ey)) * mu_dt + load * d.wt - p.fy
+        (
+            (x[V] - dot(ovel, &p.ey)) * mu_dt + load * d.wt - p.fy,
+            [
+                0.0,
+                mu_dt - fy[V],
+                0.0,
+                -b_phi * mu_dt + load_phi * d.wt - fy[PHI],
+                -b_th * mu_dt + load_th * d.wt - fy[THETA],
+                0.0,
+            ],
+        )
     };
     NodeEval {
         alpha,
         beta,
-        vel: p.vel,
-        ey: p.ey,
-        g,
+        vel: std::array::from_fn(|m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
+        ey: std::array::from_fn(|m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
+        g: dual::<K, PLANAR>(gv, &gg),
         courant: ca.max(cb),
     }
 }

@@ -1,9 +1,11 @@
 //! Forward-mode dual numbers: a value and its derivatives with respect to `K` variables,
 //! carried through +, −, ×, ÷, √ and the sine-cosine pair of [`fastmath`](crate::model::fastmath).
 //!
-//! The substep's residuals are written once over [`Dual`]; evaluating them at the Newton
-//! iterate gives the values and the exact local Jacobian (`docs/NUMERICS.md` §6). The value
-//! part of every operation is the plain `f64` operation, so the values do not depend on `K`.
+//! Residuals written over [`Dual`] and evaluated at the Newton iterate give the values and
+//! the exact local Jacobian (`docs/NUMERICS.md` §7.1): the body's rows, the reduction of the
+//! node quantities, and the dual-number oracle against which the node kernel's hand-written
+//! derivatives are tested. The value part of every operation is the plain `f64` operation,
+//! so the values do not depend on `K`.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
