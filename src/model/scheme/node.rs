@@ -141,9 +141,10 @@ fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
         [0.0, 0.0, 0.0, 0.0, ct, 0.0],
     ];
     let vel = [u * sp + h * cp, -u * cp + h * sp, vz];
+    // (∂u_X/∂φ = U cos φ − h sin φ = −u_Y and ∂u_Y/∂φ = u_X, exactly.)
     let dvel = [
-        [sp, cp * ct, -(cp * st), u * cp - h * sp, -(cp * vz), 0.0],
-        [-cp, sp * ct, -(sp * st), u * sp + h * cp, -(sp * vz), 0.0],
+        [sp, cp * ct, -(cp * st), -vel[1], -(cp * vz), 0.0],
+        [-cp, sp * ct, -(sp * st), vel[0], -(sp * vz), 0.0],
         [0.0, st, ct, 0.0, h, 0.0],
     ];
     // The relative velocity: U_r over (U, φ), V_r over (V, φ, θ), W_r over (W, φ, θ), each
@@ -263,8 +264,8 @@ fn wave_speed(tau: f64, inv_mu: f64) -> (f64, f64) {
     (c, if c > 0.0 { 0.5 / c * inv_mu } else { 0.0 })
 }
 
-/// The fields of a foot row that a path reads.
-const PLANAR_FIELDS: [usize; 5] = [row::U, row::PHI, row::CT, row::Q, row::H];
+/// The fields of a foot row that a path interpolates (the planar path also reads cos θ = 1).
+const PLANAR_FIELDS: [usize; 4] = [row::U, row::PHI, row::Q, row::H];
 const ALL_FIELDS: [usize; row::LEN] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
 
 /// A characteristic's foot values and their derivatives (in τ alone).
@@ -366,11 +367,11 @@ fn second_order<const PLANAR: bool>(
     let dcm = dc - dxf * slope;
     // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
     let (j0, xi, dxi) = if sign > 0.0 {
-        let j0 = if i == n { n - 2 } else { i - 1 };
-        (j0, (i - j0) as f64 - xf, -dxf)
+        let (j0, at) = if i == n { (n - 2, 2.0) } else { (i - 1, 1.0) };
+        (j0, at - xf, -dxf)
     } else {
-        let j0 = if i == 0 { 0 } else { i - 1 };
-        (j0, xf + (i - j0) as f64, dxf)
+        let (j0, at) = if i == 0 { (0, 0.0) } else { (i - 1, 1.0) };
+        (j0, xf + at, dxf)
     };
     // Quadratic Lagrange weights at ξ and their derivatives in τ.
     let (xm1, xm2) = (xi - 1.0, xi - 2.0);
@@ -380,7 +381,7 @@ fn second_order<const PLANAR: bool>(
     let dw0 = (xm2 + xm1) * 0.5 * dxi;
     let dw1 = -(xm2 + xi) * dxi;
     let dw2 = (xm1 + xi) * 0.5 * dxi;
-    let (ra, rb, rc) = (&old.rows[j0], &old.rows[j0 + 1], &old.rows[j0 + 2]);
+    let [ra, rb, rc]: &[[f64; row::LEN]; 3] = old.rows[j0..j0 + 3].try_into().unwrap();
     let mut ft = Foot {
         f: [0.0; row::LEN],
         df: [0.0; row::LEN],
@@ -393,6 +394,9 @@ fn second_order<const PLANAR: bool>(
         for m in PLANAR_FIELDS {
             one(m);
         }
+        // (In the plane every row's cos θ is exactly 1: the same bits without the products.)
+        ft.f[row::CT] = w0 + w1 + w2;
+        ft.df[row::CT] = dw0 + dw1 + dw2;
     } else {
         for m in ALL_FIELDS {
             one(m);
@@ -551,18 +555,6 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
     let old = ctx.old;
     let n = old.rows.len() - 1;
     let p = point::<PLANAR>(d, x);
-    let c = wave_speed(x[TAU], d.inv_mu);
-    let zero = ([Dual::cst(0.0); 2], 0.0);
-    let (alpha, ca) = if i > 0 {
-        family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, 1.0)
-    } else {
-        zero
-    };
-    let (beta, cb) = if i < n {
-        family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, -1.0)
-    } else {
-        zero
-    };
     // E_y's load (§5.2): the partials of e_yⁿ·u^{n+1} (A) and uⁿ·e_y^{n+1} (B), and of
     // cos θ sin φ, which is e_y's Y component.
     let (oey, ovel) = (&old.ey[i], &old.vel[i]);
@@ -612,12 +604,26 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
             ],
         )
     };
-    NodeEval {
-        alpha,
-        beta,
+    // (The new point's outputs first, then the relations: fewer values live at once. The
+    // relations of the end nodes' missing family stay zero.)
+    let mut e = NodeEval {
+        alpha: [Dual::cst(0.0); 2],
+        beta: [Dual::cst(0.0); 2],
         vel: std::array::from_fn(|m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
         ey: std::array::from_fn(|m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
         g: dual::<K, PLANAR>(gv, &gg),
-        courant: ca.max(cb),
+        courant: 0.0,
+    };
+    let c = wave_speed(x[TAU], d.inv_mu);
+    if i > 0 {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, 1.0);
+        e.alpha = r;
+        e.courant = courant;
     }
+    if i < n {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, -1.0);
+        e.beta = r;
+        e.courant = e.courant.max(courant);
+    }
+    e
 }
