@@ -266,7 +266,6 @@ fn wave_speed(tau: f64, inv_mu: f64) -> (f64, f64) {
 
 /// The fields of a foot row that a path interpolates (the planar path also reads cos θ = 1).
 const PLANAR_FIELDS: [usize; 4] = [row::U, row::PHI, row::Q, row::H];
-const ALL_FIELDS: [usize; row::LEN] = [0, 1, 2, 3, 4, 5, 6, 7, 8, 9];
 
 /// A characteristic's foot values and their derivatives (in τ alone).
 struct Foot {
@@ -398,9 +397,10 @@ fn second_order<const PLANAR: bool>(
         ft.f[row::CT] = w0 + w1 + w2;
         ft.df[row::CT] = dw0 + dw1 + dw2;
     } else {
-        for m in ALL_FIELDS {
-            one(m);
-        }
+        ft = Foot {
+            f: std::array::from_fn(|m| w0 * ra[m] + w1 * rb[m] + w2 * rc[m]),
+            df: std::array::from_fn(|m| dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m]),
+        };
     }
     let (f, df) = (&ft.f, &ft.df);
     let half = 0.5 * sign;
