@@ -505,8 +505,10 @@ mod tests {
     /// The hand-written derivatives of `node::eval` equal the dual-number evaluation's at every
     /// node (body, tow point, interior) of real states: planar and 3-D, SecondOrder and
     /// Paper, still water and with a current, with fairing lift, at Newton-like iterates, at
-    /// the run's substep and at three times it (feet beyond their cell, Courant > 1), and at
-    /// a node at rest in the water and one with τ < 0. The values are the same bits.
+    /// the run's substep and at three times it (feet beyond their cell, Courant > 1), at a
+    /// node at rest in the water and one with τ < 0, and (SecondOrder) at a node whose
+    /// wave-speed variation folds the α characteristic back (the foot's denominator ≤ 0,
+    /// Courant ∞). The values are the same bits.
     #[test]
     fn hand_written_derivatives_equal_the_dual_numbers() {
         let mut worst = 0.0f64;
@@ -514,9 +516,13 @@ mod tests {
             let mut old = OldLevel::new(c.s.nodes());
             for (dt, big) in [(c.dt, false), (3.0 * c.dt, true)] {
                 old.prepare(&c.d, &c.s, dt);
-                let ctx = context(&c, &old, dt);
+                let mut folded = old.clone();
+                let (i, k) = (10, dt / c.d.h);
+                folded.cflat[i - 1] = folded.cflat[i] + 4.0 / k;
                 for (seed, degenerate) in [(1, false), (2, false), (3, true)] {
                     let x = iterate(&c, seed, degenerate);
+                    let level = if degenerate { &folded } else { &old };
+                    let ctx = context(&c, level, dt);
                     let what = format!("{}, dt = {dt}, seed {seed}", c.what);
                     let (courant, w) = sweep::<6, false>(&ctx, &x, &what);
                     worst = worst.max(w);
@@ -524,7 +530,9 @@ mod tests {
                         let (_, w) = sweep::<4, true>(&ctx, &x, &format!("{what}, planar path"));
                         worst = worst.max(w);
                     }
-                    if big {
+                    if degenerate && c.d.scheme == Scheme::SecondOrder {
+                        assert!(courant == f64::INFINITY, "a folded foot: {what}");
+                    } else if big {
                         assert!(courant > 1.0, "a foot beyond its cell: {what}");
                     } else {
                         assert!(courant < 1.0, "{what}");
