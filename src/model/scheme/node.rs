@@ -13,7 +13,7 @@
 //! zeros (or factors that are exact ones) in the plane left out: the same values.
 
 use super::old::{row, OldLevel};
-use crate::model::fastmath::sin_cos;
+use crate::model::fastmath::{self, sin_cos};
 use crate::model::params::Scheme;
 use crate::model::solver::Dual;
 use crate::model::Derived;
@@ -118,10 +118,17 @@ struct Point {
 }
 
 #[inline(always)]
-fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
+fn point<const PLANAR: bool, const FAST: bool>(d: &Derived, x: &[f64; 6]) -> Point {
     let [u, v, w, phi, theta, _] = *x;
-    let (sp, cp) = sin_cos(phi);
-    let (st, ct) = if PLANAR { (0.0, 1.0) } else { sin_cos(theta) };
+    let sc = |a: f64| {
+        if FAST {
+            fastmath::kernel(a)
+        } else {
+            sin_cos(a)
+        }
+    };
+    let (sp, cp) = sc(phi);
+    let (st, ct) = if PLANAR { (0.0, 1.0) } else { sc(theta) };
     // In the plane (θ = W = 0 exactly, cos θ = 1) these are exact identities: the same bits
     // as the general expressions. ∂h = (cos θ, −sin θ, −v_z), ∂v_z = (sin θ, cos θ, h) over
     // (V, W, θ).
@@ -343,20 +350,15 @@ fn relations<const K: usize, const PLANAR: bool, const SECOND: bool>(
 #[inline(always)]
 fn second_order<const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     x: &[f64; 6],
     p: &Point,
     (c, dc): (f64, f64),
     sign: f64,
 ) -> (Foot, Coef, f64) {
-    let (old, k, n) = (ctx.old, ctx.k, ctx.old.rows.len() - 1);
-    let cf = &old.cflat;
+    let k = ctx.k;
     // The old level's wave-speed difference across the cell the foot lies in.
-    let dcf = if sign > 0.0 {
-        cf[i] - cf[i - 1]
-    } else {
-        cf[i + 1] - cf[i]
-    };
+    let dcf = st.cf[1] - st.cf[0];
     let den = 1.0 + sign * 0.5 * k * dcf;
     let kd = k / den;
     let xf = c * kd;
@@ -364,13 +366,12 @@ fn second_order<const PLANAR: bool>(
     let slope = sign * 0.5 * dcf;
     let cm = c - xf * slope;
     let dcm = dc - dxf * slope;
-    // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
-    let (j0, xi, dxi) = if sign > 0.0 {
-        let (j0, at) = if i == n { (n - 2, 2.0) } else { (i - 1, 1.0) };
-        (j0, at - xf, -dxf)
+    // The foot ξ cells above the stencil's first row (dξ/dτ = ∓dx_f/dτ).
+    let at = st.own as f64;
+    let (xi, dxi) = if sign > 0.0 {
+        (at - xf, -dxf)
     } else {
-        let (j0, at) = if i == 0 { (0, 0.0) } else { (i - 1, 1.0) };
-        (j0, xf + at, dxf)
+        (xf + at, dxf)
     };
     // Quadratic Lagrange weights at ξ and their derivatives in τ.
     let (xm1, xm2) = (xi - 1.0, xi - 2.0);
@@ -380,7 +381,7 @@ fn second_order<const PLANAR: bool>(
     let dw0 = (xm2 + xm1) * 0.5 * dxi;
     let dw1 = -(xm2 + xi) * dxi;
     let dw2 = (xm1 + xi) * 0.5 * dxi;
-    let [ra, rb, rc]: &[[f64; row::LEN]; 3] = old.rows[j0..j0 + 3].try_into().unwrap();
+    let [ra, rb, rc] = st.rows;
     let mut ft = Foot {
         f: [0.0; row::LEN],
         df: [0.0; row::LEN],
@@ -462,15 +463,14 @@ fn second_order<const PLANAR: bool>(
 #[inline(always)]
 fn paper<const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     (c, dc): (f64, f64),
     sign: f64,
 ) -> (Foot, Coef, f64) {
-    let rows = &ctx.old.rows;
-    let nb = if sign > 0.0 { i - 1 } else { i + 1 };
+    let nb = if sign > 0.0 { st.own - 1 } else { st.own + 1 };
     let xf = c * ctx.k;
     let dxf = dc * ctx.k;
-    let (a, b) = (&rows[i], &rows[nb]);
+    let (a, b) = (st.rows[st.own], st.rows[nb]);
     let mut ft = Foot {
         f: [0.0; row::LEN],
         df: [0.0; row::LEN],
@@ -504,20 +504,21 @@ fn paper<const PLANAR: bool>(
     (ft, coef, xf)
 }
 
-/// The relations of one family (`sign` +1: α, −1: β) at node `i`, and its Courant number.
+/// The relations of one family (`sign` +1: α, −1: β) on its stencil `st`, and its Courant
+/// number.
 #[inline(always)]
 fn family<const K: usize, const PLANAR: bool, const SECOND: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     x: &[f64; 6],
     p: &Point,
     c: (f64, f64),
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
     let (ft, coef, courant) = if SECOND {
-        second_order::<PLANAR>(ctx, i, x, p, c, sign)
+        second_order::<PLANAR>(ctx, st, x, p, c, sign)
     } else {
-        paper::<PLANAR>(ctx, i, c, sign)
+        paper::<PLANAR>(ctx, st, c, sign)
     };
     (
         relations::<K, PLANAR, SECOND>(x, &ft, &coef, ctx.dt),
@@ -537,27 +538,134 @@ pub fn eval<const K: usize, const PLANAR: bool>(
 ) -> NodeEval<K> {
     debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
     let xv = x.map(|a| a.v);
-    if ctx.d.scheme == Scheme::SecondOrder {
-        eval_scheme::<K, PLANAR, true>(ctx, i, &xv)
+    let n = ctx.old.rows.len() - 1;
+    // (Inside, the stencils' shape is known: its own copy of the arithmetic.)
+    if 0 < i && i < n {
+        by_scheme::<K, PLANAR>(ctx, &Near::inside(ctx.old, i), &xv)
     } else {
-        eval_scheme::<K, PLANAR, false>(ctx, i, &xv)
+        by_scheme::<K, PLANAR>(ctx, &Near::of(ctx.old, i), &xv)
     }
 }
 
-/// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper).
+/// [`eval_near`] for the parameters' scheme, with the range-checked sine-cosine.
 #[inline(always)]
-fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
+fn by_scheme<const K: usize, const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    near: &Near,
+    x: &[f64; 6],
+) -> NodeEval<K> {
+    if ctx.d.scheme == Scheme::SecondOrder {
+        eval_near::<K, PLANAR, true, false>(ctx, near, x)
+    } else {
+        eval_near::<K, PLANAR, false, false>(ctx, near, x)
+    }
+}
+
+/// A family's stencil on the old level: three consecutive rows (the SecondOrder foot's
+/// quadratic; Paper reads the node's own row and its neighbour), the node's place in them,
+/// and c♭ at the lower and upper node of the cell the foot lies in.
+#[derive(Clone, Copy)]
+pub(super) struct Stencil<'a> {
+    pub rows: [&'a [f64; row::LEN]; 3],
+    pub own: usize,
+    pub cf: [f64; 2],
+}
+
+/// What a node's equations read of the old level, by value: each family's stencil (None
+/// for the family an end node lacks), and the node's uⁿ, e_yⁿ and ḡ's level-n part.
+#[derive(Clone, Copy)]
+pub(super) struct Near<'a> {
+    pub alpha: Option<Stencil<'a>>,
+    pub beta: Option<Stencil<'a>>,
+    pub vel: [f64; 3],
+    pub ey: [f64; 3],
+    pub gn: f64,
+}
+
+impl<'a> Near<'a> {
+    /// Interior node `i` (0 < i < N) of `old`: both stencils are the rows i−1, i, i+1.
+    #[inline(always)]
+    fn inside(old: &'a OldLevel, i: usize) -> Near<'a> {
+        let cf = &old.cflat;
+        let rows: &[[f64; row::LEN]; 3] = old.rows[i - 1..i + 2].try_into().unwrap();
+        Near::interior(
+            [&rows[0], &rows[1], &rows[2]],
+            [cf[i - 1], cf[i], cf[i + 1]],
+            old.vel[i],
+            old.ey[i],
+            old.gn[i],
+        )
+    }
+
+    /// An interior node's values: its rows i−1, i, i+1 and their c♭, its uⁿ, e_yⁿ and ḡ's
+    /// level-n part.
+    #[inline(always)]
+    pub(super) fn interior(
+        rows: [&'a [f64; row::LEN]; 3],
+        cf: [f64; 3],
+        vel: [f64; 3],
+        ey: [f64; 3],
+        gn: f64,
+    ) -> Near<'a> {
+        Near {
+            alpha: Some(Stencil {
+                rows,
+                own: 1,
+                cf: [cf[0], cf[1]],
+            }),
+            beta: Some(Stencil {
+                rows,
+                own: 1,
+                cf: [cf[1], cf[2]],
+            }),
+            vel,
+            ey,
+            gn,
+        }
+    }
+
+    /// Node `i` of the level `old`: inside, both stencils are the rows i−1, i, i+1; the
+    /// ends' one family is one-sided (rows N−2 … N for α at the tow point, 0 … 2 for β at
+    /// the body).
+    #[inline(always)]
+    fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
+        let n = old.rows.len() - 1;
+        let (rows, cf) = (&old.rows, &old.cflat);
+        let stencil = |j0: usize, cf: [f64; 2]| Stencil {
+            rows: [&rows[j0], &rows[j0 + 1], &rows[j0 + 2]],
+            own: i - j0,
+            cf,
+        };
+        Near {
+            alpha: (i > 0).then(|| stencil(if i == n { n - 2 } else { i - 1 }, [cf[i - 1], cf[i]])),
+            beta: (i < n).then(|| stencil(if i == 0 { 0 } else { i - 1 }, [cf[i], cf[i + 1]])),
+            vel: old.vel[i],
+            ey: old.ey[i],
+            gn: old.gn[i],
+        }
+    }
+}
+
+/// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper) on the old level's values
+/// `near`, the one source of a node's arithmetic for [`eval`] and the interior batch
+/// (`scheme/batch.rs`). `FAST`: the sine-cosine by [`fastmath::kernel`] without its range
+/// check (the same bits where the caller checked [`fastmath::in_range`]).
+#[inline(always)]
+pub(super) fn eval_near<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+>(
+    ctx: &Ctx,
+    near: &Near,
     x: &[f64; 6],
 ) -> NodeEval<K> {
     let d = ctx.d;
-    let old = ctx.old;
-    let n = old.rows.len() - 1;
-    let p = point::<PLANAR>(d, x);
+    let p = point::<PLANAR, FAST>(d, x);
     // E_y's load (§5.2): the partials of e_yⁿ·u^{n+1} (A) and uⁿ·e_y^{n+1} (B), and of
     // cos θ sin φ, which is e_y's Y component.
-    let (oey, ovel) = (&old.ey[i], &old.vel[i]);
+    let (oey, ovel) = (&near.ey, &near.vel);
     let dot = |a: &[f64; 3], b: &[f64; 3]| b[0] * a[0] + b[1] * a[1] + b[2] * a[2];
     let (dv, de) = (&p.dvel, &p.dey);
     let a_at = |m: usize| oey[0] * dv[0][m] + oey[1] * dv[1][m];
@@ -580,7 +688,7 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
         let half_wt = 0.5 * d.wt;
         (
             (dot(oey, &p.vel) + x[V] - dot(ovel, &p.ey)) * half_mu_dt + load * half_wt - p.fy * 0.5
-                + old.gn[i],
+                + near.gn,
             [
                 a_at(U) * half_mu_dt,
                 (a_v + 1.0) * half_mu_dt - fy[V] * 0.5,
@@ -615,13 +723,13 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
         courant: 0.0,
     };
     let c = wave_speed(x[TAU], d.inv_mu);
-    if i > 0 {
-        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, 1.0);
+    if let Some(st) = &near.alpha {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, st, x, &p, c, 1.0);
         e.alpha = r;
         e.courant = courant;
     }
-    if i < n {
-        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, -1.0);
+    if let Some(st) = &near.beta {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, st, x, &p, c, -1.0);
         e.beta = r;
         e.courant = e.courant.max(courant);
     }
