@@ -15,7 +15,9 @@
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
-//! `step/output.rs`).
+//! `step/output.rs`); the interior nodes' equations
+//! ([`Batch::eval`](super::scheme::batch::Batch::eval), not yet called by the Newton
+//! iteration).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -72,6 +72,18 @@ pub mod field {
 }
 use field::{PHI, TAU, THETA, U, V, W};
 
+/// `[f(0), …, f(N−1)]` by a loop that the compiler unrolls: std's `array::from_fn` and
+/// `map` are not always inlined, and a call inside the batch's loop over nodes keeps it from
+/// vectorising.
+#[inline(always)]
+pub(super) fn build<T: Copy, const N: usize>(zero: T, mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut out = [zero; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = f(k);
+    }
+    out
+}
+
 /// A value with its gradient as a dual over the node's `K` variables: all six (general) or
 /// (U, V, φ, τ) (planar: W and θ are held constant).
 #[inline(always)]
@@ -83,9 +95,23 @@ fn dual<const K: usize, const PLANAR: bool>(v: f64, g: &Grad) -> Dual<K> {
         d[2] = g[PHI];
         d[3] = g[TAU];
     } else {
-        d.copy_from_slice(&g[..K]);
+        for (o, &x) in d.iter_mut().zip(g) {
+            *o = x;
+        }
     }
     Dual { v, d }
+}
+
+/// Whether the water is still, as a parameter of the arithmetic: read from the parameters
+/// (`ASK`), or known to the caller (`STILL`, `MOVING`: the batch's loop over nodes then has
+/// no branch on it, which would keep it from vectorising).
+pub(super) mod water {
+    /// Read `Derived::still_water`.
+    pub const ASK: u8 = 0;
+    /// Still water.
+    pub const STILL: u8 = 1;
+    /// A current.
+    pub const MOVING: u8 = 2;
 }
 
 /// The new point: frame, velocity and loads, with their derivatives over (U, V, W, φ, θ)
@@ -118,7 +144,10 @@ struct Point {
 }
 
 #[inline(always)]
-fn point<const PLANAR: bool, const FAST: bool>(d: &Derived, x: &[f64; 6]) -> Point {
+fn point<const PLANAR: bool, const FAST: bool, const WATER: u8>(
+    d: &Derived,
+    x: &[f64; 6],
+) -> Point {
     let [u, v, w, phi, theta, _] = *x;
     let sc = |a: f64| {
         if FAST {
@@ -156,7 +185,12 @@ fn point<const PLANAR: bool, const FAST: bool>(d: &Derived, x: &[f64; 6]) -> Poi
     ];
     // The relative velocity: U_r over (U, φ), V_r over (V, φ, θ), W_r over (W, φ, θ), each
     // with a unit derivative in its own velocity.
-    let (ur, vr, wr, ur_phi, vr_phi, vr_th, wr_phi, wr_th) = if d.still_water {
+    let still = match WATER {
+        water::STILL => true,
+        water::MOVING => false,
+        _ => d.still_water,
+    };
+    let (ur, vr, wr, ur_phi, vr_phi, vr_th, wr_phi, wr_th) = if still {
         (u, v, w, 0.0, 0.0, 0.0, 0.0, 0.0)
     } else {
         let [cx, cy, cz] = d.current;
@@ -201,7 +235,7 @@ fn point<const PLANAR: bool, const FAST: bool>(d: &Derived, x: &[f64; 6]) -> Poi
         vn_th * wr + vn * wr_th,
     ];
     let (fx, dfx) = if PLANAR {
-        (-(vn * ur) * rn, dp.map(|p| -p * rn))
+        (-(vn * ur) * rn, build(0.0, |k| -dp[k] * rn))
     } else {
         let mut dfx = [0.0; 4];
         for (o, (p, q)) in dfx.iter_mut().zip(dp.iter().zip(&dq)) {
@@ -399,8 +433,8 @@ fn second_order<const PLANAR: bool>(
         ft.df[row::CT] = dw0 + dw1 + dw2;
     } else {
         ft = Foot {
-            f: std::array::from_fn(|m| w0 * ra[m] + w1 * rb[m] + w2 * rc[m]),
-            df: std::array::from_fn(|m| dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m]),
+            f: build(0.0, |m| w0 * ra[m] + w1 * rb[m] + w2 * rc[m]),
+            df: build(0.0, |m| dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m]),
         };
     }
     let (f, df) = (&ft.f, &ft.df);
@@ -416,7 +450,7 @@ fn second_order<const PLANAR: bool>(
         (df[row::CT] * cm + ct_sum * dcm) * half + df[row::Q] * 0.5,
     ];
     let hh = (p.hh + f[row::H]) * 0.5;
-    let dhh = p.dhh.map(|x| x * 0.5);
+    let dhh: Grad = build(0.0, |f| p.dhh[f] * 0.5);
     let dhh = [dhh[U], 0.0, dhh[W], dhh[PHI], dhh[THETA], df[row::H] * 0.5];
     let coef = if PLANAR {
         Coef {
@@ -432,7 +466,7 @@ fn second_order<const PLANAR: bool>(
             dll: [0.0; 6],
         }
     } else {
-        let dll = p.dll.map(|x| x * 0.5);
+        let dll: Grad = build(0.0, |f| p.dll[f] * 0.5);
         Coef {
             g,
             dg,
@@ -555,9 +589,9 @@ fn by_scheme<const K: usize, const PLANAR: bool>(
     x: &[f64; 6],
 ) -> NodeEval<K> {
     if ctx.d.scheme == Scheme::SecondOrder {
-        eval_near::<K, PLANAR, true, false>(ctx, near, x)
+        eval_near::<K, PLANAR, true, false, { water::ASK }>(ctx, near, x)
     } else {
-        eval_near::<K, PLANAR, false, false>(ctx, near, x)
+        eval_near::<K, PLANAR, false, false, { water::ASK }>(ctx, near, x)
     }
 }
 
@@ -649,20 +683,22 @@ impl<'a> Near<'a> {
 /// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper) on the old level's values
 /// `near`, the one source of a node's arithmetic for [`eval`] and the interior batch
 /// (`scheme/batch.rs`). `FAST`: the sine-cosine by [`fastmath::kernel`] without its range
-/// check (the same bits where the caller checked [`fastmath::in_range`]).
+/// check (the same bits where the caller checked [`fastmath::in_range`]); `WATER`: see
+/// [`water`].
 #[inline(always)]
 pub(super) fn eval_near<
     const K: usize,
     const PLANAR: bool,
     const SECOND: bool,
     const FAST: bool,
+    const WATER: u8,
 >(
     ctx: &Ctx,
     near: &Near,
     x: &[f64; 6],
 ) -> NodeEval<K> {
     let d = ctx.d;
-    let p = point::<PLANAR, FAST>(d, x);
+    let p = point::<PLANAR, FAST, WATER>(d, x);
     // E_y's load (§5.2): the partials of e_yⁿ·u^{n+1} (A) and uⁿ·e_y^{n+1} (B), and of
     // cos θ sin φ, which is e_y's Y component.
     let (oey, ovel) = (&near.ey, &near.vel);
@@ -717,8 +753,8 @@ pub(super) fn eval_near<
     let mut e = NodeEval {
         alpha: [Dual::cst(0.0); 2],
         beta: [Dual::cst(0.0); 2],
-        vel: std::array::from_fn(|m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
-        ey: std::array::from_fn(|m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
+        vel: build(Dual::cst(0.0), |m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
+        ey: build(Dual::cst(0.0), |m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
         g: dual::<K, PLANAR>(gv, &gg),
         courant: 0.0,
     };

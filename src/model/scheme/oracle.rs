@@ -269,27 +269,40 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     }
 }
 
-mod tests {
+pub(super) mod tests {
     use super::*;
     use crate::model::scheme::node;
     use crate::model::{Params, Simulation, State};
 
     /// A real state to evaluate at: the run's constants, the state after the run, and the
     /// substep it was run with.
-    struct Sample {
-        what: String,
-        d: Derived,
-        s: State,
-        dt: f64,
-        planar: bool,
+    pub(in crate::model::scheme) struct Sample {
+        pub what: String,
+        pub d: Derived,
+        pub s: State,
+        pub dt: f64,
+        pub planar: bool,
     }
 
     /// Runs the default scenario's heave (with sway when `lateral`) for `steps` steps of 0.1 s
     /// with `p`, and returns the state reached.
-    fn sample(what: &str, p: Params, lateral: bool, steps: usize) -> Sample {
+    pub(in crate::model::scheme) fn sample(
+        what: &str,
+        p: Params,
+        lateral: bool,
+        steps: usize,
+    ) -> Sample {
         let vel = |t: f64| {
-            let z = if lateral { 0.4 * (0.9 * t).sin() } else { 0.0 };
-            [10.0 + 0.2 * (0.8 * t).cos(), 1.5 * (0.8 * t).cos() - 1.5, z]
+            let z = if lateral {
+                0.4 * libm::sin(0.9 * t)
+            } else {
+                0.0
+            };
+            [
+                10.0 + 0.2 * libm::cos(0.8 * t),
+                1.5 * libm::cos(0.8 * t) - 1.5,
+                z,
+            ]
         };
         let mut sim = Simulation::new(p.clone(), vel(0.0)).unwrap();
         let h = 0.1;
@@ -311,7 +324,7 @@ mod tests {
 
     /// The cases: planar and 3-D, both schemes, still water and a current (in the plane and
     /// out of it), with and without fairing lift.
-    fn samples() -> Vec<Sample> {
+    pub(in crate::model::scheme) fn samples() -> Vec<Sample> {
         let mut out = Vec::new();
         for scheme in [Scheme::SecondOrder, Scheme::Paper] {
             let base = || {
@@ -335,7 +348,11 @@ mod tests {
     }
 
     /// The equations' context on the level `old` prepared from `c` for a substep `dt`.
-    fn context<'a>(c: &'a Sample, old: &'a OldLevel, dt: f64) -> Ctx<'a> {
+    pub(in crate::model::scheme) fn context<'a>(
+        c: &'a Sample,
+        old: &'a OldLevel,
+        dt: f64,
+    ) -> Ctx<'a> {
         Ctx {
             d: &c.d,
             old,
@@ -355,7 +372,11 @@ mod tests {
     /// Newton iterates near the state's level: the level n fields perturbed by a few percent
     /// of their range (W, θ kept zero on a planar state); the variant `degenerate` also has a
     /// node at rest in the water (|v_n| = 0, V_r = 0) and one with τ < 0 (c = 0).
-    fn iterate(c: &Sample, seed: u64, degenerate: bool) -> [Vec<f64>; 6] {
+    pub(in crate::model::scheme) fn iterate(
+        c: &Sample,
+        seed: u64,
+        degenerate: bool,
+    ) -> [Vec<f64>; 6] {
         let s = &c.s;
         let mut x = [
             s.u.clone(),
@@ -391,7 +412,10 @@ mod tests {
 
     /// The seed of node `i` as Newton's: each unknown the variable of its column, W and θ
     /// constants in the plane.
-    fn seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unknowns<K> {
+    pub(in crate::model::scheme) fn seed<const K: usize, const PLANAR: bool>(
+        x: &[Vec<f64>; 6],
+        i: usize,
+    ) -> Unknowns<K> {
         std::array::from_fn(|f| {
             let col = if PLANAR {
                 [Some(0), Some(1), None, Some(2), None, Some(3)][f]

@@ -1,0 +1,521 @@
+//! The node kernel over all interior nodes at once, as a SIMD kernel (`model/simd.rs`): the
+//! equations of nodes 1 … N−1 at the Newton iterate, the values of [`node::eval`] bit for
+//! bit, into a structure of arrays.
+//!
+//! Every interior node runs the same straight-line arithmetic on its own data (the old
+//! level's rows i−1, i, i+1 and the iterate at i), so the loop over nodes vectorises: on the
+//! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
+//! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
+//! only lays the data out. The old level's fields are copied into columns (one array per
+//! field) in the batch's own scratch, so that the loop reads four consecutive nodes with one
+//! load; the iterate is already in columns. The results go into one column per entry of
+//! [`NodeEval`] that is not a constant by construction (the values, and the derivatives
+//! that the structure of the equations does not make 0 or 1: [`stored`]); [`Batch::get`]
+//! puts a node's [`NodeEval`] back together. The sine-cosine is the branch-free
+//! [`fastmath::kernel`] when every angle of the iterate is in its range (the same bits as
+//! `fastmath::sin_cos` there), else the loop runs on `sin_cos` (the same values, not
+//! vectorised). The ends (body, tow point) are `node::eval`'s alone.
+
+use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
+use super::old::{row, OldLevel};
+use crate::model::fastmath;
+use crate::model::params::Scheme;
+use crate::model::simd::Simd;
+use crate::model::solver::Dual;
+use field::{PHI, TAU, THETA, U, V, W};
+
+/// The rows of a [`NodeEval`] in storage order: α (U, W rows), β (U, W rows), u^{n+1}
+/// (X, Y, Z), e_y^{n+1} (X, Y, Z), the tangential load g.
+const ROWS: usize = 11;
+
+/// The old level's columns in the scratch: the row fields ([`row`]), c♭, uⁿ, e_yⁿ, ḡⁿ.
+const CF: usize = row::LEN;
+const VEL: usize = CF + 1;
+const EY: usize = VEL + 3;
+const GN: usize = EY + 3;
+const IN_COLUMNS: usize = GN + 1;
+
+/// The most result columns (3-D SecondOrder: 58 entries and the Courant number).
+const OUT_COLUMNS: usize = 59;
+
+/// The stored entries of each row of a [`NodeEval`]: bit 0 its value, bit 1 + f its
+/// derivative in field f ([`field`]). The others are constants by construction in `node.rs`:
+/// 0, except Paper's ∂/∂U of the α and β U rows and ∂/∂W of their W rows, which are 1
+/// ([`constant`]). In the plane (`planar`) W and θ are no variables, and the W rows, u_Z and
+/// e_{y,Z} are the constant 0.
+const fn stored(planar: bool, second: bool) -> [u8; ROWS] {
+    const VAL: u8 = 1;
+    const fn b(f: usize) -> u8 {
+        2 << f
+    }
+    let motion = b(U) | b(V) | b(W) | b(PHI) | b(THETA);
+    let all = motion | b(TAU);
+    let (ru, rw, g) = if second {
+        (VAL | all, VAL | all, VAL | motion)
+    } else {
+        (
+            VAL | b(PHI) | b(TAU),
+            VAL | b(PHI) | b(THETA) | b(TAU),
+            VAL | b(V) | b(PHI) | b(THETA),
+        )
+    };
+    let vel = VAL | motion;
+    let vel_z = VAL | b(V) | b(W) | b(THETA);
+    let ey = VAL | b(PHI) | b(THETA);
+    let ey_z = VAL | b(THETA);
+    let mut m = [ru, rw, ru, rw, vel, vel, vel_z, ey, ey, ey_z, g];
+    if planar {
+        let keep = VAL | b(U) | b(V) | b(PHI) | b(TAU);
+        let mut r = 0;
+        while r < ROWS {
+            m[r] &= keep;
+            r += 1;
+        }
+        m[1] = 0;
+        m[3] = 0;
+        m[6] = 0;
+        m[9] = 0;
+    }
+    m
+}
+
+/// The field of a dual's `k`-th derivative (in the plane the duals are over (U, V, φ, τ)).
+#[inline(always)]
+const fn slot_field(planar: bool, k: usize) -> usize {
+    if planar {
+        [U, V, PHI, TAU][k]
+    } else {
+        k
+    }
+}
+
+/// The value of an entry that is not stored: row `r`'s derivative in field `f`.
+#[inline(always)]
+const fn constant(second: bool, r: usize, f: usize) -> f64 {
+    let one = !second && ((f == U && (r == 0 || r == 2)) || (f == W && (r == 1 || r == 3)));
+    if one {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The rows of `e` in storage order.
+#[inline(always)]
+fn rows_of<const K: usize>(e: &NodeEval<K>) -> [Dual<K>; ROWS] {
+    let [a0, a1] = e.alpha;
+    let [b0, b1] = e.beta;
+    let [v0, v1, v2] = e.vel;
+    let [e0, e1, e2] = e.ey;
+    [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, e.g]
+}
+
+/// The interior nodes' equations of one iterate, in columns; allocated once per line.
+#[derive(Clone, Debug, Default)]
+pub struct Batch {
+    /// Nodes of the line (N + 1): the length of every column.
+    nodes: usize,
+    /// The old level's columns ([`IN_COLUMNS`] of them).
+    old: Vec<f64>,
+    /// The results' columns ([`OUT_COLUMNS`] of them, the first ones used).
+    out: Vec<f64>,
+    /// The scheme of the last evaluation (SecondOrder?), and whether its iterate was planar.
+    second: bool,
+}
+
+impl Batch {
+    /// Room for a line of `nodes` nodes.
+    pub fn new(nodes: usize) -> Batch {
+        Batch {
+            nodes,
+            old: vec![0.0; IN_COLUMNS * nodes],
+            out: vec![0.0; OUT_COLUMNS * nodes],
+            second: true,
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        (self.old.capacity() + self.out.capacity()) * std::mem::size_of::<f64>()
+    }
+
+    /// Evaluates the interior nodes 1 … N−1 at the iterate `x` (its fields U, V, W, φ, θ, τ
+    /// as columns over the nodes; in the plane W and θ zero, as [`node::eval`]'s `PLANAR`
+    /// path takes them) on `ctx`'s old level, on the SIMD path `simd`. [`Batch::get`] reads
+    /// the results.
+    pub fn eval<const K: usize, const PLANAR: bool>(
+        &mut self,
+        simd: Simd,
+        ctx: &Ctx,
+        x: &[Vec<f64>; 6],
+    ) {
+        debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
+        let nodes = self.nodes;
+        assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
+        self.columns(ctx.old);
+        let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
+        let fast = fastmath::in_range(&x[PHI][1..nodes - 1])
+            && (PLANAR || fastmath::in_range(&x[THETA][1..nodes - 1]));
+        let (old, out) = (&self.old[..], &mut self.out[..]);
+        self.second = ctx.d.scheme == Scheme::SecondOrder;
+        let still = ctx.d.still_water;
+        match (self.second, fast) {
+            (true, true) if still => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, true, true, { water::STILL }>(ctx, old, x, out, nodes),
+            ),
+            (false, true) if still => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, false, true, { water::STILL }>(ctx, old, x, out, nodes),
+            ),
+            (true, true) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, true, true, { water::MOVING }>(ctx, old, x, out, nodes),
+            ),
+            (false, true) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, false, true, { water::MOVING }>(ctx, old, x, out, nodes),
+            ),
+            // Some angle beyond the fast kernel's reduction (or not finite): node by node
+            // with the range check.
+            (true, false) => {
+                kernel::<K, PLANAR, true, false, { water::ASK }>(ctx, old, x, out, nodes)
+            }
+            (false, false) => {
+                kernel::<K, PLANAR, false, false, { water::ASK }>(ctx, old, x, out, nodes)
+            }
+        }
+    }
+
+    /// The old level's fields as columns.
+    fn columns(&mut self, old: &OldLevel) {
+        let n = self.nodes;
+        let mut cols = self.old.chunks_exact_mut(n);
+        let c: [&mut [f64]; IN_COLUMNS] = std::array::from_fn(|_| cols.next().unwrap());
+        for i in 0..n {
+            for (m, &v) in old.rows[i].iter().enumerate() {
+                c[m][i] = v;
+            }
+            c[CF][i] = old.cflat[i];
+            for m in 0..3 {
+                c[VEL + m][i] = old.vel[i][m];
+                c[EY + m][i] = old.ey[i][m];
+            }
+            c[GN][i] = old.gn[i];
+        }
+    }
+
+    /// Interior node `i`'s equations of the last [`Batch::eval`] (of the same `K` and
+    /// `PLANAR`): [`node::eval`]'s bits.
+    pub fn get<const K: usize, const PLANAR: bool>(&self, i: usize) -> NodeEval<K> {
+        if self.second {
+            self.gather::<K, PLANAR, true>(i)
+        } else {
+            self.gather::<K, PLANAR, false>(i)
+        }
+    }
+
+    #[inline(always)]
+    fn gather<const K: usize, const PLANAR: bool, const SECOND: bool>(
+        &self,
+        i: usize,
+    ) -> NodeEval<K> {
+        assert!(0 < i && i + 1 < self.nodes, "an interior node");
+        let m = const { stored(PLANAR, SECOND) };
+        let n = self.nodes;
+        let at = |c: usize| self.out[c * n + i];
+        let mut c = 0;
+        let rows: [Dual<K>; ROWS] = std::array::from_fn(|r| {
+            let mut d = Dual::cst(0.0);
+            if m[r] & 1 != 0 {
+                d.v = at(c);
+                c += 1;
+            }
+            for k in 0..K {
+                let f = slot_field(PLANAR, k);
+                d.d[k] = if m[r] & (2 << f) != 0 {
+                    c += 1;
+                    at(c - 1)
+                } else {
+                    constant(SECOND, r, f)
+                };
+            }
+            d
+        });
+        let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
+        NodeEval {
+            alpha: [a0, a1],
+            beta: [b0, b1],
+            vel: [v0, v1, v2],
+            ey: [e0, e1, e2],
+            g,
+            courant: at(c),
+        }
+    }
+}
+
+/// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
+/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of the blocks of
+/// the rest.
+const LANES: usize = 16;
+const REST: usize = 4;
+
+/// The loop over the interior nodes, inlined into the dispatched function of each path:
+/// `x` the iterate's columns and `old` the old level's, `out` the results', each column
+/// `nodes` long. Blocks of [`LANES`] nodes, the rest in blocks of [`REST`] (the last one
+/// overlapping its predecessor: the same values again), node by node on a line with fewer
+/// interior nodes.
+#[inline(always)]
+fn kernel<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+>(
+    ctx: &Ctx,
+    old: &[f64],
+    x: [&[f64]; 6],
+    out: &mut [f64],
+    nodes: usize,
+) {
+    let last = nodes - 2;
+    let mut i = 1;
+    while i + LANES <= last + 1 {
+        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(ctx, old, x, out, nodes, i);
+        i += LANES;
+    }
+    if last >= REST {
+        while i <= last {
+            let j = i.min(last + 1 - REST);
+            block::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, out, nodes, j);
+            i = j + REST;
+        }
+    } else {
+        for j in i..=last {
+            block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, out, nodes, j);
+        }
+    }
+}
+
+/// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
+/// = L + 2 rows, so that no bounds check is left inside it), so that it vectorises, into a
+/// block buffer copied to `out`.
+#[inline(always)]
+fn block<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+    const L: usize,
+    const W: usize,
+>(
+    ctx: &Ctx,
+    old: &[f64],
+    x: [&[f64]; 6],
+    out: &mut [f64],
+    nodes: usize,
+    i0: usize,
+) {
+    // Rows i0 − 1 … i0 + L of each column.
+    const { assert!(W == L + 2) };
+    let win = |c: usize| -> &[f64; W] {
+        let start = c * nodes + i0 - 1;
+        old[start..start + W].try_into().unwrap()
+    };
+    let no = &[0.0; W];
+    let rows: [&[f64; W]; row::LEN] = build(no, win);
+    let (cf, gn) = (win(CF), win(GN));
+    let vel: [&[f64; W]; 3] = build(no, |m| win(VEL + m));
+    let ey: [&[f64; W]; 3] = build(no, |m| win(EY + m));
+    let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
+    let m = const { stored(PLANAR, SECOND) };
+    let mut buf = [[0.0f64; L]; OUT_COLUMNS];
+    for l in 0..L {
+        let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
+        let r = [row(l), row(l + 1), row(l + 2)];
+        let near = Near::interior(
+            [&r[0], &r[1], &r[2]],
+            [cf[l], cf[l + 1], cf[l + 2]],
+            build(0.0, |m| vel[m][l + 1]),
+            build(0.0, |m| ey[m][l + 1]),
+            gn[l + 1],
+        );
+        let xi: [f64; 6] = build(0.0, |f| x[f][l]);
+        let e = eval_near::<K, PLANAR, SECOND, FAST, WATER>(ctx, &near, &xi);
+        let rs = rows_of(&e);
+        let mut c = 0;
+        // (Written out, so that the column of every entry is a constant.)
+        macro_rules! put {
+            ($r:expr) => {{
+                let d = &rs[$r];
+                if m[$r] & 1 != 0 {
+                    buf[c][l] = d.v;
+                    c += 1;
+                }
+                put!($r, d, 0);
+                put!($r, d, 1);
+                put!($r, d, 2);
+                put!($r, d, 3);
+                put!($r, d, 4);
+                put!($r, d, 5);
+            }};
+            ($r:expr, $d:ident, $k:expr) => {
+                if $k < K && m[$r] & (2 << slot_field(PLANAR, $k)) != 0 {
+                    buf[c][l] = $d.d[$k];
+                    c += 1;
+                }
+            };
+        }
+        put!(0);
+        put!(1);
+        put!(2);
+        put!(3);
+        put!(4);
+        put!(5);
+        put!(6);
+        put!(7);
+        put!(8);
+        put!(9);
+        put!(10);
+        buf[c][l] = e.courant;
+    }
+    let used = const { columns(stored(PLANAR, SECOND)) };
+    for (c, b) in buf.iter().enumerate().take(used) {
+        out[c * nodes + i0..c * nodes + i0 + L].copy_from_slice(b);
+    }
+}
+
+/// The result columns of a layout: its stored entries and the Courant number.
+const fn columns(m: [u8; ROWS]) -> usize {
+    let mut c = 1;
+    let mut r = 0;
+    while r < ROWS {
+        c += m[r].count_ones() as usize;
+        r += 1;
+    }
+    c
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::Scheme;
+    use crate::model::scheme::node;
+    use crate::model::scheme::oracle::tests::{context, iterate, sample, samples, seed};
+    use crate::model::simd::SimdPath;
+    use crate::model::Params;
+
+    /// Every entry of `e` as bits.
+    fn bits<const K: usize>(e: &NodeEval<K>) -> Vec<u64> {
+        let mut v = vec![e.courant.to_bits()];
+        for d in rows_of(e) {
+            v.push(d.v.to_bits());
+            v.extend(d.d.map(f64::to_bits));
+        }
+        v
+    }
+
+    /// The batch against `node::eval` at every interior node, bit for bit.
+    fn check<const K: usize, const PLANAR: bool>(
+        simd: Simd,
+        ctx: &Ctx,
+        x: &[Vec<f64>; 6],
+        what: &str,
+    ) {
+        let n = ctx.old.rows.len() - 1;
+        let mut b = Batch::new(n + 1);
+        b.eval::<K, PLANAR>(simd, ctx, x);
+        for i in 1..n {
+            let want = node::eval::<K, PLANAR>(ctx, i, &seed::<K, PLANAR>(x, i));
+            assert_eq!(
+                bits(&b.get::<K, PLANAR>(i)),
+                bits(&want),
+                "node {i} of {n}, {what}, {:?}",
+                simd.path()
+            );
+        }
+    }
+
+    /// The column layout holds every config's entries, and the stored ones are counted.
+    #[test]
+    fn the_layout_fits() {
+        for planar in [false, true] {
+            for second in [false, true] {
+                let m = stored(planar, second);
+                let cols: u32 = m.iter().map(|r| r.count_ones()).sum::<u32>() + 1;
+                assert!(cols as usize <= OUT_COLUMNS, "{planar} {second}");
+                if !planar && second {
+                    assert_eq!(cols as usize, OUT_COLUMNS);
+                }
+            }
+        }
+    }
+
+    /// The batch gives `node::eval`'s bits at every interior node, on every SIMD path this
+    /// CPU runs: planar and 3-D states, both schemes, still water, currents and fairing
+    /// lift, Newton-like iterates at the run's substep and at three times it, a node at rest
+    /// in the water and one with τ < 0, a folded α foot (Courant ∞), and an angle beyond the
+    /// fast sine-cosine's range (the loop on the range-checked one).
+    #[test]
+    fn the_batch_is_eval_bit_for_bit_on_every_path() {
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        eprintln!(
+            "paths: {:?}",
+            paths.iter().map(|s| s.path()).collect::<Vec<_>>()
+        );
+        // Besides the 40-segment lines (blocks of 16 and of 4, the last overlapping), short
+        // lines with a current: one, two, four and twenty interior nodes (node by node, one
+        // block of 4, a block of 16 and one of 4).
+        let mut short = Vec::new();
+        for segments in [2, 3, 5, 21] {
+            for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {
+                let mut p = Params::default();
+                p.solver.scheme = scheme;
+                p.cable.segments = segments;
+                p.water.current = [0.3, 0.0, if lateral { 0.2 } else { 0.0 }];
+                short.push(sample(&format!("{segments} segments"), p, lateral, 10));
+            }
+        }
+        let long = samples();
+        for (c, full) in long
+            .iter()
+            .map(|c| (c, true))
+            .chain(short.iter().map(|c| (c, false)))
+        {
+            let mut old = OldLevel::new(c.s.nodes());
+            for dt in [c.dt, 3.0 * c.dt] {
+                old.prepare(&c.d, &c.s, dt);
+                let mut folded = old.clone();
+                let (i, k) = (10, dt / c.d.h);
+                if full {
+                    folded.cflat[i - 1] = folded.cflat[i] + 4.0 / k;
+                }
+                let variants: &[(u64, bool, bool)] = if full {
+                    &[(1, false, false), (2, false, true), (3, true, false)]
+                } else {
+                    &[(1, false, false), (2, false, true)]
+                };
+                for &(seed, degenerate, far) in variants {
+                    let mut x = iterate(c, seed, degenerate);
+                    if far {
+                        x[PHI][c.s.nodes() / 2] += 2e5 * std::f64::consts::PI;
+                    }
+                    let level = if degenerate { &folded } else { &old };
+                    let ctx = context(c, level, dt);
+                    let what = format!("{}, dt = {dt}, seed {seed}", c.what);
+                    for &simd in &paths {
+                        check::<6, false>(simd, &ctx, &x, &what);
+                        if c.planar {
+                            check::<4, true>(simd, &ctx, &x, &format!("{what}, planar path"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
