@@ -22,6 +22,14 @@
 //! `valgrind --tool=callgrind target/release/towed-bench --profile second-order 0.1 10`:
 //! instruction counts do not depend on the machine's load.
 //!
+//! `towed-bench --kernel [REPS]` times the node kernel alone on a real state (the default
+//! scenario after 3 s, 80 segments; planar and 3-D, both schemes): `node::eval` node by node
+//! over the interior nodes, as the Newton iteration calls it, against the batch
+//! (`scheme/batch.rs`) on each SIMD path, in ns per interior node (median of 5 runs of REPS
+//! sweeps, 20 000 by default). Under callgrind (`--kernel 100 second-order-2d`, one row) the
+//! inclusive counts of `kernel_eval_loop`, `kernel_batch_baseline` and `kernel_batch_avx2`
+//! divided by 5 × REPS × 79 are instructions per node.
+//!
 //! The `simd` column names the path of the data-parallel kernels (`src/model/simd.rs`): the
 //! detected one (`Avx2` on a CPU with AVX2) for every row, and a `Baseline` twin of the
 //! default rows; both compute the same bits.
@@ -36,8 +44,12 @@ use towed_system::fmi2::vars;
 
 use towed_system::model::codec::fnv1a;
 use towed_system::model::params::KNOT;
-use towed_system::model::simd::Simd;
-use towed_system::model::{Params, Scheme, Simulation};
+use towed_system::model::scheme::batch::Batch;
+use towed_system::model::scheme::node::{self, Ctx};
+use towed_system::model::scheme::{OldLevel, Unknowns};
+use towed_system::model::simd::{Simd, SimdPath};
+use towed_system::model::solver::Dual;
+use towed_system::model::{Derived, Params, Scheme, Simulation};
 use towed_system::scenario::ShipMotion;
 
 struct Measure {
@@ -398,8 +410,186 @@ fn profile(args: &[String]) {
     );
 }
 
+/// The iterate at node `i` as the Newton iteration seeds it (in the plane W and θ constants).
+fn kernel_seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unknowns<K> {
+    std::array::from_fn(|f| {
+        let k = if PLANAR {
+            [Some(0), Some(1), None, Some(2), None, Some(3)][f]
+        } else {
+            Some(f)
+        };
+        k.map_or(Dual::cst(x[f][i]), |k| Dual::var(x[f][i], k))
+    })
+}
+
+/// `reps` sweeps of `node::eval` over the interior nodes.
+#[inline(never)]
+fn kernel_eval_loop<const K: usize, const PLANAR: bool>(ctx: &Ctx, x: &[Vec<f64>; 6], reps: usize) {
+    let n = x[0].len() - 1;
+    for _ in 0..reps {
+        for i in 1..n {
+            let e = node::eval::<K, PLANAR>(ctx, i, &kernel_seed::<K, PLANAR>(x, i));
+            std::hint::black_box(&e);
+        }
+    }
+}
+
+/// `reps` evaluations of the batch (one function per path, for the profiler).
+#[inline(never)]
+fn kernel_batch_baseline<const K: usize, const PLANAR: bool>(
+    b: &mut Batch,
+    ctx: &Ctx,
+    x: &[Vec<f64>; 6],
+    reps: usize,
+) {
+    kernel_batch_loop::<K, PLANAR>(b, Simd::baseline(), ctx, x, reps)
+}
+
+#[inline(never)]
+fn kernel_batch_avx2<const K: usize, const PLANAR: bool>(
+    b: &mut Batch,
+    ctx: &Ctx,
+    x: &[Vec<f64>; 6],
+    reps: usize,
+) {
+    let simd = Simd::with_path(SimdPath::Avx2).expect("an AVX2 CPU");
+    kernel_batch_loop::<K, PLANAR>(b, simd, ctx, x, reps)
+}
+
+#[inline(always)]
+fn kernel_batch_loop<const K: usize, const PLANAR: bool>(
+    b: &mut Batch,
+    simd: Simd,
+    ctx: &Ctx,
+    x: &[Vec<f64>; 6],
+    reps: usize,
+) {
+    for _ in 0..reps {
+        b.eval::<K, PLANAR>(simd, ctx, std::hint::black_box(x));
+        std::hint::black_box(&*b);
+    }
+}
+
+/// The median over 5 runs of `f`'s wall time [s].
+fn median_wall(mut f: impl FnMut()) -> f64 {
+    let mut w: Vec<f64> = (0..5)
+        .map(|_| {
+            let t = Instant::now();
+            f();
+            t.elapsed().as_secs_f64()
+        })
+        .collect();
+    w.sort_by(f64::total_cmp);
+    w[2]
+}
+
+/// One row of `--kernel`: the node-by-node loop and the batch on each path.
+fn kernel_row<const K: usize, const PLANAR: bool>(ctx: &Ctx, x: &[Vec<f64>; 6], reps: usize) {
+    let nodes = x[0].len();
+    let per = |w: f64| w * 1e9 / (reps * (nodes - 2)) as f64;
+    let eval = per(median_wall(|| kernel_eval_loop::<K, PLANAR>(ctx, x, reps)));
+    let mut b = Batch::new(nodes);
+    let mut cols = vec![format!("{eval:>10.1}")];
+    for path in [SimdPath::Baseline, SimdPath::Avx2] {
+        cols.push(match Simd::with_path(path) {
+            Some(_) => {
+                let w = per(median_wall(|| match path {
+                    SimdPath::Baseline => kernel_batch_baseline::<K, PLANAR>(&mut b, ctx, x, reps),
+                    SimdPath::Avx2 => kernel_batch_avx2::<K, PLANAR>(&mut b, ctx, x, reps),
+                }));
+                format!("{w:>10.1} ({:.2}x)", eval / w)
+            }
+            None => format!("{:>18}", "(no such CPU)"),
+        });
+    }
+    println!("{}", cols.join(" "));
+}
+
+/// `--kernel [REPS] [CASE]`: the node kernel alone, node by node and as the batch; CASE
+/// (`second-order-2d`, `second-order-3d`, `paper-2d`, `paper-3d`) runs only that row.
+fn kernel(args: &[String]) {
+    let reps = args
+        .first()
+        .and_then(|r| r.parse().ok())
+        .unwrap_or(20_000usize);
+    let only = args.get(1);
+    println!(
+        "Node kernel on the interior nodes (80 segments, the default scenario after 3 s), ns per node, median of 5 x {reps} sweeps:"
+    );
+    println!(
+        "{:<12} {:>6} {:>10} {:>18} {:>18}",
+        "scheme", "motion", "eval", "batch Baseline", "batch Avx2"
+    );
+    for (scheme, lateral) in [
+        (Scheme::SecondOrder, false),
+        (Scheme::SecondOrder, true),
+        (Scheme::Paper, false),
+        (Scheme::Paper, true),
+    ] {
+        let case = format!(
+            "{}-{}",
+            if scheme == Scheme::Paper {
+                "paper"
+            } else {
+                "second-order"
+            },
+            if lateral { "3d" } else { "2d" }
+        );
+        if only.is_some_and(|o| *o != case) {
+            continue;
+        }
+        let mut p = Params::default();
+        p.solver.scheme = scheme;
+        if scheme == Scheme::Paper {
+            p.solver.max_substep = 0.005;
+        }
+        let m = motion(lateral);
+        let comm = 0.1;
+        let mut sim = Simulation::new(p.clone(), m.velocity(0.0)).expect("steady state");
+        let mut substeps = 1;
+        for k in 0..30 {
+            let t = k as f64 * comm;
+            let r = sim.step(comm, m.velocity(t), m.velocity(t + comm));
+            substeps = r.expect("the default scenario runs").substeps;
+        }
+        let s = sim.state();
+        let d = Derived::new(&p);
+        let dt = comm / substeps as f64;
+        let mut old = OldLevel::new(s.nodes());
+        old.prepare(&d, s, dt);
+        let ctx = Ctx {
+            d: &d,
+            old: &old,
+            dt,
+            k: dt / d.h,
+        };
+        let x = [
+            s.u.clone(),
+            s.v.clone(),
+            s.w.clone(),
+            s.phi.clone(),
+            s.theta.clone(),
+            s.tau.clone(),
+        ];
+        print!(
+            "{:<12} {:>6} ",
+            format!("{scheme:?}"),
+            if lateral { "3-D" } else { "2-D" }
+        );
+        if lateral {
+            kernel_row::<6, false>(&ctx, &x, reps);
+        } else {
+            assert!(s.w.iter().chain(&s.theta).all(|&v| v == 0.0), "planar");
+            kernel_row::<4, true>(&ctx, &x, reps);
+        }
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
+    if args.first().map(String::as_str) == Some("--kernel") {
+        return kernel(&args[1..]);
+    }
     if args.first().map(String::as_str) == Some("--profile") {
         return profile(&args[1..]);
     }

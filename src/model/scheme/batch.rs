@@ -119,6 +119,8 @@ pub struct Batch {
     old: Vec<f64>,
     /// The results' columns ([`OUT_COLUMNS`] of them, the first ones used).
     out: Vec<f64>,
+    /// A block's results before they go to `out` (its first `L` lanes used).
+    buf: Vec<[f64; LANES]>,
     /// The scheme of the last evaluation (SecondOrder?), and whether its iterate was planar.
     second: bool,
 }
@@ -130,13 +132,15 @@ impl Batch {
             nodes,
             old: vec![0.0; IN_COLUMNS * nodes],
             out: vec![0.0; OUT_COLUMNS * nodes],
+            buf: vec![[0.0; LANES]; OUT_COLUMNS],
             second: true,
         }
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        (self.old.capacity() + self.out.capacity()) * std::mem::size_of::<f64>()
+        (self.old.capacity() + self.out.capacity() + self.buf.capacity() * LANES)
+            * std::mem::size_of::<f64>()
     }
 
     /// Evaluates the interior nodes 1 … N−1 at the iterate `x` (its fields U, V, W, φ, θ, τ
@@ -152,56 +156,72 @@ impl Batch {
         debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
         let nodes = self.nodes;
         assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
-        self.columns(ctx.old);
+        self.columns::<PLANAR>(ctx.old);
         let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
         let fast = fastmath::in_range(&x[PHI][1..nodes - 1])
             && (PLANAR || fastmath::in_range(&x[THETA][1..nodes - 1]));
         let (old, out) = (&self.old[..], &mut self.out[..]);
+        let buf: &mut Block = (&mut self.buf[..]).try_into().unwrap();
         self.second = ctx.d.scheme == Scheme::SecondOrder;
         let still = ctx.d.still_water;
         match (self.second, fast) {
             (true, true) if still => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, true, true, { water::STILL }>(ctx, old, x, out, nodes),
+                || kernel::<K, PLANAR, true, true, { water::STILL }>(ctx, old, x, out, buf, nodes),
             ),
             (false, true) if still => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, false, true, { water::STILL }>(ctx, old, x, out, nodes),
+                || kernel::<K, PLANAR, false, true, { water::STILL }>(ctx, old, x, out, buf, nodes),
             ),
             (true, true) => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, true, true, { water::MOVING }>(ctx, old, x, out, nodes),
+                || kernel::<K, PLANAR, true, true, { water::MOVING }>(ctx, old, x, out, buf, nodes),
             ),
             (false, true) => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, false, true, { water::MOVING }>(ctx, old, x, out, nodes),
+                || {
+                    kernel::<K, PLANAR, false, true, { water::MOVING }>(
+                        ctx, old, x, out, buf, nodes,
+                    )
+                },
             ),
             // Some angle beyond the fast kernel's reduction (or not finite): node by node
             // with the range check.
             (true, false) => {
-                kernel::<K, PLANAR, true, false, { water::ASK }>(ctx, old, x, out, nodes)
+                kernel::<K, PLANAR, true, false, { water::ASK }>(ctx, old, x, out, buf, nodes)
             }
             (false, false) => {
-                kernel::<K, PLANAR, false, false, { water::ASK }>(ctx, old, x, out, nodes)
+                kernel::<K, PLANAR, false, false, { water::ASK }>(ctx, old, x, out, buf, nodes)
             }
         }
     }
 
-    /// The old level's fields as columns.
-    fn columns(&mut self, old: &OldLevel) {
+    /// The old level's fields as columns: those the kernel reads (in the plane the rows'
+    /// fields of the in-plane relations and cos θ).
+    fn columns<const PLANAR: bool>(&mut self, old: &OldLevel) {
         let n = self.nodes;
-        let mut cols = self.old.chunks_exact_mut(n);
-        let c: [&mut [f64]; IN_COLUMNS] = std::array::from_fn(|_| cols.next().unwrap());
-        for i in 0..n {
-            for (m, &v) in old.rows[i].iter().enumerate() {
-                c[m][i] = v;
+        fn col(cols: &mut [f64], c: usize, n: usize) -> &mut [f64] {
+            &mut cols[c * n..(c + 1) * n]
+        }
+        let fields: &[usize] = if PLANAR {
+            &[row::U, row::PHI, row::CT, row::Q, row::H]
+        } else {
+            &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+        };
+        for &m in fields {
+            for (o, r) in col(&mut self.old, m, n).iter_mut().zip(&old.rows) {
+                *o = r[m];
             }
-            c[CF][i] = old.cflat[i];
-            for m in 0..3 {
-                c[VEL + m][i] = old.vel[i][m];
-                c[EY + m][i] = old.ey[i][m];
+        }
+        col(&mut self.old, CF, n).copy_from_slice(&old.cflat[..n]);
+        col(&mut self.old, GN, n).copy_from_slice(&old.gn[..n]);
+        for m in 0..3 {
+            for (o, v) in col(&mut self.old, VEL + m, n).iter_mut().zip(&old.vel) {
+                *o = v[m];
             }
-            c[GN][i] = old.gn[i];
+            for (o, e) in col(&mut self.old, EY + m, n).iter_mut().zip(&old.ey) {
+                *o = e[m];
+            }
         }
     }
 
@@ -255,16 +275,19 @@ impl Batch {
 }
 
 /// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
-/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of the blocks of
-/// the rest.
+/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of a block on a
+/// line with fewer interior nodes.
 const LANES: usize = 16;
 const REST: usize = 4;
 
+/// A block's results: a column of lanes per stored entry.
+type Block = [[f64; LANES]; OUT_COLUMNS];
+
 /// The loop over the interior nodes, inlined into the dispatched function of each path:
 /// `x` the iterate's columns and `old` the old level's, `out` the results', each column
-/// `nodes` long. Blocks of [`LANES`] nodes, the rest in blocks of [`REST`] (the last one
-/// overlapping its predecessor: the same values again), node by node on a line with fewer
-/// interior nodes.
+/// `nodes` long. Blocks of [`LANES`] nodes (the last one overlapping its predecessor: the
+/// same values again), of [`REST`] on a line with fewer interior nodes, node by node on a
+/// line with fewer still.
 #[inline(always)]
 fn kernel<
     const K: usize,
@@ -277,24 +300,46 @@ fn kernel<
     old: &[f64],
     x: [&[f64]; 6],
     out: &mut [f64],
+    buf: &mut Block,
+    nodes: usize,
+) {
+    let last = nodes - 2;
+    if last >= LANES {
+        blocks::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
+            ctx, old, x, out, buf, nodes,
+        );
+    } else if last >= REST {
+        blocks::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, out, buf, nodes);
+    } else {
+        blocks::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, out, buf, nodes);
+    }
+}
+
+/// Blocks of `L` nodes over the interior nodes (at least `L` of them), the last one shifted
+/// back to end at node N − 1.
+#[inline(always)]
+fn blocks<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+    const L: usize,
+    const W: usize,
+>(
+    ctx: &Ctx,
+    old: &[f64],
+    x: [&[f64]; 6],
+    out: &mut [f64],
+    buf: &mut Block,
     nodes: usize,
 ) {
     let last = nodes - 2;
     let mut i = 1;
-    while i + LANES <= last + 1 {
-        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(ctx, old, x, out, nodes, i);
-        i += LANES;
-    }
-    if last >= REST {
-        while i <= last {
-            let j = i.min(last + 1 - REST);
-            block::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, out, nodes, j);
-            i = j + REST;
-        }
-    } else {
-        for j in i..=last {
-            block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, out, nodes, j);
-        }
+    while i <= last {
+        let j = i.min(last + 1 - L);
+        block::<K, PLANAR, SECOND, FAST, WATER, L, W>(ctx, old, x, out, buf, nodes, j);
+        i = j + L;
     }
 }
 
@@ -315,6 +360,7 @@ fn block<
     old: &[f64],
     x: [&[f64]; 6],
     out: &mut [f64],
+    buf: &mut Block,
     nodes: usize,
     i0: usize,
 ) {
@@ -331,7 +377,6 @@ fn block<
     let ey: [&[f64; W]; 3] = build(no, |m| win(EY + m));
     let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
     let m = const { stored(PLANAR, SECOND) };
-    let mut buf = [[0.0f64; L]; OUT_COLUMNS];
     for l in 0..L {
         let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
         let r = [row(l), row(l + 1), row(l + 2)];
@@ -383,7 +428,7 @@ fn block<
     }
     let used = const { columns(stored(PLANAR, SECOND)) };
     for (c, b) in buf.iter().enumerate().take(used) {
-        out[c * nodes + i0..c * nodes + i0 + L].copy_from_slice(b);
+        out[c * nodes + i0..c * nodes + i0 + L].copy_from_slice(&b[..L]);
     }
 }
 
@@ -468,11 +513,11 @@ mod tests {
             "paths: {:?}",
             paths.iter().map(|s| s.path()).collect::<Vec<_>>()
         );
-        // Besides the 40-segment lines (blocks of 16 and of 4, the last overlapping), short
-        // lines with a current: one, two, four and twenty interior nodes (node by node, one
-        // block of 4, a block of 16 and one of 4).
+        // Besides the 40-segment lines (blocks of 16, the last overlapping), short lines with
+        // a current: one, two, four, nine and twenty interior nodes (node by node; one block
+        // of 4; blocks of 4, the last overlapping; blocks of 16, the last overlapping).
         let mut short = Vec::new();
-        for segments in [2, 3, 5, 21] {
+        for segments in [2, 3, 5, 10, 21] {
             for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {
                 let mut p = Params::default();
                 p.solver.scheme = scheme;
