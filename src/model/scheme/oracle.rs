@@ -288,8 +288,16 @@ mod tests {
     /// with `p`, and returns the state reached.
     fn sample(what: &str, p: Params, lateral: bool, steps: usize) -> Sample {
         let vel = |t: f64| {
-            let z = if lateral { 0.4 * (0.9 * t).sin() } else { 0.0 };
-            [10.0 + 0.2 * (0.8 * t).cos(), 1.5 * (0.8 * t).cos() - 1.5, z]
+            let z = if lateral {
+                0.4 * libm::sin(0.9 * t)
+            } else {
+                0.0
+            };
+            [
+                10.0 + 0.2 * libm::cos(0.8 * t),
+                1.5 * libm::cos(0.8 * t) - 1.5,
+                z,
+            ]
         };
         let mut sim = Simulation::new(p.clone(), vel(0.0)).unwrap();
         let h = 0.1;
