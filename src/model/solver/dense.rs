@@ -7,6 +7,10 @@
 /// matrix. For a matrix whose leading block is decoupled from the rest by exact zeros, the
 /// leading block's solution has the bits of solving that block alone (the elimination then
 /// adds and subtracts only zeros to it).
+///
+/// Written for full unrolling at the sizes of the substep (2 … 5): every row index is a
+/// constant after unrolling (a pivot row is exchanged by comparing its index with each
+/// candidate's, not by indexing with it), so the matrix can live in registers.
 #[inline(always)]
 pub fn solve<const M: usize, const R: usize>(a: &mut [[f64; M]; M], b: &mut [[f64; R]; M]) -> bool {
     for k in 0..M {
@@ -18,11 +22,16 @@ pub fn solve<const M: usize, const R: usize>(a: &mut [[f64; M]; M], b: &mut [[f6
                 p = i;
             }
         }
-        if !(best > 0.0 && best.is_finite()) {
+        // (best is an |x|: NaN fails both comparisons.)
+        if !(best > 0.0 && best < f64::INFINITY) {
             return false;
         }
-        a.swap(k, p);
-        b.swap(k, p);
+        for i in k + 1..M {
+            if p == i {
+                a.swap(k, i);
+                b.swap(k, i);
+            }
+        }
         let inv = 1.0 / a[k][k];
         for i in k + 1..M {
             let l = a[i][k] * inv;
@@ -46,7 +55,58 @@ pub fn solve<const M: usize, const R: usize>(a: &mut [[f64; M]; M], b: &mut [[f6
             b[k][c] = s / a[k][k];
         }
     }
-    b.iter().all(|row| row.iter().all(|x| x.is_finite()))
+    // (Branch-free: NaN fails the comparison.)
+    b.iter()
+        .flatten()
+        .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
+/// Solves A X = B given as the augmented rows [A | B] (`W − M` right-hand sides); X overwrites
+/// B's columns. The operations and their order are those of [`solve`] (the same bits and
+/// verdicts); whole rows are updated at once, which vectorises.
+#[inline(always)]
+pub fn solve_rows<const M: usize, const W: usize>(r: &mut [[f64; W]; M]) -> bool {
+    for k in 0..M {
+        let mut p = k;
+        let mut best = r[k][k].abs();
+        for i in k + 1..M {
+            if r[i][k].abs() > best {
+                best = r[i][k].abs();
+                p = i;
+            }
+        }
+        if !(best > 0.0 && best < f64::INFINITY) {
+            return false;
+        }
+        r.swap(k, p);
+        let inv = 1.0 / r[k][k];
+        let pivot = r[k];
+        for row in r.iter_mut().skip(k + 1) {
+            let l = row[k] * inv;
+            if l == 0.0 {
+                continue;
+            }
+            for c in k + 1..W {
+                row[c] -= l * pivot[c];
+            }
+        }
+    }
+    for k in (0..M).rev() {
+        let mut s = r[k];
+        for j in k + 1..M {
+            let a = r[k][j];
+            for c in M..W {
+                s[c] -= a * r[j][c];
+            }
+        }
+        let d = r[k][k];
+        for c in M..W {
+            r[k][c] = s[c] / d;
+        }
+    }
+    r.iter()
+        .flat_map(|row| &row[M..])
+        .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
 }
 
 #[cfg(test)]
@@ -78,6 +138,130 @@ mod tests {
                 assert!((b[i][c] - want[i]).abs() < 1e-9 * (1.0 + want[i].abs()));
             }
         }
+    }
+
+    /// The textbook form of [`solve`] (rows exchanged by index): the reference its unrolled
+    /// form must reproduce bit for bit.
+    fn reference<const M: usize, const R: usize>(
+        a: &mut [[f64; M]; M],
+        b: &mut [[f64; R]; M],
+    ) -> bool {
+        for k in 0..M {
+            let mut p = k;
+            let mut best = a[k][k].abs();
+            for i in k + 1..M {
+                if a[i][k].abs() > best {
+                    best = a[i][k].abs();
+                    p = i;
+                }
+            }
+            if !(best > 0.0 && best.is_finite()) {
+                return false;
+            }
+            a.swap(k, p);
+            b.swap(k, p);
+            let inv = 1.0 / a[k][k];
+            for i in k + 1..M {
+                let l = a[i][k] * inv;
+                if l == 0.0 {
+                    continue;
+                }
+                for c in k + 1..M {
+                    a[i][c] -= l * a[k][c];
+                }
+                for c in 0..R {
+                    b[i][c] -= l * b[k][c];
+                }
+            }
+        }
+        for k in (0..M).rev() {
+            for c in 0..R {
+                let mut s = b[k][c];
+                for j in k + 1..M {
+                    s -= a[k][j] * b[j][c];
+                }
+                b[k][c] = s / a[k][k];
+            }
+        }
+        b.iter().all(|row| row.iter().all(|x| x.is_finite()))
+    }
+
+    /// Random systems with entries zeroed or scaled down at random (so that every row order
+    /// gets pivoted, and some are singular) give the reference's bits and verdict, in both
+    /// forms ([`solve`], and [`solve_rows`] on the `W = M + R` augmented rows).
+    fn bitwise<const M: usize, const R: usize, const W: usize>(
+        rnd: &mut dyn FnMut() -> f64,
+    ) -> (u32, u32) {
+        assert_eq!(W, M + R);
+        let (mut regular, mut singular) = (0, 0);
+        for _ in 0..400 {
+            let mut a = [[0.0; M]; M];
+            let mut b = [[0.0; R]; M];
+            for row in a.iter_mut() {
+                for x in row.iter_mut() {
+                    let (v, pick) = (rnd(), rnd());
+                    *x = if pick < -0.2 {
+                        0.0
+                    } else if pick < 0.2 {
+                        v * 1e-3
+                    } else {
+                        v
+                    };
+                }
+            }
+            for row in b.iter_mut() {
+                for x in row.iter_mut() {
+                    *x = rnd();
+                }
+            }
+            let mut rows = [[0.0; W]; M];
+            for (row, (ar, br)) in rows.iter_mut().zip(a.iter().zip(&b)) {
+                row[..M].copy_from_slice(ar);
+                row[M..].copy_from_slice(br);
+            }
+            let (mut a1, mut b1) = (a, b);
+            let ok = solve(&mut a, &mut b);
+            assert_eq!(ok, reference(&mut a1, &mut b1));
+            assert_eq!(ok, solve_rows(&mut rows));
+            if ok {
+                regular += 1;
+                for (x, y) in b.iter().flatten().zip(b1.iter().flatten()) {
+                    assert_eq!(x.to_bits(), y.to_bits());
+                }
+                for (row, br) in rows.iter().zip(&b1) {
+                    for (x, y) in row[M..].iter().zip(br) {
+                        assert_eq!(x.to_bits(), y.to_bits());
+                    }
+                }
+            } else {
+                singular += 1;
+            }
+        }
+        (regular, singular)
+    }
+
+    #[test]
+    fn the_unrolled_solve_has_the_reference_bits_and_verdicts() {
+        let mut seed = 11u64;
+        let mut rnd = || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        };
+        let counts = [
+            bitwise::<2, 3, 5>(&mut rnd),
+            bitwise::<3, 2, 5>(&mut rnd),
+            bitwise::<4, 3, 7>(&mut rnd),
+            bitwise::<4, 4, 8>(&mut rnd),
+            bitwise::<5, 2, 7>(&mut rnd),
+        ];
+        // Both verdicts occur at every size (the test exercises both).
+        for (regular, singular) in counts {
+            assert!(regular > 50 && singular > 5, "{regular} {singular}");
+        }
+        // A non-finite entry is refused as the reference refuses it.
+        let mut a = [[1.0, f64::NAN], [0.5, 2.0]];
+        let mut b = [[1.0], [1.0]];
+        assert!(!solve(&mut a, &mut b));
     }
 
     #[test]

@@ -79,46 +79,99 @@ impl Staircase {
     }
 
     /// Solves (the rows are destroyed) and returns the solution in node order.
+    ///
+    /// The rows' known zeros are not operated on: node 0's and node N's missing second
+    /// unknown, and the row carried from cell c−1, which has nothing on node c+1. (The
+    /// operations left out would add or subtract zeros: the same values.)
     pub fn solve(&mut self) -> Result<&[f64], StairError> {
         let n = self.cells.len();
         let singular = |c: usize, j: usize| StairError::Singular(first(c) + j);
-        // The row left over from the previous cell, on this cell's lower node (slots 0, 1).
-        let mut carry = [0.0; 5];
-        for c in 0..n {
+        // Cell 0: node 0's one unknown pivoted between its two rows.
+        let [r0, r1] = self.cells[0];
+        let (p, mut o) = if r1[0].abs() > r0[0].abs() {
+            (r1, r0)
+        } else {
+            (r0, r1)
+        };
+        if !pivot_ok(p[0]) {
+            return Err(singular(0, 0));
+        }
+        let l = o[0] * (1.0 / p[0]);
+        for k in 2..5 {
+            o[k] -= l * p[k];
+        }
+        self.cells[0][0] = p;
+        // The row left over, on node c's two unknowns: (slot 0, slot 1, right-hand side).
+        let mut carry = [o[2], o[3], o[RHS]];
+        for c in 1..n {
             let [r0, r1] = self.cells[c];
-            let (p0, p1, left) = if c == 0 {
-                let (p0, left) = pivot2(r0, r1, 0).ok_or(singular(0, 0))?;
-                (p0, [0.0; 5], left)
+            let (k0, k1, kr) = (carry[0], carry[1], carry[2]);
+            // Node c's first unknown pivoted among the carried row and the cell's two (the
+            // first of equals); the other two reduced, in their order.
+            let (ak, a0, a1) = (k0.abs(), r0[0].abs(), r1[0].abs());
+            let (p0, mut o1, mut o2) = if a0 > ak && !(a1 > a0) {
+                pivot_row(r0, r1, carry).ok_or(singular(c, 0))?
+            } else if (a0 > ak && a1 > a0) || (!(a0 > ak) && a1 > ak) {
+                pivot_row(r1, r0, carry).ok_or(singular(c, 0))?
             } else {
-                let (p0, [o1, o2]) = pivot3([carry, r0, r1], 0).ok_or(singular(c, 0))?;
-                let (p1, left) = pivot2(o1, o2, 1).ok_or(singular(c, 1))?;
-                (p0, p1, left)
+                // The carried row pivots (nothing on node c+1): r0 and r1 lose their first
+                // entry against its two.
+                if !pivot_ok(k0) {
+                    return Err(singular(c, 0));
+                }
+                let inv = 1.0 / k0;
+                let (mut o1, mut o2) = (r0, r1);
+                for o in [&mut o1, &mut o2] {
+                    let l = o[0] * inv;
+                    o[0] = 0.0;
+                    o[1] -= l * k1;
+                    o[RHS] -= l * kr;
+                }
+                ([k0, k1, 0.0, 0.0, kr], o1, o2)
             };
-            self.cells[c] = [p0, p1];
-            // What is left: one row on node c+1 alone.
-            carry = [left[2], left[3], 0.0, 0.0, left[RHS]];
+            // Node c's second unknown between the two rows left.
+            if o2[1].abs() > o1[1].abs() {
+                std::mem::swap(&mut o1, &mut o2);
+            }
+            if !pivot_ok(o1[1]) {
+                return Err(singular(c, 1));
+            }
+            let l = o2[1] * (1.0 / o1[1]);
+            carry = [o2[2] - l * o1[2], o2[3] - l * o1[3], o2[RHS] - l * o1[RHS]];
+            self.cells[c] = [p0, o1];
         }
         // The last node's one unknown from the row left over.
         let a = carry[0];
-        if !(a != 0.0 && a.is_finite()) {
+        if !pivot_ok(a) {
             return Err(StairError::Singular(2 * n - 1));
         }
-        self.x[2 * n - 1] = carry[RHS] / a;
-        // Back substitution, from the top node down.
-        for c in (0..n).rev() {
-            let nb = first(c + 1);
-            let xb = [self.x[nb], if c + 1 < n { self.x[nb + 1] } else { 0.0 }];
+        let mut xb = [carry[2] / a, 0.0];
+        self.x[2 * n - 1] = xb[0];
+        // Back substitution, from the top node down (node N has one unknown: xb[1] = 0 there
+        // and its column is left out).
+        for c in (1..n).rev() {
             let [p0, p1] = &self.cells[c];
-            if c == 0 {
-                self.x[0] = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1]) / p0[0];
+            let (x0, x1) = if c + 1 == n {
+                let x1 = (p1[RHS] - p1[2] * xb[0]) / p1[1];
+                ((p0[RHS] - p0[2] * xb[0] - p0[1] * x1) / p0[0], x1)
             } else {
                 let x1 = (p1[RHS] - p1[2] * xb[0] - p1[3] * xb[1]) / p1[1];
-                let x0 = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0];
-                let na = first(c);
-                self.x[na] = x0;
-                self.x[na + 1] = x1;
-            }
+                (
+                    (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0],
+                    x1,
+                )
+            };
+            let na = first(c);
+            self.x[na] = x0;
+            self.x[na + 1] = x1;
+            xb = [x0, x1];
         }
+        let p0 = &self.cells[0][0];
+        self.x[0] = if n == 1 {
+            (p0[RHS] - p0[2] * xb[0]) / p0[0]
+        } else {
+            (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1]) / p0[0]
+        };
         Ok(&self.x)
     }
 }
@@ -126,7 +179,28 @@ impl Staircase {
 /// Whether `a` can be a pivot.
 #[inline(always)]
 fn pivot_ok(a: f64) -> bool {
-    a != 0.0 && a.is_finite()
+    a != 0.0 && a.abs() < f64::INFINITY
+}
+
+/// Column 0 pivoted on the cell's row `p`: the pivot row, the carried row `carry` (slots 0,
+/// 1 and the right-hand side) reduced, and the cell's other row `o` reduced; None without a
+/// pivot.
+#[inline(always)]
+fn pivot_row(p: Row, mut o: Row, carry: [f64; 3]) -> Option<(Row, Row, Row)> {
+    if !pivot_ok(p[0]) {
+        return None;
+    }
+    let inv = 1.0 / p[0];
+    let lk = carry[0] * inv;
+    let kept = [
+        0.0,
+        carry[1] - lk * p[1],
+        -(lk * p[2]),
+        -(lk * p[3]),
+        carry[2] - lk * p[RHS],
+    ];
+    reduce(&mut o, &p, inv, 0);
+    Some((p, kept, o))
 }
 
 /// Row `o` less `p`'s multiple that zeros its column `j`.
@@ -139,54 +213,13 @@ fn reduce(o: &mut Row, p: &Row, inv: f64, j: usize) {
     }
 }
 
-/// Column `j` of two rows eliminated by the one with the larger |a| (the first of equals):
-/// the pivot row and the other, reduced; None without a pivot.
-#[inline(always)]
-fn pivot2(a: Row, b: Row, j: usize) -> Option<(Row, Row)> {
-    let (p, mut o) = if b[j].abs() > a[j].abs() {
-        (b, a)
-    } else {
-        (a, b)
-    };
-    if !pivot_ok(p[j]) {
-        return None;
-    }
-    reduce(&mut o, &p, 1.0 / p[j], j);
-    Some((p, o))
-}
-
-/// Column `j` of three rows eliminated likewise: the pivot row and the other two, reduced,
-/// in their order.
-#[inline(always)]
-fn pivot3(r: [Row; 3], j: usize) -> Option<(Row, [Row; 2])> {
-    let mut best = 0;
-    if r[1][j].abs() > r[0][j].abs() {
-        best = 1;
-    }
-    if r[2][j].abs() > r[best][j].abs() {
-        best = 2;
-    }
-    let (p, mut o) = match best {
-        0 => (r[0], [r[1], r[2]]),
-        1 => (r[1], [r[0], r[2]]),
-        _ => (r[2], [r[0], r[1]]),
-    };
-    if !pivot_ok(p[j]) {
-        return None;
-    }
-    let inv = 1.0 / p[j];
-    reduce(&mut o[0], &p, inv, j);
-    reduce(&mut o[1], &p, inv, j);
-    Some((p, o))
-}
-
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
 
     /// A reproducible pseudo-random sequence in [−1, 1).
-    fn lcg(seed: &mut u64) -> f64 {
+    pub(crate) fn lcg(seed: &mut u64) -> f64 {
         *seed = seed
             .wrapping_mul(6_364_136_223_846_793_005)
             .wrapping_add(1_442_695_040_888_963_407);

@@ -12,7 +12,7 @@
 mod newton;
 mod output;
 
-use newton::Local;
+use newton::Locals;
 
 use super::error::{FailureKind, StepError};
 use super::scheme::OldLevel;
@@ -30,7 +30,7 @@ pub struct Stepper {
     /// The iterate: U, V, W, φ, θ, τ per node.
     x: [Vec<f64>; 6],
     /// Each node's local elimination at the current iteration.
-    lin: Vec<Local>,
+    lin: Locals,
     /// The reduced system.
     band: Staircase,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
@@ -53,7 +53,7 @@ impl Stepper {
         Stepper {
             old: OldLevel::new(nodes),
             x: std::array::from_fn(|_| vec![0.0; nodes]),
-            lin: vec![Local::default(); nodes],
+            lin: Locals::new(nodes),
             band: Staircase::new(n),
             planar_fast_path: true,
             planar_substeps: 0,
@@ -64,7 +64,7 @@ impl Stepper {
     pub fn heap_bytes(&self) -> usize {
         self.old.heap_bytes()
             + self.x.iter().map(|a| a.capacity() * 8).sum::<usize>()
-            + self.lin.capacity() * std::mem::size_of::<Local>()
+            + self.lin.heap_bytes()
             + self.band.heap_bytes()
     }
 

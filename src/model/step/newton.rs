@@ -55,7 +55,7 @@ fn field<const PLANAR: bool>(k: usize) -> usize {
 }
 
 /// A node quantity `q` linearised in the node's reduced unknowns through its local
-/// elimination `l`.
+/// elimination `l` (an end node's: the generic form).
 #[inline(always)]
 fn reduce<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Local) -> Lin {
     let mut out = Lin {
@@ -71,57 +71,143 @@ fn reduce<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Local) -> Lin {
     out
 }
 
-/// A node's linearised dependence on its reduced unknowns x (one or two of V, τ):
-/// δX = base + cols·δx over (U, V, W, φ, θ, τ).
+/// An end node's linearised dependence on its reduced unknown τ: δX = base + cols·δx over
+/// (U, V, W, φ, θ, τ) (the second column zero).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Local {
     pub base: [f64; 6],
     pub cols: [[f64; 2]; 6],
 }
 
-impl Local {
-    /// The change of field `f` for the node's reduced changes `dx` (one or two of them).
-    #[inline(always)]
-    fn delta(&self, f: usize, dx: ([f64; 2], usize)) -> f64 {
-        let mut delta = self.base[f];
-        delta += self.cols[f][0] * dx.0[0];
-        if dx.1 == 2 {
-            delta += self.cols[f][1] * dx.0[1];
+/// An interior node's local elimination: δy = base + cv·δV + ct·δτ for y = (U, φ, W, θ) (the
+/// last two zero in the plane); V and τ are the node's reduced unknowns themselves.
+#[derive(Clone, Copy, Debug, Default)]
+struct Inner {
+    base: [f64; 4],
+    cv: [f64; 4],
+    ct: [f64; 4],
+}
+
+/// The index in [`Inner`] of the local unknowns (U, φ, W, θ).
+const Y_U: usize = 0;
+const Y_PHI: usize = 1;
+const Y_W: usize = 2;
+const Y_THETA: usize = 3;
+
+/// A node quantity `q` linearised in an interior node's (δV, δτ) through its elimination
+/// `l`: the sums of [`reduce`] with the known zeros and ones of V's and τ's own columns left
+/// out, in the same order (so the same values up to the sign of a zero).
+#[inline(always)]
+fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> Lin {
+    let d = &q.d;
+    if PLANAR {
+        // Variables (U, V, φ, τ).
+        Lin {
+            v: q.v,
+            b: d[0] * l.base[Y_U] + d[2] * l.base[Y_PHI],
+            c: [
+                d[0] * l.cv[Y_U] + d[1] + d[2] * l.cv[Y_PHI],
+                d[0] * l.ct[Y_U] + d[2] * l.ct[Y_PHI] + d[3],
+            ],
         }
-        delta
-    }
-}
-
-/// Node `i`'s reduced changes in the solution `dx`, and how many there are.
-#[inline(always)]
-fn reduced_dx(dx: &[f64], i: usize, n: usize) -> ([f64; 2], usize) {
-    let c = column(i, 0, n);
-    if reduced(i, n) == 2 {
-        ([dx[c], dx[c + 1]], 2)
     } else {
-        ([dx[c], 0.0], 1)
+        // Variables (U, V, W, φ, θ, τ).
+        Lin {
+            v: q.v,
+            b: d[U] * l.base[Y_U]
+                + d[W] * l.base[Y_W]
+                + d[PHI] * l.base[Y_PHI]
+                + d[THETA] * l.base[Y_THETA],
+            c: [
+                d[U] * l.cv[Y_U]
+                    + d[V]
+                    + d[W] * l.cv[Y_W]
+                    + d[PHI] * l.cv[Y_PHI]
+                    + d[THETA] * l.cv[Y_THETA],
+                d[U] * l.ct[Y_U]
+                    + d[W] * l.ct[Y_W]
+                    + d[PHI] * l.ct[Y_PHI]
+                    + d[THETA] * l.ct[Y_THETA]
+                    + d[TAU],
+            ],
+        }
     }
 }
 
-/// Solves the `M` local rows (over the fields `y`) for δy given the `R − 1` reduced fields
-/// `xs`; None when singular.
+/// Every node's local elimination, structure of arrays over the nodes: the change of field
+/// f ∈ (U, V, W, φ, θ) at node i is base[f][i] + cv[f][i]·δV_i + ct[f][i]·δτ_i (δV = 0 at the
+/// ends); τ's change is δτ itself.
+#[derive(Clone, Debug)]
+pub struct Locals {
+    base: [Vec<f64>; 5],
+    cv: [Vec<f64>; 5],
+    ct: [Vec<f64>; 5],
+}
+
+impl Locals {
+    /// Room for `nodes` nodes.
+    pub fn new(nodes: usize) -> Locals {
+        let z = || std::array::from_fn(|_| vec![0.0; nodes]);
+        Locals {
+            base: z(),
+            cv: z(),
+            ct: z(),
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        [&self.base, &self.cv, &self.ct]
+            .iter()
+            .flat_map(|a| a.iter())
+            .map(|v| v.capacity() * std::mem::size_of::<f64>())
+            .sum()
+    }
+
+    /// Keeps an end node's elimination.
+    #[inline(always)]
+    fn set_end(&mut self, i: usize, l: &Local) {
+        for f in 0..5 {
+            self.base[f][i] = l.base[f];
+            self.cv[f][i] = 0.0;
+            self.ct[f][i] = l.cols[f][0];
+        }
+    }
+
+    /// Keeps an interior node's elimination (W and θ only off the plane).
+    #[inline(always)]
+    fn set_inner<const PLANAR: bool>(&mut self, i: usize, l: &Inner) {
+        let mut put = |f: usize, b: f64, v: f64, t: f64| {
+            self.base[f][i] = b;
+            self.cv[f][i] = v;
+            self.ct[f][i] = t;
+        };
+        put(U, l.base[Y_U], l.cv[Y_U], l.ct[Y_U]);
+        put(PHI, l.base[Y_PHI], l.cv[Y_PHI], l.ct[Y_PHI]);
+        put(V, 0.0, 1.0, 0.0);
+        if !PLANAR {
+            put(W, l.base[Y_W], l.cv[Y_W], l.ct[Y_W]);
+            put(THETA, l.base[Y_THETA], l.cv[Y_THETA], l.ct[Y_THETA]);
+        }
+    }
+}
+
+/// Solves an end node's `M` local rows (over the fields `y`) for δy given its reduced field
+/// τ; None when singular.
 #[inline(always)]
-fn eliminate<const K: usize, const PLANAR: bool, const M: usize, const R: usize>(
+fn eliminate<const K: usize, const PLANAR: bool, const M: usize>(
     rows: [Dual<K>; M],
     y: [usize; M],
-    xs: [usize; 2],
 ) -> Option<Local> {
     let mut a = [[0.0; M]; M];
-    let mut b = [[0.0; R]; M];
+    let mut b = [[0.0; 2]; M];
     let d = |r: &Dual<K>, f: usize| var::<PLANAR>(f).map_or(0.0, |k| r.d[k]);
     for (ri, r) in rows.iter().enumerate() {
         for (c, &f) in y.iter().enumerate() {
             a[ri][c] = d(r, f);
         }
         b[ri][0] = -r.v;
-        for j in 0..R - 1 {
-            b[ri][1 + j] = -d(r, xs[j]);
-        }
+        b[ri][1] = -d(r, TAU);
     }
     if !dense::solve(&mut a, &mut b) {
         return None;
@@ -129,35 +215,80 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize, const R: usize>
     let mut out = Local::default();
     for (c, &f) in y.iter().enumerate() {
         out.base[f] = b[c][0];
-        for j in 0..R - 1 {
-            out.cols[f][j] = b[c][1 + j];
-        }
+        out.cols[f][0] = b[c][1];
     }
-    for j in 0..R - 1 {
-        out.cols[xs[j]][j] = 1.0;
+    out.cols[TAU][0] = 1.0;
+    Some(out)
+}
+
+/// Solves an interior node's characteristic relations for δ(U, φ[, W, θ]) given δ(V, τ):
+/// rows (α U, β U[, α W, β W]) over the columns (U, φ[, W, θ]), right-hand sides the residual
+/// and the V and τ columns; None when singular. (In the plane the leading block of the
+/// general system, decoupled by exact zeros: the same bits.)
+#[inline(always)]
+fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Option<Inner> {
+    let (a, b) = (e.alpha, e.beta);
+    let mut out = Inner::default();
+    if PLANAR {
+        // Variables (U, V, φ, τ).
+        let row = |r: &Dual<K>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
+        let (ma, ra) = row(&a[0]);
+        let (mb, rb) = row(&b[0]);
+        let mut m = [ma, mb];
+        let mut r = [ra, rb];
+        if !dense::solve(&mut m, &mut r) {
+            return None;
+        }
+        for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+        }
+    } else {
+        let row = |r: &Dual<K>| {
+            [
+                r.d[U], r.d[PHI], r.d[W], r.d[THETA], -r.v, -r.d[V], -r.d[TAU], 0.0,
+            ]
+        };
+        let mut m = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
+        if !dense::solve_rows(&mut m) {
+            return None;
+        }
+        for (y, x) in m.into_iter().enumerate() {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[4], x[5], x[6]);
+        }
     }
     Some(out)
 }
 
-/// The solution index of node `i`'s `j`-th reduced unknown (of `n` segments).
+/// A node's share of the cell equations: its velocity, tangent and load reduced by `red`,
+/// its τ (whose column among the node's reduced unknowns is `tau_col`).
 #[inline(always)]
-pub fn column(i: usize, j: usize, n: usize) -> usize {
-    if i == 0 {
-        0
-    } else if i == n {
-        2 * n - 1
-    } else {
-        2 * i - 1 + j
+fn fill_share<const K: usize, const PLANAR: bool>(
+    share: &mut NodeShare,
+    e: &NodeEval<K>,
+    tau: f64,
+    tau_col: [f64; 2],
+    red: impl Fn(&Dual<K>) -> Lin,
+) {
+    share.g = red(&e.g);
+    share.tau = Lin {
+        v: tau,
+        b: 0.0,
+        c: tau_col,
+    };
+    // (In the plane the Z components are constants: their reduction is the value.)
+    for k in 0..if PLANAR { 2 } else { 3 } {
+        share.vel[k] = red(&e.vel[k]);
+        share.ey[k] = red(&e.ey[k]);
     }
-}
-
-/// Reduced unknowns of node `i`: τ at the ends, (V, τ) inside.
-#[inline(always)]
-pub fn reduced(i: usize, n: usize) -> usize {
-    if i == 0 || i == n {
-        1
-    } else {
-        2
+    if PLANAR {
+        share.vel[2] = Lin {
+            v: e.vel[2].v,
+            ..Lin::default()
+        };
+        share.ey[2] = Lin {
+            v: e.ey[2].v,
+            ..Lin::default()
+        };
     }
 }
 
@@ -170,12 +301,10 @@ pub struct Iteration {
 }
 
 impl Stepper {
-    /// The local rows of node `i` and their elimination.
-    #[allow(clippy::too_many_arguments)]
-    fn local<const K: usize, const PLANAR: bool>(
+    /// An end node's local rows and their elimination.
+    fn local_end<const K: usize, const PLANAR: bool>(
         ctx: &Ctx,
         i: usize,
-        n: usize,
         x: &Unknowns<K>,
         e: &NodeEval<K>,
         tow: [f64; 3],
@@ -183,28 +312,22 @@ impl Stepper {
     ) -> Option<Local> {
         let (a, b) = (e.alpha, e.beta);
         // (In the plane the leading rows and columns of the general case: the same bits.)
-        let ends = [TAU, TAU];
         if i == 0 {
             let f = body::rows(ctx, x[TAU], e, body_scale);
             if PLANAR {
-                eliminate::<K, PLANAR, 3, 2>([b[0], f[0], f[1]], [U, V, PHI], ends)
+                eliminate::<K, PLANAR, 3>([b[0], f[0], f[1]], [U, V, PHI])
             } else {
                 let rows = [b[0], f[0], f[1], b[1], f[2]];
-                eliminate::<K, PLANAR, 5, 2>(rows, [U, V, PHI, W, THETA], ends)
+                eliminate::<K, PLANAR, 5>(rows, [U, V, PHI, W, THETA])
             }
-        } else if i == n {
+        } else {
             let f = top::rows(e, tow);
             if PLANAR {
-                eliminate::<K, PLANAR, 3, 2>([f[0], f[1], a[0]], [U, V, PHI], ends)
+                eliminate::<K, PLANAR, 3>([f[0], f[1], a[0]], [U, V, PHI])
             } else {
                 let rows = [f[0], f[1], a[0], f[2], a[1]];
-                eliminate::<K, PLANAR, 5, 2>(rows, [U, V, PHI, W, THETA], ends)
+                eliminate::<K, PLANAR, 5>(rows, [U, V, PHI, W, THETA])
             }
-        } else if PLANAR {
-            eliminate::<K, PLANAR, 2, 3>([a[0], b[0]], [U, PHI], [V, TAU])
-        } else {
-            let rows = [a[0], b[0], a[1], b[1]];
-            eliminate::<K, PLANAR, 4, 3>(rows, [U, PHI, W, THETA], [V, TAU])
         }
     }
 
@@ -225,54 +348,54 @@ impl Stepper {
             k: dt / d.h,
         };
         let mut courant = (0.0f64, 0usize);
-        let mut prev = NodeShare::default();
+        // This node's share and the previous node's, alternating (no copy per node).
+        let mut shares = [NodeShare::default(); 2];
         for i in 0..=n {
             let xi = seed::<K, PLANAR>(&self.x, i);
             let e = eval::<K, PLANAR>(&ctx, i, &xi);
             if !(e.courant <= courant.0) {
                 courant = (e.courant, i);
             }
-            let l = Self::local::<K, PLANAR>(&ctx, i, n, &xi, &e, tow, body_scale)
-                .ok_or_else(|| singular(i, n, t_new))?;
-            self.lin[i] = l;
-            let mut share = NodeShare {
-                g: reduce::<K, PLANAR>(&e.g, &l),
-                tau: Lin {
-                    v: xi[TAU].v,
-                    b: l.base[TAU],
-                    c: l.cols[TAU],
-                },
-                ..NodeShare::default()
-            };
-            // (In the plane the Z components are constants: their reduction is the value.)
-            for k in 0..if PLANAR { 2 } else { 3 } {
-                share.vel[k] = reduce::<K, PLANAR>(&e.vel[k], &l);
-                share.ey[k] = reduce::<K, PLANAR>(&e.ey[k], &l);
-            }
-            if PLANAR {
-                share.vel[2].v = e.vel[2].v;
-                share.ey[2].v = e.ey[2].v;
+            let share = &mut shares[i & 1];
+            let tau = xi[TAU].v;
+            if i == 0 || i == n {
+                let l = Self::local_end::<K, PLANAR>(&ctx, i, &xi, &e, tow, body_scale)
+                    .ok_or_else(|| singular(i, n, t_new))?;
+                self.lin.set_end(i, &l);
+                // (The second column of an end node's single unknown: exact zeros.)
+                let red = |q: &Dual<K>| {
+                    let mut r = reduce::<K, PLANAR>(q, &l);
+                    r.c[1] = 0.0;
+                    r
+                };
+                fill_share::<K, PLANAR>(share, &e, tau, [1.0, 0.0], red);
+            } else {
+                let l = eliminate_inner::<K, PLANAR>(&e).ok_or_else(|| singular(i, n, t_new))?;
+                self.lin.set_inner::<PLANAR>(i, &l);
+                let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+                fill_share::<K, PLANAR>(share, &e, tau, [0.0, 1.0], red);
             }
             if i > 0 {
-                let c = i - 1;
-                let rows = [
-                    compatibility::<PLANAR>(&prev, &share),
-                    tangential(&prev, &share, d.h),
-                ];
+                let (lo, hi) = (&shares[(i + 1) & 1], &shares[i & 1]);
+                let rows = [compatibility::<PLANAR>(lo, hi), tangential(lo, hi, d.h)];
                 for (r, row) in rows.iter().enumerate() {
-                    self.band.set(c, r, row.ca, row.cb, row.rhs);
+                    self.band.set(i - 1, r, row.ca, row.cb, row.rhs);
                 }
             }
-            prev = share;
         }
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
+        // δτ of node i is the solution's entry 0 (the body), 2i (inside), 2N − 1 (the tow
+        // point); δV of an interior node the entry 2i − 1.
+        let dtau = |i: usize| dx[if i == n { 2 * n - 1 } else { 2 * i }];
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
         // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
         let mut lambda = 1.0f64;
         let mut target = (f64::INFINITY, 0usize);
+        let mut tmax = 0.0f64;
         for i in 0..=n {
-            let delta = self.lin[i].delta(TAU, reduced_dx(dx, i, n));
+            let delta = dtau(i);
             let tau = self.x[TAU][i];
+            tmax = tmax.max(tau);
             if !(tau + delta >= target.0) {
                 target = (tau + delta, i);
             }
@@ -280,24 +403,49 @@ impl Stepper {
                 lambda = 0.9 * tau / -delta;
             }
         }
-        let tmax = self.x[TAU].iter().fold(0.0f64, |m, &t| m.max(t));
-        let mut corr = 0.0f64;
-        for f in 0..6 {
-            let scale = |old: f64| match f {
-                TAU => tmax.max(d.min_tension).max(1.0),
-                PHI | THETA => 1.0,
-                _ => 1.0 + old.abs(),
-            };
-            for (i, (x, l)) in self.x[f].iter_mut().zip(&self.lin).enumerate() {
-                let delta = l.delta(f, reduced_dx(dx, i, n));
-                let old = *x;
-                *x = if lambda < 1.0 {
-                    old + lambda * delta
-                } else {
-                    old + delta
-                };
-                corr = corr.max(delta.abs() / scale(old));
+        // The update and the scaled correction (§7.3) in one pass per field.
+        let step = |old: f64, delta: f64| {
+            if lambda < 1.0 {
+                old + lambda * delta
+            } else {
+                old + delta
             }
+        };
+        let tau_scale = tmax.max(d.min_tension).max(1.0);
+        let mut corr = 0.0f64;
+        {
+            let x = &mut self.x[TAU];
+            for i in 0..=n {
+                let delta = dtau(i);
+                x[i] = step(x[i], delta);
+                corr = corr.max(delta.abs() / tau_scale);
+            }
+        }
+        let fields: &[usize] = if PLANAR {
+            &[U, V, PHI]
+        } else {
+            &[U, V, W, PHI, THETA]
+        };
+        for &f in fields {
+            let (x, b, cv, ct) = (
+                &mut self.x[f],
+                &self.lin.base[f],
+                &self.lin.cv[f],
+                &self.lin.ct[f],
+            );
+            let angle = f == PHI || f == THETA;
+            let mut one = |i: usize, dv: f64, dt: f64| {
+                let delta = b[i] + cv[i] * dv + ct[i] * dt;
+                let old = x[i];
+                x[i] = step(old, delta);
+                let scale = if angle { 1.0 } else { 1.0 + old.abs() };
+                corr = corr.max(delta.abs() / scale);
+            };
+            one(0, 0.0, dx[0]);
+            for i in 1..n {
+                one(i, dx[2 * i - 1], dx[2 * i]);
+            }
+            one(n, 0.0, dx[2 * n - 1]);
         }
         if !corr.is_finite() {
             return Err(StepError {
@@ -331,5 +479,104 @@ fn singular(i: usize, n: usize, t_new: f64) -> StepError {
         },
         node: Some(i),
         time: t_new,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::solver::stair::tests::lcg;
+    use nalgebra::{DMatrix, DVector};
+
+    fn random<const K: usize>(seed: &mut u64) -> Dual<K> {
+        Dual {
+            v: lcg(seed),
+            d: std::array::from_fn(|_| lcg(seed)),
+        }
+    }
+
+    /// A node evaluation with the given relations (the rest unused by the elimination).
+    fn node<const K: usize>(alpha: [Dual<K>; 2], beta: [Dual<K>; 2]) -> NodeEval<K> {
+        NodeEval {
+            alpha,
+            beta,
+            vel: [Dual::cst(0.0); 3],
+            ey: [Dual::cst(0.0); 3],
+            g: Dual::cst(0.0),
+            courant: 0.0,
+        }
+    }
+
+    /// The elimination's (base, cv, ct) against nalgebra's LU of rows `rows` over the
+    /// variables `y` with the V and τ variables `v`, `t`.
+    fn check<const K: usize>(rows: &[Dual<K>], y: &[usize], v: usize, t: usize, got: &Inner) {
+        let m = rows.len();
+        let a = DMatrix::from_fn(m, m, |r, c| rows[r].d[y[c]]);
+        let lu = a.lu();
+        for (col, rhs) in [
+            (&got.base, DVector::from_fn(m, |r, _| -rows[r].v)),
+            (&got.cv, DVector::from_fn(m, |r, _| -rows[r].d[v])),
+            (&got.ct, DVector::from_fn(m, |r, _| -rows[r].d[t])),
+        ] {
+            let want = lu.solve(&rhs).expect("regular");
+            for j in 0..m {
+                assert!((col[j] - want[j]).abs() < 1e-10 * (1.0 + want[j].abs()));
+            }
+        }
+    }
+
+    /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
+    /// plane) as nalgebra's LU does, gives in the plane the bits of the general elimination
+    /// of the same (decoupled) relations, and reports a singular system as None (which
+    /// `iterate` turns into the typed error naming the node).
+    #[test]
+    fn interior_elimination_matches_a_dense_lu_and_reports_a_singular_system() {
+        let mut seed = 5u64;
+        for _ in 0..50 {
+            // General: variables (U, V, W, φ, θ, τ), rows (α U, β U, α W, β W).
+            let (a, b) = (
+                [random::<6>(&mut seed), random(&mut seed)],
+                [random(&mut seed), random(&mut seed)],
+            );
+            let l = eliminate_inner::<6, false>(&node(a, b)).expect("regular");
+            check(&[a[0], b[0], a[1], b[1]], &[U, PHI, W, THETA], V, TAU, &l);
+            // Planar: variables (U, V, φ, τ), rows (α U, β U).
+            let (pa, pb) = (random::<4>(&mut seed), random::<4>(&mut seed));
+            let z = Dual::cst(0.0);
+            let lp = eliminate_inner::<4, true>(&node([pa, z], [pb, z])).expect("regular");
+            check(&[pa, pb], &[0, 2], 1, 3, &lp);
+            // The same relations on the general path, decoupled from (W, θ) by exact zeros.
+            let lift = |r: Dual<4>| Dual::<6> {
+                v: r.v,
+                d: [r.d[0], r.d[1], 0.0, r.d[2], 0.0, r.d[3]],
+            };
+            let mut wrow = |k: usize| {
+                let mut r = random::<6>(&mut seed);
+                r.v = 0.0;
+                (r.d[U], r.d[V], r.d[PHI], r.d[TAU]) = (0.0, 0.0, 0.0, 0.0);
+                r.d[k] += 2.0; // (keeps the W, θ block regular)
+                r
+            };
+            let (wa, wb) = (wrow(W), wrow(THETA));
+            let lg = eliminate_inner::<6, false>(&node([lift(pa), wa], [lift(pb), wb]))
+                .expect("regular");
+            for y in [Y_U, Y_PHI] {
+                for (p, g) in [(lp.base, lg.base), (lp.cv, lg.cv), (lp.ct, lg.ct)] {
+                    assert_eq!(p[y].to_bits(), g[y].to_bits());
+                }
+            }
+            for y in [Y_W, Y_THETA] {
+                assert_eq!((lg.base[y], lg.cv[y], lg.ct[y]), (0.0, 0.0, 0.0));
+            }
+            // Singular: no relation depends on φ (planar) or on θ (general).
+            let (mut sa, mut sb) = (pa, pb);
+            (sa.d[2], sb.d[2]) = (0.0, 0.0);
+            assert!(eliminate_inner::<4, true>(&node([sa, z], [sb, z])).is_none());
+            let (mut sa, mut sg) = (a, b);
+            for r in sa.iter_mut().chain(sg.iter_mut()) {
+                r.d[THETA] = 0.0;
+            }
+            assert!(eliminate_inner::<6, false>(&node(sa, sg)).is_none());
+        }
     }
 }
