@@ -76,10 +76,10 @@ impl Stepper {
     /// Moves the new level into `s`: level n becomes n−1, the iterate level n + 1, with its
     /// output tension; the tow point advances by the trapezoid (exact for a linear velocity).
     pub(super) fn commit(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) {
-        let n = d.n;
-        for i in 0..=n {
-            s.prev_velocity[i] = self.old.vel[i];
-        }
+        // Rotations instead of copies: level n → n−1, the iterate → level n + 1, and the
+        // scratch takes the old n−1 arrays (rewritten before they are read again: the
+        // predictor fills the iterate, `prepare` the old level's velocities).
+        std::mem::swap(&mut s.prev_velocity, &mut self.old.vel);
         {
             let [p0, p1, p2, p3, p4] = &mut s.prev;
             let fields = [
@@ -88,14 +88,13 @@ impl Stepper {
                 (&mut s.w, p2),
                 (&mut s.phi, p3),
                 (&mut s.theta, p4),
+                (&mut s.tau, &mut s.tau_prev),
             ];
-            for (f, (cur, prev)) in fields.into_iter().enumerate() {
+            for ((cur, prev), x) in fields.into_iter().zip(self.x.iter_mut()) {
                 std::mem::swap(cur, prev);
-                cur.copy_from_slice(&self.x[f]);
+                std::mem::swap(cur, x);
             }
         }
-        std::mem::swap(&mut s.tau, &mut s.tau_prev);
-        s.tau.copy_from_slice(&self.x[5]);
         self.output_tension(d, s);
         for k in 0..3 {
             s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
@@ -120,10 +119,12 @@ impl Stepper {
         }
         let old = &self.old;
         let a0 = old.bdf.a0;
-        let load = |i: usize| {
+        let trig = |i: usize| {
             let [sp, cp, st, ct] = old.frames[i];
-            let tr = Trig { sp, cp, st, ct };
-            let (ey, vel) = (tr.ey_arr(), tr.to_global([s.u[i], s.v[i], s.w[i]]));
+            Trig { sp, cp, st, ct }
+        };
+        // The tangential load at node i with the tangent e_y of its frame `tr`.
+        let load = |i: usize, tr: &Trig, ey: [f64; 3]| {
             let h = &old.hist[i];
             let ay = a0 * s.v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
             let vr = if d.still_water {
@@ -131,18 +132,18 @@ impl Stepper {
             } else {
                 s.v[i] - (ey[0] * d.current[0] + ey[1] * d.current[1] + ey[2] * d.current[2])
             };
-            (
-                d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr),
-                ey,
-                vel,
-            )
+            d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr)
         };
-        let (mut g_prev, ey0, vel0) = load(0);
+        let tr0 = trig(0);
+        let ey0 = tr0.ey_arr();
+        let vel0 = tr0.to_global([s.u[0], s.v[0], s.w[0]]);
+        let mut g_prev = load(0, &tr0, ey0);
         let mut t = body::output_tension(d, ey0, vel0, old.hist[0], a0);
         s.tension[0] = t;
         let half_h = 0.5 * d.h;
         for i in 1..=d.n {
-            let (g, _, _) = load(i);
+            let tr = trig(i);
+            let g = load(i, &tr, tr.ey_arr());
             t += half_h * (g_prev + g);
             s.tension[i] = t;
             g_prev = g;
