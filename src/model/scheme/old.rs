@@ -125,20 +125,6 @@ impl OldLevel {
             * f
     }
 
-    /// The frame of node `i` at angles (φ, θ): the kept one if it belongs to exactly these.
-    #[inline(always)]
-    pub fn frame(&mut self, i: usize, phi: f64, theta: f64) -> Trig {
-        let [a, b] = self.frame_angles[i];
-        if a.to_bits() == phi.to_bits() && b.to_bits() == theta.to_bits() {
-            let [sp, cp, st, ct] = self.frames[i];
-            return Trig { sp, cp, st, ct };
-        }
-        let t = Trig::new(phi, theta);
-        self.frames[i] = [t.sp, t.cp, t.st, t.ct];
-        self.frame_angles[i] = [phi, theta];
-        t
-    }
-
     /// Fills everything from the state `s` for a substep of `dt`.
     pub fn prepare(&mut self, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
@@ -149,9 +135,23 @@ impl OldLevel {
         };
         self.bdf = bdf;
         let half_mu_dt = 0.5 * d.mu / dt;
-        for i in 0..s.nodes() {
-            let tr = self.frame(i, s.phi[i], s.theta[i]);
-            let (u, v, w) = (s.u[i], s.v[i], s.w[i]);
+        // Every array sliced to the node count once: the loop's indexing needs no checks.
+        let m = s.nodes();
+        let (u, v, w, phi, theta, tau) = (
+            &s.u[..m],
+            &s.v[..m],
+            &s.w[..m],
+            &s.phi[..m],
+            &s.theta[..m],
+            &s.tau[..m],
+        );
+        let prev_velocity = &s.prev_velocity[..m];
+        let (rows, vel, ey) = (&mut self.rows[..m], &mut self.vel[..m], &mut self.ey[..m]);
+        let (cflat, gn, hist) = (&mut self.cflat[..m], &mut self.gn[..m], &mut self.hist[..m]);
+        let (frames, frame_angles) = (&mut self.frames[..m], &mut self.frame_angles[..m]);
+        for i in 0..m {
+            let tr = frame(&mut frames[i], &mut frame_angles[i], phi[i], theta[i]);
+            let (u, v, w) = (u[i], v[i], w[i]);
             let cur = if d.still_water {
                 [0.0; 3]
             } else {
@@ -159,11 +159,11 @@ impl OldLevel {
             };
             let ([fx, fz], _) = d.cable.normal(u - cur[0], w - cur[2]);
             let fy = d.cable.tangential(v - cur[1]);
-            self.rows[i] = [
+            rows[i] = [
                 u,
                 w,
-                s.phi[i],
-                s.theta[i],
+                phi[i],
+                theta[i],
                 tr.ct,
                 -v * tr.ct + w * tr.st,
                 v,
@@ -172,20 +172,20 @@ impl OldLevel {
                 -(fz + d.wt * tr.sp * tr.st) * d.inv_mu,
             ];
             let g = tr.to_global([u, v, w]);
-            self.vel[i] = g;
-            self.ey[i] = tr.ey_arr();
+            vel[i] = g;
+            ey[i] = tr.ey_arr();
             if !second {
                 // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
                 continue;
             }
-            self.cflat[i] = (s.tau[i].max(0.0) * d.inv_mu).sqrt();
-            self.gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
+            cflat[i] = (tau[i].max(0.0) * d.inv_mu).sqrt();
+            gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
             let p = if bdf.a2 != 0.0 {
-                s.prev_velocity[i]
+                prev_velocity[i]
             } else {
                 [0.0; 3]
             };
-            self.hist[i] = [
+            hist[i] = [
                 bdf.a1 * g[0] + bdf.a2 * p[0],
                 bdf.a1 * g[1] + bdf.a2 * p[1],
                 bdf.a1 * g[2] + bdf.a2 * p[2],
@@ -200,4 +200,19 @@ impl OldLevel {
         let f = d.body.force(&rel);
         self.body_force = [f.x, f.y, f.z];
     }
+}
+
+/// A kept frame and its angles: the frame if it belongs to exactly (φ, θ), else evaluated
+/// afresh and kept.
+#[inline(always)]
+pub fn frame(kept: &mut [f64; 4], angles: &mut [f64; 2], phi: f64, theta: f64) -> Trig {
+    let [a, b] = *angles;
+    if a.to_bits() == phi.to_bits() && b.to_bits() == theta.to_bits() {
+        let [sp, cp, st, ct] = *kept;
+        return Trig { sp, cp, st, ct };
+    }
+    let t = Trig::new(phi, theta);
+    *kept = [t.sp, t.cp, t.st, t.ct];
+    *angles = [phi, theta];
+    t
 }

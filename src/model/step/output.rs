@@ -5,6 +5,7 @@ use crate::model::boundary::body;
 use crate::model::error::{FailureKind, StepError};
 use crate::model::frame::Trig;
 use crate::model::params::Scheme;
+use crate::model::scheme::old::frame;
 use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
 
@@ -113,39 +114,41 @@ impl Stepper {
             s.tension.copy_from_slice(&s.tau);
             return;
         }
-        // The new level's frames, kept for the next substep's old level.
-        for i in 0..=d.n {
-            self.old.frame(i, s.phi[i], s.theta[i]);
-        }
-        let old = &self.old;
+        // Every array sliced to the node count once (no checks in the loop); the new level's
+        // frames are kept for the next substep's old level.
+        let m = d.n + 1;
+        let old = &mut self.old;
         let a0 = old.bdf.a0;
-        let trig = |i: usize| {
-            let [sp, cp, st, ct] = old.frames[i];
-            Trig { sp, cp, st, ct }
-        };
-        // The tangential load at node i with the tangent e_y of its frame `tr`.
-        let load = |i: usize, tr: &Trig, ey: [f64; 3]| {
-            let h = &old.hist[i];
-            let ay = a0 * s.v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
+        let (frames, angles, hist) = (
+            &mut old.frames[..m],
+            &mut old.frame_angles[..m],
+            &old.hist[..m],
+        );
+        let (v, phi, theta) = (&s.v[..m], &s.phi[..m], &s.theta[..m]);
+        // The tangential load at node i with the frame `tr`.
+        let load = |i: usize, tr: &Trig| {
+            let ey = tr.ey_arr();
+            let h = &hist[i];
+            let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
             let vr = if d.still_water {
-                s.v[i]
+                v[i]
             } else {
-                s.v[i] - (ey[0] * d.current[0] + ey[1] * d.current[1] + ey[2] * d.current[2])
+                v[i] - (ey[0] * d.current[0] + ey[1] * d.current[1] + ey[2] * d.current[2])
             };
             d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr)
         };
-        let tr0 = trig(0);
-        let ey0 = tr0.ey_arr();
-        let vel0 = tr0.to_global([s.u[0], s.v[0], s.w[0]]);
-        let mut g_prev = load(0, &tr0, ey0);
-        let mut t = body::output_tension(d, ey0, vel0, old.hist[0], a0);
-        s.tension[0] = t;
+        let tr0 = frame(&mut frames[0], &mut angles[0], phi[0], theta[0]);
+        let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
+        let mut g_prev = load(0, &tr0);
+        let mut t = body::output_tension(d, tr0.ey_arr(), vel0, hist[0], a0);
+        let tension = &mut s.tension[..m];
+        tension[0] = t;
         let half_h = 0.5 * d.h;
-        for i in 1..=d.n {
-            let tr = trig(i);
-            let g = load(i, &tr, tr.ey_arr());
+        for i in 1..m {
+            let tr = frame(&mut frames[i], &mut angles[i], phi[i], theta[i]);
+            let g = load(i, &tr);
             t += half_h * (g_prev + g);
-            s.tension[i] = t;
+            tension[i] = t;
             g_prev = g;
         }
     }
