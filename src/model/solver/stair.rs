@@ -28,16 +28,6 @@ pub enum StairError {
     Singular(usize),
 }
 
-/// The unknowns of node `i` of `n + 1`.
-#[inline(always)]
-fn unknowns(i: usize, n: usize) -> usize {
-    if i == 0 || i == n {
-        1
-    } else {
-        2
-    }
-}
-
 /// The first unknown of node `i` in the solution.
 #[inline(always)]
 pub fn first(i: usize) -> usize {
@@ -70,11 +60,9 @@ impl Staircase {
 
     /// Sets row `r` (0 or 1) of cell `c`: coefficients `a` of node c's unknowns, `b` of node
     /// c+1's (the second of each ignored where the node has one), right-hand side `rhs`.
+    /// (The solve never reads the slots of an end node's missing second unknown.)
     #[inline(always)]
     pub fn set(&mut self, c: usize, r: usize, a: [f64; 2], b: [f64; 2], rhs: f64) {
-        let n = self.cells.len();
-        let keep = |v: [f64; 2], i: usize| if unknowns(i, n) == 2 { v } else { [v[0], 0.0] };
-        let (a, b) = (keep(a, c), keep(b, c + 1));
         self.cells[c][r] = [a[0], a[1], b[0], b[1], rhs];
     }
 
@@ -218,6 +206,16 @@ pub(crate) mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
 
+    /// The unknowns of node `i` of `n + 1`.
+    #[inline(always)]
+    fn unknowns(i: usize, n: usize) -> usize {
+        if i == 0 || i == n {
+            1
+        } else {
+            2
+        }
+    }
+
     /// A reproducible pseudo-random sequence in [−1, 1).
     pub(crate) fn lcg(seed: &mut u64) -> f64 {
         *seed = seed
@@ -258,6 +256,11 @@ pub(crate) mod tests {
                     rhs[row] = y;
                     st.set(c, r, a, b, y);
                 }
+            }
+            // The ignored slots of the end nodes' missing second unknown, poisoned.
+            for r in 0..2 {
+                st.cells[0][r][1] = f64::NAN;
+                st.cells[n - 1][r][3] = f64::NAN;
             }
             let want = dense.clone().lu().solve(&rhs).expect("regular");
             let got = st.solve().expect("regular").to_vec();

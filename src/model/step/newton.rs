@@ -142,6 +142,11 @@ pub struct Locals {
     base: [Vec<f64>; 5],
     cv: [Vec<f64>; 5],
     ct: [Vec<f64>; 5],
+    /// Each node's δV and δτ of the reduced solution (δV = 0 at the ends).
+    dv: Vec<f64>,
+    dt: Vec<f64>,
+    /// One field's change at every node.
+    delta: Vec<f64>,
 }
 
 impl Locals {
@@ -152,6 +157,9 @@ impl Locals {
             base: z(),
             cv: z(),
             ct: z(),
+            dv: vec![0.0; nodes],
+            dt: vec![0.0; nodes],
+            delta: vec![0.0; nodes],
         }
     }
 
@@ -160,6 +168,7 @@ impl Locals {
         [&self.base, &self.cv, &self.ct]
             .iter()
             .flat_map(|a| a.iter())
+            .chain([&self.dv, &self.dt, &self.delta])
             .map(|v| v.capacity() * std::mem::size_of::<f64>())
             .sum()
     }
@@ -292,6 +301,27 @@ fn fill_share<const K: usize, const PLANAR: bool>(
     }
 }
 
+/// Adds `delta` (times λ when λ < 1) to `x`; returns the largest |δ|/scale(old) (NaN
+/// ignored, as by `f64::max`).
+#[inline(always)]
+fn update(x: &mut [f64], lambda: f64, delta: &[f64], scale: impl Fn(f64) -> f64) -> f64 {
+    let mut corr = 0.0f64;
+    if lambda < 1.0 {
+        for (x, &delta) in x.iter_mut().zip(delta) {
+            let old = *x;
+            *x = old + lambda * delta;
+            corr = corr.max(delta.abs() / scale(old));
+        }
+    } else {
+        for (x, &delta) in x.iter_mut().zip(delta) {
+            let old = *x;
+            *x = old + delta;
+            corr = corr.max(delta.abs() / scale(old));
+        }
+    }
+    corr
+}
+
 /// What one iteration reports: the scaled correction, the largest Courant number, and the
 /// lowest τ the full Newton step aimed at (with its node).
 pub struct Iteration {
@@ -384,17 +414,22 @@ impl Stepper {
             }
         }
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
-        // δτ of node i is the solution's entry 0 (the body), 2i (inside), 2N − 1 (the tow
-        // point); δV of an interior node the entry 2i − 1.
-        let dtau = |i: usize| dx[if i == n { 2 * n - 1 } else { 2 * i }];
+        // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
+        // at the ends, whose one reduced unknown is τ.
+        let m = n + 1;
+        let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
+        (dv[0], dt[0]) = (0.0, dx[0]);
+        for i in 1..n {
+            (dv[i], dt[i]) = (dx[2 * i - 1], dx[2 * i]);
+        }
+        (dv[n], dt[n]) = (0.0, dx[2 * n - 1]);
+        let (dv, dt) = (&dv[..], &dt[..]);
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
         // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
         let mut lambda = 1.0f64;
         let mut target = (f64::INFINITY, 0usize);
         let mut tmax = 0.0f64;
-        for i in 0..=n {
-            let delta = dtau(i);
-            let tau = self.x[TAU][i];
+        for (i, (&tau, &delta)) in self.x[TAU][..m].iter().zip(dt).enumerate() {
             tmax = tmax.max(tau);
             if !(tau + delta >= target.0) {
                 target = (tau + delta, i);
@@ -404,48 +439,30 @@ impl Stepper {
             }
         }
         // The update and the scaled correction (§7.3) in one pass per field.
-        let step = |old: f64, delta: f64| {
-            if lambda < 1.0 {
-                old + lambda * delta
-            } else {
-                old + delta
-            }
-        };
         let tau_scale = tmax.max(d.min_tension).max(1.0);
-        let mut corr = 0.0f64;
-        {
-            let x = &mut self.x[TAU];
-            for i in 0..=n {
-                let delta = dtau(i);
-                x[i] = step(x[i], delta);
-                corr = corr.max(delta.abs() / tau_scale);
-            }
-        }
+        let mut corr = update(&mut self.x[TAU][..m], lambda, dt, |_| tau_scale);
         let fields: &[usize] = if PLANAR {
             &[U, V, PHI]
         } else {
             &[U, V, W, PHI, THETA]
         };
         for &f in fields {
-            let (x, b, cv, ct) = (
-                &mut self.x[f],
-                &self.lin.base[f],
-                &self.lin.cv[f],
-                &self.lin.ct[f],
+            let (b, cv, ct) = (
+                &self.lin.base[f][..m],
+                &self.lin.cv[f][..m],
+                &self.lin.ct[f][..m],
             );
-            let angle = f == PHI || f == THETA;
-            let mut one = |i: usize, dv: f64, dt: f64| {
-                let delta = b[i] + cv[i] * dv + ct[i] * dt;
-                let old = x[i];
-                x[i] = step(old, delta);
-                let scale = if angle { 1.0 } else { 1.0 + old.abs() };
-                corr = corr.max(delta.abs() / scale);
-            };
-            one(0, 0.0, dx[0]);
-            for i in 1..n {
-                one(i, dx[2 * i - 1], dx[2 * i]);
+            let delta = &mut self.lin.delta[..m];
+            for i in 0..m {
+                delta[i] = b[i] + cv[i] * dv[i] + ct[i] * dt[i];
             }
-            one(n, 0.0, dx[2 * n - 1]);
+            let x = &mut self.x[f][..m];
+            let c = if f == PHI || f == THETA {
+                update(x, lambda, delta, |_| 1.0)
+            } else {
+                update(x, lambda, delta, |old| 1.0 + old.abs())
+            };
+            corr = corr.max(c);
         }
         if !corr.is_finite() {
             return Err(StepError {
