@@ -32,7 +32,7 @@ fn var<const PLANAR: bool>(f: usize) -> Option<usize> {
 
 /// The iterate at node `i` as duals.
 #[inline(always)]
-fn seed<const K: usize, const PLANAR: bool>(x: &[Vec<f64>; 6], i: usize) -> Unknowns<K> {
+fn seed<const K: usize, const PLANAR: bool>(x: &[&[f64]; 6], i: usize) -> Unknowns<K> {
     let mut out = [Dual::cst(0.0); 6];
     for f in 0..6 {
         let v = x[f][i];
@@ -173,6 +173,28 @@ impl Locals {
             .sum()
     }
 
+    /// The first `m` nodes' arrays as slices (each of length `m`: indexing below `m` needs
+    /// no checks, and no pointer is reloaded after a store).
+    fn view(&mut self, m: usize) -> LocalsView<'_> {
+        fn cut(a: &mut [Vec<f64>; 5], m: usize) -> [&mut [f64]; 5] {
+            a.each_mut().map(|v| &mut v[..m])
+        }
+        LocalsView {
+            base: cut(&mut self.base, m),
+            cv: cut(&mut self.cv, m),
+            ct: cut(&mut self.ct, m),
+        }
+    }
+}
+
+/// Every node's local elimination, as slices (see [`Locals::view`]).
+struct LocalsView<'a> {
+    base: [&'a mut [f64]; 5],
+    cv: [&'a mut [f64]; 5],
+    ct: [&'a mut [f64]; 5],
+}
+
+impl LocalsView<'_> {
     /// Keeps an end node's elimination.
     #[inline(always)]
     fn set_end(&mut self, i: usize, l: &Local) {
@@ -254,7 +276,7 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
     } else {
         let row = |r: &Dual<K>| {
             [
-                r.d[U], r.d[PHI], r.d[W], r.d[THETA], -r.v, -r.d[V], -r.d[TAU], 0.0,
+                r.d[U], r.d[PHI], r.d[W], r.d[THETA], -r.v, -r.d[V], -r.d[TAU],
             ]
         };
         let mut m = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
@@ -380,8 +402,11 @@ impl Stepper {
         let mut courant = (0.0f64, 0usize);
         // This node's share and the previous node's, alternating (no copy per node).
         let mut shares = [NodeShare::default(); 2];
-        for i in 0..=n {
-            let xi = seed::<K, PLANAR>(&self.x, i);
+        let m = n + 1;
+        let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
+        let mut lin = self.lin.view(m);
+        for i in 0..m {
+            let xi = seed::<K, PLANAR>(&xs, i);
             let e = eval::<K, PLANAR>(&ctx, i, &xi);
             if !(e.courant <= courant.0) {
                 courant = (e.courant, i);
@@ -391,7 +416,7 @@ impl Stepper {
             if i == 0 || i == n {
                 let l = Self::local_end::<K, PLANAR>(&ctx, i, &xi, &e, tow, body_scale)
                     .ok_or_else(|| singular(i, n, t_new))?;
-                self.lin.set_end(i, &l);
+                lin.set_end(i, &l);
                 // (The second column of an end node's single unknown: exact zeros.)
                 let red = |q: &Dual<K>| {
                     let mut r = reduce::<K, PLANAR>(q, &l);
@@ -401,7 +426,7 @@ impl Stepper {
                 fill_share::<K, PLANAR>(share, &e, tau, [1.0, 0.0], red);
             } else {
                 let l = eliminate_inner::<K, PLANAR>(&e).ok_or_else(|| singular(i, n, t_new))?;
-                self.lin.set_inner::<PLANAR>(i, &l);
+                lin.set_inner::<PLANAR>(i, &l);
                 let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
                 fill_share::<K, PLANAR>(share, &e, tau, [0.0, 1.0], red);
             }
@@ -416,7 +441,6 @@ impl Stepper {
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
         // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
         // at the ends, whose one reduced unknown is τ.
-        let m = n + 1;
         let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
         (dv[0], dt[0]) = (0.0, dx[0]);
         for i in 1..n {
