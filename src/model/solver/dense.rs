@@ -78,7 +78,9 @@ pub fn solve_rows<const M: usize, const W: usize>(r: &mut [[f64; W]; M]) -> bool
         if !(best > 0.0 && best < f64::INFINITY) {
             return false;
         }
-        r.swap(k, p);
+        if p != k {
+            r.swap(k, p);
+        }
         let inv = 1.0 / r[k][k];
         let pivot = r[k];
         for row in r.iter_mut().skip(k + 1) {

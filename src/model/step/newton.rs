@@ -134,14 +134,13 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
     }
 }
 
-/// Every node's local elimination, structure of arrays over the nodes: the change of field
-/// f ∈ (U, V, W, φ, θ) at node i is base[f][i] + cv[f][i]·δV_i + ct[f][i]·δτ_i (δV = 0 at the
-/// ends); τ's change is δτ itself.
+/// Every node's local elimination: the change of field f ∈ (U, V, W, φ, θ) at node i is
+/// b + cv·δV_i + ct·δτ_i with [b, cv, ct] = `rec[i][f]` (δV = 0 at the ends); τ's change is
+/// δτ itself. One record per node: the assembly writes a node's at once (one bounds check,
+/// contiguous stores); the update reads them field by field.
 #[derive(Clone, Debug)]
 pub struct Locals {
-    base: [Vec<f64>; 5],
-    cv: [Vec<f64>; 5],
-    ct: [Vec<f64>; 5],
+    rec: Vec<[[f64; 3]; 5]>,
     /// Each node's δV and δτ of the reduced solution (δV = 0 at the ends).
     dv: Vec<f64>,
     dt: Vec<f64>,
@@ -152,11 +151,8 @@ pub struct Locals {
 impl Locals {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> Locals {
-        let z = || std::array::from_fn(|_| vec![0.0; nodes]);
         Locals {
-            base: z(),
-            cv: z(),
-            ct: z(),
+            rec: vec![[[0.0; 3]; 5]; nodes],
             dv: vec![0.0; nodes],
             dt: vec![0.0; nodes],
             delta: vec![0.0; nodes],
@@ -165,61 +161,27 @@ impl Locals {
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        [&self.base, &self.cv, &self.ct]
-            .iter()
-            .flat_map(|a| a.iter())
-            .chain([&self.dv, &self.dt, &self.delta])
-            .map(|v| v.capacity() * std::mem::size_of::<f64>())
-            .sum()
-    }
-
-    /// The first `m` nodes' arrays as slices (each of length `m`: indexing below `m` needs
-    /// no checks, and no pointer is reloaded after a store).
-    fn view(&mut self, m: usize) -> LocalsView<'_> {
-        fn cut(a: &mut [Vec<f64>; 5], m: usize) -> [&mut [f64]; 5] {
-            a.each_mut().map(|v| &mut v[..m])
-        }
-        LocalsView {
-            base: cut(&mut self.base, m),
-            cv: cut(&mut self.cv, m),
-            ct: cut(&mut self.ct, m),
-        }
+        let f = std::mem::size_of::<f64>();
+        (self.rec.capacity() * 15 + self.dv.capacity() + self.dt.capacity() + self.delta.capacity())
+            * f
     }
 }
 
-/// Every node's local elimination, as slices (see [`Locals::view`]).
-struct LocalsView<'a> {
-    base: [&'a mut [f64]; 5],
-    cv: [&'a mut [f64]; 5],
-    ct: [&'a mut [f64]; 5],
+/// An end node's record.
+#[inline(always)]
+fn end_record(l: &Local) -> [[f64; 3]; 5] {
+    std::array::from_fn(|f| [l.base[f], 0.0, l.cols[f][0]])
 }
 
-impl LocalsView<'_> {
-    /// Keeps an end node's elimination.
-    #[inline(always)]
-    fn set_end(&mut self, i: usize, l: &Local) {
-        for f in 0..5 {
-            self.base[f][i] = l.base[f];
-            self.cv[f][i] = 0.0;
-            self.ct[f][i] = l.cols[f][0];
-        }
-    }
-
-    /// Keeps an interior node's elimination (W and θ only off the plane).
-    #[inline(always)]
-    fn set_inner<const PLANAR: bool>(&mut self, i: usize, l: &Inner) {
-        let mut put = |f: usize, b: f64, v: f64, t: f64| {
-            self.base[f][i] = b;
-            self.cv[f][i] = v;
-            self.ct[f][i] = t;
-        };
-        put(U, l.base[Y_U], l.cv[Y_U], l.ct[Y_U]);
-        put(PHI, l.base[Y_PHI], l.cv[Y_PHI], l.ct[Y_PHI]);
-        put(V, 0.0, 1.0, 0.0);
-        if !PLANAR {
-            put(W, l.base[Y_W], l.cv[Y_W], l.ct[Y_W]);
-            put(THETA, l.base[Y_THETA], l.cv[Y_THETA], l.ct[Y_THETA]);
-        }
+/// Writes an interior node's record (W and θ only off the plane).
+#[inline(always)]
+fn set_inner<const PLANAR: bool>(r: &mut [[f64; 3]; 5], l: &Inner) {
+    r[U] = [l.base[Y_U], l.cv[Y_U], l.ct[Y_U]];
+    r[PHI] = [l.base[Y_PHI], l.cv[Y_PHI], l.ct[Y_PHI]];
+    r[V] = [0.0, 1.0, 0.0];
+    if !PLANAR {
+        r[W] = [l.base[Y_W], l.cv[Y_W], l.ct[Y_W]];
+        r[THETA] = [l.base[Y_THETA], l.cv[Y_THETA], l.ct[Y_THETA]];
     }
 }
 
@@ -404,7 +366,7 @@ impl Stepper {
         let mut shares = [NodeShare::default(); 2];
         let m = n + 1;
         let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
-        let mut lin = self.lin.view(m);
+        let rec = &mut self.lin.rec[..m];
         for i in 0..m {
             let xi = seed::<K, PLANAR>(&xs, i);
             let e = eval::<K, PLANAR>(&ctx, i, &xi);
@@ -416,7 +378,7 @@ impl Stepper {
             if i == 0 || i == n {
                 let l = Self::local_end::<K, PLANAR>(&ctx, i, &xi, &e, tow, body_scale)
                     .ok_or_else(|| singular(i, n, t_new))?;
-                lin.set_end(i, &l);
+                rec[i] = end_record(&l);
                 // (The second column of an end node's single unknown: exact zeros.)
                 let red = |q: &Dual<K>| {
                     let mut r = reduce::<K, PLANAR>(q, &l);
@@ -426,7 +388,7 @@ impl Stepper {
                 fill_share::<K, PLANAR>(share, &e, tau, [1.0, 0.0], red);
             } else {
                 let l = eliminate_inner::<K, PLANAR>(&e).ok_or_else(|| singular(i, n, t_new))?;
-                lin.set_inner::<PLANAR>(i, &l);
+                set_inner::<PLANAR>(&mut rec[i], &l);
                 let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
                 fill_share::<K, PLANAR>(share, &e, tau, [0.0, 1.0], red);
             }
@@ -471,14 +433,11 @@ impl Stepper {
             &[U, V, W, PHI, THETA]
         };
         for &f in fields {
-            let (b, cv, ct) = (
-                &self.lin.base[f][..m],
-                &self.lin.cv[f][..m],
-                &self.lin.ct[f][..m],
-            );
+            let rec = &self.lin.rec[..m];
             let delta = &mut self.lin.delta[..m];
             for i in 0..m {
-                delta[i] = b[i] + cv[i] * dv[i] + ct[i] * dt[i];
+                let [b, cv, ct] = rec[i][f];
+                delta[i] = b + cv * dv[i] + ct * dt[i];
             }
             let x = &mut self.x[f][..m];
             let c = if f == PHI || f == THETA {
