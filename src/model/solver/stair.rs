@@ -97,11 +97,7 @@ impl Staircase {
             // Node c's first unknown pivoted among the carried row and the cell's two (the
             // first of equals); the other two reduced, in their order.
             let (ak, a0, a1) = (k0.abs(), r0[0].abs(), r1[0].abs());
-            let (p0, mut o1, mut o2) = if a0 > ak && !(a1 > a0) {
-                pivot_row(r0, r1, carry).ok_or(singular(c, 0))?
-            } else if (a0 > ak && a1 > a0) || (!(a0 > ak) && a1 > ak) {
-                pivot_row(r1, r0, carry).ok_or(singular(c, 0))?
-            } else {
+            let (p0, mut o1, mut o2) = if !(a0 > ak) && !(a1 > ak) {
                 // The carried row pivots (nothing on node c+1): r0 and r1 lose their first
                 // entry against its two.
                 if !pivot_ok(k0) {
@@ -116,6 +112,10 @@ impl Staircase {
                     o[RHS] -= l * kr;
                 }
                 ([k0, k1, 0.0, 0.0, kr], o1, o2)
+            } else if a0 > ak && !(a1 > a0) {
+                pivot_row(r0, r1, carry).ok_or_else(|| singular(c, 0))?
+            } else {
+                pivot_row(r1, r0, carry).ok_or_else(|| singular(c, 0))?
             };
             // Node c's second unknown between the two rows left.
             if o2[1].abs() > o1[1].abs() {
@@ -137,21 +137,19 @@ impl Staircase {
         self.x[2 * n - 1] = xb[0];
         // Back substitution, from the top node down (node N has one unknown: xb[1] = 0 there
         // and its column is left out).
-        for c in (1..n).rev() {
+        if n > 1 {
+            let c = n - 1;
             let [p0, p1] = &self.cells[c];
-            let (x0, x1) = if c + 1 == n {
-                let x1 = (p1[RHS] - p1[2] * xb[0]) / p1[1];
-                ((p0[RHS] - p0[2] * xb[0] - p0[1] * x1) / p0[0], x1)
-            } else {
-                let x1 = (p1[RHS] - p1[2] * xb[0] - p1[3] * xb[1]) / p1[1];
-                (
-                    (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0],
-                    x1,
-                )
-            };
-            let na = first(c);
-            self.x[na] = x0;
-            self.x[na + 1] = x1;
+            let x1 = (p1[RHS] - p1[2] * xb[0]) / p1[1];
+            let x0 = (p0[RHS] - p0[2] * xb[0] - p0[1] * x1) / p0[0];
+            (self.x[2 * c - 1], self.x[2 * c]) = (x0, x1);
+            xb = [x0, x1];
+        }
+        for c in (1..n.saturating_sub(1)).rev() {
+            let [p0, p1] = &self.cells[c];
+            let x1 = (p1[RHS] - p1[2] * xb[0] - p1[3] * xb[1]) / p1[1];
+            let x0 = (p0[RHS] - p0[2] * xb[0] - p0[3] * xb[1] - p0[1] * x1) / p0[0];
+            (self.x[2 * c - 1], self.x[2 * c]) = (x0, x1);
             xb = [x0, x1];
         }
         let p0 = &self.cells[0][0];
