@@ -434,7 +434,8 @@ fn kernel_eval_loop<const K: usize, const PLANAR: bool>(ctx: &Ctx, x: &[Vec<f64>
     }
 }
 
-/// `reps` evaluations of the batch (one function per path, for the profiler).
+/// `reps` sweeps of the batch over the interior nodes, each node's equations read back as
+/// the Newton iteration reads them (one function per path, for the profiler).
 #[inline(never)]
 fn kernel_batch_baseline<const K: usize, const PLANAR: bool>(
     b: &mut Batch,
@@ -464,9 +465,18 @@ fn kernel_batch_loop<const K: usize, const PLANAR: bool>(
     x: &[Vec<f64>; 6],
     reps: usize,
 ) {
+    let n = x[0].len() - 1;
     for _ in 0..reps {
-        b.eval::<K, PLANAR>(simd, ctx, std::hint::black_box(x));
-        std::hint::black_box(&*b);
+        let x: [&[f64]; 6] = std::hint::black_box(x).each_ref().map(|v| &v[..]);
+        b.start::<PLANAR>(ctx, &x);
+        let mut end = 1;
+        for i in 1..n {
+            if i >= end {
+                end = b.block::<K, PLANAR>(simd, ctx, &x, i);
+            }
+            let e = b.get::<K, PLANAR>(i);
+            std::hint::black_box(&e);
+        }
     }
 }
 

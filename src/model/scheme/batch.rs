@@ -1,6 +1,6 @@
-//! The node kernel over all interior nodes at once, as a SIMD kernel (`model/simd.rs`): the
-//! equations of nodes 1 … N−1 at the Newton iterate, the values of [`node::eval`] bit for
-//! bit, into a structure of arrays.
+//! The node kernel over the interior nodes, a block of them at once, as a SIMD kernel
+//! (`model/simd.rs`): the equations of nodes 1 … N−1 at the Newton iterate, the values of
+//! [`node::eval`](super::node::eval) bit for bit, into a structure of arrays.
 //!
 //! Every interior node runs the same straight-line arithmetic on its own data (the old
 //! level's rows i−1, i, i+1 and the iterate at i), so the loop over nodes vectorises: on the
@@ -8,13 +8,15 @@
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
 //! only lays the data out. The old level's fields are copied into columns (one array per
 //! field) in the batch's own scratch, so that the loop reads four consecutive nodes with one
-//! load; the iterate is already in columns. The results go into one column per entry of
-//! [`NodeEval`] that is not a constant by construction (the values, and the derivatives
-//! that the structure of the equations does not make 0 or 1: [`stored`]); [`Batch::get`]
-//! puts a node's [`NodeEval`] back together. The sine-cosine is the branch-free
-//! [`fastmath::kernel`] when every angle of the iterate is in its range (the same bits as
-//! `fastmath::sin_cos` there), else the loop runs on `sin_cos` (the same values, not
-//! vectorised). The ends (body, tow point) are `node::eval`'s alone.
+//! load; the iterate is already in columns. A block of [`LANES`] nodes goes into one column
+//! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
+//! and the derivatives that the structure of the equations does not make 0 or 1:
+//! [`stored`]); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
+//! not the whole line: the Newton iteration consumes a block while it is in the cache, and
+//! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
+//! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
+//! else the loop runs on `sin_cos` (the same values, not vectorised). The ends (body, tow
+//! point) are `node::eval`'s alone.
 
 use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
 use super::old::{row, OldLevel};
@@ -35,7 +37,7 @@ const EY: usize = VEL + 3;
 const GN: usize = EY + 3;
 const IN_COLUMNS: usize = GN + 1;
 
-/// The most result columns (3-D SecondOrder: 58 entries and the Courant number).
+/// The most result columns of a block (3-D SecondOrder: 58 entries and the Courant number).
 const OUT_COLUMNS: usize = 59;
 
 /// The stored entries of each row of a [`NodeEval`]: bit 0 its value, bit 1 + f its
@@ -110,19 +112,34 @@ fn rows_of<const K: usize>(e: &NodeEval<K>) -> [Dual<K>; ROWS] {
     [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, e.g]
 }
 
-/// The interior nodes' equations of one iterate, in columns; allocated once per line.
-#[derive(Clone, Debug, Default)]
+/// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
+/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of a block on a
+/// line with fewer interior nodes.
+const LANES: usize = 16;
+const REST: usize = 4;
+
+/// A block's results: a column of lanes per stored entry.
+type Block = [[f64; LANES]; OUT_COLUMNS];
+
+/// The interior nodes' equations of one iterate, a block of nodes at a time, in columns;
+/// allocated once per line. [`Batch::start`] takes the iterate's old level, each
+/// [`Batch::block`] evaluates the next nodes, [`Batch::get`] reads one of them.
+#[derive(Clone, Debug)]
 pub struct Batch {
     /// Nodes of the line (N + 1): the length of every column.
     nodes: usize,
     /// The old level's columns ([`IN_COLUMNS`] of them).
     old: Vec<f64>,
-    /// The results' columns ([`OUT_COLUMNS`] of them, the first ones used).
-    out: Vec<f64>,
-    /// A block's results before they go to `out` (its first `L` lanes used).
+    /// The last block's results ([`OUT_COLUMNS`] columns of lanes, the first ones used).
     buf: Vec<[f64; LANES]>,
-    /// The scheme of the last evaluation (SecondOrder?), and whether its iterate was planar.
+    /// The evaluation's scheme (SecondOrder?), whether the fast sine-cosine takes every
+    /// angle, whether the water is still.
     second: bool,
+    fast: bool,
+    still: bool,
+    /// The last block: its first node and its length.
+    first: usize,
+    len: usize,
 }
 
 impl Batch {
@@ -131,69 +148,84 @@ impl Batch {
         Batch {
             nodes,
             old: vec![0.0; IN_COLUMNS * nodes],
-            out: vec![0.0; OUT_COLUMNS * nodes],
             buf: vec![[0.0; LANES]; OUT_COLUMNS],
             second: true,
+            fast: false,
+            still: false,
+            first: 0,
+            len: 0,
         }
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        (self.old.capacity() + self.out.capacity() + self.buf.capacity() * LANES)
-            * std::mem::size_of::<f64>()
+        (self.old.capacity() + self.buf.capacity() * LANES) * std::mem::size_of::<f64>()
     }
 
-    /// Evaluates the interior nodes 1 … N−1 at the iterate `x` (its fields U, V, W, φ, θ, τ
-    /// as columns over the nodes; in the plane W and θ zero, as [`node::eval`]'s `PLANAR`
-    /// path takes them) on `ctx`'s old level, on the SIMD path `simd`. [`Batch::get`] reads
-    /// the results.
-    pub fn eval<const K: usize, const PLANAR: bool>(
-        &mut self,
-        simd: Simd,
-        ctx: &Ctx,
-        x: &[Vec<f64>; 6],
-    ) {
-        debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
+    /// Takes `ctx`'s old level for the interior nodes of the iterate `x` (its fields U, V,
+    /// W, φ, θ, τ as columns over the nodes; in the plane W and θ zero, as
+    /// [`node::eval`](super::node::eval)'s `PLANAR` path takes them).
+    pub fn start<const PLANAR: bool>(&mut self, ctx: &Ctx, x: &[&[f64]; 6]) {
         let nodes = self.nodes;
         assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
         self.columns::<PLANAR>(ctx.old);
-        let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
-        let fast = fastmath::in_range(&x[PHI][1..nodes - 1])
-            && (PLANAR || fastmath::in_range(&x[THETA][1..nodes - 1]));
-        let (old, out) = (&self.old[..], &mut self.out[..]);
-        let buf: &mut Block = (&mut self.buf[..]).try_into().unwrap();
+        let inner = |f: usize| &x[f][1..nodes - 1];
+        self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
         self.second = ctx.d.scheme == Scheme::SecondOrder;
-        let still = ctx.d.still_water;
-        match (self.second, fast) {
-            (true, true) if still => simd.run(
+        self.still = ctx.d.still_water;
+        self.len = 0;
+    }
+
+    /// Evaluates the interior nodes from node `i` (0 < i < N) on, a block of them (the last
+    /// block of the line shifted back to end at node N − 1) on the SIMD path `simd`, at the
+    /// iterate `x` of [`Batch::start`]; returns the node after the block.
+    pub fn block<const K: usize, const PLANAR: bool>(
+        &mut self,
+        simd: Simd,
+        ctx: &Ctx,
+        x: &[&[f64]; 6],
+        i: usize,
+    ) -> usize {
+        debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
+        let nodes = self.nodes;
+        let last = nodes - 2;
+        assert!(0 < i && i <= last, "an interior node");
+        let l = if last >= LANES {
+            LANES
+        } else if last >= REST {
+            REST
+        } else {
+            1
+        };
+        let j = i.min(last + 1 - l);
+        let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
+        let (old, buf) = (&self.old[..], &mut self.buf[..]);
+        let buf: &mut Block = buf.try_into().unwrap();
+        let a = (ctx, old, x, buf, nodes, j, l);
+        match (self.second, self.fast, self.still) {
+            (true, true, true) => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, true, true, { water::STILL }>(ctx, old, x, out, buf, nodes),
+                || kernel::<K, PLANAR, true, true, { water::STILL }>(a),
             ),
-            (false, true) if still => simd.run(
+            (false, true, true) => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, false, true, { water::STILL }>(ctx, old, x, out, buf, nodes),
+                || kernel::<K, PLANAR, false, true, { water::STILL }>(a),
             ),
-            (true, true) => simd.run(
+            (true, true, false) => simd.run(
                 #[inline(always)]
-                || kernel::<K, PLANAR, true, true, { water::MOVING }>(ctx, old, x, out, buf, nodes),
+                || kernel::<K, PLANAR, true, true, { water::MOVING }>(a),
             ),
-            (false, true) => simd.run(
+            (false, true, false) => simd.run(
                 #[inline(always)]
-                || {
-                    kernel::<K, PLANAR, false, true, { water::MOVING }>(
-                        ctx, old, x, out, buf, nodes,
-                    )
-                },
+                || kernel::<K, PLANAR, false, true, { water::MOVING }>(a),
             ),
             // Some angle beyond the fast kernel's reduction (or not finite): node by node
             // with the range check.
-            (true, false) => {
-                kernel::<K, PLANAR, true, false, { water::ASK }>(ctx, old, x, out, buf, nodes)
-            }
-            (false, false) => {
-                kernel::<K, PLANAR, false, false, { water::ASK }>(ctx, old, x, out, buf, nodes)
-            }
+            (true, false, _) => kernel::<K, PLANAR, true, false, { water::ASK }>(a),
+            (false, false, _) => kernel::<K, PLANAR, false, false, { water::ASK }>(a),
         }
+        (self.first, self.len) = (j, l);
+        j + l
     }
 
     /// The old level's fields as columns: those the kernel reads (in the plane the rows'
@@ -225,8 +257,9 @@ impl Batch {
         }
     }
 
-    /// Interior node `i`'s equations of the last [`Batch::eval`] (of the same `K` and
-    /// `PLANAR`): [`node::eval`]'s bits.
+    /// Interior node `i`'s equations, of the last [`Batch::block`] (of the same `K` and
+    /// `PLANAR`), which holds it: [`node::eval`](super::node::eval)'s bits.
+    #[inline]
     pub fn get<const K: usize, const PLANAR: bool>(&self, i: usize) -> NodeEval<K> {
         if self.second {
             self.gather::<K, PLANAR, true>(i)
@@ -240,28 +273,52 @@ impl Batch {
         &self,
         i: usize,
     ) -> NodeEval<K> {
-        assert!(0 < i && i + 1 < self.nodes, "an interior node");
+        let lane = i.wrapping_sub(self.first);
+        assert!(lane < self.len, "node {i} is in the last block");
         let m = const { stored(PLANAR, SECOND) };
-        let n = self.nodes;
-        let at = |c: usize| self.out[c * n + i];
+        let buf: &Block = self.buf[..].try_into().unwrap();
         let mut c = 0;
-        let rows: [Dual<K>; ROWS] = std::array::from_fn(|r| {
-            let mut d = Dual::cst(0.0);
-            if m[r] & 1 != 0 {
-                d.v = at(c);
-                c += 1;
-            }
-            for k in 0..K {
-                let f = slot_field(PLANAR, k);
-                d.d[k] = if m[r] & (2 << f) != 0 {
+        // (Written out, so that the column of every entry is a constant.)
+        macro_rules! take {
+            ($r:expr) => {{
+                let mut d = Dual::<K>::cst(0.0);
+                if m[$r] & 1 != 0 {
+                    d.v = buf[c][lane];
                     c += 1;
-                    at(c - 1)
-                } else {
-                    constant(SECOND, r, f)
-                };
-            }
-            d
-        });
+                }
+                take!($r, d, 0);
+                take!($r, d, 1);
+                take!($r, d, 2);
+                take!($r, d, 3);
+                take!($r, d, 4);
+                take!($r, d, 5);
+                d
+            }};
+            ($r:expr, $d:ident, $k:expr) => {
+                if $k < K {
+                    let f = slot_field(PLANAR, $k);
+                    $d.d[$k] = if m[$r] & (2 << f) != 0 {
+                        c += 1;
+                        buf[c - 1][lane]
+                    } else {
+                        constant(SECOND, $r, f)
+                    };
+                }
+            };
+        }
+        let rows = [
+            take!(0),
+            take!(1),
+            take!(2),
+            take!(3),
+            take!(4),
+            take!(5),
+            take!(6),
+            take!(7),
+            take!(8),
+            take!(9),
+            take!(10),
+        ];
         let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
         NodeEval {
             alpha: [a0, a1],
@@ -269,25 +326,25 @@ impl Batch {
             vel: [v0, v1, v2],
             ey: [e0, e1, e2],
             g,
-            courant: at(c),
+            courant: buf[c][lane],
         }
     }
 }
 
-/// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
-/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of a block on a
-/// line with fewer interior nodes.
-const LANES: usize = 16;
-const REST: usize = 4;
+/// A kernel's arguments: the context, the old level's columns, the iterate's, the block
+/// buffer, the nodes of the line, the block's first node and its length.
+type Args<'a, 'b> = (
+    &'a Ctx<'a>,
+    &'a [f64],
+    [&'a [f64]; 6],
+    &'b mut Block,
+    usize,
+    usize,
+    usize,
+);
 
-/// A block's results: a column of lanes per stored entry.
-type Block = [[f64; LANES]; OUT_COLUMNS];
-
-/// The loop over the interior nodes, inlined into the dispatched function of each path:
-/// `x` the iterate's columns and `old` the old level's, `out` the results', each column
-/// `nodes` long. Blocks of [`LANES`] nodes (the last one overlapping its predecessor: the
-/// same values again), of [`REST`] on a line with fewer interior nodes, node by node on a
-/// line with fewer still.
+/// A block of `l` nodes ([`LANES`], [`REST`] or 1) from node `j`, inlined into the
+/// dispatched function of each path.
 #[inline(always)]
 fn kernel<
     const K: usize,
@@ -296,56 +353,22 @@ fn kernel<
     const FAST: bool,
     const WATER: u8,
 >(
-    ctx: &Ctx,
-    old: &[f64],
-    x: [&[f64]; 6],
-    out: &mut [f64],
-    buf: &mut Block,
-    nodes: usize,
+    (ctx, old, x, buf, nodes, j, l): Args,
 ) {
-    let last = nodes - 2;
-    if last >= LANES {
-        blocks::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
-            ctx, old, x, out, buf, nodes,
-        );
-    } else if last >= REST {
-        blocks::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, out, buf, nodes);
-    } else {
-        blocks::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, out, buf, nodes);
-    }
-}
-
-/// Blocks of `L` nodes over the interior nodes (at least `L` of them), the last one shifted
-/// back to end at node N − 1.
-#[inline(always)]
-fn blocks<
-    const K: usize,
-    const PLANAR: bool,
-    const SECOND: bool,
-    const FAST: bool,
-    const WATER: u8,
-    const L: usize,
-    const W: usize,
->(
-    ctx: &Ctx,
-    old: &[f64],
-    x: [&[f64]; 6],
-    out: &mut [f64],
-    buf: &mut Block,
-    nodes: usize,
-) {
-    let last = nodes - 2;
-    let mut i = 1;
-    while i <= last {
-        let j = i.min(last + 1 - L);
-        block::<K, PLANAR, SECOND, FAST, WATER, L, W>(ctx, old, x, out, buf, nodes, j);
-        i = j + L;
+    match l {
+        LANES => block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
+            ctx, old, x, buf, nodes, j,
+        ),
+        REST => {
+            block::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, buf, nodes, j)
+        }
+        _ => block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, buf, nodes, j),
     }
 }
 
 /// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
-/// = L + 2 rows, so that no bounds check is left inside it), so that it vectorises, into a
-/// block buffer copied to `out`.
+/// = L + 2 rows, so that no bounds check is left inside it), so that it vectorises, into
+/// the block buffer.
 #[inline(always)]
 fn block<
     const K: usize,
@@ -359,13 +382,11 @@ fn block<
     ctx: &Ctx,
     old: &[f64],
     x: [&[f64]; 6],
-    out: &mut [f64],
     buf: &mut Block,
     nodes: usize,
     i0: usize,
 ) {
-    // Rows i0 − 1 … i0 + L of each column.
-    const { assert!(W == L + 2) };
+    const { assert!(W == L + 2 && L <= LANES) };
     let win = |c: usize| -> &[f64; W] {
         let start = c * nodes + i0 - 1;
         old[start..start + W].try_into().unwrap()
@@ -426,21 +447,6 @@ fn block<
         put!(10);
         buf[c][l] = e.courant;
     }
-    let used = const { columns(stored(PLANAR, SECOND)) };
-    for (c, b) in buf.iter().enumerate().take(used) {
-        out[c * nodes + i0..c * nodes + i0 + L].copy_from_slice(&b[..L]);
-    }
-}
-
-/// The result columns of a layout: its stored entries and the Courant number.
-const fn columns(m: [u8; ROWS]) -> usize {
-    let mut c = 1;
-    let mut r = 0;
-    while r < ROWS {
-        c += m[r].count_ones() as usize;
-        r += 1;
-    }
-    c
 }
 
 #[cfg(test)]
@@ -466,14 +472,19 @@ mod tests {
     fn check<const K: usize, const PLANAR: bool>(
         simd: Simd,
         ctx: &Ctx,
-        x: &[Vec<f64>; 6],
+        xv: &[Vec<f64>; 6],
         what: &str,
     ) {
         let n = ctx.old.rows.len() - 1;
         let mut b = Batch::new(n + 1);
-        b.eval::<K, PLANAR>(simd, ctx, x);
+        let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
+        b.start::<PLANAR>(ctx, &x);
+        let mut end = 1;
         for i in 1..n {
-            let want = node::eval::<K, PLANAR>(ctx, i, &seed::<K, PLANAR>(x, i));
+            if i >= end {
+                end = b.block::<K, PLANAR>(simd, ctx, &x, i);
+            }
+            let want = node::eval::<K, PLANAR>(ctx, i, &seed::<K, PLANAR>(xv, i));
             assert_eq!(
                 bits(&b.get::<K, PLANAR>(i)),
                 bits(&want),
@@ -513,9 +524,9 @@ mod tests {
             "paths: {:?}",
             paths.iter().map(|s| s.path()).collect::<Vec<_>>()
         );
-        // Besides the 40-segment lines (blocks of 16, the last overlapping), short lines with
+        // Besides the 40-segment lines (blocks of 16, the last shifted back), short lines with
         // a current: one, two, four, nine and twenty interior nodes (node by node; one block
-        // of 4; blocks of 4, the last overlapping; blocks of 16, the last overlapping).
+        // of 4; blocks of 4, the last shifted back; blocks of 16, the last shifted back).
         let mut short = Vec::new();
         for segments in [2, 3, 5, 10, 21] {
             for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {

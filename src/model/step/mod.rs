@@ -15,6 +15,7 @@ mod output;
 use newton::Locals;
 
 use super::error::{FailureKind, StepError};
+use super::scheme::batch::Batch;
 use super::scheme::OldLevel;
 use super::simd::Simd;
 use super::solver::Staircase;
@@ -34,6 +35,8 @@ pub struct Stepper {
     lin: Locals,
     /// The reduced system.
     band: Staircase,
+    /// The interior nodes' equations by the SIMD kernel, a block at a time.
+    batch: Batch,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
     pub(crate) planar_fast_path: bool,
     /// Substeps solved on the planar fast path (a counter for tests and the benchmark).
@@ -58,6 +61,7 @@ impl Stepper {
             x: std::array::from_fn(|_| vec![0.0; nodes]),
             lin: Locals::new(nodes),
             band: Staircase::new(n),
+            batch: Batch::new(nodes),
             planar_fast_path: true,
             planar_substeps: 0,
             simd: Simd::detect(),
@@ -70,6 +74,7 @@ impl Stepper {
             + self.x.iter().map(|a| a.capacity() * 8).sum::<usize>()
             + self.lin.heap_bytes()
             + self.band.heap_bytes()
+            + self.batch.heap_bytes()
     }
 
     /// The Newton tolerance η on the scaled correction for `solver.tolerance` = `tol`: the

@@ -367,15 +367,28 @@ impl Stepper {
         let m = n + 1;
         let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
         let rec = &mut self.lin.rec[..m];
+        // The interior nodes' equations a block at a time by the SIMD kernel (the same bits
+        // as `eval`), the ends' by `eval`.
+        let batch = &mut self.batch;
+        batch.start::<PLANAR>(&ctx, &xs);
+        let mut block_end = 1;
         for i in 0..m {
+            let end = i == 0 || i == n;
             let xi = seed::<K, PLANAR>(&xs, i);
-            let e = eval::<K, PLANAR>(&ctx, i, &xi);
+            let e = if end {
+                eval::<K, PLANAR>(&ctx, i, &xi)
+            } else {
+                if i >= block_end {
+                    block_end = batch.block::<K, PLANAR>(self.simd, &ctx, &xs, i);
+                }
+                batch.get::<K, PLANAR>(i)
+            };
             if !(e.courant <= courant.0) {
                 courant = (e.courant, i);
             }
             let share = &mut shares[i & 1];
             let tau = xi[TAU].v;
-            if i == 0 || i == n {
+            if end {
                 let l = Self::local_end::<K, PLANAR>(&ctx, i, &xi, &e, tow, body_scale)
                     .ok_or_else(|| singular(i, n, t_new))?;
                 rec[i] = end_record(&l);
