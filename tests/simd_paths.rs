@@ -1,9 +1,10 @@
 //! The SIMD paths (`src/model/simd.rs`) give the same bits: whole runs on the path this CPU
 //! detects (AVX2 where it has the x86-64-v3 features) and on the forced baseline path, for
-//! the default scenario (both schemes, 0.1-s and 0.01-s steps), the 3-D scenario and failing
-//! steps (a slack plunge, a hanging drop, each retried with more substeps and refused), compared
-//! with `to_bits` at every step: every output, the step reports, the errors and the snapshot
-//! bytes (the complete state).
+//! the default scenario (both schemes, 0.1-s and 0.01-s steps), the 3-D scenario, a current
+//! with fairing lift (both schemes), short lines (the node kernel's batch node by node) and
+//! failing steps (a slack plunge, a hanging drop, each retried with more
+//! substeps and refused), compared with `to_bits` at every step: every output, the step
+//! reports, the errors and the snapshot bytes (the complete state).
 
 use towed_system::model::params::KNOT;
 use towed_system::model::simd::{Simd, SimdPath};
@@ -153,4 +154,25 @@ fn failing_steps_are_bit_identical_on_both_paths() {
     let drop = |t: f64| [0.0, if t >= 0.5 { -10.0 } else { 0.0 }, 0.0];
     let r = same_on_both_paths("drop", &Params::default(), &drop, 0.5, 3);
     assert!(r.iter().any(|s| s.1.contains("slack")));
+}
+
+#[test]
+fn current_and_short_lines_are_bit_identical_on_both_paths() {
+    // A current out of the plane with fairing lift, 3-D, both schemes (the batch's kernels
+    // for moving water).
+    for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+        let mut p = Params::default();
+        p.solver.scheme = scheme;
+        p.water.current = [0.4, 0.1, 0.3];
+        p.cable.normal_lift_coefficient = 0.3;
+        let r = same_on_both_paths(&format!("current, {scheme:?}"), &p, &motion(1.524), 0.1, 80);
+        assert!(r.iter().all(|s| s.1.starts_with("ok")));
+    }
+    // Lines of 2 and 9 interior nodes: the batch node by node.
+    for segments in [3, 10] {
+        let mut p = Params::default();
+        p.cable.segments = segments;
+        let r = same_on_both_paths(&format!("{segments} segments"), &p, &motion(0.0), 0.1, 60);
+        assert!(r.iter().all(|s| s.1.starts_with("ok")));
+    }
 }

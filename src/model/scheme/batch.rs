@@ -113,10 +113,8 @@ fn rows_of<const K: usize>(e: &NodeEval<K>) -> [Dual<K>; ROWS] {
 }
 
 /// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
-/// long on both paths; at four lanes it leaves the 3-D loops scalar), and of a block on a
-/// line with fewer interior nodes.
+/// long on both paths; at four lanes it leaves the 3-D loops scalar).
 const LANES: usize = 16;
-const REST: usize = 4;
 
 /// A block's results: a column of lanes per stored entry.
 type Block = [[f64; LANES]; OUT_COLUMNS];
@@ -190,19 +188,16 @@ impl Batch {
         let nodes = self.nodes;
         let last = nodes - 2;
         assert!(0 < i && i <= last, "an interior node");
-        let l = if last >= LANES {
-            LANES
-        } else if last >= REST {
-            REST
-        } else {
-            1
-        };
+        let l = LANES.min(last);
         let j = i.min(last + 1 - l);
         let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
         let (old, buf) = (&self.old[..], &mut self.buf[..]);
         let buf: &mut Block = buf.try_into().unwrap();
         let a = (ctx, old, x, buf, nodes, j, l);
-        match (self.second, self.fast, self.still) {
+        // (A block shorter than LANES, on a short line, takes the kernel with the range
+        // check: each shape of the loop is a copy of the whole kernel.)
+        let fast = self.fast && l == LANES;
+        match (self.second, fast, self.still) {
             (true, true, true) => simd.run(
                 #[inline(always)]
                 || kernel::<K, PLANAR, true, true, { water::STILL }>(a),
@@ -219,8 +214,8 @@ impl Batch {
                 #[inline(always)]
                 || kernel::<K, PLANAR, false, true, { water::MOVING }>(a),
             ),
-            // Some angle beyond the fast kernel's reduction (or not finite): node by node
-            // with the range check.
+            // Some angle beyond the fast kernel's reduction (or not finite), or a short
+            // block: node by node with the range check.
             (true, false, _) => kernel::<K, PLANAR, true, false, { water::ASK }>(a),
             (false, false, _) => kernel::<K, PLANAR, false, false, { water::ASK }>(a),
         }
@@ -343,8 +338,9 @@ type Args<'a, 'b> = (
     usize,
 );
 
-/// A block of `l` nodes ([`LANES`], [`REST`] or 1) from node `j`, inlined into the
-/// dispatched function of each path.
+/// A block of `l` nodes from node `j`, inlined into the dispatched function of each path:
+/// with the fast sine-cosine one loop over [`LANES`] lanes, with the range-checked one node
+/// by node.
 #[inline(always)]
 fn kernel<
     const K: usize,
@@ -355,20 +351,21 @@ fn kernel<
 >(
     (ctx, old, x, buf, nodes, j, l): Args,
 ) {
-    match l {
-        LANES => block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
-            ctx, old, x, buf, nodes, j,
-        ),
-        REST => {
-            block::<K, PLANAR, SECOND, FAST, WATER, REST, { REST + 2 }>(ctx, old, x, buf, nodes, j)
+    if FAST {
+        debug_assert_eq!(l, LANES);
+        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
+            ctx, old, x, buf, nodes, j, 0,
+        );
+    } else {
+        for k in 0..l {
+            block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, buf, nodes, j + k, k);
         }
-        _ => block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, buf, nodes, j),
     }
 }
 
 /// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
 /// = L + 2 rows, so that no bounds check is left inside it), so that it vectorises, into
-/// the block buffer.
+/// the block buffer's lanes from `lane0` on.
 #[inline(always)]
 fn block<
     const K: usize,
@@ -385,6 +382,7 @@ fn block<
     buf: &mut Block,
     nodes: usize,
     i0: usize,
+    lane0: usize,
 ) {
     const { assert!(W == L + 2 && L <= LANES) };
     let win = |c: usize| -> &[f64; W] {
@@ -417,7 +415,7 @@ fn block<
             ($r:expr) => {{
                 let d = &rs[$r];
                 if m[$r] & 1 != 0 {
-                    buf[c][l] = d.v;
+                    buf[c][lane0 + l] = d.v;
                     c += 1;
                 }
                 put!($r, d, 0);
@@ -429,7 +427,7 @@ fn block<
             }};
             ($r:expr, $d:ident, $k:expr) => {
                 if $k < K && m[$r] & (2 << slot_field(PLANAR, $k)) != 0 {
-                    buf[c][l] = $d.d[$k];
+                    buf[c][lane0 + l] = $d.d[$k];
                     c += 1;
                 }
             };
@@ -445,7 +443,7 @@ fn block<
         put!(8);
         put!(9);
         put!(10);
-        buf[c][l] = e.courant;
+        buf[c][lane0 + l] = e.courant;
     }
 }
 
@@ -525,8 +523,8 @@ mod tests {
             paths.iter().map(|s| s.path()).collect::<Vec<_>>()
         );
         // Besides the 40-segment lines (blocks of 16, the last shifted back), short lines with
-        // a current: one, two, four, nine and twenty interior nodes (node by node; one block
-        // of 4; blocks of 4, the last shifted back; blocks of 16, the last shifted back).
+        // a current: one, two, four and nine interior nodes (node by node), twenty (blocks of
+        // 16, the last shifted back).
         let mut short = Vec::new();
         for segments in [2, 3, 5, 10, 21] {
             for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {
