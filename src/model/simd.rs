@@ -15,9 +15,8 @@
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
-//! `step/output.rs`); the interior nodes' equations
-//! ([`Batch::eval`](super::scheme::batch::Batch::eval), not yet called by the Newton
-//! iteration).
+//! `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
+//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
