@@ -8,10 +8,10 @@
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
 //! only lays the data out. The old level's fields are copied into columns (one array per
 //! field) in the batch's own scratch, so that the loop reads four consecutive nodes with one
-//! load; the iterate is already in columns. A block of [`LANES`] nodes goes into one column
+//! load; the iterate is already in columns. A block of `LANES` (16) nodes goes into one column
 //! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
 //! and the derivatives that the structure of the equations does not make 0 or 1:
-//! [`stored`]); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
+//! `stored`); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
 //! not the whole line: the Newton iteration consumes a block while it is in the cache, and
 //! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
 //! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
