@@ -71,7 +71,7 @@ fn weightless_cable_with_normal_drag_matches_closed_form() {
         assert!((pos[0] / layback - 1.0).abs() < 1e-6);
         assert!((line.phi[n] / top_angle - 1.0).abs() < 1e-6);
         assert!(line.tension.iter().all(|&t| (t / t0 - 1.0).abs() < 1e-9));
-        // The outputs reconstruct positions from the nodal angles (O(δh²)); check them too.
+        // The outputs reconstruct positions from the nodal angles (O(δh⁴)); check them too.
         let sim = Simulation::new(p, [speed, 0.0, 0.0]).unwrap();
         let o = sim.outputs();
         assert!(
@@ -81,6 +81,48 @@ fn weightless_cable_with_normal_drag_matches_closed_form() {
         );
         assert!((o.body_layback / layback - 1.0).abs() < 1e-4);
     }
+}
+
+/// Test 3a′: the positions reconstructed from the nodal angles (the outputs) converge at fourth
+/// order in δh to the closed-form weightless line of test 3a, on meshes far coarser than its.
+#[test]
+fn reconstructed_positions_converge_at_fourth_order() {
+    let speed = 20.0 * KNOT;
+    let mut p = Params::default();
+    p.cable.weight_per_length = 0.0;
+    p.cable.tangential_drag_coefficient = 0.0;
+    let len = p.cable.length;
+    let d_b = p.body_drag_factor() * speed * speed;
+    let t0 = p.body.weight_in_water.hypot(d_b);
+    let (a, b) = (
+        d_b / p.body.weight_in_water,
+        p.normal_drag_factor() * speed * speed / t0,
+    );
+    let depth = ((a + b * len).asinh() - a.asinh()) / b;
+    let layback = ((1.0 + (a + b * len).powi(2)).sqrt() - (1.0 + a * a).sqrt()) / b;
+    let mut errors = Vec::new();
+    for n in [2, 5, 10, 20, 40, 80, 160] {
+        p.cable.segments = n;
+        let o = Simulation::new(p.clone(), [speed, 0.0, 0.0])
+            .unwrap()
+            .outputs();
+        let e = (o.body_depth - depth).hypot(o.body_layback - layback);
+        println!("N={n}: body position error {e:.3e} m");
+        errors.push(e);
+    }
+    // (Two segments: the quadratic through the three nodes.)
+    assert!(errors[0] < 0.5, "two segments: {} m", errors[0]);
+    // Every halving of δh gains more than a second-order reconstruction's factor 4 (the end
+    // cells' one-sided cubics and the interior's errors change sign near 20 segments, where
+    // the gain is smallest: 5.6), and the order over 5 … 160 segments is that of the cubic.
+    for (w, n) in errors[1..].windows(2).zip([5, 10, 20, 40, 80]) {
+        let gain = w[0] / w[1];
+        println!("{n} -> {} segments: error / {gain:.1}", 2 * n);
+        assert!(gain >= 5.0, "error / {gain:.2} from {n} segments");
+    }
+    let order = (errors[1] / errors[6]).log2() / 5.0;
+    println!("order over 5 … 160 segments: {order:.2}");
+    assert!(order >= 3.6, "reconstruction order {order:.2}");
 }
 
 /// Test 3b: weightless cable with normal and tangential drag: along the line

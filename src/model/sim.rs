@@ -331,8 +331,9 @@ impl Simulation {
 
     /// Positions of all mesh nodes [m], reconstructed from the angles downward from the tow
     /// point (inextensibility: ∂r/∂s = e_y), two-point Gauss on each cell with the angles
-    /// interpolated linearly. Reconstruction (rather than integrating each node's velocity in
-    /// time) keeps the line exactly inextensible and free of drift.
+    /// interpolated by cubics over four nodes (fourth order; [`Simulation::cell_chord`]).
+    /// Reconstruction (rather than integrating each node's velocity in time) keeps the line
+    /// exactly inextensible and free of drift.
     pub fn node_positions(&self) -> Vec<[f64; 3]> {
         let s = &self.state;
         let n = self.derived.n;
@@ -347,16 +348,45 @@ impl Simulation {
         r
     }
 
-    /// ∫ e_y ds from node i to s_i + frac·δh (two-point Gauss, angles linear in s).
+    /// ∫ e_y ds from node i to s_i + frac·δh: two-point Gauss with the angles interpolated
+    /// by the cubic through nodes i−1 … i+2 (one-sided in the end cells; the quadratic through
+    /// all three nodes of a two-segment line). Fourth order in δh, where angles linear in s
+    /// would leave O(δh²) in the body's position (2.6 cm in depth at 20 segments on the
+    /// default line).
     fn cell_chord(&self, i: usize, frac: f64) -> [f64; 3] {
         let s = &self.state;
+        let n = self.derived.n;
         let len = frac * self.derived.h;
         let g = 0.5 / 3f64.sqrt();
         let mut out = [0.0; 3];
+        // The stencil's first node, and the four (or three) Lagrange weights at ξ cells above it.
+        let j0 = if n < 3 {
+            0
+        } else {
+            i.saturating_sub(1).min(n - 3)
+        };
+        let weights = |xi: f64| -> [f64; 4] {
+            if n < 3 {
+                let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+                [0.5 * b * c, -(a * c), 0.5 * a * b, 0.0]
+            } else {
+                let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+                [
+                    -(b * c * d) / 6.0,
+                    0.5 * (a * c * d),
+                    -0.5 * (a * b * d),
+                    (a * b * c) / 6.0,
+                ]
+            }
+        };
+        let m = if n < 3 { 3 } else { 4 };
         for x in [0.5 - g, 0.5 + g] {
-            let a = x * frac; // fraction of the cell
-            let phi = s.phi[i] + a * (s.phi[i + 1] - s.phi[i]);
-            let theta = s.theta[i] + a * (s.theta[i + 1] - s.theta[i]);
+            let w = weights(x * frac + (i - j0) as f64);
+            let (mut phi, mut theta) = (0.0, 0.0);
+            for k in 0..m {
+                phi += w[k] * s.phi[j0 + k];
+                theta += w[k] * s.theta[j0 + k];
+            }
             let e = Trig::new(phi, theta).ey();
             for k in 0..3 {
                 out[k] += 0.5 * len * e[k];

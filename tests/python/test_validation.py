@@ -88,10 +88,11 @@ def test_second_order_scheme_converges_at_second_order(fmu_copy):
     assert 1.5 <= order <= 2.5, f"observed order {order:.2f} from TF {tfs}"
     err_default = abs(tfs[1] / limit - 1.0)
     assert err_default < 0.01, f"default-grid TF error {100 * err_default:.3f} %"
-    # steady depth: second order from the position reconstruction
+    # steady depth: fourth order from the position reconstruction (cubic angles, 3.6 on these
+    # grids, still short of the asymptotic 4)
     depths = [validation.fmu_steady({"cable.segments": n})["body_depth"] for n in (40, 80, 160)]
     p_depth, _ = validation.observed_order(*depths)
-    assert 1.8 <= p_depth <= 2.2, f"depth order {p_depth:.2f} from {depths}"
+    assert 3.3 <= p_depth <= 4.5, f"depth order {p_depth:.2f} from {depths}"
 
 
 def test_limits_are_refused_with_a_message(fmu_copy):
