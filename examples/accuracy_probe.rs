@@ -5,7 +5,7 @@
 //! ```sh
 //! cargo run --release --example accuracy_probe -- [--steady] [--segments 10,20,40] [--ref 320]
 //!     [--courant 0.8] [--max-substep 1.0] [--duration 60] [--dt 0.1] [--scheme 2]
-//!     [--tol 1e-7] [--set name=value]... [--amplitude ax,ay,az]
+//!     [--tol 1e-7] [--set name=value]... [--amplitude ax,ay,az] [--period 8]
 //! ```
 //!
 //! The case (as work_precision.py's): the default scenario at 20 kn, the paper's motion
@@ -18,7 +18,8 @@
 //! `--max-substep` small against the Courant limit separates the time error from the space
 //! error; `--set` changes one of `cable.normalDragCoefficient`,
 //! `cable.tangentialDragCoefficient`, `body.dragCoefficient`, `body.mass`; `--amplitude`
-//! drives other motions (m); `--steady` (first) tows at constant speed instead and prints
+//! and `--period` drive other motions (m, s; the fit then spans the last three periods of
+//! `--duration`); `--steady` (first) tows at constant speed instead and prints
 //! the drift of the steady outputs from the initial state (the continuous steady solution)
 //! to the scheme's own discrete equilibrium.
 
@@ -45,6 +46,8 @@ struct Case {
     steady: bool,
     /// Tow-point displacement amplitudes instead of the paper's.
     amplitude: Option<[f64; 3]>,
+    /// The motion's period instead of the paper's 8 s (also the build-up time).
+    period: Option<f64>,
 }
 
 /// (TF, body's complex amplitudes X and Y (cos, sin), steady outputs, most substeps per step).
@@ -70,6 +73,9 @@ fn run(case: &Case, n: usize) -> (f64, [f64; 4], [f64; 4], u32) {
     }
     if let Some(a) = case.amplitude {
         motion.amplitude = a;
+    }
+    if let Some(t) = case.period {
+        motion.period = t;
     }
     let mut sim = Simulation::new(p, motion.velocity(0.0)).expect("steady state");
     let o = sim.outputs();
@@ -141,6 +147,7 @@ fn main() {
         set: Vec::new(),
         steady: false,
         amplitude: None,
+        period: None,
     };
     let mut it = args.iter();
     if args.first().map(String::as_str) == Some("--steady") {
@@ -163,6 +170,7 @@ fn main() {
                 let a: Vec<f64> = v.split(',').map(|x| x.parse().expect("number")).collect();
                 case.amplitude = Some([a[0], a[1], a[2]]);
             }
+            "--period" => case.period = Some(v.parse().expect("seconds")),
             "--tol" => case.tolerance = v.parse().expect("number"),
             "--dt" => case.dt = v.parse().expect("seconds"),
             "--scheme" => {
