@@ -5,7 +5,7 @@
 use towed_system::model::params::KNOT;
 use towed_system::model::steady::steady_line;
 use towed_system::model::{FailureKind, InitError, Params, Scheme, Simulation};
-use towed_system::scenario::ShipMotion;
+use towed_system::scenario::{harmonic, resultant_amplitude, ShipMotion};
 
 /// Test 1: at zero speed T(s) = W_B + W_t·s and the body hangs straight below the tow point.
 #[test]
@@ -233,6 +233,12 @@ fn sampled_run(
     p.solver.scheme = scheme;
     p.cable.segments = n;
     p.solver.max_substep = 1.0;
+    sampled_run_with(p, t_end, h, motion)
+}
+
+/// As [`sampled_run`] with the parameters `p`.
+fn sampled_run_with(p: Params, t_end: f64, h: f64, motion: &dyn Fn(f64) -> [f64; 3]) -> Vec<f64> {
+    let (scheme, n) = (p.solver.scheme, p.cable.segments);
     let mut sim = Simulation::new(p, motion(0.0)).unwrap();
     let steps = (t_end / h).round() as usize;
     for k in 0..steps {
@@ -316,6 +322,49 @@ fn kinked_input_converges_at_second_order() {
     for o in tension.iter().chain(&position) {
         assert!(*o >= 1.9, "tension {tension:?}, position {position:?}");
     }
+}
+
+/// Test 6c: the substep's share of the error (`docs/NUMERICS.md` §4.2): the paper's
+/// experiment at 0.1-s steps on 40 segments, 40 s, at Courant numbers 0.8 and 0.4: the
+/// difference of the transfer functions (the body's ellipse semi-major axis fitted over the
+/// last 16 s over the nominal tow amplitude). The drag's trapezoid along the characteristics
+/// without the correction of its cross term left 2.73e-4; with it 5.85e-5. (The
+/// complex amplitudes are no measure of the substep here: they carry the foot interpolation's
+/// phase error, which depends on the Courant number too.)
+#[test]
+fn the_drag_quadrature_keeps_the_substep_error_small() {
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let omega = 2.0 * std::f64::consts::PI / motion.period;
+    let nominal = motion.amplitude[0].hypot(motion.amplitude[1]);
+    let tf = |courant: f64| {
+        let mut p = Params::default();
+        p.cable.segments = 40;
+        p.solver.max_substep = 1.0;
+        p.solver.courant_number = courant;
+        let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
+        let (mut ts, mut xs) = (Vec::new(), [Vec::new(), Vec::new(), Vec::new()]);
+        for k in 0..400 {
+            let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+            sim.step(t1 - sim.time(), motion.velocity(t0), motion.velocity(t1))
+                .unwrap();
+            if k >= 240 {
+                let o = sim.outputs();
+                ts.push(o.time);
+                for (x, &b) in xs.iter_mut().zip(&o.body_position) {
+                    x.push(b);
+                }
+            }
+        }
+        let (mut a, mut b) = ([0.0; 3], [0.0; 3]);
+        for c in 0..3 {
+            (a[c], b[c]) = harmonic(&ts, &xs[c], omega);
+        }
+        resultant_amplitude(a, b) / nominal
+    };
+    let (t8, t4) = (tf(0.8), tf(0.4));
+    let e = (t8 - t4).abs();
+    println!("40 segments: TF {t8:.8} at Courant 0.8, {t4:.8} at 0.4: difference {e:.3e}");
+    assert!(e < 1.2e-4, "substep error of the TF {e:e}");
 }
 
 /// The tension inside a communication step follows the input, without the odd-even mode: the

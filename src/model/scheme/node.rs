@@ -193,14 +193,20 @@ fn second_order<const K: usize, const PLANAR: bool>(
     // variable.
     let f = quadratic::<1, PLANAR>(&old.rows, j0, xi);
     let g = p.ct.add_last(f[row::CT]).mul_last(cm) * (0.5 * sign) + p.q.add_last(f[row::Q]) * 0.5;
-    let hh = p.hh.add_last(f[row::H]) * 0.5;
+    // The drag's trapezoid along the characteristic less its cross term (Δt²/6)·σc·∂_s∂_t D,
+    // σ = ±1 the family, c Δt = x_f δh, ∂_s∂_t D from the foot cell's change over the last
+    // substep (§4.2): zero in the steady tow.
+    let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+    let dd = &old.drag_change;
+    let wc = xf * (sign / 6.0);
+    let hh = (p.hh.add_last(f[row::H]) * 0.5).sub_last(wc * (dd[b][0] - dd[a][0]));
     let (j, kk, ll) = if PLANAR {
         (Dual::cst(0.0), Dual::cst(0.0), Dual::cst(0.0))
     } else {
         (
             (x[1].add_last(f[row::V]) * 0.5).sub_last(cm * sign),
             p.kk.add_last(f[row::K]) * 0.5,
-            p.ll.add_last(f[row::L]) * 0.5,
+            (p.ll.add_last(f[row::L]) * 0.5).sub_last(wc * (dd[b][1] - dd[a][1])),
         )
     };
     let courant = if den > 0.0 { xf.v } else { f64::INFINITY };

@@ -82,6 +82,11 @@ pub struct OldLevel {
     /// The level-n part of the SecondOrder tangential load ḡ (§5.2): −(μ/2Δt)Vⁿ + ½W_t (cos θ
     /// sin φ)ⁿ − ½f_yⁿ.
     pub gn: Vec<f64>,
+    /// The change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and
+    /// 𝓛) over the last substep, D^n − D^{n−1}, times Δt/Δt_prev; zero without a previous
+    /// substep (SecondOrder: the cross term of the drag's quadrature along the
+    /// characteristics, `docs/NUMERICS.md` §4.2).
+    pub drag_change: Vec<[f64; 2]>,
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9).
     pub hist: Vec<[f64; 3]>,
     /// The body's hydrodynamic force at level n [N].
@@ -105,6 +110,7 @@ impl OldLevel {
             vel: vec![[0.0; 3]; nodes],
             ey: vec![[0.0; 3]; nodes],
             gn: vec![0.0; nodes],
+            drag_change: vec![[0.0; 2]; nodes],
             hist: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
@@ -119,6 +125,7 @@ impl OldLevel {
         (self.rows.capacity() * row::LEN
             + self.cflat.capacity()
             + self.gn.capacity()
+            + 2 * self.drag_change.capacity()
             + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity())
             + 4 * self.frames.capacity()
             + 2 * self.frame_angles.capacity())
@@ -149,6 +156,7 @@ impl OldLevel {
         };
         self.bdf = bdf;
         let half_mu_dt = 0.5 * d.mu / dt;
+        let ratio = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
         for i in 0..s.nodes() {
             let tr = self.frame(i, s.phi[i], s.theta[i]);
             let (u, v, w) = (s.u[i], s.v[i], s.w[i]);
@@ -180,6 +188,17 @@ impl OldLevel {
             }
             self.cflat[i] = (s.tau[i].max(0.0) * d.inv_mu).sqrt();
             self.gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
+            // Level n−1's normal drag, relative to the current as level n's frame sees it (the
+            // frame's change over a substep changes the correction at O(Δt⁴) only).
+            self.drag_change[i] = if s.prev_dt > 0.0 {
+                let ([fxp, fzp], _) = d.cable.normal(s.prev[0][i] - cur[0], s.prev[2][i] - cur[2]);
+                [
+                    ratio * ((fxp - fx) * d.inv_mu),
+                    ratio * ((fzp - fz) * d.inv_mu),
+                ]
+            } else {
+                [0.0; 2]
+            };
             let p = if bdf.a2 != 0.0 {
                 s.prev_velocity[i]
             } else {
