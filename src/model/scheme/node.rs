@@ -414,9 +414,23 @@ fn second_order<const PLANAR: bool>(
         -p.st * cm * half + p.dq[THETA] * 0.5,
         (df[row::CT] * cm + ct_sum * dcm) * half + df[row::Q] * 0.5,
     ];
-    let hh = (p.hh + f[row::H]) * 0.5;
+    // The drag's trapezoid along the characteristic less its cross term (Δt²/6)·σc·∂_s∂_t D,
+    // σ = ±1 the family, c Δt = x_f δh, ∂_s∂_t D from the foot cell's change over the last
+    // substep (§4.2): zero in the steady tow. Only x_f depends on τ.
+    let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+    let dd = &old.drag_change;
+    let (wc, dwc) = (xf * (sign / 6.0), dxf * (sign / 6.0));
+    let ddx = dd[b][0] - dd[a][0];
+    let hh = (p.hh + f[row::H]) * 0.5 - wc * ddx;
     let dhh = p.dhh.map(|x| x * 0.5);
-    let dhh = [dhh[U], 0.0, dhh[W], dhh[PHI], dhh[THETA], df[row::H] * 0.5];
+    let dhh = [
+        dhh[U],
+        0.0,
+        dhh[W],
+        dhh[PHI],
+        dhh[THETA],
+        df[row::H] * 0.5 - dwc * ddx,
+    ];
     let coef = if PLANAR {
         Coef {
             g,
@@ -432,6 +446,7 @@ fn second_order<const PLANAR: bool>(
         }
     } else {
         let dll = p.dll.map(|x| x * 0.5);
+        let ddz = dd[b][1] - dd[a][1];
         Coef {
             g,
             dg,
@@ -448,8 +463,15 @@ fn second_order<const PLANAR: bool>(
             ],
             hh,
             dhh,
-            ll: (p.ll + f[row::L]) * 0.5,
-            dll: [dll[U], 0.0, dll[W], dll[PHI], dll[THETA], df[row::L] * 0.5],
+            ll: (p.ll + f[row::L]) * 0.5 - wc * ddz,
+            dll: [
+                dll[U],
+                0.0,
+                dll[W],
+                dll[PHI],
+                dll[THETA],
+                df[row::L] * 0.5 - dwc * ddz,
+            ],
         }
     };
     let courant = if den > 0.0 { xf } else { f64::INFINITY };
