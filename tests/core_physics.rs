@@ -371,6 +371,34 @@ fn the_drag_quadrature_keeps_the_substep_error_small() {
     assert!(e < 1.2e-4, "substep error of the TF {e:e}");
 }
 
+/// Test 6d: at a fixed mesh the scheme converges as the substep shrinks below the Courant
+/// limit (`docs/NUMERICS.md` §4.2): 20 segments, the paper's experiment at 0.1-s steps,
+/// `solver.maxSubstep` 1/40 … 1/640 s (Courant numbers 0.6 … 0.04), the largest difference
+/// of the sampled state between successive substeps. Centred quadratic feet lose their damping
+/// of the shortest waves as the Courant number falls and did not converge here (differences
+/// 1.0e-3, 2.6e-4, 9.8e-5, then 1.1e-4: growing); the cubics converge (3.8e-5 … 7.2e-6,
+/// gains 1.66, 1.73, 1.84, toward the semi-discrete limit).
+#[test]
+fn small_substeps_converge_at_a_fixed_mesh() {
+    let motion = ShipMotion::paper(20.0 * KNOT);
+    let vel = |t: f64| motion.velocity(t);
+    let runs: Vec<Vec<f64>> = [40.0, 80.0, 160.0, 320.0, 640.0]
+        .iter()
+        .map(|&per_s| {
+            let mut p = Params::default();
+            p.cable.segments = 20;
+            p.solver.max_substep = 1.0 / per_s;
+            sampled_run_with(p, 12.0, 0.1, &vel)
+        })
+        .collect();
+    let e: Vec<f64> = runs.windows(2).map(|w| max_diff(&w[0], &w[1])).collect();
+    let gains: Vec<f64> = e.windows(2).map(|w| w[0] / w[1]).collect();
+    println!("20 segments, substep 1/40 … 1/640 s: differences {e:?}, gains {gains:?}");
+    for &g in &gains {
+        assert!(g >= 1.5, "differences {e:?}: gains {gains:?}");
+    }
+}
+
 /// The tension inside a communication step follows the input, without the odd-even mode: the
 /// default run at 0.1-s steps, driven one substep per call along the same ramps (9 substeps per
 /// step, as the Courant limit gives), the body tension's increments inside each step after the

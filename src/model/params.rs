@@ -22,7 +22,7 @@ pub enum Scheme {
     /// the new one, linear interpolation of the foot points, backward-Euler time derivatives.
     /// Anti-dissipative in undamped tests (see `docs/NUMERICS.md` §4.3).
     Paper,
-    /// Coefficients averaged along each characteristic, quadratic foot-point interpolation,
+    /// Coefficients averaged along each characteristic, cubic foot-point interpolation,
     /// the tension taken once per substep at t^{n+½} (midpoint rule), the new level solved
     /// by Newton's method (`docs/NUMERICS.md` §4.1, §7). The default.
     SecondOrder,

@@ -236,11 +236,16 @@ def test_ecco_step_adapts(ecco_runs):
     p = run_ecco.ECCO_PARAMS
     assert h.min() >= p["min_step_size"] - 1e-9 and h.max() <= p["max_step_size"] + 1e-9
     assert h.max() > 2.5 * h.min(), "the step does not adapt"
-    # larger steps in the calm start (from 0.01 s up to 0.0354 s at 2.9 s) than in the full
-    # waves (0.014...0.030 s)
+    # larger steps in the calm start than in the full waves: the largest step comes in the
+    # calm start, and the typical step there (median over 2-4 s, measured 0.030 s) is well
+    # above the typical step in full waves (median over 10-30 s, 0.018 s). (Medians, not the
+    # extremes: a single step's size depends on where ECCO's 1 %-per-step growth happens to stop.)
     t = r["time"][1:]
+    print(f"largest step at {t[np.argmax(h)]:.2f} s")
     assert 1.0 < t[np.argmax(h)] < 4.0
-    assert h[t > 10.0].max() < 0.9 * h.max()
+    calm, full = np.median(h[(t > 2.0) & (t <= 4.0)]), np.median(h[t > 10.0])
+    print(f"median step 2-4 s {calm:.4f} s, after 10 s {full:.4f} s")
+    assert calm > 1.4 * full
     assert len(h) < 0.6 * len(np.diff(ecco_runs["fixed 0.01"]["time"]))
     # the bond is exchanged: ECCO's two sides are the values the other FMU output
     assert np.array_equal(r["tow.velocity.x"][1:], r["ship.velocity.x"][:-1])

@@ -273,6 +273,90 @@ struct Foot {
     df: [f64; row::LEN],
 }
 
+/// The Lagrange weights at ξ of the cubic through nodes j0 … j0+3 (`cubic`) or of the
+/// quadratic through j0 … j0+2 (the fourth weight 0), and their derivatives in τ (dξ/dτ =
+/// `dxi`).
+#[inline(always)]
+fn weights(xi: f64, dxi: f64, cubic: bool) -> ([f64; 4], [f64; 4]) {
+    if cubic {
+        let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+        let (ab, cd) = (a * b, c * d);
+        let (dab, dcd) = (a + b, c + d);
+        (
+            [
+                -(b * cd) * (1.0 / 6.0),
+                a * cd * 0.5,
+                -(ab * d) * 0.5,
+                ab * c * (1.0 / 6.0),
+            ],
+            [
+                -(cd + b * dcd) * (1.0 / 6.0) * dxi,
+                (cd + a * dcd) * 0.5 * dxi,
+                -(dab * d + ab) * 0.5 * dxi,
+                (dab * c + ab) * (1.0 / 6.0) * dxi,
+            ],
+        )
+    } else {
+        let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+        (
+            [b * c * 0.5, -(a * c), a * b * 0.5, 0.0],
+            [
+                (c + b) * 0.5 * dxi,
+                -(c + a) * dxi,
+                (b + a) * 0.5 * dxi,
+                0.0,
+            ],
+        )
+    }
+}
+
+/// The old level's rows j0 … j0+M−1 interpolated with the weights `w` (values) and `dw`
+/// (their τ derivatives): the fields the relations read.
+#[inline(always)]
+fn interpolate<const M: usize, const PLANAR: bool>(
+    rows: &[[f64; row::LEN]],
+    j0: usize,
+    w: &[f64; 4],
+    dw: &[f64; 4],
+) -> Foot {
+    let r = &rows[j0..j0 + M];
+    let at = |wt: &[f64; 4], m: usize| {
+        let v = wt[0] * r[0][m] + wt[1] * r[1][m] + wt[2] * r[2][m];
+        if M == 4 {
+            v + wt[3] * r[3][m]
+        } else {
+            v
+        }
+    };
+    if PLANAR {
+        let mut ft = Foot {
+            f: [0.0; row::LEN],
+            df: [0.0; row::LEN],
+        };
+        for m in PLANAR_FIELDS {
+            ft.f[m] = at(w, m);
+            ft.df[m] = at(dw, m);
+        }
+        // (In the plane every row's cos θ is exactly 1: the same bits without the products.)
+        let ones = |wt: &[f64; 4]| {
+            let v = wt[0] + wt[1] + wt[2];
+            if M == 4 {
+                v + wt[3]
+            } else {
+                v
+            }
+        };
+        ft.f[row::CT] = ones(w);
+        ft.df[row::CT] = ones(dw);
+        ft
+    } else {
+        Foot {
+            f: std::array::from_fn(|m| at(w, m)),
+            df: std::array::from_fn(|m| at(dw, m)),
+        }
+    }
+}
+
 /// A characteristic's averaged coefficients Ḡ, J̄, K̄, 𝓗̄, 𝓛̄ with their gradients. For
 /// Paper (`SECOND` false) they are frozen at the old node: Ḡ and J̄ depend on τ alone, the
 /// others are constants, and only those derivatives are read.
@@ -364,44 +448,37 @@ fn second_order<const PLANAR: bool>(
     let slope = sign * 0.5 * dcf;
     let cm = c - xf * slope;
     let dcm = dc - dxf * slope;
-    // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
-    let (j0, xi, dxi) = if sign > 0.0 {
-        let (j0, at) = if i == n { (n - 2, 2.0) } else { (i - 1, 1.0) };
-        (j0, at - xf, -dxf)
-    } else {
-        let (j0, at) = if i == 0 { (0, 0.0) } else { (i - 1, 1.0) };
-        (j0, xf + at, dxf)
-    };
-    // Quadratic Lagrange weights at ξ and their derivatives in τ.
-    let (xm1, xm2) = (xi - 1.0, xi - 2.0);
-    let w0 = xm1 * xm2 * 0.5;
-    let w1 = -(xi * xm2);
-    let w2 = xi * xm1 * 0.5;
-    let dw0 = (xm2 + xm1) * 0.5 * dxi;
-    let dw1 = -(xm2 + xi) * dxi;
-    let dw2 = (xm1 + xi) * 0.5 * dxi;
-    let [ra, rb, rc]: &[[f64; row::LEN]; 3] = old.rows[j0..j0 + 3].try_into().unwrap();
-    let mut ft = Foot {
-        f: [0.0; row::LEN],
-        df: [0.0; row::LEN],
-    };
-    let mut one = |m: usize| {
-        ft.f[m] = w0 * ra[m] + w1 * rb[m] + w2 * rc[m];
-        ft.df[m] = dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m];
-    };
-    if PLANAR {
-        for m in PLANAR_FIELDS {
-            one(m);
+    // An end node's own relation (β at the body, α at the tow point) reads the quadratic
+    // through the three end nodes; every other foot the cubic through the four nodes around
+    // its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward next to the ends (§4.2). A
+    // two-segment line has only the quadratic's three nodes.
+    let end = if sign > 0.0 { i == n } else { i == 0 };
+    let cubic = n >= 3 && !end;
+    let j0 = if cubic {
+        if sign > 0.0 {
+            i.saturating_sub(2)
+        } else {
+            i - 1
         }
-        // (In the plane every row's cos θ is exactly 1: the same bits without the products.)
-        ft.f[row::CT] = w0 + w1 + w2;
-        ft.df[row::CT] = dw0 + dw1 + dw2;
+        .min(n - 3)
+    } else if sign > 0.0 {
+        n - 2
     } else {
-        ft = Foot {
-            f: std::array::from_fn(|m| w0 * ra[m] + w1 * rb[m] + w2 * rc[m]),
-            df: std::array::from_fn(|m| dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m]),
-        };
-    }
+        0
+    };
+    // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
+    let at = (i - j0) as f64;
+    let (xi, dxi) = if sign > 0.0 {
+        (at - xf, -dxf)
+    } else {
+        (xf + at, dxf)
+    };
+    let (w, dw) = weights(xi, dxi, cubic);
+    let ft = if cubic {
+        interpolate::<4, PLANAR>(&old.rows, j0, &w, &dw)
+    } else {
+        interpolate::<3, PLANAR>(&old.rows, j0, &w, &dw)
+    };
     let (f, df) = (&ft.f, &ft.df);
     let half = 0.5 * sign;
     let ct_sum = p.ct + f[row::CT];

@@ -81,19 +81,34 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
     }
 }
 
-/// Quadratic Lagrange interpolation of rows j0 … j0+2 at ξ cells above j0 (the fields the
-/// relations read).
-fn quadratic<const K: usize, const PLANAR: bool>(
+/// Lagrange interpolation of the old level's rows j0 … j0+M−1 at ξ cells above j0 (the fields
+/// the relations read): the cubic through four nodes (`M` = 4), or the quadratic through the
+/// three nodes of a two-segment line (`M` = 3).
+fn lagrange<const K: usize, const PLANAR: bool, const M: usize>(
     rows: &[[f64; row::LEN]],
     j0: usize,
     xi: Dual<K>,
 ) -> [Dual<K>; row::LEN] {
-    let w0 = (xi - 1.0) * (xi - 2.0) * 0.5;
-    let w1 = -(xi * (xi - 2.0));
-    let w2 = xi * (xi - 1.0) * 0.5;
-    let (a, b, c) = (&rows[j0], &rows[j0 + 1], &rows[j0 + 2]);
-    let mut out = [Dual::cst(0.0); row::LEN];
-    let mut one = |f: usize| out[f] = w0 * a[f] + w1 * b[f] + w2 * c[f];
+    let zero = Dual::cst(0.0);
+    let w: [Dual<K>; 4] = if M == 4 {
+        let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+        let (ab, cd) = (a * b, c * d);
+        [
+            -(b * cd) * (1.0 / 6.0),
+            a * cd * 0.5,
+            -(ab * d) * 0.5,
+            ab * c * (1.0 / 6.0),
+        ]
+    } else {
+        let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+        [b * c * 0.5, -(a * c), a * b * 0.5, zero]
+    };
+    let r = &rows[j0..j0 + M];
+    let mut out = [zero; row::LEN];
+    let mut one = |f: usize| {
+        let v = w[0] * r[0][f] + w[1] * r[1][f] + w[2] * r[2][f];
+        out[f] = if M == 4 { v + w[3] * r[3][f] } else { v };
+    };
     if PLANAR {
         for f in [row::U, row::PHI, row::CT, row::Q, row::H] {
             one(f);
@@ -151,16 +166,36 @@ fn second_order<const K: usize, const PLANAR: bool>(
     let den = 1.0 + sign * 0.5 * k * dc;
     let xf = c * (k / den);
     let cm = c - xf * (sign * 0.5 * dc);
-    let (j0, xi) = if sign > 0.0 {
-        let j0 = if i == n { n - 2 } else { i - 1 };
-        (j0, Dual::cst((i - j0) as f64) - xf)
+    // An end node's own relation (β at the body, α at the tow point) reads the quadratic
+    // through the three end nodes; every other foot the cubic through the four nodes around
+    // its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward next to the ends (§4.2). A
+    // two-segment line has only the quadratic's three nodes.
+    let end = if sign > 0.0 { i == n } else { i == 0 };
+    let cubic = n >= 3 && !end;
+    let j0 = if cubic {
+        if sign > 0.0 {
+            i.saturating_sub(2)
+        } else {
+            i - 1
+        }
+        .min(n - 3)
+    } else if sign > 0.0 {
+        n - 2
     } else {
-        let j0 = if i == 0 { 0 } else { i - 1 };
-        (j0, xf + (i - j0) as f64)
+        0
+    };
+    let xi = if sign > 0.0 {
+        Dual::cst((i - j0) as f64) - xf
+    } else {
+        xf + (i - j0) as f64
     };
     // Foot location and values depend on τ alone: interpolated and combined over that one
     // variable.
-    let f = quadratic::<1, PLANAR>(&old.rows, j0, xi);
+    let f = if cubic {
+        lagrange::<1, PLANAR, 4>(&old.rows, j0, xi)
+    } else {
+        lagrange::<1, PLANAR, 3>(&old.rows, j0, xi)
+    };
     let g = p.ct.add_last(f[row::CT]).mul_last(cm) * (0.5 * sign) + p.q.add_last(f[row::Q]) * 0.5;
     let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
     let dd = &old.drag_change;
