@@ -319,20 +319,23 @@ fn interpolate<const M: usize, const PLANAR: bool>(
     w: &[f64; 4],
     dw: &[f64; 4],
 ) -> Foot {
-    let r = &rows[j0..j0 + M];
+    // (Fixed-size rows: the loops below unroll without bounds checks; r3 is read only by the
+    // cubic.)
+    let (r0, r1, r2) = (&rows[j0], &rows[j0 + 1], &rows[j0 + 2]);
+    let r3 = if M == 4 { &rows[j0 + 3] } else { r2 };
     let at = |wt: &[f64; 4], m: usize| {
-        let v = wt[0] * r[0][m] + wt[1] * r[1][m] + wt[2] * r[2][m];
+        let v = wt[0] * r0[m] + wt[1] * r1[m] + wt[2] * r2[m];
         if M == 4 {
-            v + wt[3] * r[3][m]
+            v + wt[3] * r3[m]
         } else {
             v
         }
     };
+    let mut ft = Foot {
+        f: [0.0; row::LEN],
+        df: [0.0; row::LEN],
+    };
     if PLANAR {
-        let mut ft = Foot {
-            f: [0.0; row::LEN],
-            df: [0.0; row::LEN],
-        };
         for m in PLANAR_FIELDS {
             ft.f[m] = at(w, m);
             ft.df[m] = at(dw, m);
@@ -348,13 +351,13 @@ fn interpolate<const M: usize, const PLANAR: bool>(
         };
         ft.f[row::CT] = ones(w);
         ft.df[row::CT] = ones(dw);
-        ft
     } else {
-        Foot {
-            f: std::array::from_fn(|m| at(w, m)),
-            df: std::array::from_fn(|m| at(dw, m)),
+        for m in 0..row::LEN {
+            ft.f[m] = at(w, m);
+            ft.df[m] = at(dw, m);
         }
     }
+    ft
 }
 
 /// A characteristic's averaged coefficients Ḡ, J̄, K̄, 𝓗̄, 𝓛̄ with their gradients. For
