@@ -467,14 +467,19 @@ fn kernel_batch_loop<const K: usize, const PLANAR: bool>(
 ) {
     let n = x[0].len() - 1;
     for _ in 0..reps {
-        let x: [&[f64]; 6] = std::hint::black_box(x).each_ref().map(|v| &v[..]);
-        b.start::<PLANAR>(ctx, &x);
-        let mut end = 1;
+        let xs: [&[f64]; 6] = std::hint::black_box(x).each_ref().map(|v| &v[..]);
+        b.start::<PLANAR>(ctx, &xs);
+        let mut end = 2;
         for i in 1..n {
-            if i >= end {
-                end = b.block::<K, PLANAR>(simd, ctx, &x, i);
-            }
-            let e = b.get::<K, PLANAR>(i);
+            // (The nodes next to the ends by `eval`, as the Newton iteration takes them.)
+            let e = if i < 2 || i + 2 > n {
+                node::eval::<K, PLANAR>(ctx, i, &kernel_seed::<K, PLANAR>(x, i))
+            } else {
+                if i >= end {
+                    end = b.block::<K, PLANAR>(simd, ctx, &xs, i);
+                }
+                b.get::<K, PLANAR>(i)
+            };
             std::hint::black_box(&e);
         }
     }

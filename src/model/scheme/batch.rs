@@ -1,9 +1,9 @@
 //! The node kernel over the interior nodes, a block of them at once, as a SIMD kernel
-//! (`model/simd.rs`): the equations of nodes 1 … N−1 at the Newton iterate, the values of
+//! (`model/simd.rs`): the equations of nodes 2 … N−2 at the Newton iterate, the values of
 //! [`node::eval`](super::node::eval) bit for bit, into a structure of arrays.
 //!
 //! Every interior node runs the same straight-line arithmetic on its own data (the old
-//! level's rows i−1, i, i+1 and the iterate at i), so the loop over nodes vectorises: on the
+//! level's rows i−2 … i+2 and the iterate at i), so the loop over nodes vectorises: on the
 //! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
 //! only lays the data out. The old level's fields are copied into columns (one array per
@@ -16,7 +16,8 @@
 //! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
 //! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
 //! else the loop runs on `sin_cos` (the same values, not vectorised). The ends (body, tow
-//! point) are `node::eval`'s alone.
+//! point) and their neighbours, whose feet are one-sided or shifted inward, are
+//! `node::eval`'s alone.
 
 use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
 use super::old::{row, OldLevel};
@@ -30,12 +31,14 @@ use field::{PHI, TAU, THETA, U, V, W};
 /// (X, Y, Z), e_y^{n+1} (X, Y, Z), the tangential load g.
 const ROWS: usize = 11;
 
-/// The old level's columns in the scratch: the row fields ([`row`]), c♭, uⁿ, e_yⁿ, ḡⁿ.
+/// The old level's columns in the scratch: the row fields ([`row`]), c♭, uⁿ, e_yⁿ, ḡⁿ, the
+/// drag's change (X, Z).
 const CF: usize = row::LEN;
 const VEL: usize = CF + 1;
 const EY: usize = VEL + 3;
 const GN: usize = EY + 3;
-const IN_COLUMNS: usize = GN + 1;
+const DD: usize = GN + 1;
+const IN_COLUMNS: usize = DD + 2;
 
 /// The most result columns of a block (3-D SecondOrder: 58 entries and the Courant number).
 const OUT_COLUMNS: usize = 59;
@@ -167,14 +170,15 @@ impl Batch {
         let nodes = self.nodes;
         assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
         self.columns::<PLANAR>(ctx.old);
-        let inner = |f: usize| &x[f][1..nodes - 1];
+        // (The batch's nodes: 2 … N−2.)
+        let inner = |f: usize| &x[f][2..(nodes - 2).max(2)];
         self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
         self.second = ctx.d.scheme == Scheme::SecondOrder;
         self.still = ctx.d.still_water;
         self.len = 0;
     }
 
-    /// Evaluates the interior nodes from node `i` (0 < i < N) on, a block of them (the last
+    /// Evaluates the nodes from node `i` (2 ≤ i ≤ N − 2) on, a block of them (the last
     /// block of the line shifted back to end at node N − 1) on the SIMD path `simd`, at the
     /// iterate `x` of [`Batch::start`]; returns the node after the block.
     pub fn block<const K: usize, const PLANAR: bool>(
@@ -186,9 +190,9 @@ impl Batch {
     ) -> usize {
         debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
         let nodes = self.nodes;
-        let last = nodes - 2;
-        assert!(0 < i && i <= last, "an interior node");
-        let l = LANES.min(last);
+        let last = nodes - 3;
+        assert!(2 <= i && i <= last, "a node away from the ends");
+        let l = LANES.min(last - 1);
         let j = i.min(last + 1 - l);
         let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
         let (old, buf) = (&self.old[..], &mut self.buf[..]);
@@ -242,6 +246,14 @@ impl Batch {
         }
         col(&mut self.old, CF, n).copy_from_slice(&old.cflat[..n]);
         col(&mut self.old, GN, n).copy_from_slice(&old.gn[..n]);
+        for m in 0..2 {
+            for (o, d) in col(&mut self.old, DD + m, n)
+                .iter_mut()
+                .zip(&old.drag_change)
+            {
+                *o = d[m];
+            }
+        }
         for m in 0..3 {
             for (o, v) in col(&mut self.old, VEL + m, n).iter_mut().zip(&old.vel) {
                 *o = v[m];
@@ -353,18 +365,18 @@ fn kernel<
 ) {
     if FAST {
         debug_assert_eq!(l, LANES);
-        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
+        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 4 }>(
             ctx, old, x, buf, nodes, j, 0,
         );
     } else {
         for k in 0..l {
-            block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, buf, nodes, j + k, k);
+            block::<K, PLANAR, SECOND, FAST, WATER, 1, 5>(ctx, old, x, buf, nodes, j + k, k);
         }
     }
 }
 
 /// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
-/// = L + 2 rows, so that no bounds check is left inside it), so that it vectorises, into
+/// = L + 4 rows, so that no bounds check is left inside it), so that it vectorises, into
 /// the block buffer's lanes from `lane0` on.
 #[inline(always)]
 fn block<
@@ -384,27 +396,33 @@ fn block<
     i0: usize,
     lane0: usize,
 ) {
-    const { assert!(W == L + 2 && L <= LANES) };
+    const { assert!(W == L + 4 && L <= LANES) };
     let win = |c: usize| -> &[f64; W] {
-        let start = c * nodes + i0 - 1;
+        let start = c * nodes + i0 - 2;
         old[start..start + W].try_into().unwrap()
     };
     let no = &[0.0; W];
     let rows: [&[f64; W]; row::LEN] = build(no, win);
     let (cf, gn) = (win(CF), win(GN));
+    let (ddx, ddz) = (win(DD), win(DD + 1));
     let vel: [&[f64; W]; 3] = build(no, |m| win(VEL + m));
     let ey: [&[f64; W]; 3] = build(no, |m| win(EY + m));
     let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
     let m = const { stored(PLANAR, SECOND) };
     for l in 0..L {
         let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
-        let r = [row(l), row(l + 1), row(l + 2)];
+        let r = [row(l), row(l + 1), row(l + 2), row(l + 3), row(l + 4)];
         let near = Near::interior(
-            [&r[0], &r[1], &r[2]],
-            [cf[l], cf[l + 1], cf[l + 2]],
-            build(0.0, |m| vel[m][l + 1]),
-            build(0.0, |m| ey[m][l + 1]),
-            gn[l + 1],
+            [&r[0], &r[1], &r[2], &r[3], &r[4]],
+            [cf[l + 1], cf[l + 2], cf[l + 3]],
+            [
+                [ddx[l + 1], ddz[l + 1]],
+                [ddx[l + 2], ddz[l + 2]],
+                [ddx[l + 3], ddz[l + 3]],
+            ],
+            build(0.0, |m| vel[m][l + 2]),
+            build(0.0, |m| ey[m][l + 2]),
+            gn[l + 2],
         );
         let xi: [f64; 6] = build(0.0, |f| x[f][l]);
         let e = eval_near::<K, PLANAR, SECOND, FAST, WATER>(ctx, &near, &xi);
@@ -477,8 +495,8 @@ mod tests {
         let mut b = Batch::new(n + 1);
         let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
         b.start::<PLANAR>(ctx, &x);
-        let mut end = 1;
-        for i in 1..n {
+        let mut end = 2;
+        for i in 2..n - 1 {
             if i >= end {
                 end = b.block::<K, PLANAR>(simd, ctx, &x, i);
             }

@@ -314,6 +314,91 @@ struct Foot {
     df: [f64; row::LEN],
 }
 
+/// The Lagrange weights at ξ of the cubic through nodes j0 … j0+3 (`cubic`) or of the
+/// quadratic through j0 … j0+2 (the fourth weight 0), and their derivatives in τ (dξ/dτ =
+/// `dxi`).
+#[inline(always)]
+fn weights(xi: f64, dxi: f64, cubic: bool) -> ([f64; 4], [f64; 4]) {
+    if cubic {
+        let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+        let (ab, cd) = (a * b, c * d);
+        let (dab, dcd) = (a + b, c + d);
+        (
+            [
+                -(b * cd) * (1.0 / 6.0),
+                a * cd * 0.5,
+                -(ab * d) * 0.5,
+                ab * c * (1.0 / 6.0),
+            ],
+            [
+                -(cd + b * dcd) * (1.0 / 6.0) * dxi,
+                (cd + a * dcd) * 0.5 * dxi,
+                -(dab * d + ab) * 0.5 * dxi,
+                (dab * c + ab) * (1.0 / 6.0) * dxi,
+            ],
+        )
+    } else {
+        let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+        (
+            [b * c * 0.5, -(a * c), a * b * 0.5, 0.0],
+            [
+                (c + b) * 0.5 * dxi,
+                -(c + a) * dxi,
+                (b + a) * 0.5 * dxi,
+                0.0,
+            ],
+        )
+    }
+}
+
+/// A stencil's first `M` rows interpolated with the weights `w` (values) and `dw` (their τ
+/// derivatives): the fields the relations read.
+#[inline(always)]
+fn interpolate<const M: usize, const PLANAR: bool>(
+    rows: &[&[f64; row::LEN]; 4],
+    w: &[f64; 4],
+    dw: &[f64; 4],
+) -> Foot {
+    // (Fixed-size rows: the loops below unroll without bounds checks; r3 is read only by the
+    // cubic.)
+    let [r0, r1, r2, r3] = *rows;
+    let at = |wt: &[f64; 4], m: usize| {
+        let v = wt[0] * r0[m] + wt[1] * r1[m] + wt[2] * r2[m];
+        if M == 4 {
+            v + wt[3] * r3[m]
+        } else {
+            v
+        }
+    };
+    let mut ft = Foot {
+        f: [0.0; row::LEN],
+        df: [0.0; row::LEN],
+    };
+    if PLANAR {
+        for m in PLANAR_FIELDS {
+            ft.f[m] = at(w, m);
+            ft.df[m] = at(dw, m);
+        }
+        // (In the plane every row's cos θ is exactly 1: the same bits without the products.)
+        let ones = |wt: &[f64; 4]| {
+            let v = wt[0] + wt[1] + wt[2];
+            if M == 4 {
+                v + wt[3]
+            } else {
+                v
+            }
+        };
+        ft.f[row::CT] = ones(w);
+        ft.df[row::CT] = ones(dw);
+    } else {
+        for m in 0..row::LEN {
+            ft.f[m] = at(w, m);
+            ft.df[m] = at(dw, m);
+        }
+    }
+    ft
+}
+
 /// A characteristic's averaged coefficients Ḡ, J̄, K̄, 𝓗̄, 𝓛̄ with their gradients. For
 /// Paper (`SECOND` false) they are frozen at the old node: Ḡ and J̄ depend on τ alone, the
 /// others are constants, and only those derivatives are read.
@@ -401,42 +486,19 @@ fn second_order<const PLANAR: bool>(
     let cm = c - xf * slope;
     let dcm = dc - dxf * slope;
     // The foot ξ cells above the stencil's first row (dξ/dτ = ∓dx_f/dτ).
+    let cubic = st.cubic;
     let at = st.own as f64;
     let (xi, dxi) = if sign > 0.0 {
         (at - xf, -dxf)
     } else {
         (xf + at, dxf)
     };
-    // Quadratic Lagrange weights at ξ and their derivatives in τ.
-    let (xm1, xm2) = (xi - 1.0, xi - 2.0);
-    let w0 = xm1 * xm2 * 0.5;
-    let w1 = -(xi * xm2);
-    let w2 = xi * xm1 * 0.5;
-    let dw0 = (xm2 + xm1) * 0.5 * dxi;
-    let dw1 = -(xm2 + xi) * dxi;
-    let dw2 = (xm1 + xi) * 0.5 * dxi;
-    let [ra, rb, rc] = st.rows;
-    let mut ft = Foot {
-        f: [0.0; row::LEN],
-        df: [0.0; row::LEN],
-    };
-    let mut one = |m: usize| {
-        ft.f[m] = w0 * ra[m] + w1 * rb[m] + w2 * rc[m];
-        ft.df[m] = dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m];
-    };
-    if PLANAR {
-        for m in PLANAR_FIELDS {
-            one(m);
-        }
-        // (In the plane every row's cos θ is exactly 1: the same bits without the products.)
-        ft.f[row::CT] = w0 + w1 + w2;
-        ft.df[row::CT] = dw0 + dw1 + dw2;
+    let (w, dw) = weights(xi, dxi, cubic);
+    let ft = if cubic {
+        interpolate::<4, PLANAR>(&st.rows, &w, &dw)
     } else {
-        ft = Foot {
-            f: build(0.0, |m| w0 * ra[m] + w1 * rb[m] + w2 * rc[m]),
-            df: build(0.0, |m| dw0 * ra[m] + dw1 * rb[m] + dw2 * rc[m]),
-        };
-    }
+        interpolate::<3, PLANAR>(&st.rows, &w, &dw)
+    };
     let (f, df) = (&ft.f, &ft.df);
     let half = 0.5 * sign;
     let ct_sum = p.ct + f[row::CT];
@@ -449,9 +511,22 @@ fn second_order<const PLANAR: bool>(
         -p.st * cm * half + p.dq[THETA] * 0.5,
         (df[row::CT] * cm + ct_sum * dcm) * half + df[row::Q] * 0.5,
     ];
-    let hh = (p.hh + f[row::H]) * 0.5;
+    // The drag's trapezoid along the characteristic less its cross term (Δt²/6)·σc·∂_s∂_t D,
+    // σ = ±1 the family, c Δt = x_f δh, ∂_s∂_t D from the foot cell's change over the last
+    // substep (§4.2): zero in the steady tow. Only x_f depends on τ.
+    let dd = &st.dd;
+    let (wc, dwc) = (xf * (sign / 6.0), dxf * (sign / 6.0));
+    let ddx = dd[1][0] - dd[0][0];
+    let hh = (p.hh + f[row::H]) * 0.5 - wc * ddx;
     let dhh: Grad = build(0.0, |f| p.dhh[f] * 0.5);
-    let dhh = [dhh[U], 0.0, dhh[W], dhh[PHI], dhh[THETA], df[row::H] * 0.5];
+    let dhh = [
+        dhh[U],
+        0.0,
+        dhh[W],
+        dhh[PHI],
+        dhh[THETA],
+        df[row::H] * 0.5 - dwc * ddx,
+    ];
     let coef = if PLANAR {
         Coef {
             g,
@@ -467,6 +542,7 @@ fn second_order<const PLANAR: bool>(
         }
     } else {
         let dll: Grad = build(0.0, |f| p.dll[f] * 0.5);
+        let ddz = dd[1][1] - dd[0][1];
         Coef {
             g,
             dg,
@@ -483,8 +559,15 @@ fn second_order<const PLANAR: bool>(
             ],
             hh,
             dhh,
-            ll: (p.ll + f[row::L]) * 0.5,
-            dll: [dll[U], 0.0, dll[W], dll[PHI], dll[THETA], df[row::L] * 0.5],
+            ll: (p.ll + f[row::L]) * 0.5 - wc * ddz,
+            dll: [
+                dll[U],
+                0.0,
+                dll[W],
+                dll[PHI],
+                dll[THETA],
+                df[row::L] * 0.5 - dwc * ddz,
+            ],
         }
     };
     let courant = if den > 0.0 { xf } else { f64::INFINITY };
@@ -573,8 +656,8 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
     let xv = x.map(|a| a.v);
     let n = ctx.old.rows.len() - 1;
-    // (Inside, the stencils' shape is known: its own copy of the arithmetic.)
-    if 0 < i && i < n {
+    // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic.)
+    if 2 <= i && i + 2 <= n {
         by_scheme::<K, PLANAR>(ctx, &Near::inside(ctx.old, i), &xv)
     } else {
         by_scheme::<K, PLANAR>(ctx, &Near::of(ctx.old, i), &xv)
@@ -595,14 +678,18 @@ fn by_scheme<const K: usize, const PLANAR: bool>(
     }
 }
 
-/// A family's stencil on the old level: three consecutive rows (the SecondOrder foot's
-/// quadratic; Paper reads the node's own row and its neighbour), the node's place in them,
-/// and c♭ at the lower and upper node of the cell the foot lies in.
+/// A family's stencil on the old level: four consecutive rows from j0 (SecondOrder's foot
+/// interpolates over them, the cubic over all four, the quadratic over the first three;
+/// Paper reads the node's own row and its neighbour), the node's place in them, whether the
+/// foot is the cubic, and c♭ and the drag's change at the lower and upper node of the cell
+/// the foot lies in.
 #[derive(Clone, Copy)]
 pub(super) struct Stencil<'a> {
-    pub rows: [&'a [f64; row::LEN]; 3],
+    pub rows: [&'a [f64; row::LEN]; 4],
     pub own: usize,
+    pub cubic: bool,
     pub cf: [f64; 2],
+    pub dd: [[f64; 2]; 2],
 }
 
 /// What a node's equations read of the old level, by value: each family's stencil (None
@@ -617,40 +704,48 @@ pub(super) struct Near<'a> {
 }
 
 impl<'a> Near<'a> {
-    /// Interior node `i` (0 < i < N) of `old`: both stencils are the rows i−1, i, i+1.
+    /// Node `i` of `old` away from the ends (2 ≤ i ≤ N − 2): the cubic stencils i−2 … i+1
+    /// (α) and i−1 … i+2 (β).
     #[inline(always)]
     fn inside(old: &'a OldLevel, i: usize) -> Near<'a> {
-        let cf = &old.cflat;
-        let rows: &[[f64; row::LEN]; 3] = old.rows[i - 1..i + 2].try_into().unwrap();
+        let (cf, dd) = (&old.cflat, &old.drag_change);
+        let rows: &[[f64; row::LEN]; 5] = old.rows[i - 2..i + 3].try_into().unwrap();
         Near::interior(
-            [&rows[0], &rows[1], &rows[2]],
+            [&rows[0], &rows[1], &rows[2], &rows[3], &rows[4]],
             [cf[i - 1], cf[i], cf[i + 1]],
+            [dd[i - 1], dd[i], dd[i + 1]],
             old.vel[i],
             old.ey[i],
             old.gn[i],
         )
     }
 
-    /// An interior node's values: its rows i−1, i, i+1 and their c♭, its uⁿ, e_yⁿ and ḡ's
-    /// level-n part.
+    /// A node away from the ends: its rows i−2 … i+2, c♭ and the drag's change at i−1, i,
+    /// i+1, its uⁿ, e_yⁿ and ḡ's level-n part.
     #[inline(always)]
     pub(super) fn interior(
-        rows: [&'a [f64; row::LEN]; 3],
+        rows: [&'a [f64; row::LEN]; 5],
         cf: [f64; 3],
+        dd: [[f64; 2]; 3],
         vel: [f64; 3],
         ey: [f64; 3],
         gn: f64,
     ) -> Near<'a> {
+        let [r0, r1, r2, r3, r4] = rows;
         Near {
             alpha: Some(Stencil {
-                rows,
-                own: 1,
+                rows: [r0, r1, r2, r3],
+                own: 2,
+                cubic: true,
                 cf: [cf[0], cf[1]],
+                dd: [dd[0], dd[1]],
             }),
             beta: Some(Stencil {
-                rows,
+                rows: [r1, r2, r3, r4],
                 own: 1,
+                cubic: true,
                 cf: [cf[1], cf[2]],
+                dd: [dd[1], dd[2]],
             }),
             vel,
             ey,
@@ -658,21 +753,46 @@ impl<'a> Near<'a> {
         }
     }
 
-    /// Node `i` of the level `old`: inside, both stencils are the rows i−1, i, i+1; the
-    /// ends' one family is one-sided (rows N−2 … N for α at the tow point, 0 … 2 for β at
-    /// the body).
+    /// Any node `i` of `old`. An end node's own relation (β at the body, α at the tow point)
+    /// reads the quadratic through the three end nodes; every other foot the cubic through
+    /// the four nodes around its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward
+    /// next to the ends (§4.2). A two-segment line has only the quadratic's three nodes.
     #[inline(always)]
     fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
         let n = old.rows.len() - 1;
-        let (rows, cf) = (&old.rows, &old.cflat);
-        let stencil = |j0: usize, cf: [f64; 2]| Stencil {
-            rows: [&rows[j0], &rows[j0 + 1], &rows[j0 + 2]],
-            own: i - j0,
-            cf,
+        let (rows, cf, dd) = (&old.rows, &old.cflat, &old.drag_change);
+        let stencil = |sign: f64| {
+            let end = if sign > 0.0 { i == n } else { i == 0 };
+            let cubic = n >= 3 && !end;
+            let j0 = if cubic {
+                if sign > 0.0 {
+                    i.saturating_sub(2)
+                } else {
+                    i - 1
+                }
+                .min(n - 3)
+            } else if sign > 0.0 {
+                n - 2
+            } else {
+                0
+            };
+            let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+            Stencil {
+                rows: [
+                    &rows[j0],
+                    &rows[j0 + 1],
+                    &rows[j0 + 2],
+                    &rows[if cubic { j0 + 3 } else { j0 + 2 }],
+                ],
+                own: i - j0,
+                cubic,
+                cf: [cf[a], cf[b]],
+                dd: [dd[a], dd[b]],
+            }
         };
         Near {
-            alpha: (i > 0).then(|| stencil(if i == n { n - 2 } else { i - 1 }, [cf[i - 1], cf[i]])),
-            beta: (i < n).then(|| stencil(if i == 0 { 0 } else { i - 1 }, [cf[i], cf[i + 1]])),
+            alpha: (i > 0).then(|| stencil(1.0)),
+            beta: (i < n).then(|| stencil(-1.0)),
             vel: old.vel[i],
             ey: old.ey[i],
             gn: old.gn[i],

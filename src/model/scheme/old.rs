@@ -82,6 +82,11 @@ pub struct OldLevel {
     /// The level-n part of the SecondOrder tangential load ḡ (§5.2): −(μ/2Δt)Vⁿ + ½W_t (cos θ
     /// sin φ)ⁿ − ½f_yⁿ.
     pub gn: Vec<f64>,
+    /// The change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and
+    /// 𝓛) over the last substep, D^n − D^{n−1}, times Δt/Δt_prev; zero without a previous
+    /// substep (SecondOrder: the cross term of the drag's quadrature along the
+    /// characteristics, `docs/NUMERICS.md` §4.2).
+    pub drag_change: Vec<[f64; 2]>,
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9).
     pub hist: Vec<[f64; 3]>,
     /// The body's hydrodynamic force at level n [N].
@@ -105,6 +110,7 @@ impl OldLevel {
             vel: vec![[0.0; 3]; nodes],
             ey: vec![[0.0; 3]; nodes],
             gn: vec![0.0; nodes],
+            drag_change: vec![[0.0; 2]; nodes],
             hist: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
@@ -119,6 +125,7 @@ impl OldLevel {
         (self.rows.capacity() * row::LEN
             + self.cflat.capacity()
             + self.gn.capacity()
+            + 2 * self.drag_change.capacity()
             + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity())
             + 4 * self.frames.capacity()
             + 2 * self.frame_angles.capacity())
@@ -146,6 +153,10 @@ impl OldLevel {
             &s.tau[..m],
         );
         let prev_velocity = &s.prev_velocity[..m];
+        // Level n−1's U and W (the drag's change over the last substep).
+        let (u_prev, w_prev) = (&s.prev[0][..m], &s.prev[2][..m]);
+        let drag_change = &mut self.drag_change[..m];
+        let ratio = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
         let (rows, vel, ey) = (&mut self.rows[..m], &mut self.vel[..m], &mut self.ey[..m]);
         let (cflat, gn, hist) = (&mut self.cflat[..m], &mut self.gn[..m], &mut self.hist[..m]);
         let (frames, frame_angles) = (&mut self.frames[..m], &mut self.frame_angles[..m]);
@@ -180,6 +191,17 @@ impl OldLevel {
             }
             cflat[i] = (tau[i].max(0.0) * d.inv_mu).sqrt();
             gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
+            // Level n−1's normal drag, relative to the current as level n's frame sees it (the
+            // frame's change over a substep changes the correction at O(Δt⁴) only).
+            drag_change[i] = if s.prev_dt > 0.0 {
+                let ([fxp, fzp], _) = d.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
+                [
+                    ratio * ((fxp - fx) * d.inv_mu),
+                    ratio * ((fzp - fz) * d.inv_mu),
+                ]
+            } else {
+                [0.0; 2]
+            };
             let p = if bdf.a2 != 0.0 {
                 prev_velocity[i]
             } else {

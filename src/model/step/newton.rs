@@ -367,15 +367,15 @@ impl Stepper {
         let m = n + 1;
         let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
         let rec = &mut self.lin.rec[..m];
-        // The interior nodes' equations a block at a time by the SIMD kernel (the same bits
-        // as `eval`), the ends' by `eval`.
+        // The equations of nodes 2 … N−2 a block at a time by the SIMD kernel (the same bits
+        // as `eval`), the ends' and their neighbours' (one-sided and shifted feet) by `eval`.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
-        let mut block_end = 1;
+        let mut block_end = 2;
         for i in 0..m {
             let end = i == 0 || i == n;
             let xi = seed::<K, PLANAR>(&xs, i);
-            let e = if end {
+            let e = if i < 2 || i + 2 > n {
                 eval::<K, PLANAR>(&ctx, i, &xi)
             } else {
                 if i >= block_end {
