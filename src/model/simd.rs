@@ -15,7 +15,8 @@
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
-//! `step/output.rs`).
+//! `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
+//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -13,7 +13,7 @@
 //! zeros (or factors that are exact ones) in the plane left out: the same values.
 
 use super::old::{row, OldLevel};
-use crate::model::fastmath::sin_cos;
+use crate::model::fastmath::{self, sin_cos};
 use crate::model::params::Scheme;
 use crate::model::solver::Dual;
 use crate::model::Derived;
@@ -72,6 +72,18 @@ pub mod field {
 }
 use field::{PHI, TAU, THETA, U, V, W};
 
+/// `[f(0), …, f(N−1)]` by a loop that the compiler unrolls: std's `array::from_fn` and
+/// `map` are not always inlined, and a call inside the batch's loop over nodes keeps it from
+/// vectorising.
+#[inline(always)]
+pub(super) fn build<T: Copy, const N: usize>(zero: T, mut f: impl FnMut(usize) -> T) -> [T; N] {
+    let mut out = [zero; N];
+    for (k, o) in out.iter_mut().enumerate() {
+        *o = f(k);
+    }
+    out
+}
+
 /// A value with its gradient as a dual over the node's `K` variables: all six (general) or
 /// (U, V, φ, τ) (planar: W and θ are held constant).
 #[inline(always)]
@@ -83,9 +95,23 @@ fn dual<const K: usize, const PLANAR: bool>(v: f64, g: &Grad) -> Dual<K> {
         d[2] = g[PHI];
         d[3] = g[TAU];
     } else {
-        d.copy_from_slice(&g[..K]);
+        for (o, &x) in d.iter_mut().zip(g) {
+            *o = x;
+        }
     }
     Dual { v, d }
+}
+
+/// Whether the water is still, as a parameter of the arithmetic: read from the parameters
+/// (`ASK`), or known to the caller (`STILL`, `MOVING`: the batch's loop over nodes then has
+/// no branch on it, which would keep it from vectorising).
+pub(super) mod water {
+    /// Read `Derived::still_water`.
+    pub const ASK: u8 = 0;
+    /// Still water.
+    pub const STILL: u8 = 1;
+    /// A current.
+    pub const MOVING: u8 = 2;
 }
 
 /// The new point: frame, velocity and loads, with their derivatives over (U, V, W, φ, θ)
@@ -118,10 +144,20 @@ struct Point {
 }
 
 #[inline(always)]
-fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
+fn point<const PLANAR: bool, const FAST: bool, const WATER: u8>(
+    d: &Derived,
+    x: &[f64; 6],
+) -> Point {
     let [u, v, w, phi, theta, _] = *x;
-    let (sp, cp) = sin_cos(phi);
-    let (st, ct) = if PLANAR { (0.0, 1.0) } else { sin_cos(theta) };
+    let sc = |a: f64| {
+        if FAST {
+            fastmath::kernel(a)
+        } else {
+            sin_cos(a)
+        }
+    };
+    let (sp, cp) = sc(phi);
+    let (st, ct) = if PLANAR { (0.0, 1.0) } else { sc(theta) };
     // In the plane (θ = W = 0 exactly, cos θ = 1) these are exact identities: the same bits
     // as the general expressions. ∂h = (cos θ, −sin θ, −v_z), ∂v_z = (sin θ, cos θ, h) over
     // (V, W, θ).
@@ -149,7 +185,12 @@ fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
     ];
     // The relative velocity: U_r over (U, φ), V_r over (V, φ, θ), W_r over (W, φ, θ), each
     // with a unit derivative in its own velocity.
-    let (ur, vr, wr, ur_phi, vr_phi, vr_th, wr_phi, wr_th) = if d.still_water {
+    let still = match WATER {
+        water::STILL => true,
+        water::MOVING => false,
+        _ => d.still_water,
+    };
+    let (ur, vr, wr, ur_phi, vr_phi, vr_th, wr_phi, wr_th) = if still {
         (u, v, w, 0.0, 0.0, 0.0, 0.0, 0.0)
     } else {
         let [cx, cy, cz] = d.current;
@@ -194,7 +235,7 @@ fn point<const PLANAR: bool>(d: &Derived, x: &[f64; 6]) -> Point {
         vn_th * wr + vn * wr_th,
     ];
     let (fx, dfx) = if PLANAR {
-        (-(vn * ur) * rn, dp.map(|p| -p * rn))
+        (-(vn * ur) * rn, build(0.0, |k| -dp[k] * rn))
     } else {
         let mut dfx = [0.0; 4];
         for (o, (p, q)) in dfx.iter_mut().zip(dp.iter().zip(&dq)) {
@@ -310,19 +351,17 @@ fn weights(xi: f64, dxi: f64, cubic: bool) -> ([f64; 4], [f64; 4]) {
     }
 }
 
-/// The old level's rows j0 … j0+M−1 interpolated with the weights `w` (values) and `dw`
-/// (their τ derivatives): the fields the relations read.
+/// A stencil's first `M` rows interpolated with the weights `w` (values) and `dw` (their τ
+/// derivatives): the fields the relations read.
 #[inline(always)]
 fn interpolate<const M: usize, const PLANAR: bool>(
-    rows: &[[f64; row::LEN]],
-    j0: usize,
+    rows: &[&[f64; row::LEN]; 4],
     w: &[f64; 4],
     dw: &[f64; 4],
 ) -> Foot {
     // (Fixed-size rows: the loops below unroll without bounds checks; r3 is read only by the
     // cubic.)
-    let (r0, r1, r2) = (&rows[j0], &rows[j0 + 1], &rows[j0 + 2]);
-    let r3 = if M == 4 { &rows[j0 + 3] } else { r2 };
+    let [r0, r1, r2, r3] = *rows;
     let at = |wt: &[f64; 4], m: usize| {
         let v = wt[0] * r0[m] + wt[1] * r1[m] + wt[2] * r2[m];
         if M == 4 {
@@ -430,20 +469,15 @@ fn relations<const K: usize, const PLANAR: bool, const SECOND: bool>(
 #[inline(always)]
 fn second_order<const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     x: &[f64; 6],
     p: &Point,
     (c, dc): (f64, f64),
     sign: f64,
 ) -> (Foot, Coef, f64) {
-    let (old, k, n) = (ctx.old, ctx.k, ctx.old.rows.len() - 1);
-    let cf = &old.cflat;
+    let k = ctx.k;
     // The old level's wave-speed difference across the cell the foot lies in.
-    let dcf = if sign > 0.0 {
-        cf[i] - cf[i - 1]
-    } else {
-        cf[i + 1] - cf[i]
-    };
+    let dcf = st.cf[1] - st.cf[0];
     let den = 1.0 + sign * 0.5 * k * dcf;
     let kd = k / den;
     let xf = c * kd;
@@ -451,26 +485,9 @@ fn second_order<const PLANAR: bool>(
     let slope = sign * 0.5 * dcf;
     let cm = c - xf * slope;
     let dcm = dc - dxf * slope;
-    // An end node's own relation (β at the body, α at the tow point) reads the quadratic
-    // through the three end nodes; every other foot the cubic through the four nodes around
-    // its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward next to the ends (§4.2). A
-    // two-segment line has only the quadratic's three nodes.
-    let end = if sign > 0.0 { i == n } else { i == 0 };
-    let cubic = n >= 3 && !end;
-    let j0 = if cubic {
-        if sign > 0.0 {
-            i.saturating_sub(2)
-        } else {
-            i - 1
-        }
-        .min(n - 3)
-    } else if sign > 0.0 {
-        n - 2
-    } else {
-        0
-    };
-    // The foot ξ cells above node j0 (dξ/dτ = ∓dx_f/dτ).
-    let at = (i - j0) as f64;
+    // The foot ξ cells above the stencil's first row (dξ/dτ = ∓dx_f/dτ).
+    let cubic = st.cubic;
+    let at = st.own as f64;
     let (xi, dxi) = if sign > 0.0 {
         (at - xf, -dxf)
     } else {
@@ -478,9 +495,9 @@ fn second_order<const PLANAR: bool>(
     };
     let (w, dw) = weights(xi, dxi, cubic);
     let ft = if cubic {
-        interpolate::<4, PLANAR>(&old.rows, j0, &w, &dw)
+        interpolate::<4, PLANAR>(&st.rows, &w, &dw)
     } else {
-        interpolate::<3, PLANAR>(&old.rows, j0, &w, &dw)
+        interpolate::<3, PLANAR>(&st.rows, &w, &dw)
     };
     let (f, df) = (&ft.f, &ft.df);
     let half = 0.5 * sign;
@@ -497,12 +514,11 @@ fn second_order<const PLANAR: bool>(
     // The drag's trapezoid along the characteristic less its cross term (Δt²/6)·σc·∂_s∂_t D,
     // σ = ±1 the family, c Δt = x_f δh, ∂_s∂_t D from the foot cell's change over the last
     // substep (§4.2): zero in the steady tow. Only x_f depends on τ.
-    let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
-    let dd = &old.drag_change;
+    let dd = &st.dd;
     let (wc, dwc) = (xf * (sign / 6.0), dxf * (sign / 6.0));
-    let ddx = dd[b][0] - dd[a][0];
+    let ddx = dd[1][0] - dd[0][0];
     let hh = (p.hh + f[row::H]) * 0.5 - wc * ddx;
-    let dhh = p.dhh.map(|x| x * 0.5);
+    let dhh: Grad = build(0.0, |f| p.dhh[f] * 0.5);
     let dhh = [
         dhh[U],
         0.0,
@@ -525,8 +541,8 @@ fn second_order<const PLANAR: bool>(
             dll: [0.0; 6],
         }
     } else {
-        let dll = p.dll.map(|x| x * 0.5);
-        let ddz = dd[b][1] - dd[a][1];
+        let dll: Grad = build(0.0, |f| p.dll[f] * 0.5);
+        let ddz = dd[1][1] - dd[0][1];
         Coef {
             g,
             dg,
@@ -564,15 +580,14 @@ fn second_order<const PLANAR: bool>(
 #[inline(always)]
 fn paper<const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     (c, dc): (f64, f64),
     sign: f64,
 ) -> (Foot, Coef, f64) {
-    let rows = &ctx.old.rows;
-    let nb = if sign > 0.0 { i - 1 } else { i + 1 };
+    let nb = if sign > 0.0 { st.own - 1 } else { st.own + 1 };
     let xf = c * ctx.k;
     let dxf = dc * ctx.k;
-    let (a, b) = (&rows[i], &rows[nb]);
+    let (a, b) = (st.rows[st.own], st.rows[nb]);
     let mut ft = Foot {
         f: [0.0; row::LEN],
         df: [0.0; row::LEN],
@@ -606,20 +621,21 @@ fn paper<const PLANAR: bool>(
     (ft, coef, xf)
 }
 
-/// The relations of one family (`sign` +1: α, −1: β) at node `i`, and its Courant number.
+/// The relations of one family (`sign` +1: α, −1: β) on its stencil `st`, and its Courant
+/// number.
 #[inline(always)]
 fn family<const K: usize, const PLANAR: bool, const SECOND: bool>(
     ctx: &Ctx,
-    i: usize,
+    st: &Stencil,
     x: &[f64; 6],
     p: &Point,
     c: (f64, f64),
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
     let (ft, coef, courant) = if SECOND {
-        second_order::<PLANAR>(ctx, i, x, p, c, sign)
+        second_order::<PLANAR>(ctx, st, x, p, c, sign)
     } else {
-        paper::<PLANAR>(ctx, i, c, sign)
+        paper::<PLANAR>(ctx, st, c, sign)
     };
     (
         relations::<K, PLANAR, SECOND>(x, &ft, &coef, ctx.dt),
@@ -639,27 +655,173 @@ pub fn eval<const K: usize, const PLANAR: bool>(
 ) -> NodeEval<K> {
     debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
     let xv = x.map(|a| a.v);
-    if ctx.d.scheme == Scheme::SecondOrder {
-        eval_scheme::<K, PLANAR, true>(ctx, i, &xv)
+    let n = ctx.old.rows.len() - 1;
+    // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic.)
+    if 2 <= i && i + 2 <= n {
+        by_scheme::<K, PLANAR>(ctx, &Near::inside(ctx.old, i), &xv)
     } else {
-        eval_scheme::<K, PLANAR, false>(ctx, i, &xv)
+        by_scheme::<K, PLANAR>(ctx, &Near::of(ctx.old, i), &xv)
     }
 }
 
-/// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper).
+/// [`eval_near`] for the parameters' scheme, with the range-checked sine-cosine.
 #[inline(always)]
-fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
+fn by_scheme<const K: usize, const PLANAR: bool>(
     ctx: &Ctx,
-    i: usize,
+    near: &Near,
+    x: &[f64; 6],
+) -> NodeEval<K> {
+    if ctx.d.scheme == Scheme::SecondOrder {
+        eval_near::<K, PLANAR, true, false, { water::ASK }>(ctx, near, x)
+    } else {
+        eval_near::<K, PLANAR, false, false, { water::ASK }>(ctx, near, x)
+    }
+}
+
+/// A family's stencil on the old level: four consecutive rows from j0 (SecondOrder's foot
+/// interpolates over them, the cubic over all four, the quadratic over the first three;
+/// Paper reads the node's own row and its neighbour), the node's place in them, whether the
+/// foot is the cubic, and c♭ and the drag's change at the lower and upper node of the cell
+/// the foot lies in.
+#[derive(Clone, Copy)]
+pub(super) struct Stencil<'a> {
+    pub rows: [&'a [f64; row::LEN]; 4],
+    pub own: usize,
+    pub cubic: bool,
+    pub cf: [f64; 2],
+    pub dd: [[f64; 2]; 2],
+}
+
+/// What a node's equations read of the old level, by value: each family's stencil (None
+/// for the family an end node lacks), and the node's uⁿ, e_yⁿ and ḡ's level-n part.
+#[derive(Clone, Copy)]
+pub(super) struct Near<'a> {
+    pub alpha: Option<Stencil<'a>>,
+    pub beta: Option<Stencil<'a>>,
+    pub vel: [f64; 3],
+    pub ey: [f64; 3],
+    pub gn: f64,
+}
+
+impl<'a> Near<'a> {
+    /// Node `i` of `old` away from the ends (2 ≤ i ≤ N − 2): the cubic stencils i−2 … i+1
+    /// (α) and i−1 … i+2 (β).
+    #[inline(always)]
+    fn inside(old: &'a OldLevel, i: usize) -> Near<'a> {
+        let (cf, dd) = (&old.cflat, &old.drag_change);
+        let rows: &[[f64; row::LEN]; 5] = old.rows[i - 2..i + 3].try_into().unwrap();
+        Near::interior(
+            [&rows[0], &rows[1], &rows[2], &rows[3], &rows[4]],
+            [cf[i - 1], cf[i], cf[i + 1]],
+            [dd[i - 1], dd[i], dd[i + 1]],
+            old.vel[i],
+            old.ey[i],
+            old.gn[i],
+        )
+    }
+
+    /// A node away from the ends: its rows i−2 … i+2, c♭ and the drag's change at i−1, i,
+    /// i+1, its uⁿ, e_yⁿ and ḡ's level-n part.
+    #[inline(always)]
+    pub(super) fn interior(
+        rows: [&'a [f64; row::LEN]; 5],
+        cf: [f64; 3],
+        dd: [[f64; 2]; 3],
+        vel: [f64; 3],
+        ey: [f64; 3],
+        gn: f64,
+    ) -> Near<'a> {
+        let [r0, r1, r2, r3, r4] = rows;
+        Near {
+            alpha: Some(Stencil {
+                rows: [r0, r1, r2, r3],
+                own: 2,
+                cubic: true,
+                cf: [cf[0], cf[1]],
+                dd: [dd[0], dd[1]],
+            }),
+            beta: Some(Stencil {
+                rows: [r1, r2, r3, r4],
+                own: 1,
+                cubic: true,
+                cf: [cf[1], cf[2]],
+                dd: [dd[1], dd[2]],
+            }),
+            vel,
+            ey,
+            gn,
+        }
+    }
+
+    /// Any node `i` of `old`. An end node's own relation (β at the body, α at the tow point)
+    /// reads the quadratic through the three end nodes; every other foot the cubic through
+    /// the four nodes around its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward
+    /// next to the ends (§4.2). A two-segment line has only the quadratic's three nodes.
+    #[inline(always)]
+    fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
+        let n = old.rows.len() - 1;
+        let (rows, cf, dd) = (&old.rows, &old.cflat, &old.drag_change);
+        let stencil = |sign: f64| {
+            let end = if sign > 0.0 { i == n } else { i == 0 };
+            let cubic = n >= 3 && !end;
+            let j0 = if cubic {
+                if sign > 0.0 {
+                    i.saturating_sub(2)
+                } else {
+                    i - 1
+                }
+                .min(n - 3)
+            } else if sign > 0.0 {
+                n - 2
+            } else {
+                0
+            };
+            let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+            Stencil {
+                rows: [
+                    &rows[j0],
+                    &rows[j0 + 1],
+                    &rows[j0 + 2],
+                    &rows[if cubic { j0 + 3 } else { j0 + 2 }],
+                ],
+                own: i - j0,
+                cubic,
+                cf: [cf[a], cf[b]],
+                dd: [dd[a], dd[b]],
+            }
+        };
+        Near {
+            alpha: (i > 0).then(|| stencil(1.0)),
+            beta: (i < n).then(|| stencil(-1.0)),
+            vel: old.vel[i],
+            ey: old.ey[i],
+            gn: old.gn[i],
+        }
+    }
+}
+
+/// [`eval`] for one scheme (`SECOND`: SecondOrder, else Paper) on the old level's values
+/// `near`, the one source of a node's arithmetic for [`eval`] and the interior batch
+/// (`scheme/batch.rs`). `FAST`: the sine-cosine by [`fastmath::kernel`] without its range
+/// check (the same bits where the caller checked [`fastmath::in_range`]); `WATER`: see
+/// [`water`].
+#[inline(always)]
+pub(super) fn eval_near<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+>(
+    ctx: &Ctx,
+    near: &Near,
     x: &[f64; 6],
 ) -> NodeEval<K> {
     let d = ctx.d;
-    let old = ctx.old;
-    let n = old.rows.len() - 1;
-    let p = point::<PLANAR>(d, x);
+    let p = point::<PLANAR, FAST, WATER>(d, x);
     // E_y's load (§5.2): the partials of e_yⁿ·u^{n+1} (A) and uⁿ·e_y^{n+1} (B), and of
     // cos θ sin φ, which is e_y's Y component.
-    let (oey, ovel) = (&old.ey[i], &old.vel[i]);
+    let (oey, ovel) = (&near.ey, &near.vel);
     let dot = |a: &[f64; 3], b: &[f64; 3]| b[0] * a[0] + b[1] * a[1] + b[2] * a[2];
     let (dv, de) = (&p.dvel, &p.dey);
     let a_at = |m: usize| oey[0] * dv[0][m] + oey[1] * dv[1][m];
@@ -682,7 +844,7 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
         let half_wt = 0.5 * d.wt;
         (
             (dot(oey, &p.vel) + x[V] - dot(ovel, &p.ey)) * half_mu_dt + load * half_wt - p.fy * 0.5
-                + old.gn[i],
+                + near.gn,
             [
                 a_at(U) * half_mu_dt,
                 (a_v + 1.0) * half_mu_dt - fy[V] * 0.5,
@@ -711,19 +873,19 @@ fn eval_scheme<const K: usize, const PLANAR: bool, const SECOND: bool>(
     let mut e = NodeEval {
         alpha: [Dual::cst(0.0); 2],
         beta: [Dual::cst(0.0); 2],
-        vel: std::array::from_fn(|m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
-        ey: std::array::from_fn(|m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
+        vel: build(Dual::cst(0.0), |m| dual::<K, PLANAR>(p.vel[m], &p.dvel[m])),
+        ey: build(Dual::cst(0.0), |m| dual::<K, PLANAR>(p.ey[m], &p.dey[m])),
         g: dual::<K, PLANAR>(gv, &gg),
         courant: 0.0,
     };
     let c = wave_speed(x[TAU], d.inv_mu);
-    if i > 0 {
-        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, 1.0);
+    if let Some(st) = &near.alpha {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, st, x, &p, c, 1.0);
         e.alpha = r;
         e.courant = courant;
     }
-    if i < n {
-        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, i, x, &p, c, -1.0);
+    if let Some(st) = &near.beta {
+        let (r, courant) = family::<K, PLANAR, SECOND>(ctx, st, x, &p, c, -1.0);
         e.beta = r;
         e.courant = e.courant.max(courant);
     }

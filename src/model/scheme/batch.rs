@@ -1,0 +1,593 @@
+//! The node kernel over the interior nodes, a block of them at once, as a SIMD kernel
+//! (`model/simd.rs`): the equations of nodes 2 … N−2 at the Newton iterate, the values of
+//! [`node::eval`](super::node::eval) bit for bit, into a structure of arrays.
+//!
+//! Every interior node runs the same straight-line arithmetic on its own data (the old
+//! level's rows i−2 … i+2 and the iterate at i), so the loop over nodes vectorises: on the
+//! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
+//! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
+//! only lays the data out. The old level's fields are copied into columns (one array per
+//! field) in the batch's own scratch, so that the loop reads four consecutive nodes with one
+//! load; the iterate is already in columns. A block of `LANES` (16) nodes goes into one column
+//! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
+//! and the derivatives that the structure of the equations does not make 0 or 1:
+//! `stored`); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
+//! not the whole line: the Newton iteration consumes a block while it is in the cache, and
+//! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
+//! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
+//! else the loop runs on `sin_cos` (the same values, not vectorised). The ends (body, tow
+//! point) and their neighbours, whose feet are one-sided or shifted inward, are
+//! `node::eval`'s alone.
+
+use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
+use super::old::{row, OldLevel};
+use crate::model::fastmath;
+use crate::model::params::Scheme;
+use crate::model::simd::Simd;
+use crate::model::solver::Dual;
+use field::{PHI, TAU, THETA, U, V, W};
+
+/// The rows of a [`NodeEval`] in storage order: α (U, W rows), β (U, W rows), u^{n+1}
+/// (X, Y, Z), e_y^{n+1} (X, Y, Z), the tangential load g.
+const ROWS: usize = 11;
+
+/// The old level's columns in the scratch: the row fields ([`row`]), c♭, uⁿ, e_yⁿ, ḡⁿ, the
+/// drag's change (X, Z).
+const CF: usize = row::LEN;
+const VEL: usize = CF + 1;
+const EY: usize = VEL + 3;
+const GN: usize = EY + 3;
+const DD: usize = GN + 1;
+const IN_COLUMNS: usize = DD + 2;
+
+/// The most result columns of a block (3-D SecondOrder: 58 entries and the Courant number).
+const OUT_COLUMNS: usize = 59;
+
+/// The stored entries of each row of a [`NodeEval`]: bit 0 its value, bit 1 + f its
+/// derivative in field f ([`field`]). The others are constants by construction in `node.rs`:
+/// 0, except Paper's ∂/∂U of the α and β U rows and ∂/∂W of their W rows, which are 1
+/// ([`constant`]). In the plane (`planar`) W and θ are no variables, and the W rows, u_Z and
+/// e_{y,Z} are the constant 0.
+const fn stored(planar: bool, second: bool) -> [u8; ROWS] {
+    const VAL: u8 = 1;
+    const fn b(f: usize) -> u8 {
+        2 << f
+    }
+    let motion = b(U) | b(V) | b(W) | b(PHI) | b(THETA);
+    let all = motion | b(TAU);
+    let (ru, rw, g) = if second {
+        (VAL | all, VAL | all, VAL | motion)
+    } else {
+        (
+            VAL | b(PHI) | b(TAU),
+            VAL | b(PHI) | b(THETA) | b(TAU),
+            VAL | b(V) | b(PHI) | b(THETA),
+        )
+    };
+    let vel = VAL | motion;
+    let vel_z = VAL | b(V) | b(W) | b(THETA);
+    let ey = VAL | b(PHI) | b(THETA);
+    let ey_z = VAL | b(THETA);
+    let mut m = [ru, rw, ru, rw, vel, vel, vel_z, ey, ey, ey_z, g];
+    if planar {
+        let keep = VAL | b(U) | b(V) | b(PHI) | b(TAU);
+        let mut r = 0;
+        while r < ROWS {
+            m[r] &= keep;
+            r += 1;
+        }
+        m[1] = 0;
+        m[3] = 0;
+        m[6] = 0;
+        m[9] = 0;
+    }
+    m
+}
+
+/// The field of a dual's `k`-th derivative (in the plane the duals are over (U, V, φ, τ)).
+#[inline(always)]
+const fn slot_field(planar: bool, k: usize) -> usize {
+    if planar {
+        [U, V, PHI, TAU][k]
+    } else {
+        k
+    }
+}
+
+/// The value of an entry that is not stored: row `r`'s derivative in field `f`.
+#[inline(always)]
+const fn constant(second: bool, r: usize, f: usize) -> f64 {
+    let one = !second && ((f == U && (r == 0 || r == 2)) || (f == W && (r == 1 || r == 3)));
+    if one {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// The rows of `e` in storage order.
+#[inline(always)]
+fn rows_of<const K: usize>(e: &NodeEval<K>) -> [Dual<K>; ROWS] {
+    let [a0, a1] = e.alpha;
+    let [b0, b1] = e.beta;
+    let [v0, v1, v2] = e.vel;
+    let [e0, e1, e2] = e.ey;
+    [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, e.g]
+}
+
+/// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
+/// long on both paths; at four lanes it leaves the 3-D loops scalar).
+const LANES: usize = 16;
+
+/// A block's results: a column of lanes per stored entry.
+type Block = [[f64; LANES]; OUT_COLUMNS];
+
+/// The interior nodes' equations of one iterate, a block of nodes at a time, in columns;
+/// allocated once per line. [`Batch::start`] takes the iterate's old level, each
+/// [`Batch::block`] evaluates the next nodes, [`Batch::get`] reads one of them.
+#[derive(Clone, Debug)]
+pub struct Batch {
+    /// Nodes of the line (N + 1): the length of every column.
+    nodes: usize,
+    /// The old level's columns ([`IN_COLUMNS`] of them).
+    old: Vec<f64>,
+    /// The last block's results ([`OUT_COLUMNS`] columns of lanes, the first ones used).
+    buf: Vec<[f64; LANES]>,
+    /// The evaluation's scheme (SecondOrder?), whether the fast sine-cosine takes every
+    /// angle, whether the water is still.
+    second: bool,
+    fast: bool,
+    still: bool,
+    /// The last block: its first node and its length.
+    first: usize,
+    len: usize,
+}
+
+impl Batch {
+    /// Room for a line of `nodes` nodes.
+    pub fn new(nodes: usize) -> Batch {
+        Batch {
+            nodes,
+            old: vec![0.0; IN_COLUMNS * nodes],
+            buf: vec![[0.0; LANES]; OUT_COLUMNS],
+            second: true,
+            fast: false,
+            still: false,
+            first: 0,
+            len: 0,
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        (self.old.capacity() + self.buf.capacity() * LANES) * std::mem::size_of::<f64>()
+    }
+
+    /// Takes `ctx`'s old level for the interior nodes of the iterate `x` (its fields U, V,
+    /// W, φ, θ, τ as columns over the nodes; in the plane W and θ zero, as
+    /// [`node::eval`](super::node::eval)'s `PLANAR` path takes them).
+    pub fn start<const PLANAR: bool>(&mut self, ctx: &Ctx, x: &[&[f64]; 6]) {
+        let nodes = self.nodes;
+        assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
+        self.columns::<PLANAR>(ctx.old);
+        // (The batch's nodes: 2 … N−2.)
+        let inner = |f: usize| &x[f][2..(nodes - 2).max(2)];
+        self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
+        self.second = ctx.d.scheme == Scheme::SecondOrder;
+        self.still = ctx.d.still_water;
+        self.len = 0;
+    }
+
+    /// Evaluates the nodes from node `i` (2 ≤ i ≤ N − 2) on, a block of them (the last
+    /// block of the line shifted back to end at node N − 1) on the SIMD path `simd`, at the
+    /// iterate `x` of [`Batch::start`]; returns the node after the block.
+    pub fn block<const K: usize, const PLANAR: bool>(
+        &mut self,
+        simd: Simd,
+        ctx: &Ctx,
+        x: &[&[f64]; 6],
+        i: usize,
+    ) -> usize {
+        debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
+        let nodes = self.nodes;
+        let last = nodes - 3;
+        assert!(2 <= i && i <= last, "a node away from the ends");
+        let l = LANES.min(last - 1);
+        let j = i.min(last + 1 - l);
+        let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
+        let (old, buf) = (&self.old[..], &mut self.buf[..]);
+        let buf: &mut Block = buf.try_into().unwrap();
+        let a = (ctx, old, x, buf, nodes, j, l);
+        // (A block shorter than LANES, on a short line, takes the kernel with the range
+        // check: each shape of the loop is a copy of the whole kernel.)
+        let fast = self.fast && l == LANES;
+        match (self.second, fast, self.still) {
+            (true, true, true) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, true, true, { water::STILL }>(a),
+            ),
+            (false, true, true) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, false, true, { water::STILL }>(a),
+            ),
+            (true, true, false) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, true, true, { water::MOVING }>(a),
+            ),
+            (false, true, false) => simd.run(
+                #[inline(always)]
+                || kernel::<K, PLANAR, false, true, { water::MOVING }>(a),
+            ),
+            // Some angle beyond the fast kernel's reduction (or not finite), or a short
+            // block: node by node with the range check.
+            (true, false, _) => kernel::<K, PLANAR, true, false, { water::ASK }>(a),
+            (false, false, _) => kernel::<K, PLANAR, false, false, { water::ASK }>(a),
+        }
+        (self.first, self.len) = (j, l);
+        j + l
+    }
+
+    /// The old level's fields as columns: those the kernel reads (in the plane the rows'
+    /// fields of the in-plane relations and cos θ).
+    fn columns<const PLANAR: bool>(&mut self, old: &OldLevel) {
+        let n = self.nodes;
+        fn col(cols: &mut [f64], c: usize, n: usize) -> &mut [f64] {
+            &mut cols[c * n..(c + 1) * n]
+        }
+        let fields: &[usize] = if PLANAR {
+            &[row::U, row::PHI, row::CT, row::Q, row::H]
+        } else {
+            &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
+        };
+        for &m in fields {
+            for (o, r) in col(&mut self.old, m, n).iter_mut().zip(&old.rows) {
+                *o = r[m];
+            }
+        }
+        col(&mut self.old, CF, n).copy_from_slice(&old.cflat[..n]);
+        col(&mut self.old, GN, n).copy_from_slice(&old.gn[..n]);
+        for m in 0..2 {
+            for (o, d) in col(&mut self.old, DD + m, n)
+                .iter_mut()
+                .zip(&old.drag_change)
+            {
+                *o = d[m];
+            }
+        }
+        for m in 0..3 {
+            for (o, v) in col(&mut self.old, VEL + m, n).iter_mut().zip(&old.vel) {
+                *o = v[m];
+            }
+            for (o, e) in col(&mut self.old, EY + m, n).iter_mut().zip(&old.ey) {
+                *o = e[m];
+            }
+        }
+    }
+
+    /// Interior node `i`'s equations, of the last [`Batch::block`] (of the same `K` and
+    /// `PLANAR`), which holds it: [`node::eval`](super::node::eval)'s bits.
+    #[inline]
+    pub fn get<const K: usize, const PLANAR: bool>(&self, i: usize) -> NodeEval<K> {
+        if self.second {
+            self.gather::<K, PLANAR, true>(i)
+        } else {
+            self.gather::<K, PLANAR, false>(i)
+        }
+    }
+
+    #[inline(always)]
+    fn gather<const K: usize, const PLANAR: bool, const SECOND: bool>(
+        &self,
+        i: usize,
+    ) -> NodeEval<K> {
+        let lane = i.wrapping_sub(self.first);
+        assert!(lane < self.len, "node {i} is in the last block");
+        let m = const { stored(PLANAR, SECOND) };
+        let buf: &Block = self.buf[..].try_into().unwrap();
+        let mut c = 0;
+        // (Written out, so that the column of every entry is a constant.)
+        macro_rules! take {
+            ($r:expr) => {{
+                let mut d = Dual::<K>::cst(0.0);
+                if m[$r] & 1 != 0 {
+                    d.v = buf[c][lane];
+                    c += 1;
+                }
+                take!($r, d, 0);
+                take!($r, d, 1);
+                take!($r, d, 2);
+                take!($r, d, 3);
+                take!($r, d, 4);
+                take!($r, d, 5);
+                d
+            }};
+            ($r:expr, $d:ident, $k:expr) => {
+                if $k < K {
+                    let f = slot_field(PLANAR, $k);
+                    $d.d[$k] = if m[$r] & (2 << f) != 0 {
+                        c += 1;
+                        buf[c - 1][lane]
+                    } else {
+                        constant(SECOND, $r, f)
+                    };
+                }
+            };
+        }
+        let rows = [
+            take!(0),
+            take!(1),
+            take!(2),
+            take!(3),
+            take!(4),
+            take!(5),
+            take!(6),
+            take!(7),
+            take!(8),
+            take!(9),
+            take!(10),
+        ];
+        let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
+        NodeEval {
+            alpha: [a0, a1],
+            beta: [b0, b1],
+            vel: [v0, v1, v2],
+            ey: [e0, e1, e2],
+            g,
+            courant: buf[c][lane],
+        }
+    }
+}
+
+/// A kernel's arguments: the context, the old level's columns, the iterate's, the block
+/// buffer, the nodes of the line, the block's first node and its length.
+type Args<'a, 'b> = (
+    &'a Ctx<'a>,
+    &'a [f64],
+    [&'a [f64]; 6],
+    &'b mut Block,
+    usize,
+    usize,
+    usize,
+);
+
+/// A block of `l` nodes from node `j`, inlined into the dispatched function of each path:
+/// with the fast sine-cosine one loop over [`LANES`] lanes, with the range-checked one node
+/// by node.
+#[inline(always)]
+fn kernel<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+>(
+    (ctx, old, x, buf, nodes, j, l): Args,
+) {
+    if FAST {
+        debug_assert_eq!(l, LANES);
+        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 4 }>(
+            ctx, old, x, buf, nodes, j, 0,
+        );
+    } else {
+        for k in 0..l {
+            block::<K, PLANAR, SECOND, FAST, WATER, 1, 5>(ctx, old, x, buf, nodes, j + k, k);
+        }
+    }
+}
+
+/// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
+/// = L + 4 rows, so that no bounds check is left inside it), so that it vectorises, into
+/// the block buffer's lanes from `lane0` on.
+#[inline(always)]
+fn block<
+    const K: usize,
+    const PLANAR: bool,
+    const SECOND: bool,
+    const FAST: bool,
+    const WATER: u8,
+    const L: usize,
+    const W: usize,
+>(
+    ctx: &Ctx,
+    old: &[f64],
+    x: [&[f64]; 6],
+    buf: &mut Block,
+    nodes: usize,
+    i0: usize,
+    lane0: usize,
+) {
+    const { assert!(W == L + 4 && L <= LANES) };
+    let win = |c: usize| -> &[f64; W] {
+        let start = c * nodes + i0 - 2;
+        old[start..start + W].try_into().unwrap()
+    };
+    let no = &[0.0; W];
+    let rows: [&[f64; W]; row::LEN] = build(no, win);
+    let (cf, gn) = (win(CF), win(GN));
+    let (ddx, ddz) = (win(DD), win(DD + 1));
+    let vel: [&[f64; W]; 3] = build(no, |m| win(VEL + m));
+    let ey: [&[f64; W]; 3] = build(no, |m| win(EY + m));
+    let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
+    let m = const { stored(PLANAR, SECOND) };
+    for l in 0..L {
+        let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
+        let r = [row(l), row(l + 1), row(l + 2), row(l + 3), row(l + 4)];
+        let near = Near::interior(
+            [&r[0], &r[1], &r[2], &r[3], &r[4]],
+            [cf[l + 1], cf[l + 2], cf[l + 3]],
+            [
+                [ddx[l + 1], ddz[l + 1]],
+                [ddx[l + 2], ddz[l + 2]],
+                [ddx[l + 3], ddz[l + 3]],
+            ],
+            build(0.0, |m| vel[m][l + 2]),
+            build(0.0, |m| ey[m][l + 2]),
+            gn[l + 2],
+        );
+        let xi: [f64; 6] = build(0.0, |f| x[f][l]);
+        let e = eval_near::<K, PLANAR, SECOND, FAST, WATER>(ctx, &near, &xi);
+        let rs = rows_of(&e);
+        let mut c = 0;
+        // (Written out, so that the column of every entry is a constant.)
+        macro_rules! put {
+            ($r:expr) => {{
+                let d = &rs[$r];
+                if m[$r] & 1 != 0 {
+                    buf[c][lane0 + l] = d.v;
+                    c += 1;
+                }
+                put!($r, d, 0);
+                put!($r, d, 1);
+                put!($r, d, 2);
+                put!($r, d, 3);
+                put!($r, d, 4);
+                put!($r, d, 5);
+            }};
+            ($r:expr, $d:ident, $k:expr) => {
+                if $k < K && m[$r] & (2 << slot_field(PLANAR, $k)) != 0 {
+                    buf[c][lane0 + l] = $d.d[$k];
+                    c += 1;
+                }
+            };
+        }
+        put!(0);
+        put!(1);
+        put!(2);
+        put!(3);
+        put!(4);
+        put!(5);
+        put!(6);
+        put!(7);
+        put!(8);
+        put!(9);
+        put!(10);
+        buf[c][lane0 + l] = e.courant;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::params::Scheme;
+    use crate::model::scheme::node;
+    use crate::model::scheme::oracle::tests::{context, iterate, sample, samples, seed};
+    use crate::model::simd::SimdPath;
+    use crate::model::Params;
+
+    /// Every entry of `e` as bits.
+    fn bits<const K: usize>(e: &NodeEval<K>) -> Vec<u64> {
+        let mut v = vec![e.courant.to_bits()];
+        for d in rows_of(e) {
+            v.push(d.v.to_bits());
+            v.extend(d.d.map(f64::to_bits));
+        }
+        v
+    }
+
+    /// The batch against `node::eval` at every interior node, bit for bit.
+    fn check<const K: usize, const PLANAR: bool>(
+        simd: Simd,
+        ctx: &Ctx,
+        xv: &[Vec<f64>; 6],
+        what: &str,
+    ) {
+        let n = ctx.old.rows.len() - 1;
+        let mut b = Batch::new(n + 1);
+        let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
+        b.start::<PLANAR>(ctx, &x);
+        let mut end = 2;
+        for i in 2..n - 1 {
+            if i >= end {
+                end = b.block::<K, PLANAR>(simd, ctx, &x, i);
+            }
+            let want = node::eval::<K, PLANAR>(ctx, i, &seed::<K, PLANAR>(xv, i));
+            assert_eq!(
+                bits(&b.get::<K, PLANAR>(i)),
+                bits(&want),
+                "node {i} of {n}, {what}, {:?}",
+                simd.path()
+            );
+        }
+    }
+
+    /// The column layout holds every config's entries, and the stored ones are counted.
+    #[test]
+    fn the_layout_fits() {
+        for planar in [false, true] {
+            for second in [false, true] {
+                let m = stored(planar, second);
+                let cols: u32 = m.iter().map(|r| r.count_ones()).sum::<u32>() + 1;
+                assert!(cols as usize <= OUT_COLUMNS, "{planar} {second}");
+                if !planar && second {
+                    assert_eq!(cols as usize, OUT_COLUMNS);
+                }
+            }
+        }
+    }
+
+    /// The batch gives `node::eval`'s bits at every interior node, on every SIMD path this
+    /// CPU runs: planar and 3-D states, both schemes, still water, currents and fairing
+    /// lift, Newton-like iterates at the run's substep and at three times it, a node at rest
+    /// in the water and one with τ < 0, a folded α foot (Courant ∞), and an angle beyond the
+    /// fast sine-cosine's range (the loop on the range-checked one).
+    #[test]
+    fn the_batch_is_eval_bit_for_bit_on_every_path() {
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        eprintln!(
+            "paths: {:?}",
+            paths.iter().map(|s| s.path()).collect::<Vec<_>>()
+        );
+        // Besides the 40-segment lines (blocks of 16, the last shifted back), short lines with
+        // a current: one, two, four and nine interior nodes (node by node), twenty (blocks of
+        // 16, the last shifted back).
+        let mut short = Vec::new();
+        for segments in [2, 3, 5, 10, 21] {
+            for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {
+                let mut p = Params::default();
+                p.solver.scheme = scheme;
+                p.cable.segments = segments;
+                p.water.current = [0.3, 0.0, if lateral { 0.2 } else { 0.0 }];
+                short.push(sample(&format!("{segments} segments"), p, lateral, 10));
+            }
+        }
+        let long = samples();
+        for (c, full) in long
+            .iter()
+            .map(|c| (c, true))
+            .chain(short.iter().map(|c| (c, false)))
+        {
+            let mut old = OldLevel::new(c.s.nodes());
+            for dt in [c.dt, 3.0 * c.dt] {
+                old.prepare(&c.d, &c.s, dt);
+                let mut folded = old.clone();
+                let (i, k) = (10, dt / c.d.h);
+                if full {
+                    folded.cflat[i - 1] = folded.cflat[i] + 4.0 / k;
+                }
+                let variants: &[(u64, bool, bool)] = if full {
+                    &[(1, false, false), (2, false, true), (3, true, false)]
+                } else {
+                    &[(1, false, false), (2, false, true)]
+                };
+                for &(seed, degenerate, far) in variants {
+                    let mut x = iterate(c, seed, degenerate);
+                    if far {
+                        x[PHI][c.s.nodes() / 2] += 2e5 * std::f64::consts::PI;
+                    }
+                    let level = if degenerate { &folded } else { &old };
+                    let ctx = context(c, level, dt);
+                    let what = format!("{}, dt = {dt}, seed {seed}", c.what);
+                    for &simd in &paths {
+                        check::<6, false>(simd, &ctx, &x, &what);
+                        if c.planar {
+                            check::<4, true>(simd, &ctx, &x, &format!("{what}, planar path"));
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
