@@ -7,7 +7,7 @@
 //! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
 //! only lays the data out. The old level's fields are copied into columns (one array per
-//! field) in the batch's own scratch, so that the loop reads four consecutive nodes with one
+//! field) in the batch's own scratch, once per substep, so that the loop reads four consecutive nodes with one
 //! load; the iterate is already in columns. A block of `LANES` (16) nodes goes into one column
 //! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
 //! and the derivatives that the structure of the equations does not make 0 or 1:
@@ -123,7 +123,8 @@ const LANES: usize = 16;
 type Block = [[f64; LANES]; OUT_COLUMNS];
 
 /// The interior nodes' equations of one iterate, a block of nodes at a time, in columns;
-/// allocated once per line. [`Batch::start`] takes the iterate's old level, each
+/// allocated once per line. [`Batch::take_old`] takes the substep's old level,
+/// [`Batch::start`] an iterate on it, each
 /// [`Batch::block`] evaluates the next nodes, [`Batch::get`] reads one of them.
 #[derive(Clone, Debug)]
 pub struct Batch {
@@ -141,6 +142,8 @@ pub struct Batch {
     /// The last block: its first node and its length.
     first: usize,
     len: usize,
+    /// The path (`PLANAR`) whose old level [`Batch::take_old`] took last.
+    taken: Option<bool>,
 }
 
 impl Batch {
@@ -155,6 +158,7 @@ impl Batch {
             still: false,
             first: 0,
             len: 0,
+            taken: None,
         }
     }
 
@@ -163,13 +167,26 @@ impl Batch {
         (self.old.capacity() + self.buf.capacity() * LANES) * std::mem::size_of::<f64>()
     }
 
-    /// Takes `ctx`'s old level for the interior nodes of the iterate `x` (its fields U, V,
-    /// W, φ, θ, τ as columns over the nodes; in the plane W and θ zero, as
-    /// [`node::eval`](super::node::eval)'s `PLANAR` path takes them).
+    /// Takes the old level `old` of a substep (in the plane the fields that
+    /// [`node::eval`](super::node::eval)'s `PLANAR` path reads), once per substep: it does
+    /// not change between the substep's Newton iterations.
+    pub fn take_old<const PLANAR: bool>(&mut self, old: &OldLevel) {
+        assert_eq!(old.rows.len(), self.nodes, "the batch's line");
+        self.columns::<PLANAR>(old);
+        self.taken = Some(PLANAR);
+    }
+
+    /// Starts an iterate `x` (its fields U, V, W, φ, θ, τ as columns over the nodes; in the
+    /// plane W and θ zero, as [`node::eval`](super::node::eval)'s `PLANAR` path takes them)
+    /// on the old level of the last [`Batch::take_old`], which must be `ctx`'s.
     pub fn start<const PLANAR: bool>(&mut self, ctx: &Ctx, x: &[&[f64]; 6]) {
         let nodes = self.nodes;
         assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
-        self.columns::<PLANAR>(ctx.old);
+        assert_eq!(
+            self.taken,
+            Some(PLANAR),
+            "the old level taken for this path"
+        );
         // (The batch's nodes: 2 … N−2.)
         let inner = |f: usize| &x[f][2..(nodes - 2).max(2)];
         self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
@@ -494,6 +511,7 @@ mod tests {
         let n = ctx.old.rows.len() - 1;
         let mut b = Batch::new(n + 1);
         let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
+        b.take_old::<PLANAR>(ctx.old);
         b.start::<PLANAR>(ctx, &x);
         let mut end = 2;
         for i in 2..n - 1 {

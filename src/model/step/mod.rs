@@ -99,6 +99,11 @@ impl Stepper {
         let planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
         self.planar_substeps += planar as u64;
         self.old.prepare(d, s, dt);
+        if planar {
+            self.batch.take_old::<true>(&self.old);
+        } else {
+            self.batch.take_old::<false>(&self.old);
+        }
         self.predict(s, dt, tow_vel);
         let vb = self.old.vel[0];
         let speed = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
