@@ -371,46 +371,56 @@ impl Stepper {
         // as `eval`), the ends' and their neighbours' (one-sided and shifted feet) by `eval`.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
+        let band = &mut self.band;
+        // A node's share of the system from its equations `e` (`end`: node 0 or N), inlined
+        // into both paths below, so that an interior node's [`NodeEval`] from the batch is
+        // no value in memory: its entries go from the block buffer to their uses.
+        // (Through `identity`: an attribute on a closure is stable as an argument only.)
+        let mut node = std::convert::identity(
+            #[inline(always)]
+            |i: usize, end: bool, xi: &Unknowns<K>, e: &NodeEval<K>| -> Result<(), StepError> {
+                if !(e.courant <= courant.0) {
+                    courant = (e.courant, i);
+                }
+                let share = &mut shares[i & 1];
+                let tau = xi[TAU].v;
+                if end {
+                    let l = Self::local_end::<K, PLANAR>(&ctx, i, xi, e, tow, body_scale)
+                        .ok_or_else(|| singular(i, n, t_new))?;
+                    rec[i] = end_record(&l);
+                    // (The second column of an end node's single unknown: exact zeros.)
+                    let red = |q: &Dual<K>| {
+                        let mut r = reduce::<K, PLANAR>(q, &l);
+                        r.c[1] = 0.0;
+                        r
+                    };
+                    fill_share::<K, PLANAR>(share, e, tau, [1.0, 0.0], red);
+                } else {
+                    let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
+                    set_inner::<PLANAR>(&mut rec[i], &l);
+                    let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+                    fill_share::<K, PLANAR>(share, e, tau, [0.0, 1.0], red);
+                }
+                if i > 0 {
+                    let (lo, hi) = (&shares[(i + 1) & 1], &shares[i & 1]);
+                    let rows = [compatibility::<PLANAR>(lo, hi), tangential(lo, hi, d.h)];
+                    for (r, row) in rows.iter().enumerate() {
+                        band.set(i - 1, r, row.ca, row.cb, row.rhs);
+                    }
+                }
+                Ok(())
+            },
+        );
         let mut block_end = 2;
         for i in 0..m {
-            let end = i == 0 || i == n;
             let xi = seed::<K, PLANAR>(&xs, i);
-            let e = if i < 2 || i + 2 > n {
-                eval::<K, PLANAR>(&ctx, i, &xi)
+            if i < 2 || i + 2 > n {
+                node(i, i == 0 || i == n, &xi, &eval::<K, PLANAR>(&ctx, i, &xi))?;
             } else {
                 if i >= block_end {
                     block_end = batch.block::<K, PLANAR>(self.simd, &ctx, &xs, i);
                 }
-                batch.get::<K, PLANAR>(i)
-            };
-            if !(e.courant <= courant.0) {
-                courant = (e.courant, i);
-            }
-            let share = &mut shares[i & 1];
-            let tau = xi[TAU].v;
-            if end {
-                let l = Self::local_end::<K, PLANAR>(&ctx, i, &xi, &e, tow, body_scale)
-                    .ok_or_else(|| singular(i, n, t_new))?;
-                rec[i] = end_record(&l);
-                // (The second column of an end node's single unknown: exact zeros.)
-                let red = |q: &Dual<K>| {
-                    let mut r = reduce::<K, PLANAR>(q, &l);
-                    r.c[1] = 0.0;
-                    r
-                };
-                fill_share::<K, PLANAR>(share, &e, tau, [1.0, 0.0], red);
-            } else {
-                let l = eliminate_inner::<K, PLANAR>(&e).ok_or_else(|| singular(i, n, t_new))?;
-                set_inner::<PLANAR>(&mut rec[i], &l);
-                let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
-                fill_share::<K, PLANAR>(share, &e, tau, [0.0, 1.0], red);
-            }
-            if i > 0 {
-                let (lo, hi) = (&shares[(i + 1) & 1], &shares[i & 1]);
-                let rows = [compatibility::<PLANAR>(lo, hi), tangential(lo, hi, d.h)];
-                for (r, row) in rows.iter().enumerate() {
-                    self.band.set(i - 1, r, row.ca, row.cb, row.rhs);
-                }
+                node(i, false, &xi, &batch.get::<K, PLANAR>(i))?;
             }
         }
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
