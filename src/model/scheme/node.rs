@@ -648,6 +648,7 @@ fn family<const K: usize, const PLANAR: bool, const SECOND: bool>(
 /// variable of its own column (in the plane W and θ constants); only its values are read.
 /// `PLANAR`: W = θ = 0 with nothing out of the plane (the (W, θ) relations are identically
 /// zero and skipped).
+#[inline(always)]
 pub fn eval<const K: usize, const PLANAR: bool>(
     ctx: &Ctx,
     i: usize,
