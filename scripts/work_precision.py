@@ -67,7 +67,7 @@ BEGIN, END = "<!-- work-precision:begin -->", "<!-- work-precision:end -->"
 COUPLING = 0.1
 LADDER = tuple(3.2e-3 * 2.0 ** (-k / 2) for k in range(13))  # 3.2 ms ... 50 µs
 
-FULL = {"ours": (8, 10, 20, 40, 80, 160, 320), "moordyn": (10, 20, 40, 80), "duration": 60.0,
+FULL = {"ours": (6, 8, 10, 20, 40, 80, 160, 320), "moordyn": (10, 20, 40, 80), "duration": 60.0,
         "periods": 3, "repeats": 5, "settle": {}}
 QUICK = {"ours": (10, 20, 40, 80), "moordyn": (10, 20, 40), "duration": 32.0,
          "periods": 2, "repeats": 1, "settle": {"t_min": 20.0, "tol_pos": 1e-3, "tol_ten": 1e-4}}
