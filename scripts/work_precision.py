@@ -232,7 +232,7 @@ def table(cfg, ours, theirs, max_substep):
         ours_c, out = cost_at(e, [g[0] for g in good], [g[1] for g in good])
         mark = " (extrapolated)" if out else ""
         lines.append(f"| MoorDyn | {m.segments} | {m.dt_m:.3g} | {e:.2e} | {ea:.2e} | {c:.4g} | "
-                     f"{ours_c:.4g}{mark} | {c / ours_c:.3g}{mark} |")
+                     f"{ours_c:.4g}{mark} | {c / ours_c:.4g}{mark} |")
     lines.append(f"| MoorDyn | {theirs[-1].segments} | {theirs[-1].dt_m:.3g} | reference | reference | "
                  f"{c_md[-1]:.4g} | | |")
     lines.append("")
