@@ -704,6 +704,32 @@ pub(super) struct Near<'a> {
     pub gn: f64,
 }
 
+/// The first node j0 of the interpolation stencil of node `i`'s foot on a line of `n`
+/// segments (`sign` +1: α from below, −1: β from above) and whether it is the cubic through
+/// j0 … j0+3 (else the quadratic through j0 … j0+2): an end node's own relation (β at the
+/// body, α at the tow point) reads the quadratic through the three end nodes; every other
+/// foot the cubic through the four nodes around its cell (i−2 … i+1 for α, i−1 … i+2 for β),
+/// shifted inward next to the ends (§4.2). A two-segment line has only the quadratic's three
+/// nodes.
+#[inline(always)]
+pub(super) fn foot_nodes(i: usize, n: usize, sign: f64) -> (usize, bool) {
+    let end = if sign > 0.0 { i == n } else { i == 0 };
+    let cubic = n >= 3 && !end;
+    let j0 = if cubic {
+        if sign > 0.0 {
+            i.saturating_sub(2)
+        } else {
+            i - 1
+        }
+        .min(n - 3)
+    } else if sign > 0.0 {
+        n - 2
+    } else {
+        0
+    };
+    (j0, cubic)
+}
+
 impl<'a> Near<'a> {
     /// Node `i` of `old` away from the ends (2 ≤ i ≤ N − 2): the cubic stencils i−2 … i+1
     /// (α) and i−1 … i+2 (β).
@@ -754,29 +780,13 @@ impl<'a> Near<'a> {
         }
     }
 
-    /// Any node `i` of `old`. An end node's own relation (β at the body, α at the tow point)
-    /// reads the quadratic through the three end nodes; every other foot the cubic through
-    /// the four nodes around its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward
-    /// next to the ends (§4.2). A two-segment line has only the quadratic's three nodes.
+    /// Any node `i` of `old`, its feet's stencils chosen by [`foot_nodes`].
     #[inline(always)]
     fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
         let n = old.rows.len() - 1;
         let (rows, cf, dd) = (&old.rows, &old.cflat, &old.drag_change);
         let stencil = |sign: f64| {
-            let end = if sign > 0.0 { i == n } else { i == 0 };
-            let cubic = n >= 3 && !end;
-            let j0 = if cubic {
-                if sign > 0.0 {
-                    i.saturating_sub(2)
-                } else {
-                    i - 1
-                }
-                .min(n - 3)
-            } else if sign > 0.0 {
-                n - 2
-            } else {
-                0
-            };
+            let (j0, cubic) = foot_nodes(i, n, sign);
             let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
             Stencil {
                 rows: [

@@ -166,24 +166,8 @@ fn second_order<const K: usize, const PLANAR: bool>(
     let den = 1.0 + sign * 0.5 * k * dc;
     let xf = c * (k / den);
     let cm = c - xf * (sign * 0.5 * dc);
-    // An end node's own relation (β at the body, α at the tow point) reads the quadratic
-    // through the three end nodes; every other foot the cubic through the four nodes around
-    // its cell (i−2 … i+1 for α, i−1 … i+2 for β), shifted inward next to the ends (§4.2). A
-    // two-segment line has only the quadratic's three nodes.
-    let end = if sign > 0.0 { i == n } else { i == 0 };
-    let cubic = n >= 3 && !end;
-    let j0 = if cubic {
-        if sign > 0.0 {
-            i.saturating_sub(2)
-        } else {
-            i - 1
-        }
-        .min(n - 3)
-    } else if sign > 0.0 {
-        n - 2
-    } else {
-        0
-    };
+    // The stencil as the kernel chooses it (the oracle checks the arithmetic on it).
+    let (j0, cubic) = super::node::foot_nodes(i, n, sign);
     let xi = if sign > 0.0 {
         Dual::cst((i - j0) as f64) - xf
     } else {
