@@ -6,19 +6,12 @@ use super::Stepper;
 use crate::model::boundary::{body, top};
 use crate::model::error::{FailureKind, StepError};
 use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
+use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval, Ctx};
 use crate::model::scheme::{NodeEval, Unknowns};
 use crate::model::solver::dense;
 use crate::model::solver::Dual;
 use crate::model::Derived;
-
-/// Field indices of a node's unknowns.
-const U: usize = 0;
-const V: usize = 1;
-const W: usize = 2;
-const PHI: usize = 3;
-const THETA: usize = 4;
-const TAU: usize = 5;
 
 /// The dual variable of field `f`, or None for a field held constant (W and θ when planar).
 #[inline(always)]
