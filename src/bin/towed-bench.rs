@@ -580,14 +580,7 @@ fn kernel(args: &[String]) {
             dt,
             k: dt / d.h,
         };
-        let x = [
-            s.u.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            s.phi.clone(),
-            s.theta.clone(),
-            s.tau.clone(),
-        ];
+        let x = s.unknowns().map(<[f64]>::to_vec);
         print!(
             "{:<12} {:>6} ",
             format!("{scheme:?}"),

@@ -157,4 +157,9 @@ impl State {
     pub fn nodes(&self) -> usize {
         self.u.len()
     }
+
+    /// The node unknowns U, V, W, φ, θ, τ of level n, in the order of a Newton iterate.
+    pub fn unknowns(&self) -> [&[f64]; 6] {
+        [&self.u, &self.v, &self.w, &self.phi, &self.theta, &self.tau]
+    }
 }

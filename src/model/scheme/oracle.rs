@@ -400,14 +400,7 @@ pub(super) mod tests {
         degenerate: bool,
     ) -> [Vec<f64>; 6] {
         let s = &c.s;
-        let mut x = [
-            s.u.clone(),
-            s.v.clone(),
-            s.w.clone(),
-            s.phi.clone(),
-            s.theta.clone(),
-            s.tau.clone(),
-        ];
+        let mut x = s.unknowns().map(<[f64]>::to_vec);
         let mut seed = seed;
         for (f, xs) in x.iter_mut().enumerate() {
             if c.planar && (f == 2 || f == 4) {

@@ -163,7 +163,7 @@ impl Stepper {
             }
             e_lin <= e_hold
         };
-        let now = [&s.u, &s.v, &s.w, &s.phi, &s.theta, &s.tau];
+        let now = s.unknowns();
         let before = [
             &s.prev[0],
             &s.prev[1],
