@@ -117,10 +117,10 @@ fn rows_of<const K: usize>(e: &NodeEval<K>) -> [Dual<K>; ROWS] {
 
 /// Nodes of a block: four AVX2 vectors of f64 (the compiler vectorises a lane loop this
 /// long on both paths; at four lanes it leaves the 3-D loops scalar).
-const LANES: usize = 16;
+pub const LANES: usize = 16;
 
 /// A block's results: a column of lanes per stored entry.
-type Block = [[f64; LANES]; OUT_COLUMNS];
+pub type Block = [[f64; LANES]; OUT_COLUMNS];
 
 /// The interior nodes' equations of one iterate, a block of nodes at a time, in columns;
 /// allocated once per line. [`Batch::take_old`] takes the substep's old level,
@@ -297,61 +297,88 @@ impl Batch {
         &self,
         i: usize,
     ) -> NodeEval<K> {
-        let lane = i.wrapping_sub(self.first);
-        assert!(lane < self.len, "node {i} is in the last block");
-        let m = const { stored(PLANAR, SECOND) };
-        let buf: &Block = self.buf[..].try_into().unwrap();
-        let mut c = 0;
-        // (Written out, so that the column of every entry is a constant.)
-        macro_rules! take {
-            ($r:expr) => {{
-                let mut d = Dual::<K>::cst(0.0);
-                if m[$r] & 1 != 0 {
-                    d.v = buf[c][lane];
+        let l = i.wrapping_sub(self.first);
+        assert!(l < self.len, "node {i} is in the last block");
+        lane::<K, PLANAR, SECOND>(self.results(), l)
+    }
+
+    /// The last block: its first node and its length.
+    pub fn span(&self) -> (usize, usize) {
+        (self.first, self.len)
+    }
+
+    /// Whether the evaluation is SecondOrder's (which entries [`lane`] reads).
+    pub fn second(&self) -> bool {
+        self.second
+    }
+
+    /// The last [`Batch::block`]'s results, for [`lane`].
+    #[inline(always)]
+    pub fn results(&self) -> &Block {
+        self.buf[..].try_into().unwrap()
+    }
+}
+
+/// Lane `lane` of a block's results `buf` ([`Batch::results`], of the same `K` and `PLANAR`,
+/// and `SECOND` = [`Batch::second`]) as a [`NodeEval`], for a kernel that runs over every lane
+/// of the block: a lane at or beyond the block's length holds no node's equations (whatever an
+/// earlier block left there, or zeros).
+#[inline(always)]
+pub fn lane<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    buf: &Block,
+    lane: usize,
+) -> NodeEval<K> {
+    let m = const { stored(PLANAR, SECOND) };
+    let mut c = 0;
+    // (Written out, so that the column of every entry is a constant.)
+    macro_rules! take {
+        ($r:expr) => {{
+            let mut d = Dual::<K>::cst(0.0);
+            if m[$r] & 1 != 0 {
+                d.v = buf[c][lane];
+                c += 1;
+            }
+            take!($r, d, 0);
+            take!($r, d, 1);
+            take!($r, d, 2);
+            take!($r, d, 3);
+            take!($r, d, 4);
+            take!($r, d, 5);
+            d
+        }};
+        ($r:expr, $d:ident, $k:expr) => {
+            if $k < K {
+                let f = slot_field(PLANAR, $k);
+                $d.d[$k] = if m[$r] & (2 << f) != 0 {
                     c += 1;
-                }
-                take!($r, d, 0);
-                take!($r, d, 1);
-                take!($r, d, 2);
-                take!($r, d, 3);
-                take!($r, d, 4);
-                take!($r, d, 5);
-                d
-            }};
-            ($r:expr, $d:ident, $k:expr) => {
-                if $k < K {
-                    let f = slot_field(PLANAR, $k);
-                    $d.d[$k] = if m[$r] & (2 << f) != 0 {
-                        c += 1;
-                        buf[c - 1][lane]
-                    } else {
-                        constant(SECOND, $r, f)
-                    };
-                }
-            };
-        }
-        let rows = [
-            take!(0),
-            take!(1),
-            take!(2),
-            take!(3),
-            take!(4),
-            take!(5),
-            take!(6),
-            take!(7),
-            take!(8),
-            take!(9),
-            take!(10),
-        ];
-        let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
-        NodeEval {
-            alpha: [a0, a1],
-            beta: [b0, b1],
-            vel: [v0, v1, v2],
-            ey: [e0, e1, e2],
-            g,
-            courant: buf[c][lane],
-        }
+                    buf[c - 1][lane]
+                } else {
+                    constant(SECOND, $r, f)
+                };
+            }
+        };
+    }
+    let rows = [
+        take!(0),
+        take!(1),
+        take!(2),
+        take!(3),
+        take!(4),
+        take!(5),
+        take!(6),
+        take!(7),
+        take!(8),
+        take!(9),
+        take!(10),
+    ];
+    let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
+    NodeEval {
+        alpha: [a0, a1],
+        beta: [b0, b1],
+        vel: [v0, v1, v2],
+        ey: [e0, e1, e2],
+        g,
+        courant: buf[c][lane],
     }
 }
 

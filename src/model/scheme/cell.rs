@@ -42,7 +42,7 @@ pub struct CellRow {
 /// direction of a circular arc): the trapezoid rule of ∂_s V = W θ_s − U cos θ φ_s to O(δh²)
 /// and exact for a rigidly translating line (§5.1). `PLANAR`: both nodes in the towing plane,
 /// whose Z components (exact zeros) are skipped.
-#[inline]
+#[inline(always)]
 pub fn compatibility<const PLANAR: bool>(a: &NodeShare, b: &NodeShare) -> CellRow {
     let mut r = 0.0;
     let mut lin = 0.0;
@@ -63,7 +63,7 @@ pub fn compatibility<const PLANAR: bool>(a: &NodeShare, b: &NodeShare) -> CellRo
 
 /// E_y: τ_b − τ_a − ½δh (g_a + g_b) = 0, the tangential equation ∂_s T = g by the trapezoid
 /// rule (§5.2).
-#[inline]
+#[inline(always)]
 pub fn tangential(a: &NodeShare, b: &NodeShare, h: f64) -> CellRow {
     let half_h = 0.5 * h;
     let r = b.tau.v - a.tau.v - half_h * (a.g.v + b.g.v);

@@ -46,6 +46,67 @@ pub fn solve<const M: usize, const R: usize>(a: &mut [[f64; M]; M], b: &mut [[f6
             }
         }
     }
+    back_substitute(a, b);
+    // (Branch-free: NaN fails the comparison.)
+    b.iter()
+        .flatten()
+        .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
+/// [`solve`] without a branch on the data, for a loop over SIMD lanes (one system per lane):
+/// the same operations in the same order, a pivot row chosen and exchanged, and a zero
+/// multiplier's row left as it is, by bit selects ([`pick`]); a singular or non-finite system is not left
+/// early but computed through and reported false at the end. Where [`solve`] returns true,
+/// the same bits; the same verdict always.
+#[inline(always)]
+pub fn solve_lanes<const M: usize, const R: usize>(
+    a: &mut [[f64; M]; M],
+    b: &mut [[f64; R]; M],
+) -> bool {
+    let mut ok = true;
+    for k in 0..M {
+        let mut p = k;
+        let mut best = a[k][k].abs();
+        for (i, row) in a.iter().enumerate().skip(k + 1) {
+            let x = row[k].abs();
+            let m = mask(x > best);
+            best = pick(m, x, best);
+            p = (i & m as usize) | (p & !m as usize);
+        }
+        ok &= (best > 0.0) & (best < f64::INFINITY);
+        // (Columns before k are no longer read: only the rest of each row is exchanged.)
+        for i in k + 1..M {
+            let m = mask(p == i);
+            for c in k..M {
+                let (x, y) = (a[k][c], a[i][c]);
+                (a[k][c], a[i][c]) = (pick(m, y, x), pick(m, x, y));
+            }
+            for c in 0..R {
+                let (x, y) = (b[k][c], b[i][c]);
+                (b[k][c], b[i][c]) = (pick(m, y, x), pick(m, x, y));
+            }
+        }
+        let inv = 1.0 / a[k][k];
+        for i in k + 1..M {
+            let l = a[i][k] * inv;
+            let keep = mask(l == 0.0);
+            for c in k + 1..M {
+                a[i][c] = pick(keep, a[i][c], a[i][c] - l * a[k][c]);
+            }
+            for c in 0..R {
+                b[i][c] = pick(keep, b[i][c], b[i][c] - l * b[k][c]);
+            }
+        }
+    }
+    back_substitute(a, b);
+    b.iter()
+        .flatten()
+        .fold(ok, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
+/// The back substitution of an eliminated system: X overwrites B.
+#[inline(always)]
+fn back_substitute<const M: usize, const R: usize>(a: &[[f64; M]; M], b: &mut [[f64; R]; M]) {
     for k in (0..M).rev() {
         for c in 0..R {
             let mut s = b[k][c];
@@ -55,10 +116,19 @@ pub fn solve<const M: usize, const R: usize>(a: &mut [[f64; M]; M], b: &mut [[f6
             b[k][c] = s / a[k][k];
         }
     }
-    // (Branch-free: NaN fails the comparison.)
-    b.iter()
-        .flatten()
-        .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
+/// All ones when `s`, else zeros.
+#[inline(always)]
+fn mask(s: bool) -> u64 {
+    0u64.wrapping_sub(s as u64)
+}
+
+/// `x` where the mask `m` is all ones, `y` where it is zeros: by bit operations, not by a
+/// branch (which the compiler may otherwise make of a choice between rows).
+#[inline(always)]
+fn pick(m: u64, x: f64, y: f64) -> f64 {
+    f64::from_bits((x.to_bits() & m) | (y.to_bits() & !m))
 }
 
 /// Solves A X = B given as the augmented rows [A | B] (`W − M` right-hand sides); X overwrites
@@ -189,8 +259,9 @@ mod tests {
     }
 
     /// Random systems with entries zeroed or scaled down at random (so that every row order
-    /// gets pivoted, and some are singular) give the reference's bits and verdict, in both
-    /// forms ([`solve`], and [`solve_rows`] on the `W = M + R` augmented rows).
+    /// gets pivoted, and some are singular) give the reference's bits and verdict, in all three
+    /// forms ([`solve`], [`solve_rows`] on the `W = M + R` augmented rows, and the
+    /// branch-free [`solve_lanes`]).
     fn bitwise<const M: usize, const R: usize, const W: usize>(
         rnd: &mut dyn FnMut() -> f64,
     ) -> (u32, u32) {
@@ -222,9 +293,11 @@ mod tests {
                 row[M..].copy_from_slice(br);
             }
             let (mut a1, mut b1) = (a, b);
+            let (mut a2, mut b2) = (a, b);
             let ok = solve(&mut a, &mut b);
             assert_eq!(ok, reference(&mut a1, &mut b1));
             assert_eq!(ok, solve_rows(&mut rows));
+            assert_eq!(ok, solve_lanes(&mut a2, &mut b2));
             if ok {
                 regular += 1;
                 for (x, y) in b.iter().flatten().zip(b1.iter().flatten()) {
@@ -234,6 +307,9 @@ mod tests {
                     for (x, y) in row[M..].iter().zip(br) {
                         assert_eq!(x.to_bits(), y.to_bits());
                     }
+                }
+                for (x, y) in b2.iter().flatten().zip(b1.iter().flatten()) {
+                    assert_eq!(x.to_bits(), y.to_bits());
                 }
             } else {
                 singular += 1;
@@ -263,7 +339,9 @@ mod tests {
         // A non-finite entry is refused as the reference refuses it.
         let mut a = [[1.0, f64::NAN], [0.5, 2.0]];
         let mut b = [[1.0], [1.0]];
+        let (mut a2, mut b2) = (a, b);
         assert!(!solve(&mut a, &mut b));
+        assert!(!solve_lanes(&mut a2, &mut b2));
     }
 
     #[test]

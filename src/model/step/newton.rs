@@ -1,15 +1,20 @@
 //! One Newton iteration on the whole new level (`docs/NUMERICS.md` §7): every node's
 //! equations at the iterate, the local eliminations, the reduced banded system in
-//! (τ₀; V₁, τ₁; …; V_{N−1}, τ_{N−1}; τ_N), its solve and the update.
+//! (τ₀; V₁, τ₁; …; V_{N−1}, τ_{N−1}; τ_N), its solve and the update. In the plane the
+//! interior nodes' eliminations, shares and cell rows run a block at a time as a SIMD kernel
+//! ([`reduce_block`]) on the node kernel's block (`scheme/batch.rs`), the same operations as
+//! the node-by-node code, so the same bits.
 
 use super::Stepper;
 use crate::model::boundary::{body, top};
 use crate::model::error::{FailureKind, StepError};
+use crate::model::scheme::batch::{self, Block, LANES};
 use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
 use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval, Ctx};
 use crate::model::scheme::{NodeEval, Unknowns};
 use crate::model::solver::dense;
+use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
 use crate::model::Derived;
 
@@ -133,12 +138,14 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
 /// contiguous stores); the update reads them field by field.
 #[derive(Clone, Debug)]
 pub struct Locals {
-    rec: Vec<[[f64; 3]; 5]>,
+    rec: Records,
     /// Each node's δV and δτ of the reduced solution (δV = 0 at the ends).
     dv: Vec<f64>,
     dt: Vec<f64>,
     /// One field's change at every node.
     delta: Vec<f64>,
+    /// The last block's reduction ([`reduce_block`]).
+    red: Box<Reduced>,
 }
 
 impl Locals {
@@ -149,6 +156,7 @@ impl Locals {
             dv: vec![0.0; nodes],
             dt: vec![0.0; nodes],
             delta: vec![0.0; nodes],
+            red: Box::new(Reduced::new()),
         }
     }
 
@@ -157,18 +165,87 @@ impl Locals {
         let f = std::mem::size_of::<f64>();
         (self.rec.capacity() * 15 + self.dv.capacity() + self.dt.capacity() + self.delta.capacity())
             * f
+            + std::mem::size_of::<Reduced>()
+    }
+}
+
+/// The records of the nodes of a line.
+type Records = Vec<[[f64; 3]; 5]>;
+
+/// The columns of a [`NodeShare`] in [`Reduced::share`]: (v, b, c₀, c₁) of u (X, Y, Z), e_y
+/// (X, Y, Z), g and τ.
+const SHARE: usize = 32;
+
+/// A block of interior nodes in the plane reduced by [`reduce_block`], a column of lanes per
+/// quantity.
+#[derive(Clone, Debug)]
+struct Reduced {
+    /// Whether the lane's local elimination is regular.
+    ok: [bool; LANES],
+    /// The lanes' records ([`Inner`]: base, cv, ct of U and φ).
+    rec: [[[f64; LANES]; 3]; 2],
+    /// The lanes' shares from column 1 on; column 0 the share of the node before the block's
+    /// first node (carried from the node before).
+    share: [[f64; LANES + 1]; SHARE],
+    /// The cell rows between each lane's node and the node before: (ca₀, ca₁, cb₀, cb₁, rhs)
+    /// of K_y and of E_y.
+    rows: [[[f64; LANES]; 5]; 2],
+    /// The lanes' Courant numbers.
+    courant: [f64; LANES],
+}
+
+impl Reduced {
+    fn new() -> Reduced {
+        Reduced {
+            ok: [false; LANES],
+            rec: [[[0.0; LANES]; 3]; 2],
+            share: [[0.0; LANES + 1]; SHARE],
+            rows: [[[0.0; LANES]; 5]; 2],
+            courant: [0.0; LANES],
+        }
+    }
+
+    /// Puts `s` into share column `j`.
+    #[inline(always)]
+    fn put_share(&mut self, j: usize, s: &NodeShare) {
+        let lins = [
+            &s.vel[0], &s.vel[1], &s.vel[2], &s.ey[0], &s.ey[1], &s.ey[2], &s.g, &s.tau,
+        ];
+        for (q, l) in lins.into_iter().enumerate() {
+            self.share[4 * q][j] = l.v;
+            self.share[4 * q + 1][j] = l.b;
+            self.share[4 * q + 2][j] = l.c[0];
+            self.share[4 * q + 3][j] = l.c[1];
+        }
+    }
+
+    /// The share in column `j`.
+    #[inline(always)]
+    fn share(&self, j: usize) -> NodeShare {
+        let lin = |q: usize| Lin {
+            v: self.share[4 * q][j],
+            b: self.share[4 * q + 1][j],
+            c: [self.share[4 * q + 2][j], self.share[4 * q + 3][j]],
+        };
+        NodeShare {
+            vel: [lin(0), lin(1), lin(2)],
+            ey: [lin(3), lin(4), lin(5)],
+            g: lin(6),
+            tau: lin(7),
+        }
     }
 }
 
 /// An end node's record.
 #[inline(always)]
-fn end_record(l: &Local) -> [[f64; 3]; 5] {
-    std::array::from_fn(|f| [l.base[f], 0.0, l.cols[f][0]])
+fn end_record(rec: &mut Records, i: usize, l: &Local) {
+    rec[i] = std::array::from_fn(|f| [l.base[f], 0.0, l.cols[f][0]]);
 }
 
 /// Writes an interior node's record (W and θ only off the plane).
 #[inline(always)]
-fn set_inner<const PLANAR: bool>(r: &mut [[f64; 3]; 5], l: &Inner) {
+fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
+    let r = &mut rec[i];
     r[U] = [l.base[Y_U], l.cv[Y_U], l.ct[Y_U]];
     r[PHI] = [l.base[Y_PHI], l.cv[Y_PHI], l.ct[Y_PHI]];
     r[V] = [0.0, 1.0, 0.0];
@@ -245,36 +322,93 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
     Some(out)
 }
 
-/// A node's share of the cell equations: its velocity, tangent and load reduced by `red`,
-/// its τ (whose column among the node's reduced unknowns is `tau_col`).
+/// [`eliminate_inner`] in the plane without a branch on the data ([`dense::solve_lanes`]),
+/// for the block kernel: the same bits where that returns Some, and whether it does.
 #[inline(always)]
-fn fill_share<const K: usize, const PLANAR: bool>(
-    share: &mut NodeShare,
+fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
+    let (a, b) = (e.alpha, e.beta);
+    let mut out = Inner::default();
+    // Variables (U, V, φ, τ).
+    let row = |r: &Dual<4>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
+    let (ma, ra) = row(&a[0]);
+    let (mb, rb) = row(&b[0]);
+    let mut m = [ma, mb];
+    let mut r = [ra, rb];
+    let ok = dense::solve_lanes(&mut m, &mut r);
+    for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
+        (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+    }
+    (out, ok)
+}
+
+/// The interior nodes of a planar block whose equations are `buf` (and τ `tau`), every lane
+/// at once (loops over [`LANES`] that the compiler vectorises, dispatched by `Simd::run`):
+/// each node's local elimination ([`eliminate_inner`]'s bits), its record, its share of the
+/// cell equations and the cell rows between it and the node before (whose share is `red`'s
+/// share column 0 for the first lane), into `red`'s columns. The same operations as the
+/// node-by-node path, so the same bits; a singular lane is flagged, not left early.
+///
+/// (Planar only: off the plane the 4×4 elimination by selects did not vectorise and cost
+/// more than the node-by-node one, which the general path keeps.)
+#[inline(always)]
+fn reduce_block<const SECOND: bool>(buf: &Block, tau: &[f64; LANES], h: f64, red: &mut Reduced) {
+    for lane in 0..LANES {
+        let e = batch::lane::<4, true, SECOND>(buf, lane);
+        let (l, ok) = eliminate_inner_lanes(&e);
+        red.ok[lane] = ok;
+        red.courant[lane] = e.courant;
+        for y in [Y_U, Y_PHI] {
+            red.rec[y][0][lane] = l.base[y];
+            red.rec[y][1][lane] = l.cv[y];
+            red.rec[y][2][lane] = l.ct[y];
+        }
+        let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
+        let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
+        red.put_share(lane + 1, &share);
+    }
+    for lane in 0..LANES {
+        let (lo, hi) = (red.share(lane), red.share(lane + 1));
+        let rows = [compatibility::<true>(&lo, &hi), tangential(&lo, &hi, h)];
+        for (cols, row) in red.rows.iter_mut().zip(rows) {
+            let [ca0, ca1, cb0, cb1, rhs] = cols;
+            (ca0[lane], ca1[lane]) = (row.ca[0], row.ca[1]);
+            (cb0[lane], cb1[lane], rhs[lane]) = (row.cb[0], row.cb[1], row.rhs);
+        }
+    }
+}
+
+/// A node's share of the cell equations: its velocity, tangent and load reduced by `red`,
+/// its τ (whose column among the node's reduced unknowns is `tau_col`). (A value, not
+/// written through a reference: in the block kernel it stays in registers.)
+#[inline(always)]
+fn share_of<const K: usize, const PLANAR: bool>(
     e: &NodeEval<K>,
     tau: f64,
     tau_col: [f64; 2],
     red: impl Fn(&Dual<K>) -> Lin,
-) {
-    share.g = red(&e.g);
-    share.tau = Lin {
-        v: tau,
-        b: 0.0,
-        c: tau_col,
-    };
+) -> NodeShare {
     // (In the plane the Z components are constants: their reduction is the value.)
-    for k in 0..if PLANAR { 2 } else { 3 } {
-        share.vel[k] = red(&e.vel[k]);
-        share.ey[k] = red(&e.ey[k]);
-    }
-    if PLANAR {
-        share.vel[2] = Lin {
-            v: e.vel[2].v,
-            ..Lin::default()
+    let xyz = |q: &[Dual<K>; 3]| {
+        let z = if PLANAR {
+            Lin {
+                v: q[2].v,
+                b: 0.0,
+                c: [0.0, 0.0],
+            }
+        } else {
+            red(&q[2])
         };
-        share.ey[2] = Lin {
-            v: e.ey[2].v,
-            ..Lin::default()
-        };
+        [red(&q[0]), red(&q[1]), z]
+    };
+    NodeShare {
+        vel: xyz(&e.vel),
+        ey: xyz(&e.ey),
+        g: red(&e.g),
+        tau: Lin {
+            v: tau,
+            b: 0.0,
+            c: tau_col,
+        },
     }
 }
 
@@ -297,6 +431,14 @@ fn update(x: &mut [f64], lambda: f64, delta: &[f64], scale: impl Fn(f64) -> f64)
         }
     }
     corr
+}
+
+/// What the nodes of an iteration assemble into, in node order.
+struct Assembly<'a> {
+    rec: &'a mut Records,
+    band: &'a mut Staircase,
+    courant: (f64, usize),
+    shares: [NodeShare; 2],
 }
 
 /// What one iteration reports: the scaled correction, the largest Courant number, and the
@@ -354,68 +496,141 @@ impl Stepper {
             dt,
             k: dt / d.h,
         };
-        let mut courant = (0.0f64, 0usize);
-        // This node's share and the previous node's, alternating (no copy per node).
-        let mut shares = [NodeShare::default(); 2];
         let m = n + 1;
         let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
-        let rec = &mut self.lin.rec[..m];
+        let Locals { rec, red, .. } = &mut self.lin;
+        let red = &mut **red;
         // The equations of nodes 2 … N−2 a block at a time by the SIMD kernel (the same bits
-        // as `eval`), the ends' and their neighbours' (one-sided and shifted feet) by `eval`.
+        // as `eval`) and their reduction by the second (the same bits as the node-by-node
+        // code below); the ends' and their neighbours' (one-sided and shifted feet) by `eval`
+        // and the code below, node by node.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
         let band = &mut self.band;
-        // A node's share of the system from its equations `e` (`end`: node 0 or N), inlined
-        // into both paths below, so that an interior node's [`NodeEval`] from the batch is
-        // no value in memory: its entries go from the block buffer to their uses.
-        // (Through `identity`: an attribute on a closure is stable as an argument only.)
-        let mut node = std::convert::identity(
+        let simd = self.simd;
+        // What the nodes add to, in node order: the records, the reduced system, the
+        // largest Courant number, and this node's share and the previous node's, alternating
+        // (no copy per node).
+        let mut asm = Assembly {
+            rec,
+            band,
+            courant: (0.0f64, 0usize),
+            shares: [NodeShare::default(); 2],
+        };
+        // A node's share of the system from its equations `e` (`end`: node 0 or N), node by
+        // node, inlined into both paths below, so that an interior node's [`NodeEval`] from
+        // the batch is no value in memory: its entries go from the block buffer to their
+        // uses. (Through `identity`: an attribute on a closure is stable as an argument only.)
+        let node = std::convert::identity(
             #[inline(always)]
-            |i: usize, end: bool, xi: &Unknowns<K>, e: &NodeEval<K>| -> Result<(), StepError> {
-                if !(e.courant <= courant.0) {
-                    courant = (e.courant, i);
+            |asm: &mut Assembly,
+             i: usize,
+             end: bool,
+             xi: &Unknowns<K>,
+             e: &NodeEval<K>|
+             -> Result<(), StepError> {
+                if !(e.courant <= asm.courant.0) {
+                    asm.courant = (e.courant, i);
                 }
-                let share = &mut shares[i & 1];
+                let share = &mut asm.shares[i & 1];
                 let tau = xi[TAU].v;
                 if end {
                     let l = Self::local_end::<K, PLANAR>(&ctx, i, xi, e, tow, body_scale)
                         .ok_or_else(|| singular(i, n, t_new))?;
-                    rec[i] = end_record(&l);
+                    end_record(asm.rec, i, &l);
                     // (The second column of an end node's single unknown: exact zeros.)
                     let red = |q: &Dual<K>| {
                         let mut r = reduce::<K, PLANAR>(q, &l);
                         r.c[1] = 0.0;
                         r
                     };
-                    fill_share::<K, PLANAR>(share, e, tau, [1.0, 0.0], red);
+                    *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], red);
                 } else {
                     let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
-                    set_inner::<PLANAR>(&mut rec[i], &l);
+                    set_inner::<PLANAR>(asm.rec, i, &l);
                     let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
-                    fill_share::<K, PLANAR>(share, e, tau, [0.0, 1.0], red);
+                    *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], red);
                 }
                 if i > 0 {
-                    let (lo, hi) = (&shares[(i + 1) & 1], &shares[i & 1]);
+                    let (lo, hi) = (&asm.shares[(i + 1) & 1], &asm.shares[i & 1]);
                     let rows = [compatibility::<PLANAR>(lo, hi), tangential(lo, hi, d.h)];
                     for (r, row) in rows.iter().enumerate() {
-                        band.set(i - 1, r, row.ca, row.cb, row.rhs);
+                        asm.band.set(i - 1, r, row.ca, row.cb, row.rhs);
                     }
                 }
                 Ok(())
             },
         );
-        let mut block_end = 2;
+        let (mut block_end, mut first) = (2, 0);
         for i in 0..m {
-            let xi = seed::<K, PLANAR>(&xs, i);
             if i < 2 || i + 2 > n {
-                node(i, i == 0 || i == n, &xi, &eval::<K, PLANAR>(&ctx, i, &xi))?;
-            } else {
+                let xi = seed::<K, PLANAR>(&xs, i);
+                node(
+                    &mut asm,
+                    i,
+                    i == 0 || i == n,
+                    &xi,
+                    &eval::<K, PLANAR>(&ctx, i, &xi),
+                )?;
+                continue;
+            }
+            // Off the plane node by node.
+            if !PLANAR {
                 if i >= block_end {
-                    block_end = batch.block::<K, PLANAR>(self.simd, &ctx, &xs, i);
+                    block_end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
                 }
-                node(i, false, &xi, &batch.get::<K, PLANAR>(i))?;
+                let xi = seed::<K, PLANAR>(&xs, i);
+                node(&mut asm, i, false, &xi, &batch.get::<K, PLANAR>(i))?;
+                continue;
+            }
+            // In the plane a block at a time: the node kernel, then the reduction kernel.
+            if i >= block_end {
+                block_end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
+                let (j, len) = batch.span();
+                first = j;
+                // The node before node i: node 1, or the previous block's last.
+                red.put_share(0, &asm.shares[(i + 1) & 1]);
+                let mut tau = [0.0; LANES];
+                tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+                let (b, h) = (batch.results(), d.h);
+                if batch.second() {
+                    simd.run(
+                        #[inline(always)]
+                        || reduce_block::<true>(b, &tau, h, red),
+                    );
+                } else {
+                    simd.run(
+                        #[inline(always)]
+                        || reduce_block::<false>(b, &tau, h, red),
+                    );
+                }
+                // The block's records into the line's (a node the block before also held
+                // gets the same values again).
+                let [ru, rp] = &red.rec;
+                for (k, r) in asm.rec[j..j + len].iter_mut().enumerate() {
+                    r[U] = [ru[0][k], ru[1][k], ru[2][k]];
+                    r[PHI] = [rp[0][k], rp[1][k], rp[2][k]];
+                    r[V] = [0.0, 1.0, 0.0];
+                }
+            }
+            let lane = i - first;
+            let c = red.courant[lane];
+            if !(c <= asm.courant.0) {
+                asm.courant = (c, i);
+            }
+            if !red.ok[lane] {
+                return Err(singular(i, n, t_new));
+            }
+            for (r, [ca0, ca1, cb0, cb1, rhs]) in red.rows.iter().enumerate() {
+                let (ca, cb) = ([ca0[lane], ca1[lane]], [cb0[lane], cb1[lane]]);
+                asm.band.set(i - 1, r, ca, cb, rhs[lane]);
+            }
+            // The last node of the block: its share for the cell above it.
+            if i + 1 == block_end {
+                asm.shares[i & 1] = red.share(lane + 1);
             }
         }
+        let courant = asm.courant;
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
         // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
         // at the ends, whose one reduced unknown is τ.
@@ -539,6 +754,145 @@ mod tests {
                 assert!((col[j] - want[j]).abs() < 1e-10 * (1.0 + want[j].abs()));
             }
         }
+    }
+
+    /// The block kernel of the plane gives the node-by-node code's bits on every SIMD path
+    /// this CPU runs: each lane's verdict, Courant number, record, share and cell rows (the
+    /// first lane's row from the carried share of the node before), on lines in the plane
+    /// (both schemes, still water and an in-plane current) at Newton-like iterates, blocks of
+    /// 16 and the last one shifted back, and a short line's short block.
+    #[test]
+    fn the_block_kernel_is_the_node_by_node_reduction_bit_for_bit() {
+        use crate::model::params::Scheme;
+        use crate::model::scheme::batch::Batch;
+        use crate::model::scheme::node::Ctx;
+        use crate::model::scheme::old::OldLevel;
+        use crate::model::simd::{Simd, SimdPath};
+        use crate::model::{Params, Simulation};
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        let bits = |l: &Lin| [l.v, l.b, l.c[0], l.c[1]].map(f64::to_bits);
+        let mut seed = 9u64;
+        let mut checked = 0;
+        for (scheme, current, segments) in [
+            (Scheme::SecondOrder, 0.0, 40),
+            (Scheme::Paper, 0.0, 40),
+            (Scheme::SecondOrder, 0.5, 40),
+            (Scheme::Paper, 0.5, 11),
+        ] {
+            let mut p = Params::default();
+            p.solver.scheme = scheme;
+            p.cable.segments = segments;
+            p.water.current = [current, 0.0, 0.0];
+            let vel = |t: f64| {
+                [
+                    10.0 + 0.2 * libm::cos(0.8 * t),
+                    1.5 * libm::cos(0.8 * t) - 1.5,
+                    0.0,
+                ]
+            };
+            let mut sim = Simulation::new(p.clone(), vel(0.0)).unwrap();
+            for k in 0..20 {
+                let t = k as f64 * 0.1;
+                sim.step(0.1, vel(t), vel(t + 0.1)).unwrap();
+            }
+            let st = sim.state().clone();
+            let d = Derived::new(&p);
+            let dt = 0.02;
+            let mut old = OldLevel::new(st.nodes());
+            old.prepare(&d, &st, dt);
+            let ctx = Ctx {
+                d: &d,
+                old: &old,
+                dt,
+                k: dt / d.h,
+            };
+            let mut x = st.unknowns().map(<[f64]>::to_vec);
+            for f in [U, V, PHI, TAU] {
+                for v in x[f].iter_mut() {
+                    let r = lcg(&mut seed);
+                    *v += if f == TAU {
+                        0.02 * r * v.abs()
+                    } else {
+                        0.03 * r
+                    };
+                }
+            }
+            let xs: [&[f64]; 6] = x.each_ref().map(|v| &v[..]);
+            let n = d.n;
+            for &simd in &paths {
+                let mut batch = Batch::new(n + 1);
+                batch.take_old::<true>(&old);
+                batch.start::<true>(&ctx, &xs);
+                let mut red = Reduced::new();
+                // The share of the node before each block, as the iteration carries it.
+                let mut before = {
+                    let e = eval::<4, true>(&ctx, 1, &seed_of(&xs, 1));
+                    let l = eliminate_inner::<4, true>(&e).unwrap();
+                    share_of::<4, true>(&e, xs[TAU][1], [0.0, 1.0], |q| {
+                        reduce_inner::<4, true>(q, &l)
+                    })
+                };
+                let mut i = 2;
+                while i + 2 <= n {
+                    let end = batch.block::<4, true>(simd, &ctx, &xs, i);
+                    let (j, len) = batch.span();
+                    red.put_share(0, &before);
+                    let mut tau = [0.0; LANES];
+                    tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+                    let (b, h) = (batch.results(), d.h);
+                    if batch.second() {
+                        simd.run(|| reduce_block::<true>(b, &tau, h, &mut red));
+                    } else {
+                        simd.run(|| reduce_block::<false>(b, &tau, h, &mut red));
+                    }
+                    for node in i..end {
+                        let lane = node - j;
+                        let e = batch.get::<4, true>(node);
+                        let l = eliminate_inner::<4, true>(&e).expect("regular");
+                        assert!(red.ok[lane]);
+                        assert_eq!(red.courant[lane].to_bits(), e.courant.to_bits());
+                        for y in [Y_U, Y_PHI] {
+                            let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
+                            assert_eq!(red.rec[y].map(|c| c[lane].to_bits()), want);
+                        }
+                        let sh = share_of::<4, true>(&e, xs[TAU][node], [0.0, 1.0], |q| {
+                            reduce_inner::<4, true>(q, &l)
+                        });
+                        let got = red.share(lane + 1);
+                        for (g, w) in [got.vel, got.ey]
+                            .iter()
+                            .flatten()
+                            .zip([sh.vel, sh.ey].iter().flatten())
+                        {
+                            assert_eq!(bits(g), bits(w));
+                        }
+                        assert_eq!((bits(&got.g), bits(&got.tau)), (bits(&sh.g), bits(&sh.tau)));
+                        let rows = [
+                            compatibility::<true>(&before, &sh),
+                            tangential(&before, &sh, d.h),
+                        ];
+                        for (r, row) in rows.iter().enumerate() {
+                            let want = [row.ca[0], row.ca[1], row.cb[0], row.cb[1], row.rhs];
+                            let got: Vec<u64> =
+                                red.rows[r].iter().map(|c| c[lane].to_bits()).collect();
+                            assert_eq!(got, want.map(f64::to_bits), "node {node} row {r}");
+                        }
+                        before = sh;
+                        checked += 1;
+                    }
+                    i = end;
+                }
+            }
+        }
+        assert!(checked > 100, "{checked}");
+    }
+
+    /// The iterate at node `i` as duals over (U, V, φ, τ).
+    fn seed_of(x: &[&[f64]; 6], i: usize) -> Unknowns<4> {
+        seed::<4, true>(x, i)
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
