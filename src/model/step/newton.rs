@@ -180,8 +180,10 @@ const SHARE: usize = 32;
 /// quantity.
 #[derive(Clone, Debug)]
 struct Reduced {
-    /// Whether the lane's local elimination is regular.
-    ok: [bool; LANES],
+    /// Whether the lane's local elimination is regular (1) or singular (0). (A 64-bit
+    /// integer, as wide as the loop's f64s: with a narrower type the compiler chose a
+    /// vector width that the block's 16 lanes never fill, and ran the loop scalar.)
+    ok: [u64; LANES],
     /// The lanes' records ([`Inner`]: base, cv, ct of U and φ).
     rec: [[[f64; LANES]; 3]; 2],
     /// The lanes' shares from column 1 on; column 0 the share of the node before the block's
@@ -197,7 +199,7 @@ struct Reduced {
 impl Reduced {
     fn new() -> Reduced {
         Reduced {
-            ok: [false; LANES],
+            ok: [0; LANES],
             rec: [[[0.0; LANES]; 3]; 2],
             share: [[0.0; LANES + 1]; SHARE],
             rows: [[[0.0; LANES]; 5]; 2],
@@ -355,7 +357,7 @@ fn reduce_block<const SECOND: bool>(buf: &Block, tau: &[f64; LANES], h: f64, red
     for lane in 0..LANES {
         let e = batch::lane::<4, true, SECOND>(buf, lane);
         let (l, ok) = eliminate_inner_lanes(&e);
-        red.ok[lane] = ok;
+        red.ok[lane] = ok as u64;
         red.courant[lane] = e.courant;
         for y in [Y_U, Y_PHI] {
             red.rec[y][0][lane] = l.base[y];
@@ -618,7 +620,7 @@ impl Stepper {
             if !(c <= asm.courant.0) {
                 asm.courant = (c, i);
             }
-            if !red.ok[lane] {
+            if red.ok[lane] == 0 {
                 return Err(singular(i, n, t_new));
             }
             for (r, [ca0, ca1, cb0, cb1, rhs]) in red.rows.iter().enumerate() {
@@ -852,7 +854,7 @@ mod tests {
                         let lane = node - j;
                         let e = batch.get::<4, true>(node);
                         let l = eliminate_inner::<4, true>(&e).expect("regular");
-                        assert!(red.ok[lane]);
+                        assert_eq!(red.ok[lane], 1);
                         assert_eq!(red.courant[lane].to_bits(), e.courant.to_bits());
                         for y in [Y_U, Y_PHI] {
                             let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
