@@ -5,7 +5,8 @@
 //! vectorise (it was 11 % of the run time). This is the classic fdlibm construction: a
 //! Cody–Waite reduction by π/2 in three parts and the fdlibm minimax kernels on [−π/4, π/4],
 //! evaluated for both functions at once, without branches on the data (the quadrant is
-//! selected by bit arithmetic, so that a loop over it vectorises: [`super::frame::frames`]).
+//! selected by bit arithmetic, so that a loop over it vectorises:
+//! [`super::frame::Frames::eval`]).
 //! Only correctly rounded operations, so its values are the same bits in every lane of a
 //! vector as in scalar code (`super::simd`). Error ≤ 1
 //! ulp-ish on |x| ≤ 1e5 (tested against the platform's library to 2 ulp); outside that

@@ -65,7 +65,7 @@ impl Trig {
         [-self.st * self.cp, -self.st * self.sp, self.ct]
     }
     /// Local components (e_x·a, e_y·a, e_z·a) of a global vector.
-    #[inline]
+    #[inline(always)]
     pub fn to_local(&self, a: [f64; 3]) -> [f64; 3] {
         let [x, y, z] = a;
         [
@@ -75,7 +75,7 @@ impl Trig {
         ]
     }
     /// Global vector U e_x + V e_y + W e_z.
-    #[inline]
+    #[inline(always)]
     pub fn to_global(&self, l: [f64; 3]) -> [f64; 3] {
         let [u, v, w] = l;
         let h = v * self.ct - w * self.st; // component along (cos φ, sin φ, 0)
@@ -87,46 +87,125 @@ impl Trig {
     }
 }
 
-/// The frames of a line: (sin φ, cos φ, sin θ, cos θ) of every node into `out`, the values of
-/// [`Trig::new`] bit for bit, and the angles they belong to into `angles` (`phi`, `theta`,
-/// `out` and `angles` of one length, or longer outputs). On the SIMD path `simd`: one kernel
-/// source for both paths, vectorised on each.
-pub fn frames(
-    simd: Simd,
-    phi: &[f64],
-    theta: &[f64],
-    out: &mut [[f64; 4]],
-    angles: &mut [[f64; 2]],
-) {
-    let n = phi.len();
-    let (theta, out, angles) = (&theta[..n], &mut out[..n], &mut angles[..n]);
-    if fastmath::in_range(phi) && fastmath::in_range(theta) {
-        simd.run(|| frames_kernel(phi, theta, out, angles));
-    } else {
-        // Some angle beyond the kernel's reduction (or not finite): element by element.
+/// The frames of a line in columns, (sin φ, cos φ, sin θ, cos θ) per node, with the angles
+/// (φ, θ) they belong to: evaluated at once by [`Frames::eval`] (SIMD-dispatched), and kept
+/// for as long as the line's angles are bitwise these.
+#[derive(Clone, Debug, Default)]
+pub struct Frames {
+    /// sin φ
+    pub sp: Vec<f64>,
+    /// cos φ
+    pub cp: Vec<f64>,
+    /// sin θ
+    pub st: Vec<f64>,
+    /// cos θ
+    pub ct: Vec<f64>,
+    /// The φ of each frame (NaN before the first evaluation).
+    pub phi: Vec<f64>,
+    /// The θ of each frame (NaN before the first evaluation).
+    pub theta: Vec<f64>,
+}
+
+impl Frames {
+    /// Room for `nodes` nodes, belonging to no angles yet.
+    pub fn new(nodes: usize) -> Frames {
+        let col = |x: f64| vec![x; nodes];
+        Frames {
+            sp: col(0.0),
+            cp: col(0.0),
+            st: col(0.0),
+            ct: col(0.0),
+            phi: col(f64::NAN),
+            theta: col(f64::NAN),
+        }
+    }
+
+    /// Heap bytes held.
+    pub fn heap_bytes(&self) -> usize {
+        [
+            &self.sp,
+            &self.cp,
+            &self.st,
+            &self.ct,
+            &self.phi,
+            &self.theta,
+        ]
+        .iter()
+        .map(|c| c.capacity())
+        .sum::<usize>()
+            * std::mem::size_of::<f64>()
+    }
+
+    /// Node `i`'s frame.
+    #[inline(always)]
+    pub fn trig(&self, i: usize) -> Trig {
+        Trig {
+            sp: self.sp[i],
+            cp: self.cp[i],
+            st: self.st[i],
+            ct: self.ct[i],
+        }
+    }
+
+    /// Whether the first `phi.len()` frames belong to the angles `phi`, `theta` bit for bit
+    /// (a branch-free sweep).
+    pub fn kept(&self, phi: &[f64], theta: &[f64]) -> bool {
+        let n = phi.len();
+        let (p, t, theta) = (&self.phi[..n], &self.theta[..n], &theta[..n]);
+        let mut diff = 0u64;
         for i in 0..n {
-            let t = Trig::new(phi[i], theta[i]);
-            out[i] = [t.sp, t.cp, t.st, t.ct];
-            angles[i] = [phi[i], theta[i]];
+            diff |= (p[i].to_bits() ^ phi[i].to_bits()) | (t[i].to_bits() ^ theta[i].to_bits());
+        }
+        diff == 0
+    }
+
+    /// The frames of the angles `phi`, `theta` (of one length, at most the room) into the
+    /// first nodes, the values of [`Trig::new`] bit for bit, with the angles. On the SIMD path
+    /// `simd`: one kernel source for both paths, vectorised on each.
+    pub fn eval(&mut self, simd: Simd, phi: &[f64], theta: &[f64]) {
+        let n = phi.len();
+        let theta = &theta[..n];
+        let out = [
+            &mut self.sp[..n],
+            &mut self.cp[..n],
+            &mut self.st[..n],
+            &mut self.ct[..n],
+            &mut self.phi[..n],
+            &mut self.theta[..n],
+        ];
+        if fastmath::in_range(phi) && fastmath::in_range(theta) {
+            simd.run(|| frames_kernel(phi, theta, out));
+        } else {
+            // Some angle beyond the kernel's reduction (or not finite): element by element.
+            let [sp, cp, st, ct, ap, at] = out;
+            for i in 0..n {
+                let t = Trig::new(phi[i], theta[i]);
+                (sp[i], cp[i], st[i], ct[i]) = (t.sp, t.cp, t.st, t.ct);
+                (ap[i], at[i]) = (phi[i], theta[i]);
+            }
         }
     }
 }
 
-/// [`frames`]' loop, for angles that [`fastmath::in_range`] accepts; inlined into the
+/// [`Frames::eval`]'s loop, for angles that [`fastmath::in_range`] accepts; inlined into the
 /// dispatched function of each path. Trig::new's θ = 0 case is a select, not a branch.
 #[inline(always)]
-fn frames_kernel(phi: &[f64], theta: &[f64], out: &mut [[f64; 4]], angles: &mut [[f64; 2]]) {
-    for (((&p, &t), o), a) in phi.iter().zip(theta).zip(out).zip(angles) {
-        let (sp, cp) = fastmath::kernel(p);
-        let (st, ct) = fastmath::kernel(t);
+fn frames_kernel(phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
+    let n = phi.len();
+    let [sp, cp, st, ct, ap, at] = out;
+    let (sp, cp, st, ct) = (&mut sp[..n], &mut cp[..n], &mut st[..n], &mut ct[..n]);
+    let (ap, at, theta) = (&mut ap[..n], &mut at[..n], &theta[..n]);
+    for i in 0..n {
+        let (p, t) = (phi[i], theta[i]);
+        let (s_p, c_p) = fastmath::kernel(p);
+        let (s_t, c_t) = fastmath::kernel(t);
         let flat = t == 0.0;
-        *o = [
-            sp,
-            cp,
-            if flat { t } else { st },
-            if flat { 1.0 } else { ct },
-        ];
-        *a = [p, t];
+        sp[i] = s_p;
+        cp[i] = c_p;
+        st[i] = if flat { t } else { s_t };
+        ct[i] = if flat { 1.0 } else { c_t };
+        ap[i] = p;
+        at[i] = t;
     }
 }
 
@@ -136,9 +215,10 @@ mod tests {
     use crate::model::simd::SimdPath;
 
     /// The frames of a line are Trig::new's bits on every SIMD path this CPU runs, with the
-    /// angles beside them: angles the line takes, ±0 (planar: θ = ±0 keeps its sign), lengths
-    /// that leave a remainder after the vector lanes, and a line with one angle outside the
-    /// kernel's range or not finite (the element-by-element path).
+    /// angles beside them (and kept for exactly those angles): angles the line takes, ±0
+    /// (planar: θ = ±0 keeps its sign), lengths that leave a remainder after the vector lanes,
+    /// and a line with one angle outside the kernel's range or not finite (the
+    /// element-by-element path).
     #[test]
     fn frames_are_trig_new_bit_for_bit_on_every_path() {
         let base: Vec<f64> = (0..203).map(|i| (i as f64 - 101.0) * 0.031_7).collect();
@@ -157,23 +237,40 @@ mod tests {
                     theta[len / 2] = x;
                 }
                 for &simd in &paths {
-                    let mut out = vec![[7.0; 4]; len + 1];
-                    let mut angles = vec![[7.0; 2]; len + 1];
-                    frames(simd, &phi, &theta, &mut out, &mut angles);
+                    let mut f = Frames::new(len + 1);
+                    for c in [&mut f.sp, &mut f.cp, &mut f.st, &mut f.ct] {
+                        c.fill(7.0);
+                    }
+                    assert!(
+                        len == 0 || !f.kept(&phi, &theta),
+                        "NaN angles: nothing kept"
+                    );
+                    f.eval(simd, &phi, &theta);
+                    assert!(f.kept(&phi, &theta));
                     for i in 0..len {
                         let t = Trig::new(phi[i], theta[i]);
                         let want = [t.sp, t.cp, t.st, t.ct].map(f64::to_bits);
-                        assert_eq!(out[i].map(f64::to_bits), want, "{:?}, {i}", simd.path());
+                        let got = f.trig(i);
+                        let got = [got.sp, got.cp, got.st, got.ct].map(f64::to_bits);
+                        assert_eq!(got, want, "{:?}, {i}", simd.path());
                         assert_eq!(
-                            angles[i].map(f64::to_bits),
+                            [f.phi[i], f.theta[i]].map(f64::to_bits),
                             [phi[i], theta[i]].map(f64::to_bits)
                         );
                     }
-                    assert_eq!(
-                        (out[len], angles[len]),
-                        ([7.0; 4], [7.0; 2]),
-                        "past the end"
-                    );
+                    let end = [f.sp[len], f.cp[len], f.st[len], f.ct[len]];
+                    assert_eq!(end, [7.0; 4], "past the end");
+                    assert!(f.phi[len].is_nan() && f.theta[len].is_nan());
+                    // One angle's bits changed (−0 for +0 included): not kept.
+                    if len > 0 {
+                        let mut t2 = theta.clone();
+                        t2[len - 1] = if t2[len - 1] == 0.0 {
+                            -t2[len - 1]
+                        } else {
+                            0.0
+                        };
+                        assert!(!f.kept(&phi, &t2));
+                    }
                 }
             }
         }

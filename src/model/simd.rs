@@ -14,8 +14,8 @@
 //! compares whole runs on both paths bit for bit; `tests/python/test_portable_binary.py` runs
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
-//! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
-//! `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
+//! Kernels today: the new level's frames ([`Frames::eval`](super::frame::Frames::eval), called
+//! from `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`).
 
 /// Which code a [`Simd`] runs.

@@ -1,7 +1,9 @@
 //! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
 
-use crate::model::frame::Trig;
+use crate::model::frame::{Frames, Trig};
+use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
+use crate::model::simd::Simd;
 use crate::model::state::State;
 use crate::model::Derived;
 
@@ -93,12 +95,10 @@ pub struct OldLevel {
     pub body_force: [f64; 3],
     /// The output's time-derivative weights.
     pub bdf: Bdf,
-    /// The frames of the level last committed (sin φ, cos φ, sin θ, cos θ) and the angles
-    /// they belong to: reused when the state's angles are bitwise these (the same values as
-    /// evaluating them again; a restored or other state is evaluated afresh).
-    pub frames: Vec<[f64; 4]>,
-    /// The angles (φ, θ) of `frames`.
-    pub frame_angles: Vec<[f64; 2]>,
+    /// The frames of the level last committed and the angles they belong to: reused when the
+    /// state's angles are bitwise these (the same values as evaluating them again; a restored
+    /// or other state is evaluated afresh).
+    pub frames: Frames,
 }
 
 impl OldLevel {
@@ -114,8 +114,7 @@ impl OldLevel {
             hist: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
-            frames: vec![[0.0; 4]; nodes],
-            frame_angles: vec![[f64::NAN; 2]; nodes],
+            frames: Frames::new(nodes),
         }
     }
 
@@ -126,14 +125,22 @@ impl OldLevel {
             + self.cflat.capacity()
             + self.gn.capacity()
             + 2 * self.drag_change.capacity()
-            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity())
-            + 4 * self.frames.capacity()
-            + 2 * self.frame_angles.capacity())
+            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity()))
             * f
+            + self.frames.heap_bytes()
     }
 
-    /// Fills everything from the state `s` for a substep of `dt`.
+    /// Fills everything from the state `s` for a substep of `dt`, on the baseline SIMD path
+    /// (tests and tools; the stepper runs [`OldLevel::prepare_on`] on its detected path: the
+    /// same bits).
     pub fn prepare(&mut self, d: &Derived, s: &State, dt: f64) {
+        self.prepare_on(Simd::baseline(), d, s, dt);
+    }
+
+    /// Fills everything from the state `s` for a substep of `dt`: the frames (the kept ones
+    /// when they belong to the state's angles bit for bit, else evaluated afresh on the SIMD
+    /// path `simd`, [`Frames::eval`]), then the nodes' fields in one loop over the nodes.
+    pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
             Bdf::new(dt, s.prev_dt)
@@ -141,77 +148,36 @@ impl OldLevel {
             Bdf::new(dt, 0.0)
         };
         self.bdf = bdf;
-        let half_mu_dt = 0.5 * d.mu / dt;
-        // Every array sliced to the node count once: the loop's indexing needs no checks.
         let m = s.nodes();
-        let (u, v, w, phi, theta, tau) = (
-            &s.u[..m],
-            &s.v[..m],
-            &s.w[..m],
-            &s.phi[..m],
-            &s.theta[..m],
-            &s.tau[..m],
-        );
-        let prev_velocity = &s.prev_velocity[..m];
-        // Level n−1's U and W (the drag's change over the last substep).
-        let (u_prev, w_prev) = (&s.prev[0][..m], &s.prev[2][..m]);
-        let drag_change = &mut self.drag_change[..m];
-        let ratio = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
-        let (rows, vel, ey) = (&mut self.rows[..m], &mut self.vel[..m], &mut self.ey[..m]);
-        let (cflat, gn, hist) = (&mut self.cflat[..m], &mut self.gn[..m], &mut self.hist[..m]);
-        let (frames, frame_angles) = (&mut self.frames[..m], &mut self.frame_angles[..m]);
-        for i in 0..m {
-            let tr = frame(&mut frames[i], &mut frame_angles[i], phi[i], theta[i]);
-            let (u, v, w) = (u[i], v[i], w[i]);
-            let cur = if d.still_water {
-                [0.0; 3]
-            } else {
-                tr.to_local(d.current)
-            };
-            let ([fx, fz], _) = d.cable.normal(u - cur[0], w - cur[2]);
-            let fy = d.cable.tangential(v - cur[1]);
-            rows[i] = [
-                u,
-                w,
-                phi[i],
-                theta[i],
-                tr.ct,
-                -v * tr.ct + w * tr.st,
-                v,
-                -u * tr.st,
-                -(fx + d.wt * tr.cp) * d.inv_mu,
-                -(fz + d.wt * tr.sp * tr.st) * d.inv_mu,
-            ];
-            let g = tr.to_global([u, v, w]);
-            vel[i] = g;
-            ey[i] = tr.ey_arr();
-            if !second {
-                // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
-                continue;
-            }
-            cflat[i] = (tau[i].max(0.0) * d.inv_mu).sqrt();
-            gn[i] = -half_mu_dt * v + 0.5 * d.wt * tr.ct * tr.sp - 0.5 * fy;
-            // Level n−1's normal drag, relative to the current as level n's frame sees it (the
-            // frame's change over a substep changes the correction at O(Δt⁴) only).
-            drag_change[i] = if s.prev_dt > 0.0 {
-                let ([fxp, fzp], _) = d.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
-                [
-                    ratio * ((fxp - fx) * d.inv_mu),
-                    ratio * ((fzp - fz) * d.inv_mu),
-                ]
-            } else {
-                [0.0; 2]
-            };
-            let p = if bdf.a2 != 0.0 {
-                prev_velocity[i]
-            } else {
-                [0.0; 3]
-            };
-            hist[i] = [
-                bdf.a1 * g[0] + bdf.a2 * p[0],
-                bdf.a1 * g[1] + bdf.a2 * p[1],
-                bdf.a1 * g[2] + bdf.a2 * p[2],
-            ];
+        let (phi, theta) = (&s.phi[..m], &s.theta[..m]);
+        if !self.frames.kept(phi, theta) {
+            self.frames.eval(simd, phi, theta);
+        }
+        let k = Consts {
+            half_mu_dt: 0.5 * d.mu / dt,
+            ratio: if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 },
+            prev: s.prev_dt > 0.0,
+            bdf,
+            wt: d.wt,
+            inv_mu: d.inv_mu,
+            cable: d.cable,
+            current: d.current,
+            still: d.still_water,
+        };
+        let out = Out {
+            rows: &mut self.rows[..m],
+            vel: &mut self.vel[..m],
+            ey: &mut self.ey[..m],
+            cflat: &mut self.cflat[..m],
+            gn: &mut self.gn[..m],
+            drag_change: &mut self.drag_change[..m],
+            hist: &mut self.hist[..m],
+        };
+        let a = (&k, s, &self.frames, out);
+        if second {
+            sweep::<true>(a);
+        } else {
+            sweep::<false>(a);
         }
         let vb = self.vel[0];
         let rel = nalgebra::Vector3::new(
@@ -224,17 +190,110 @@ impl OldLevel {
     }
 }
 
-/// A kept frame and its angles: the frame if it belongs to exactly (φ, θ), else evaluated
-/// afresh and kept.
+/// The constants of a substep's old level.
+struct Consts {
+    half_mu_dt: f64,
+    ratio: f64,
+    /// Whether there was a previous substep (the drag's change).
+    prev: bool,
+    bdf: Bdf,
+    wt: f64,
+    inv_mu: f64,
+    cable: CableLoad,
+    current: [f64; 3],
+    still: bool,
+}
+
+/// The old level's per-node outputs, each sliced to the node count.
+struct Out<'a> {
+    rows: &'a mut [[f64; row::LEN]],
+    vel: &'a mut [[f64; 3]],
+    ey: &'a mut [[f64; 3]],
+    cflat: &'a mut [f64],
+    gn: &'a mut [f64],
+    drag_change: &'a mut [[f64; 2]],
+    hist: &'a mut [[f64; 3]],
+}
+
+/// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
+type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
+
+/// The old level's fields per node: one loop over the nodes, and the output's history in a
+/// loop of its own (level n−1's velocities are rows of three). `SECOND`: SecondOrder (Paper
+/// reads only the rows, uⁿ and e_yⁿ). (Not a dispatched kernel: the compiler keeps this loop
+/// scalar on both paths, its stores being rows of the node-major layout.)
 #[inline(always)]
-pub fn frame(kept: &mut [f64; 4], angles: &mut [f64; 2], phi: f64, theta: f64) -> Trig {
-    let [a, b] = *angles;
-    if a.to_bits() == phi.to_bits() && b.to_bits() == theta.to_bits() {
-        let [sp, cp, st, ct] = *kept;
-        return Trig { sp, cp, st, ct };
+fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
+    let m = out.rows.len();
+    let col = |a: &'a Vec<f64>| &a[..m];
+    let (u, v, w, tau) = (col(&s.u), col(&s.v), col(&s.w), col(&s.tau));
+    let (phi, theta) = (col(&s.phi), col(&s.theta));
+    // Level n−1's U and W (the drag's change over the last substep).
+    let (u_prev, w_prev) = (col(&s.prev[0]), col(&s.prev[2]));
+    let (sp, cp, st, ct) = (col(&fr.sp), col(&fr.cp), col(&fr.st), col(&fr.ct));
+    let Out {
+        rows,
+        vel,
+        ey,
+        cflat,
+        gn,
+        drag_change,
+        hist,
+    } = out;
+    let (vel, ey, cflat, gn) = (&mut vel[..m], &mut ey[..m], &mut cflat[..m], &mut gn[..m]);
+    let (drag_change, hist) = (&mut drag_change[..m], &mut hist[..m]);
+    for i in 0..m {
+        let tr = Trig {
+            sp: sp[i],
+            cp: cp[i],
+            st: st[i],
+            ct: ct[i],
+        };
+        let (u, v, w) = (u[i], v[i], w[i]);
+        let cur = if k.still {
+            [0.0; 3]
+        } else {
+            tr.to_local(k.current)
+        };
+        let ([fx, fz], _) = k.cable.normal(u - cur[0], w - cur[2]);
+        rows[i] = [
+            u,
+            w,
+            phi[i],
+            theta[i],
+            tr.ct,
+            -v * tr.ct + w * tr.st,
+            v,
+            -u * tr.st,
+            -(fx + k.wt * tr.cp) * k.inv_mu,
+            -(fz + k.wt * tr.sp * tr.st) * k.inv_mu,
+        ];
+        vel[i] = tr.to_global([u, v, w]);
+        ey[i] = tr.ey_arr();
+        if !SECOND {
+            // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
+            continue;
+        }
+        let fy = k.cable.tangential(v - cur[1]);
+        cflat[i] = (tau[i].max(0.0) * k.inv_mu).sqrt();
+        gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
+        // Level n−1's normal drag, relative to the current as level n's frame sees it (the
+        // frame's change over a substep changes the correction at O(Δt⁴) only).
+        drag_change[i] = if k.prev {
+            let ([fxp, fzp], _) = k.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
+            [
+                k.ratio * ((fxp - fx) * k.inv_mu),
+                k.ratio * ((fzp - fz) * k.inv_mu),
+            ]
+        } else {
+            [0.0; 2]
+        };
     }
-    let t = Trig::new(phi, theta);
-    *kept = [t.sp, t.cp, t.st, t.ct];
-    *angles = [phi, theta];
-    t
+    if SECOND {
+        let (bdf, pv) = (k.bdf, &s.prev_velocity[..m]);
+        for i in 0..m {
+            let (g, p) = (vel[i], if bdf.a2 != 0.0 { pv[i] } else { [0.0; 3] });
+            hist[i] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
+        }
+    }
 }

@@ -98,7 +98,7 @@ impl Stepper {
         let t_new = s.time + dt;
         let planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
         self.planar_substeps += planar as u64;
-        self.old.prepare(d, s, dt);
+        self.old.prepare_on(self.simd, d, s, dt);
         if planar {
             self.batch.take_old::<true>(&self.old);
         } else {

@@ -3,7 +3,7 @@
 use super::{acceleration, Stepper};
 use crate::model::boundary::body;
 use crate::model::error::{FailureKind, StepError};
-use crate::model::frame::{frames, Trig};
+use crate::model::frame::Trig;
 use crate::model::params::Scheme;
 use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
@@ -116,17 +116,11 @@ impl Stepper {
         // The new level's frames, kept for the next substep's old level (SIMD-dispatched);
         // then every array sliced to the node count once (no checks in the loop).
         let m = d.n + 1;
-        let o = &mut self.old;
-        frames(
-            self.simd,
-            &s.phi[..m],
-            &s.theta[..m],
-            &mut o.frames,
-            &mut o.frame_angles,
-        );
+        self.old.frames.eval(self.simd, &s.phi[..m], &s.theta[..m]);
         let old = &self.old;
         let a0 = old.bdf.a0;
-        let (frames, hist) = (&old.frames[..m], &old.hist[..m]);
+        let (f, hist) = (&old.frames, &old.hist[..m]);
+        let (sp, cp, st, ct) = (&f.sp[..m], &f.cp[..m], &f.st[..m], &f.ct[..m]);
         let v = &s.v[..m];
         // The tangential load at node i with the frame `tr`.
         let load = |i: usize, tr: &Trig| {
@@ -140,9 +134,11 @@ impl Stepper {
             };
             d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr)
         };
-        let trig = |i: usize| {
-            let [sp, cp, st, ct] = frames[i];
-            Trig { sp, cp, st, ct }
+        let trig = |i: usize| Trig {
+            sp: sp[i],
+            cp: cp[i],
+            st: st[i],
+            ct: ct[i],
         };
         let tr0 = trig(0);
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
