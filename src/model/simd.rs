@@ -15,7 +15,8 @@
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
 //! Kernels today: the new level's frames ([`Frames::eval`](super::frame::Frames::eval), called
-//! from `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
+//! from `step/output.rs`); the old level's fields
+//! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`).
 
 /// Which code a [`Simd`] runs.

@@ -40,9 +40,10 @@ ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld
 # 20 % room to grow.
 SIZE_MAX = 1 << 20
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
-# AVX2: the new level's frames (frame::Frames::eval) and the interior nodes' equations
-# (scheme/batch.rs: planar and 3-D, SecondOrder and Paper, still water and a current).
-KERNELS = 9
+# AVX2: the new level's frames (frame::Frames::eval), the old level's fields
+# (scheme/old.rs: SecondOrder and Paper) and the interior nodes' equations (scheme/batch.rs:
+# planar and 3-D, SecondOrder and Paper, still water and a current).
+KERNELS = 11
 
 
 @pytest.fixture(scope="module")

@@ -138,8 +138,8 @@ impl OldLevel {
     }
 
     /// Fills everything from the state `s` for a substep of `dt`: the frames (the kept ones
-    /// when they belong to the state's angles bit for bit, else evaluated afresh on the SIMD
-    /// path `simd`, [`Frames::eval`]), then the nodes' fields in one loop over the nodes.
+    /// when they belong to the state's angles bit for bit, else evaluated afresh, [`Frames::eval`]),
+    /// then the nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
@@ -175,9 +175,15 @@ impl OldLevel {
         };
         let a = (&k, s, &self.frames, out);
         if second {
-            sweep::<true>(a);
+            simd.run(
+                #[inline(always)]
+                || sweep::<true>(a),
+            );
         } else {
-            sweep::<false>(a);
+            simd.run(
+                #[inline(always)]
+                || sweep::<false>(a),
+            );
         }
         let vb = self.vel[0];
         let rel = nalgebra::Vector3::new(
@@ -191,6 +197,7 @@ impl OldLevel {
 }
 
 /// The constants of a substep's old level.
+#[derive(Clone, Copy)]
 struct Consts {
     half_mu_dt: f64,
     ratio: f64,
@@ -215,22 +222,42 @@ struct Out<'a> {
     hist: &'a mut [[f64; 3]],
 }
 
+/// The outputs of [`nodes`]: rows, uⁿ, e_yⁿ, c♭, ḡⁿ, the drag's change.
+type Outputs<'a> = (
+    &'a mut [[f64; row::LEN]],
+    &'a mut [[f64; 3]],
+    &'a mut [[f64; 3]],
+    &'a mut [f64],
+    &'a mut [f64],
+    &'a mut [[f64; 2]],
+);
+
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
 type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
 
-/// The old level's fields per node: one loop over the nodes, and the output's history in a
-/// loop of its own (level n−1's velocities are rows of three). `SECOND`: SecondOrder (Paper
-/// reads only the rows, uⁿ and e_yⁿ). (Not a dispatched kernel: the compiler keeps this loop
-/// scalar on both paths, its stores being rows of the node-major layout.)
+/// The old level's fields per node, inlined into the dispatched function of each path: one
+/// loop over the nodes that vectorises ([`nodes`]), and the output's history in a loop of
+/// its own ([`history`]: level n−1's velocities are rows of three). `SECOND`: SecondOrder
+/// (Paper reads only the rows, uⁿ and e_yⁿ).
 #[inline(always)]
 fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
     let m = out.rows.len();
     let col = |a: &'a Vec<f64>| &a[..m];
-    let (u, v, w, tau) = (col(&s.u), col(&s.v), col(&s.w), col(&s.tau));
-    let (phi, theta) = (col(&s.phi), col(&s.theta));
-    // Level n−1's U and W (the drag's change over the last substep).
-    let (u_prev, w_prev) = (col(&s.prev[0]), col(&s.prev[2]));
-    let (sp, cp, st, ct) = (col(&fr.sp), col(&fr.cp), col(&fr.st), col(&fr.ct));
+    let cols = [
+        col(&s.u),
+        col(&s.v),
+        col(&s.w),
+        col(&s.tau),
+        col(&s.phi),
+        col(&s.theta),
+        // Level n−1's U and W (the drag's change over the last substep).
+        col(&s.prev[0]),
+        col(&s.prev[2]),
+        col(&fr.sp),
+        col(&fr.cp),
+        col(&fr.st),
+        col(&fr.ct),
+    ];
     let Out {
         rows,
         vel,
@@ -240,8 +267,37 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
         drag_change,
         hist,
     } = out;
+    // (The loop for each case of a previous substep and still water: its own code. Paper
+    // reads no drag's change.)
+    let o = (rows, &mut *vel, ey, cflat, gn, drag_change);
+    match (SECOND && k.prev, k.still) {
+        (true, true) => nodes::<SECOND, true, true>(k, cols, o),
+        (true, false) => nodes::<SECOND, true, false>(k, cols, o),
+        (false, true) => nodes::<SECOND, false, true>(k, cols, o),
+        (false, false) => nodes::<SECOND, false, false>(k, cols, o),
+    }
+    if SECOND {
+        history(k.bdf, vel, &s.prev_velocity[..m], hist);
+    }
+}
+
+/// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
+/// U and W, the frames' sin φ, cos φ, sin θ, cos θ); `PREV`: there was a previous substep,
+/// `STILL`: still water. (The two cases as constants and the constants by value are what
+/// lets the compiler vectorise the loop: with a branch or a load inside, it keeps it scalar.)
+#[inline(always)]
+fn nodes<const SECOND: bool, const PREV: bool, const STILL: bool>(
+    k: &Consts,
+    cols: [&[f64]; 12],
+    (rows, vel, ey, cflat, gn, drag_change): Outputs,
+) {
+    // The constants by value: read through the reference, the compiler would load them
+    // again at every node (a store to an output might change them) and leave the loop scalar.
+    let k = *k;
+    let m = rows.len();
+    let [u, v, w, tau, phi, theta, u_prev, w_prev, sp, cp, st, ct] = cols.map(|c| &c[..m]);
     let (vel, ey, cflat, gn) = (&mut vel[..m], &mut ey[..m], &mut cflat[..m], &mut gn[..m]);
-    let (drag_change, hist) = (&mut drag_change[..m], &mut hist[..m]);
+    let drag_change = &mut drag_change[..m];
     for i in 0..m {
         let tr = Trig {
             sp: sp[i],
@@ -250,7 +306,7 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
             ct: ct[i],
         };
         let (u, v, w) = (u[i], v[i], w[i]);
-        let cur = if k.still {
+        let cur = if STILL {
             [0.0; 3]
         } else {
             tr.to_local(k.current)
@@ -279,7 +335,7 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
         gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
         // Level n−1's normal drag, relative to the current as level n's frame sees it (the
         // frame's change over a substep changes the correction at O(Δt⁴) only).
-        drag_change[i] = if k.prev {
+        drag_change[i] = if PREV {
             let ([fxp, fzp], _) = k.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
             [
                 k.ratio * ((fxp - fx) * k.inv_mu),
@@ -289,11 +345,111 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
             [0.0; 2]
         };
     }
-    if SECOND {
-        let (bdf, pv) = (k.bdf, &s.prev_velocity[..m]);
-        for i in 0..m {
-            let (g, p) = (vel[i], if bdf.a2 != 0.0 { pv[i] } else { [0.0; 3] });
-            hist[i] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
+}
+
+/// The output's BDF2 history a1 uⁿ + a2 u^{n−1} per node from uⁿ `vel` and u^{n−1} `prev`
+/// (level n−1 read only where a2 ≠ 0).
+#[inline(always)]
+fn history(bdf: Bdf, vel: &[[f64; 3]], prev: &[[f64; 3]], hist: &mut [[f64; 3]]) {
+    let m = hist.len();
+    let (vel, prev) = (&vel[..m], &prev[..m]);
+    for i in 0..m {
+        let (g, p) = (vel[i], if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] });
+        hist[i] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::scheme::oracle::tests::{sample, samples};
+    use crate::model::simd::SimdPath;
+    use crate::model::Params;
+
+    /// Every per-node field of `o` and the body force, as bits.
+    fn bits(o: &OldLevel) -> Vec<u64> {
+        let mut v: Vec<f64> = o.body_force.to_vec();
+        v.extend([o.bdf.a0, o.bdf.a1, o.bdf.a2]);
+        for i in 0..o.rows.len() {
+            v.extend(o.rows[i]);
+            v.extend(o.vel[i]);
+            v.extend(o.ey[i]);
+            v.extend([o.cflat[i], o.gn[i]]);
+            v.extend(o.drag_change[i]);
+            v.extend(o.hist[i]);
+            let t = o.frames.trig(i);
+            v.extend([t.sp, t.cp, t.st, t.ct, o.frames.phi[i], o.frames.theta[i]]);
+        }
+        v.into_iter().map(f64::to_bits).collect()
+    }
+
+    /// The old level is the same bits on every SIMD path this CPU runs, with its frames kept
+    /// from the last preparation or evaluated afresh, and its fields are the definitions of
+    /// `docs/NUMERICS.md` §3 at a node (checked at one): planar and 3-D states, both schemes,
+    /// still water and currents, with a previous substep (BDF2, the drag's change) and without
+    /// (backward Euler, no change), on lines longer and shorter than the vector lanes.
+    #[test]
+    fn the_old_level_is_the_same_bits_on_every_path_and_kept_frames_change_nothing() {
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        let mut cases = samples();
+        let mut p = Params::default();
+        p.cable.segments = 2;
+        p.water.current = [0.3, 0.0, 0.2];
+        cases.push(sample("2 segments", p, true, 10));
+        for c in &cases {
+            let mut first = c.s.clone();
+            first.prev_dt = 0.0;
+            for (s, dt) in [(&c.s, c.dt), (&c.s, 3.0 * c.dt), (&first, c.dt)] {
+                let mut want = OldLevel::new(s.nodes());
+                want.prepare_on(Simd::baseline(), &c.d, s, dt);
+                for &simd in &paths {
+                    let mut fresh = OldLevel::new(s.nodes());
+                    fresh.prepare_on(simd, &c.d, s, dt);
+                    assert_eq!(bits(&fresh), bits(&want), "{}, {:?}", c.what, simd.path());
+                    // Again, on the frames kept from the first preparation.
+                    assert!(fresh.frames.kept(&s.phi, &s.theta));
+                    fresh.prepare_on(simd, &c.d, s, dt);
+                    assert_eq!(bits(&fresh), bits(&want), "{}, kept frames", c.what);
+                }
+                // One node's fields against their definitions.
+                let (d, i) = (&c.d, s.nodes() / 2);
+                let t = Trig::new(s.phi[i], s.theta[i]);
+                let cur = t.to_local(d.current);
+                let ([fx, fz], _) = d.cable.normal(s.u[i] - cur[0], s.w[i] - cur[2]);
+                let r = &want.rows[i];
+                let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
+                assert!(close(r[row::Q], -s.v[i] * t.ct + s.w[i] * t.st));
+                assert!(
+                    close(r[row::H], -(fx + d.wt * t.cp) * d.inv_mu),
+                    "{}",
+                    c.what
+                );
+                assert!(close(r[row::L], -(fz + d.wt * t.sp * t.st) * d.inv_mu));
+                let g = t.to_global([s.u[i], s.v[i], s.w[i]]);
+                assert!((0..3).all(|k| close(want.vel[i][k], g[k])));
+                if d.scheme == Scheme::SecondOrder {
+                    assert!(close(want.cflat[i], (s.tau[i] / d.mu).sqrt()));
+                    let b = want.bdf;
+                    let p = if b.a2 != 0.0 {
+                        s.prev_velocity[i]
+                    } else {
+                        [0.0; 3]
+                    };
+                    assert!((0..3).all(|k| close(want.hist[i][k], b.a1 * g[k] + b.a2 * p[k])));
+                    let dd = want.drag_change[i];
+                    if s.prev_dt > 0.0 {
+                        let ([fxp, _], _) =
+                            d.cable.normal(s.prev[0][i] - cur[0], s.prev[2][i] - cur[2]);
+                        let want_x = dt / s.prev_dt * (fxp - fx) / d.mu;
+                        assert!((dd[0] - want_x).abs() <= 1e-9 * (1.0 + want_x.abs()));
+                    } else {
+                        assert_eq!(dd, [0.0; 2]);
+                    }
+                }
+            }
         }
     }
 }
