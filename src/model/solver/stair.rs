@@ -162,10 +162,13 @@ impl Staircase {
     }
 }
 
-/// Whether `a` can be a pivot.
+/// Whether `a` can be a pivot: nonzero and finite (`a != 0.0 && a.abs() < f64::INFINITY`),
+/// by one comparison of |a|'s bits (those of 0 wrap around to the largest integer; those of
+/// ∞ and NaN are at least ∞'s).
 #[inline(always)]
 fn pivot_ok(a: f64) -> bool {
-    a != 0.0 && a.abs() < f64::INFINITY
+    const ABS: u64 = !(1 << 63);
+    (a.to_bits() & ABS).wrapping_sub(1) < f64::INFINITY.to_bits() - 1
 }
 
 /// Column 0 pivoted on the cell's row `p`: the pivot row, the carried row `carry` (slots 0,
@@ -281,6 +284,37 @@ pub(crate) mod tests {
         let mut seed = 7u64;
         for n in [1, 2, 3, 5, 40, 160] {
             against_dense(n, &mut seed);
+        }
+    }
+
+    #[test]
+    fn a_pivot_is_nonzero_and_finite() {
+        let tiny = f64::from_bits(1);
+        for a in [
+            1.0,
+            -2.5,
+            tiny,
+            -tiny,
+            f64::MIN_POSITIVE,
+            f64::MAX,
+            f64::MIN,
+        ] {
+            assert!(pivot_ok(a), "{a:e}");
+        }
+        for a in [
+            0.0,
+            -0.0,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NAN,
+            -f64::NAN,
+        ] {
+            assert!(!pivot_ok(a), "{a:e}");
+        }
+        let mut seed = 3u64;
+        for _ in 0..10_000 {
+            let a = f64::from_bits(((lcg(&mut seed) + 1.0) * 9.2e18) as u64);
+            assert_eq!(pivot_ok(a), a != 0.0 && a.abs() < f64::INFINITY, "{a:e}");
         }
     }
 
