@@ -174,7 +174,16 @@ impl Frames {
             &mut self.theta[..n],
         ];
         if fastmath::in_range(phi) && fastmath::in_range(theta) {
-            simd.run(|| frames_kernel(phi, theta, out));
+            // A line in the towing plane (every θ ±0, a branch-free sweep) skips θ's sine
+            // and cosine: Trig::new's θ = 0 case at every node.
+            let flat = theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
+            simd.run(|| {
+                if flat {
+                    frames_kernel::<true>(phi, theta, out)
+                } else {
+                    frames_kernel::<false>(phi, theta, out)
+                }
+            });
         } else {
             // Some angle beyond the kernel's reduction (or not finite): element by element.
             let [sp, cp, st, ct, ap, at] = out;
@@ -188,9 +197,10 @@ impl Frames {
 }
 
 /// [`Frames::eval`]'s loop, for angles that [`fastmath::in_range`] accepts; inlined into the
-/// dispatched function of each path. Trig::new's θ = 0 case is a select, not a branch.
+/// dispatched function of each path. Trig::new's θ = 0 case is a select, not a branch;
+/// `FLAT`: every θ is ±0 (θ's kernel left out).
 #[inline(always)]
-fn frames_kernel(phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
+fn frames_kernel<const FLAT: bool>(phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
     let n = phi.len();
     let [sp, cp, st, ct, ap, at] = out;
     let (sp, cp, st, ct) = (&mut sp[..n], &mut cp[..n], &mut st[..n], &mut ct[..n]);
@@ -198,8 +208,8 @@ fn frames_kernel(phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
     for i in 0..n {
         let (p, t) = (phi[i], theta[i]);
         let (s_p, c_p) = fastmath::kernel(p);
-        let (s_t, c_t) = fastmath::kernel(t);
-        let flat = t == 0.0;
+        let (s_t, c_t) = if FLAT { (t, 1.0) } else { fastmath::kernel(t) };
+        let flat = FLAT || t == 0.0;
         sp[i] = s_p;
         cp[i] = c_p;
         st[i] = if flat { t } else { s_t };
@@ -216,7 +226,7 @@ mod tests {
 
     /// The frames of a line are Trig::new's bits on every SIMD path this CPU runs, with the
     /// angles beside them (and kept for exactly those angles): angles the line takes, ±0
-    /// (planar: θ = ±0 keeps its sign), lengths that leave a remainder after the vector lanes,
+    /// (θ = ±0 keeps its sign; a planar line, every θ ±0, and one with a few), lengths that leave a remainder after the vector lanes,
     /// and a line with one angle outside the kernel's range or not finite (the
     /// element-by-element path).
     #[test]
@@ -226,11 +236,16 @@ mod tests {
             .into_iter()
             .filter_map(Simd::with_path)
             .collect();
-        for extra in [None, Some(2e5), Some(f64::NAN), Some(f64::INFINITY)] {
+        let cases = [None, Some(2e5), Some(f64::NAN), Some(f64::INFINITY)]
+            .into_iter()
+            .flat_map(|extra| [(extra, false), (extra, true)]);
+        for (extra, planar) in cases {
             for len in [0, 1, 3, 4, 5, 81, 203] {
                 let phi: Vec<f64> = base[..len].iter().map(|x| 1.2 + x).collect();
                 let mut theta: Vec<f64> = base[..len].to_vec();
-                for i in (0..len).step_by(3) {
+                // Some θ ±0; on a planar line (the kernel without θ's sine) all of them.
+                let step = if planar { 1 } else { 3 };
+                for i in (0..len).step_by(step) {
                     theta[i] = if i % 2 == 0 { 0.0 } else { -0.0 };
                 }
                 if let (Some(x), true) = (extra, len > 2) {

@@ -25,13 +25,27 @@ impl Stepper {
             node: Some(node),
             time: t_new,
         };
+        // The common case in one branch-free sweep per field, each bound implying that the
+        // field is finite (a NaN fails every comparison): U, V, W, φ finite, |θ| within its
+        // limit, τ at least the minimum and finite. Else the checks one by one, in order.
+        let sweep = |f: usize, ok: &dyn Fn(f64) -> bool| {
+            self.x[f][..=n].iter().fold(true, |all, &x| all & ok(x))
+        };
+        let finite = |x: f64| x.abs() < f64::INFINITY;
+        let common = sweep(0, &finite)
+            && sweep(1, &finite)
+            && sweep(2, &finite)
+            && sweep(3, &finite)
+            && sweep(4, &|x: f64| x.abs() <= THETA_LIMIT)
+            && sweep(5, &|t: f64| (t >= d.min_tension) & (t < f64::INFINITY));
+        if common && courant.0 <= 1.0 {
+            return Ok(());
+        }
         let names = ["U", "V", "W", "phi", "theta", "tension"];
-        // The common case in one branch-free sweep (a NaN fails every comparison).
-        let finite = self.x.iter().all(|a| {
-            a[..=n]
-                .iter()
-                .fold(true, |ok, x| ok & (x.abs() < f64::INFINITY))
-        });
+        let finite = self
+            .x
+            .iter()
+            .all(|a| a[..=n].iter().all(|x| x.abs() < f64::INFINITY));
         if !finite {
             for i in 0..=n {
                 for (f, name) in names.iter().enumerate() {
@@ -121,37 +135,39 @@ impl Stepper {
         let a0 = old.bdf.a0;
         let (f, hist) = (&old.frames, &old.hist[..m]);
         let (sp, cp, st, ct) = (&f.sp[..m], &f.cp[..m], &f.st[..m], &f.ct[..m]);
-        let v = &s.v[..m];
-        // The tangential load at node i with the frame `tr`.
-        let load = |i: usize, tr: &Trig| {
-            let ey = tr.ey_arr();
-            let h = &hist[i];
-            let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
-            let vr = if d.still_water {
-                v[i]
-            } else {
-                v[i] - (ey[0] * d.current[0] + ey[1] * d.current[1] + ey[2] * d.current[2])
-            };
-            d.mu * ay + d.wt * tr.ct * tr.sp - d.cable.tangential(vr)
-        };
+        let (v, tension) = (&s.v[..m], &mut s.tension[..m]);
+        let (mu, wt, cable, current, still) = (d.mu, d.wt, d.cable, d.current, d.still_water);
         let trig = |i: usize| Trig {
             sp: sp[i],
             cp: cp[i],
             st: st[i],
             ct: ct[i],
         };
+        // The tangential load g at every node into `tension` first (a loop of independent
+        // nodes), then the trapezoid's running sum in place, from the body's T₀ up.
+        for i in 0..m {
+            let tr = trig(i);
+            let ey = tr.ey_arr();
+            let h = &hist[i];
+            let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
+            let vr = if still {
+                v[i]
+            } else {
+                v[i] - (ey[0] * current[0] + ey[1] * current[1] + ey[2] * current[2])
+            };
+            tension[i] = mu * ay + wt * tr.ct * tr.sp - cable.tangential(vr);
+        }
         let tr0 = trig(0);
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
-        let mut g_prev = load(0, &tr0);
         let mut t = body::output_tension(d, tr0.ey_arr(), vel0, hist[0], a0);
-        let tension = &mut s.tension[..m];
+        let mut g_prev = tension[0];
         tension[0] = t;
         let half_h = 0.5 * d.h;
-        for i in 1..m {
-            let g = load(i, &trig(i));
-            t += half_h * (g_prev + g);
-            tension[i] = t;
-            g_prev = g;
+        for g in &mut tension[1..] {
+            let gi = *g;
+            t += half_h * (g_prev + gi);
+            *g = t;
+            g_prev = gi;
         }
     }
 }
