@@ -267,14 +267,13 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
         drag_change,
         hist,
     } = out;
-    // (The loop for each case of a previous substep and still water: its own code. Paper
+    // (A loop of its own with a previous substep, the common case, and without: Paper
     // reads no drag's change.)
     let o = (rows, &mut *vel, ey, cflat, gn, drag_change);
-    match (SECOND && k.prev, k.still) {
-        (true, true) => nodes::<SECOND, true, true>(k, cols, o),
-        (true, false) => nodes::<SECOND, true, false>(k, cols, o),
-        (false, true) => nodes::<SECOND, false, true>(k, cols, o),
-        (false, false) => nodes::<SECOND, false, false>(k, cols, o),
+    if SECOND && k.prev {
+        nodes::<SECOND, true>(k, cols, o);
+    } else {
+        nodes::<SECOND, false>(k, cols, o);
     }
     if SECOND {
         history(k.bdf, vel, &s.prev_velocity[..m], hist);
@@ -282,11 +281,12 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
 }
 
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
-/// U and W, the frames' sin φ, cos φ, sin θ, cos θ); `PREV`: there was a previous substep,
-/// `STILL`: still water. (The two cases as constants and the constants by value are what
-/// lets the compiler vectorise the loop: with a branch or a load inside, it keeps it scalar.)
+/// U and W, the frames' sin φ, cos φ, sin θ, cos θ); `PREV`: there was a previous substep.
+/// (`PREV` as a constant and the constants by value are what lets the compiler vectorise
+/// the loop: with that branch, or the constants loaded inside, it keeps it scalar. Still
+/// water is a select: the current's local components are computed and not used.)
 #[inline(always)]
-fn nodes<const SECOND: bool, const PREV: bool, const STILL: bool>(
+fn nodes<const SECOND: bool, const PREV: bool>(
     k: &Consts,
     cols: [&[f64]; 12],
     (rows, vel, ey, cflat, gn, drag_change): Outputs,
@@ -306,7 +306,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const STILL: bool>(
             ct: ct[i],
         };
         let (u, v, w) = (u[i], v[i], w[i]);
-        let cur = if STILL {
+        let cur = if k.still {
             [0.0; 3]
         } else {
             tr.to_local(k.current)
