@@ -22,6 +22,11 @@
 //! `valgrind --tool=callgrind target/release/towed-bench --profile second-order 0.1 10`:
 //! instruction counts do not depend on the machine's load.
 //!
+//! `towed-bench --profile-fmu COMM SECONDS [SEGMENTS MAX_SUBSTEP]` runs the same through the
+//! linked-in C ABI (the default scenario, or SEGMENTS segments with `solver.maxSubstep`
+//! MAX_SUBSTEP s), for a profiler: `fmi2DoStep`'s inclusive count less `Stepper::substep`'s is
+//! the fixed cost of the steps, `fmi2SetReal`'s and `fmi2GetReal`'s the calls around them.
+//!
 //! `towed-bench --kernel [REPS]` times the node kernel alone on a real state (the default
 //! scenario after 3 s, 80 segments; planar and 3-D, both schemes): `node::eval` node by node
 //! over the interior nodes, as the Newton iteration calls it, against the batch
@@ -139,6 +144,12 @@ type GetRealFn = unsafe extern "C" fn(
     usize,
     *mut fmi2Real,
 ) -> fmi2Status;
+type SetIntegerFn = unsafe extern "C" fn(
+    fmi2Component,
+    *const fmi2ValueReference,
+    usize,
+    *const fmi2Integer,
+) -> fmi2Status;
 type DoStepFn = unsafe extern "C" fn(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean) -> fmi2Status;
 type FreeFn = unsafe extern "C" fn(fmi2Component);
 
@@ -151,6 +162,7 @@ struct Api {
     enter_init: ModeFn,
     exit_init: ModeFn,
     set_real: SetRealFn,
+    set_integer: SetIntegerFn,
     get_real: GetRealFn,
     do_step: DoStepFn,
     free: FreeFn,
@@ -166,6 +178,7 @@ impl Api {
             enter_init: fmi2EnterInitializationMode,
             exit_init: fmi2ExitInitializationMode,
             set_real: fmi2SetReal,
+            set_integer: fmi2SetInteger,
             get_real: fmi2GetReal,
             do_step: fmi2DoStep,
             free: fmi2FreeInstance,
@@ -202,6 +215,7 @@ impl Api {
                 enter_init: cast::<*mut libc::c_void, ModeFn>(sym("fmi2EnterInitializationMode")),
                 exit_init: cast::<*mut libc::c_void, ModeFn>(sym("fmi2ExitInitializationMode")),
                 set_real: cast::<*mut libc::c_void, SetRealFn>(sym("fmi2SetReal")),
+                set_integer: cast::<*mut libc::c_void, SetIntegerFn>(sym("fmi2SetInteger")),
                 get_real: cast::<*mut libc::c_void, GetRealFn>(sym("fmi2GetReal")),
                 do_step: cast::<*mut libc::c_void, DoStepFn>(sym("fmi2DoStep")),
                 free: cast::<*mut libc::c_void, FreeFn>(sym("fmi2FreeInstance")),
@@ -210,10 +224,14 @@ impl Api {
     }
 }
 
+/// The mesh of a C-ABI run: `cable.segments` and `solver.maxSubstep` [s], set in
+/// initialization mode (`None`: the description's defaults, the default scenario).
+type Mesh = Option<(i32, f64)>;
+
 /// Wall time [s] of `duration` simulated seconds through the C functions of `api` with
 /// communication step `comm` (per step set the three inputs, fmi2DoStep, get 5 outputs), and
 /// the outputs after every step.
-fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
+fn fmu_run(api: &Api, duration: f64, comm: f64, mesh: Mesh) -> (f64, Vec<[f64; 5]>) {
     let motion = ShipMotion::paper(20.0 * KNOT);
     let cb = fmi2CallbackFunctions::with_logger(None, std::ptr::null_mut());
     let (name, guid) = (
@@ -251,6 +269,17 @@ fn fmu_run(api: &Api, duration: f64, comm: f64) -> (f64, Vec<[f64; 5]>) {
         assert!(!c.is_null(), "{}: fmi2Instantiate", api.name);
         ok((api.setup)(c, 0, 0.0, 0.0, 0, 0.0), "fmi2SetupExperiment");
         ok((api.enter_init)(c), "fmi2EnterInitializationMode");
+        if let Some((segments, max_substep)) = mesh {
+            let (vs, vm) = ([vars::CABLE_SEGMENTS], [vars::SOLVER_MAX_SUBSTEP]);
+            ok(
+                (api.set_integer)(c, vs.as_ptr(), 1, [segments].as_ptr()),
+                "fmi2SetInteger",
+            );
+            ok(
+                (api.set_real)(c, vm.as_ptr(), 1, [max_substep].as_ptr()),
+                "fmi2SetReal",
+            );
+        }
         let v0 = motion.velocity(0.0);
         ok(
             (api.set_real)(c, vin.as_ptr(), 3, v0.as_ptr()),
@@ -317,7 +346,7 @@ fn libraries(args: &[String]) {
         let mut first: Option<Vec<[f64; 5]>> = None;
         for _ in 0..repeats {
             for (api, w) in apis.iter().zip(&mut walls) {
-                let (wall, rows) = fmu_run(api, duration, comm);
+                let (wall, rows) = fmu_run(api, duration, comm, None);
                 w.push(wall);
                 let bits = |r: &[[f64; 5]]| -> Vec<u64> {
                     r.iter().flatten().map(|x| x.to_bits()).collect()
@@ -407,6 +436,32 @@ fn profile(args: &[String]) {
         m.substeps,
         m.passes as f64 / m.substeps as f64,
         m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
+    );
+}
+
+/// `--profile-fmu COMM SECONDS [SEGMENTS MAX_SUBSTEP]`: one run through the linked-in C ABI
+/// (set the three inputs, fmi2DoStep, get 5 outputs per step), for a profiler: the inclusive
+/// counts of `fmi2DoStep` less those of `Stepper::substep` are the fixed cost of a step.
+fn profile_fmu(args: &[String]) {
+    let usage = "usage: towed-bench --profile-fmu COMM_STEP_S SECONDS [SEGMENTS MAX_SUBSTEP_S]";
+    let num = |i: usize| args.get(i).and_then(|x| x.parse::<f64>().ok());
+    let (Some(comm), Some(duration)) = (num(0), num(1)) else {
+        eprintln!("{usage}");
+        std::process::exit(2);
+    };
+    let mesh = match (num(2), num(3)) {
+        (Some(n), Some(m)) => Some((n as i32, m)),
+        (None, None) if args.len() == 2 => None,
+        _ => {
+            eprintln!("{usage}");
+            std::process::exit(2);
+        }
+    };
+    let (wall, rows) = fmu_run(&Api::linked(), duration, comm, mesh);
+    println!(
+        "{} steps of {comm} s through the C ABI ({mesh:?}): {:.2} µs per step",
+        rows.len(),
+        wall * 1e6 / rows.len() as f64
     );
 }
 
@@ -603,6 +658,9 @@ fn main() {
     if args.first().map(String::as_str) == Some("--profile") {
         return profile(&args[1..]);
     }
+    if args.first().map(String::as_str) == Some("--profile-fmu") {
+        return profile_fmu(&args[1..]);
+    }
     if args.first().map(String::as_str) == Some("--libraries") {
         return libraries(&args[1..]);
     }
@@ -681,7 +739,7 @@ fn main() {
     for comm in [0.01, 0.1] {
         let api = Api::linked();
         let mut walls: Vec<f64> = (0..repeats)
-            .map(|_| fmu_run(&api, duration, comm).0)
+            .map(|_| fmu_run(&api, duration, comm, None).0)
             .collect();
         walls.sort_by(f64::total_cmp);
         let w = walls[repeats / 2];
