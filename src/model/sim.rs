@@ -1,7 +1,7 @@
 //! [`Simulation`]: parameters, state and stepper together, the API the FMI layer adapts.
 
 use super::error::{FailureKind, InitError, StepError};
-use super::frame::Trig;
+use super::frame::{frames, Trig};
 use super::params::Params;
 use super::simd::Simd;
 use super::state::State;
@@ -19,6 +19,63 @@ pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 /// Relative slack on the target substep when counting substeps: covers the rounding of the
 /// step length, never a real excess (the Courant number then stays below ν·(1 + 1e-9)).
 const SUBSTEP_ROUNDING: f64 = 1e-9;
+
+/// The cell i and the fraction of it at arc length `s` (clamped to [0, L]) on the mesh of `d`.
+fn cell_at(d: &Derived, s: f64) -> (usize, f64) {
+    let n = d.n;
+    let x = (s / d.h).clamp(0.0, n as f64);
+    let i = (x.floor() as usize).min(n - 1);
+    (i, x - i as f64)
+}
+
+/// The cells and fractions ([`cell_at`]) of the output stations s = k·L/10, k = 0 … 9, on the
+/// mesh of `d` for a line of length `length`.
+fn station_cells(d: &Derived, length: f64) -> [(usize, f64); STATIONS - 1] {
+    std::array::from_fn(|k| cell_at(d, k as f64 * length / (STATIONS - 1) as f64))
+}
+
+/// Gauss points per block of [`Simulation::chords`] (the frames of 8 cells at a time).
+const CHORD_BLOCK: usize = 16;
+
+/// The two Gauss points of a cell, as fractions of it.
+fn gauss_points() -> [f64; 2] {
+    let g = 0.5 / 3f64.sqrt();
+    [0.5 - g, 0.5 + g]
+}
+
+/// The first node of the angles' interpolation stencil of cell i on a line of n segments.
+fn stencil_start(n: usize, i: usize) -> usize {
+    if n < 3 {
+        0
+    } else {
+        i.saturating_sub(1).min(n - 3)
+    }
+}
+
+/// Nodes in the stencil: four (a cubic), three on a line of fewer than three segments.
+fn stencil_len(n: usize) -> usize {
+    if n < 3 {
+        3
+    } else {
+        4
+    }
+}
+
+/// The stencil's Lagrange weights at ξ cells above its first node (the fourth 0 for three nodes).
+fn lagrange_weights(n: usize, xi: f64) -> [f64; 4] {
+    if n < 3 {
+        let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+        [0.5 * b * c, -(a * c), 0.5 * a * b, 0.0]
+    } else {
+        let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+        [
+            -(b * c * d) / 6.0,
+            0.5 * (a * c * d),
+            -0.5 * (a * b * d),
+            (a * b * c) / 6.0,
+        ]
+    }
+}
 
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
 /// Courant condition inside it, or a substep's Newton solve fails to converge.
@@ -95,6 +152,8 @@ pub struct Simulation {
     state: State,
     work: State,
     stepper: Stepper,
+    /// [`station_cells`] of the mesh (not state: a function of the parameters).
+    stations: [(usize, f64); STATIONS - 1],
 }
 
 impl Simulation {
@@ -148,6 +207,7 @@ impl Simulation {
         Ok(Simulation {
             work: state.clone(),
             stepper: Stepper::new(nodes),
+            stations: station_cells(&derived, params.cable.length),
             params,
             derived,
             state,
@@ -348,17 +408,81 @@ impl Simulation {
     /// Reconstruction (rather than integrating each node's velocity in time) keeps the line
     /// exactly inextensible and free of drift.
     pub fn node_positions(&self) -> Vec<[f64; 3]> {
-        let s = &self.state;
         let n = self.derived.n;
         let mut r = vec![[0.0; 3]; n + 1];
-        r[n] = s.tow_position;
-        for i in (0..n).rev() {
-            let d = self.cell_chord(i, 1.0);
+        r[n] = self.state.tow_position;
+        self.chords(|i, d| {
             for k in 0..3 {
                 r[i][k] = r[i + 1][k] - d[k];
             }
-        }
+        });
         r
+    }
+
+    /// Calls `f(i, chord)` for the cells i = n−1 … 0 in that order, the chord of a whole cell
+    /// being [`Simulation::cell_chord`]`(i, 1.0)` bit for bit: the same interpolated angles
+    /// (with the Lagrange weights, which depend only on the cell's place in its stencil,
+    /// evaluated once), their frames a block of cells at a time through the SIMD dispatch
+    /// ([`frames`]: `Trig::new`'s bits), and the same sums in the same order. Allocates
+    /// nothing.
+    fn chords(&self, f: impl FnMut(usize, [f64; 3])) {
+        match stencil_len(self.derived.n) {
+            3 => self.chords_of::<3>(f),
+            _ => self.chords_of::<4>(f),
+        }
+    }
+
+    /// [`Simulation::chords`] with the stencil's length `M` ([`stencil_len`]) a constant.
+    fn chords_of<const M: usize>(&self, mut f: impl FnMut(usize, [f64; 3])) {
+        let s = &self.state;
+        let n = self.derived.n;
+        let gauss = gauss_points();
+        // x·frac + (i − j0) with frac = 1 is x + (i − j0) exactly.
+        let table: [[[f64; 4]; 2]; 3] =
+            std::array::from_fn(|c| gauss.map(|x| lagrange_weights(n, x + c as f64)));
+        let len = self.derived.h;
+        let mut phi = [0.0; CHORD_BLOCK];
+        let mut theta = [0.0; CHORD_BLOCK];
+        let mut trig = [[0.0; 4]; CHORD_BLOCK];
+        let mut angles = [[0.0; 2]; CHORD_BLOCK];
+        let mut hi = n;
+        while hi > 0 {
+            let lo = hi.saturating_sub(CHORD_BLOCK / 2);
+            for i in lo..hi {
+                let j0 = stencil_start(n, i);
+                let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
+                let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
+                for (q, w) in table[i - j0].iter().enumerate() {
+                    let (mut p, mut t) = (0.0, 0.0);
+                    for k in 0..M {
+                        p += w[k] * ph[k];
+                        t += w[k] * th[k];
+                    }
+                    phi[2 * (i - lo) + q] = p;
+                    theta[2 * (i - lo) + q] = t;
+                }
+            }
+            let used = 2 * (hi - lo);
+            frames(
+                self.stepper.simd,
+                &phi[..used],
+                &theta[..used],
+                &mut trig[..used],
+                &mut angles[..used],
+            );
+            for i in (lo..hi).rev() {
+                let mut out = [0.0; 3];
+                for tr in &trig[2 * (i - lo)..2 * (i - lo) + 2] {
+                    let [sp, cp, st, ct] = *tr;
+                    let e = [ct * cp, ct * sp, st];
+                    for k in 0..3 {
+                        out[k] += 0.5 * len * e[k];
+                    }
+                }
+                f(i, out);
+            }
+            hi = lo;
+        }
     }
 
     /// ∫ e_y ds from node i to s_i + frac·δh: two-point Gauss with the angles interpolated
@@ -370,31 +494,11 @@ impl Simulation {
         let s = &self.state;
         let n = self.derived.n;
         let len = frac * self.derived.h;
-        let g = 0.5 / 3f64.sqrt();
         let mut out = [0.0; 3];
-        // The stencil's first node, and the four (or three) Lagrange weights at ξ cells above it.
-        let j0 = if n < 3 {
-            0
-        } else {
-            i.saturating_sub(1).min(n - 3)
-        };
-        let weights = |xi: f64| -> [f64; 4] {
-            if n < 3 {
-                let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
-                [0.5 * b * c, -(a * c), 0.5 * a * b, 0.0]
-            } else {
-                let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
-                [
-                    -(b * c * d) / 6.0,
-                    0.5 * (a * c * d),
-                    -0.5 * (a * b * d),
-                    (a * b * c) / 6.0,
-                ]
-            }
-        };
-        let m = if n < 3 { 3 } else { 4 };
-        for x in [0.5 - g, 0.5 + g] {
-            let w = weights(x * frac + (i - j0) as f64);
+        let j0 = stencil_start(n, i);
+        let m = stencil_len(n);
+        for x in gauss_points() {
+            let w = lagrange_weights(n, x * frac + (i - j0) as f64);
             let (mut phi, mut theta) = (0.0, 0.0);
             for k in 0..m {
                 phi += w[k] * s.phi[j0 + k];
@@ -410,10 +514,7 @@ impl Simulation {
 
     /// The cell i and the fraction of it at arc length `s` (clamped to [0, L]).
     fn cell_at(&self, s: f64) -> (usize, f64) {
-        let n = self.derived.n;
-        let x = (s / self.derived.h).clamp(0.0, n as f64);
-        let i = (x.floor() as usize).min(n - 1);
-        (i, x - i as f64)
+        cell_at(&self.derived, s)
     }
 
     /// Position [m] of the point at arc length `s` (clamped to [0, L]) from the body, given
@@ -464,15 +565,12 @@ impl Simulation {
         let tp = s.tow_position;
         let mut stations = [[0.0; 3]; STATIONS];
         stations[STATIONS - 1] = tp;
-        let locate =
-            |k: usize| self.cell_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64);
         let mut next = STATIONS - 1; // stations below this one are still to fill
         let mut r = tp;
-        for i in (0..n).rev() {
-            let d = self.cell_chord(i, 1.0);
+        self.chords(|i, d| {
             r = [r[0] - d[0], r[1] - d[1], r[2] - d[2]];
-            while next > 0 && locate(next - 1).0 == i {
-                let frac = locate(next - 1).1;
+            while next > 0 && self.stations[next - 1].0 == i {
+                let frac = self.stations[next - 1].1;
                 stations[next - 1] = if frac <= 0.0 {
                     r
                 } else {
@@ -481,7 +579,7 @@ impl Simulation {
                 };
                 next -= 1;
             }
-        }
+        });
         let body = r;
         Outputs {
             time: s.time,
@@ -513,8 +611,10 @@ impl Simulation {
     pub fn from_snapshot(snap: &super::Snapshot) -> Result<Simulation, super::SnapshotError> {
         snap.check()?;
         let nodes = snap.state.nodes();
+        let derived = Derived::new(&snap.params);
         Ok(Simulation {
-            derived: Derived::new(&snap.params),
+            stations: station_cells(&derived, snap.params.cable.length),
+            derived,
             params: snap.params.clone(),
             state: snap.state.clone(),
             work: snap.state.clone(),
@@ -641,6 +741,55 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The whole-cell chords of the blocked reconstruction (`chords`: the frames through the
+    /// SIMD dispatch) are `cell_chord(i, 1.0)`'s bits on every SIMD path this CPU runs, cell
+    /// by cell from the top down: on lines of 2, 3, 7, 8, 9 and 80 segments (one-sided
+    /// stencils, the quadratic of short lines, block remainders), planar and 3-D, and with an
+    /// angle beyond the fast sine's range (the element-by-element frames).
+    #[test]
+    fn blocked_chords_are_the_cell_chords_bit_for_bit() {
+        use crate::model::simd::SimdPath;
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        let mut checked = 0;
+        for segments in [2, 3, 7, 8, 9, 80] {
+            for case in 0..3 {
+                let mut p = Params::default();
+                p.cable.segments = segments;
+                let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
+                for k in 0..5 {
+                    let t = k as f64 * 0.1;
+                    let z = |t: f64| if case == 0 { 0.0 } else { 0.5 * libm::sin(t) };
+                    let v = |t: f64| [10.0, 0.3 * libm::sin(t), z(t)];
+                    sim.step(0.1, v(t), v(t + 0.1)).unwrap();
+                }
+                if case == 2 {
+                    sim.state.phi[segments / 2] += 2e5;
+                }
+                assert!(case == 0 || sim.state.theta.iter().any(|&x| x != 0.0));
+                for &simd in &paths {
+                    sim.set_simd(simd);
+                    let mut want = (0..segments).rev();
+                    sim.chords(|i, d| {
+                        assert_eq!(Some(i), want.next());
+                        let c = sim.cell_chord(i, 1.0);
+                        assert_eq!(
+                            d.map(f64::to_bits),
+                            c.map(f64::to_bits),
+                            "cell {i} of {segments}, case {case}, {:?}",
+                            simd.path()
+                        );
+                        checked += 1;
+                    });
+                    assert_eq!(want.next(), None);
+                }
+            }
+        }
+        assert!(checked >= 3 * 109, "{checked} chords");
     }
 
     /// The allocation-free reconstruction in `outputs` gives exactly the positions of
