@@ -1,27 +1,30 @@
 //! The hot loop allocates nothing: after construction, a step of many substeps makes no heap
 //! allocation (counted by a wrapping global allocator), for both schemes. Only the measuring
 //! thread's allocations count: the test harness's own threads allocate when they please
-//! (which made the count fail now and then).
+//! (which made the count fail now and then). Through the C ABI, an importer's step
+//! (fmi2SetReal of the inputs, fmi2DoStep, fmi2GetReal of every output) allocates nothing
+//! either.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
-use std::sync::atomic::{AtomicUsize, Ordering};
+
+mod common;
 
 use towed_system::model::{Params, Scheme, Simulation};
 use towed_system::scenario::ShipMotion;
 
 struct Counting;
 
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
 thread_local! {
     /// Whether this thread's allocations are counted (const-initialised: no allocation).
     static COUNTED: Cell<bool> = const { Cell::new(false) };
+    /// This thread's counted allocations (per thread: the tests run side by side).
+    static ALLOCATIONS: Cell<usize> = const { Cell::new(0) };
 }
 
 fn count() {
     if COUNTED.with(Cell::get) {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        ALLOCATIONS.with(|n| n.set(n.get() + 1));
     }
 }
 
@@ -51,7 +54,7 @@ fn steps_do_not_allocate() {
         let m = ShipMotion::paper(10.2889);
         let mut sim = Simulation::new(p, m.velocity(0.0)).unwrap();
         sim.step(0.1, m.velocity(0.0), m.velocity(0.1)).unwrap();
-        let before = ALLOCATIONS.load(Ordering::Relaxed);
+        let before = ALLOCATIONS.with(Cell::get);
         let mut substeps = 0;
         COUNTED.with(|c| c.set(true));
         for k in 1..50 {
@@ -62,8 +65,38 @@ fn steps_do_not_allocate() {
                 .substeps;
         }
         COUNTED.with(|c| c.set(false));
-        let made = ALLOCATIONS.load(Ordering::Relaxed) - before;
+        let made = ALLOCATIONS.with(Cell::get) - before;
         println!("{scheme:?}: {made} allocations in 49 steps ({substeps} substeps)");
         assert_eq!(made, 0);
     }
+}
+
+#[test]
+fn c_abi_steps_do_not_allocate() {
+    let fmu = common::Fmu::new("no-allocation");
+    fmu.init();
+    let m = ShipMotion::paper(10.2889);
+    let vrs = common::outputs();
+    let mut out = vec![0.0; vrs.len()];
+    let mut run = |k: usize| {
+        let t = k as f64 * 0.1;
+        assert_eq!(fmu.set_velocity(m.velocity(t + 0.1)), common::Status::Ok);
+        assert_eq!(fmu.step(t, 0.1), common::Status::Ok);
+        // SAFETY: a live instance; vrs and out hold vrs.len() elements.
+        let s = unsafe { common::fmi2GetReal(fmu.c, vrs.as_ptr(), vrs.len(), out.as_mut_ptr()) };
+        assert_eq!(s, common::Status::Ok);
+    };
+    run(0);
+    let before = ALLOCATIONS.with(Cell::get);
+    COUNTED.with(|c| c.set(true));
+    for k in 1..30 {
+        run(k);
+    }
+    COUNTED.with(|c| c.set(false));
+    let made = ALLOCATIONS.with(Cell::get) - before;
+    println!(
+        "C ABI: {made} allocations in 29 steps ({} outputs read per step)",
+        vrs.len()
+    );
+    assert_eq!(made, 0);
 }

@@ -637,8 +637,9 @@ impl Instance {
         if let Err(s) = self.check(call) {
             return s;
         }
-        // Check all first, so that a refused call changes nothing.
-        let mut checked = Vec::with_capacity(vrs.len());
+        // Check all first, so that a refused call changes nothing; then store them, looking
+        // each variable up again (a table search) rather than collecting them (an allocation
+        // per call).
         for (i, &vr) in vrs.iter().enumerate() {
             let v = match self.variable(call, vr, ty) {
                 Ok(v) => v,
@@ -647,10 +648,13 @@ impl Instance {
             if let Err(s) = self.check_set(call, v, value(i)) {
                 return s;
             }
-            checked.push((v, value(i)));
         }
-        for (v, x) in checked {
-            if let Err(e) = self.store(v, x) {
+        for (i, &vr) in vrs.iter().enumerate() {
+            let v = match self.variable(call, vr, ty) {
+                Ok(v) => v,
+                Err(s) => return s,
+            };
+            if let Err(e) = self.store(v, value(i)) {
                 return self.fail(call, &e);
             }
         }
