@@ -28,14 +28,44 @@ fn cell_at(d: &Derived, s: f64) -> (usize, f64) {
     (i, x - i as f64)
 }
 
-/// The cells and fractions ([`cell_at`]) of the output stations s = k·L/10, k = 0 … 9, on the
-/// mesh of `d` for a line of length `length`.
-fn station_cells(d: &Derived, length: f64) -> [(usize, f64); STATIONS - 1] {
-    std::array::from_fn(|k| cell_at(d, k as f64 * length / (STATIONS - 1) as f64))
+/// Where an output station lies: its cell i and the fraction of the cell below it
+/// ([`cell_at`]), and the Lagrange weights of [`Simulation::cell_chord`]`(i, frac)` at its two
+/// Gauss points (a function of the mesh only, evaluated once).
+#[derive(Clone, Copy, Debug)]
+struct Station {
+    cell: usize,
+    frac: f64,
+    weights: [[f64; 4]; 2],
 }
 
-/// Gauss points per block of [`Simulation::chords`] (the frames of 8 cells at a time).
-const CHORD_BLOCK: usize = 16;
+/// The output stations s = k·L/10, k = 0 … 9, on the mesh of `d` for a line of length `length`.
+fn stations(d: &Derived, length: f64) -> [Station; STATIONS - 1] {
+    std::array::from_fn(|k| {
+        let (cell, frac) = cell_at(d, k as f64 * length / (STATIONS - 1) as f64);
+        let c = (cell - stencil_start(d.n, cell)) as f64;
+        Station {
+            cell,
+            frac,
+            weights: gauss_points().map(|x| lagrange_weights(d.n, x * frac + c)),
+        }
+    })
+}
+
+/// ∫ e_y ds over a cell's part of length `len` by two-point Gauss, from the frames
+/// (sin φ, cos φ, sin θ, cos θ) at its two points (the sums of [`Simulation::cell_chord`]).
+fn chord(len: f64, trig: &[[f64; 4]]) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for &[sp, cp, st, ct] in trig {
+        let e = [ct * cp, ct * sp, st];
+        for k in 0..3 {
+            out[k] += 0.5 * len * e[k];
+        }
+    }
+    out
+}
+
+/// Gauss points per block of [`Simulation::chords`] (the frames of 16 cells at a time).
+const CHORD_BLOCK: usize = 32;
 
 /// The two Gauss points of a cell, as fractions of it.
 fn gauss_points() -> [f64; 2] {
@@ -152,8 +182,8 @@ pub struct Simulation {
     state: State,
     work: State,
     stepper: Stepper,
-    /// [`station_cells`] of the mesh (not state: a function of the parameters).
-    stations: [(usize, f64); STATIONS - 1],
+    /// The output stations on the mesh (not state: a function of the parameters).
+    stations: [Station; STATIONS - 1],
 }
 
 impl Simulation {
@@ -207,7 +237,7 @@ impl Simulation {
         Ok(Simulation {
             work: state.clone(),
             stepper: Stepper::new(nodes),
-            stations: station_cells(&derived, params.cable.length),
+            stations: stations(&derived, params.cable.length),
             params,
             derived,
             state,
@@ -434,55 +464,86 @@ impl Simulation {
 
     /// [`Simulation::chords`] with the stencil's length `M` ([`stencil_len`]) a constant.
     fn chords_of<const M: usize>(&self, mut f: impl FnMut(usize, [f64; 3])) {
-        let s = &self.state;
         let n = self.derived.n;
-        let gauss = gauss_points();
         // x·frac + (i − j0) with frac = 1 is x + (i − j0) exactly.
         let table: [[[f64; 4]; 2]; 3] =
-            std::array::from_fn(|c| gauss.map(|x| lagrange_weights(n, x + c as f64)));
+            std::array::from_fn(|c| gauss_points().map(|x| lagrange_weights(n, x + c as f64)));
         let len = self.derived.h;
-        let mut phi = [0.0; CHORD_BLOCK];
-        let mut theta = [0.0; CHORD_BLOCK];
         let mut trig = [[0.0; 4]; CHORD_BLOCK];
-        let mut angles = [[0.0; 2]; CHORD_BLOCK];
         let mut hi = n;
         while hi > 0 {
             let lo = hi.saturating_sub(CHORD_BLOCK / 2);
-            for i in lo..hi {
-                let j0 = stencil_start(n, i);
-                let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
-                let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
-                for (q, w) in table[i - j0].iter().enumerate() {
-                    let (mut p, mut t) = (0.0, 0.0);
-                    for k in 0..M {
-                        p += w[k] * ph[k];
-                        t += w[k] * th[k];
-                    }
-                    phi[2 * (i - lo) + q] = p;
-                    theta[2 * (i - lo) + q] = t;
-                }
-            }
-            let used = 2 * (hi - lo);
-            frames(
-                self.stepper.simd,
-                &phi[..used],
-                &theta[..used],
-                &mut trig[..used],
-                &mut angles[..used],
-            );
+            let cells = (lo..hi).map(|i| (i, &table[i - stencil_start(n, i)]));
+            self.gauss_frames::<M>(cells, &mut trig);
             for i in (lo..hi).rev() {
-                let mut out = [0.0; 3];
-                for tr in &trig[2 * (i - lo)..2 * (i - lo) + 2] {
-                    let [sp, cp, st, ct] = *tr;
-                    let e = [ct * cp, ct * sp, st];
-                    for k in 0..3 {
-                        out[k] += 0.5 * len * e[k];
-                    }
-                }
-                f(i, out);
+                f(i, chord(len, &trig[2 * (i - lo)..2 * (i - lo) + 2]));
             }
             hi = lo;
         }
+    }
+
+    /// The frames at the two Gauss points of each of `cells` (a cell's index and its
+    /// stencil's weights at the two points; at most `CHORD_BLOCK / 2` cells) into `trig`, two
+    /// per cell: the angles interpolated as in [`Simulation::cell_chord`], the frames by
+    /// [`frames`] on the simulation's SIMD path.
+    fn gauss_frames<'a, const M: usize>(
+        &self,
+        cells: impl Iterator<Item = (usize, &'a [[f64; 4]; 2])>,
+        trig: &mut [[f64; 4]; CHORD_BLOCK],
+    ) {
+        let s = &self.state;
+        let n = self.derived.n;
+        let mut phi = [0.0; CHORD_BLOCK];
+        let mut theta = [0.0; CHORD_BLOCK];
+        let mut angles = [[0.0; 2]; CHORD_BLOCK];
+        let mut used = 0;
+        for (i, weights) in cells {
+            let j0 = stencil_start(n, i);
+            let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
+            let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
+            for w in weights {
+                let (mut p, mut t) = (0.0, 0.0);
+                for k in 0..M {
+                    p += w[k] * ph[k];
+                    t += w[k] * th[k];
+                }
+                phi[used] = p;
+                theta[used] = t;
+                used += 1;
+            }
+        }
+        frames(
+            self.stepper.simd,
+            &phi[..used],
+            &theta[..used],
+            &mut trig[..used],
+            &mut angles[..used],
+        );
+    }
+
+    /// The chords [`Simulation::cell_chord`]`(i, frac)` of the stations inside a cell (frac >
+    /// 0; the others' entries are zeros), by the blocked frames of [`Simulation::chords`].
+    fn station_chords<const M: usize>(&self) -> [[f64; 3]; STATIONS - 1] {
+        let mut out = [[0.0; 3]; STATIONS - 1];
+        let (mut inside, mut count) = ([0; STATIONS - 1], 0);
+        for (k, st) in self.stations.iter().enumerate() {
+            if st.frac > 0.0 {
+                inside[count] = k;
+                count += 1;
+            }
+        }
+        let mut trig = [[0.0; 4]; CHORD_BLOCK];
+        for block in inside[..count].chunks(CHORD_BLOCK / 2) {
+            let st = &self.stations;
+            self.gauss_frames::<M>(
+                block.iter().map(|&k| (st[k].cell, &st[k].weights)),
+                &mut trig,
+            );
+            for (q, &k) in block.iter().enumerate() {
+                out[k] = chord(st[k].frac * self.derived.h, &trig[2 * q..2 * q + 2]);
+            }
+        }
+        out
     }
 
     /// ∫ e_y ds from node i to s_i + frac·δh: two-point Gauss with the angles interpolated
@@ -565,16 +626,19 @@ impl Simulation {
         let tp = s.tow_position;
         let mut stations = [[0.0; 3]; STATIONS];
         stations[STATIONS - 1] = tp;
+        let inside = match stencil_len(n) {
+            3 => self.station_chords::<3>(),
+            _ => self.station_chords::<4>(),
+        };
         let mut next = STATIONS - 1; // stations below this one are still to fill
         let mut r = tp;
         self.chords(|i, d| {
             r = [r[0] - d[0], r[1] - d[1], r[2] - d[2]];
-            while next > 0 && self.stations[next - 1].0 == i {
-                let frac = self.stations[next - 1].1;
-                stations[next - 1] = if frac <= 0.0 {
+            while next > 0 && self.stations[next - 1].cell == i {
+                stations[next - 1] = if self.stations[next - 1].frac <= 0.0 {
                     r
                 } else {
-                    let c = self.cell_chord(i, frac);
+                    let c = inside[next - 1];
                     [r[0] + c[0], r[1] + c[1], r[2] + c[2]]
                 };
                 next -= 1;
@@ -613,7 +677,7 @@ impl Simulation {
         let nodes = snap.state.nodes();
         let derived = Derived::new(&snap.params);
         Ok(Simulation {
-            stations: station_cells(&derived, snap.params.cable.length),
+            stations: stations(&derived, snap.params.cable.length),
             derived,
             params: snap.params.clone(),
             state: snap.state.clone(),
@@ -745,9 +809,10 @@ mod tests {
 
     /// The whole-cell chords of the blocked reconstruction (`chords`: the frames through the
     /// SIMD dispatch) are `cell_chord(i, 1.0)`'s bits on every SIMD path this CPU runs, cell
-    /// by cell from the top down: on lines of 2, 3, 7, 8, 9 and 80 segments (one-sided
-    /// stencils, the quadratic of short lines, block remainders), planar and 3-D, and with an
-    /// angle beyond the fast sine's range (the element-by-element frames).
+    /// by cell from the top down: on lines of 2, 3, 7, 15, 16, 17 and 80 segments (one-sided
+    /// stencils, the quadratic of short lines, blocks of 16 cells with and without a
+    /// remainder), planar and 3-D, and with an angle beyond the fast sine's range (the
+    /// element-by-element frames).
     #[test]
     fn blocked_chords_are_the_cell_chords_bit_for_bit() {
         use crate::model::simd::SimdPath;
@@ -756,7 +821,7 @@ mod tests {
             .filter_map(Simd::with_path)
             .collect();
         let mut checked = 0;
-        for segments in [2, 3, 7, 8, 9, 80] {
+        for segments in [2, 3, 7, 15, 16, 17, 80] {
             for case in 0..3 {
                 let mut p = Params::default();
                 p.cable.segments = segments;
@@ -789,15 +854,17 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 3 * 109, "{checked} chords");
+        assert!(checked >= 3 * 140, "{checked} chords");
     }
 
-    /// The allocation-free reconstruction in `outputs` gives exactly the positions of
-    /// `node_positions` and `position_at`, on a 3-D line in motion and on a mesh whose
-    /// stations fall inside cells (7 segments).
+    /// The allocation-free reconstruction in `outputs` (blocked frames for the whole cells
+    /// and for the stations inside cells) gives exactly the positions of `node_positions` and
+    /// `position_at` (`cell_chord`, scalar), on a 3-D line in motion, on meshes whose stations
+    /// fall inside cells (7 and 6 segments, ≤ 9 stations in one block), on the quadratic
+    /// stencil of short lines (2 segments) and on 3, 10 and 80 segments.
     #[test]
     fn outputs_positions_equal_the_node_reconstruction() {
-        for segments in [80, 7] {
+        for segments in [80, 7, 6, 10, 3, 2] {
             let mut p = Params::default();
             p.cable.segments = segments;
             let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
