@@ -198,6 +198,9 @@ pub struct Instance {
     input: [f64; 3],
     input_derivative: Option<[f64; 3]>,
     sim: Option<Simulation>,
+    /// The outputs of `sim`'s current state, computed when first read after a step (a
+    /// function of the state, so computing them later gives the same values); `None` until
+    /// then, or while there is no simulation.
     outputs: Option<Outputs>,
     last_successful_time: f64,
     resource_dir: Option<String>,
@@ -462,6 +465,9 @@ impl Instance {
                             &format!("cannot compute {} in initialization mode: {e}", v.name),
                         ));
                     }
+                }
+                if self.outputs.is_none() {
+                    self.outputs = self.sim.as_ref().map(Simulation::outputs);
                 }
                 let Some(o) = &self.outputs else {
                     return Err(self.fail(call, &format!("output {} is not computed yet", v.name)));
@@ -779,7 +785,7 @@ impl Instance {
         };
         match sim.step(he, v0, v1) {
             Ok(report) => {
-                self.outputs = Some(sim.outputs());
+                self.outputs = None; // computed when first read
                 self.last_successful_time = sim.time();
                 self.input_derivative = None;
                 if self.logger.is_enabled(Category::All) {
@@ -1067,6 +1073,72 @@ mod tests {
             assert!(inst.read(Call::GetReal, v).is_ok(), "{}", v.name);
         }
         assert_eq!(inst.mode, Mode::StepComplete);
+    }
+
+    /// Outputs computed when first read after a step are those computed after every step, to
+    /// the bit, and those of the core run with the same ramps and rounded steps: an instance that reads every
+    /// output after every step, one that reads them only every seventh step, and the core.
+    #[test]
+    fn outputs_read_late_are_the_outputs_read_after_every_step() {
+        let vrs: Vec<u32> = vars::VARIABLES
+            .iter()
+            .filter(|v| v.causality == Causality::Output && v.ty == VarType::Real)
+            .map(|v| v.vr)
+            .collect();
+        let start = |inst: &mut Instance| {
+            assert_eq!(inst.enter_initialization_mode(), Status::Ok);
+            assert_eq!(inst.exit_initialization_mode(), Status::Ok);
+        };
+        let (mut every, mut late) = (
+            Instance::new("every", Logger::silent(), None),
+            Instance::new("late", Logger::silent(), None),
+        );
+        start(&mut every);
+        start(&mut late);
+        let v0 = every.input;
+        let mut core = Simulation::new(Params::default(), v0).unwrap();
+        let vin = [
+            vars::TOW_POINT_VELOCITY_X,
+            vars::TOW_POINT_VELOCITY_Y,
+            vars::TOW_POINT_VELOCITY_Z,
+        ];
+        let (mut a, mut b) = (vec![0.0; vrs.len()], vec![0.0; vrs.len()]);
+        let mut compared = 0;
+        for k in 0..30 {
+            let t = k as f64 * 0.1;
+            let v = [
+                v0[0],
+                0.4 * libm::sin(t + 0.1),
+                0.3 * libm::sin(0.5 * (t + 0.1)),
+            ];
+            let before = core.state().tow_velocity;
+            let h = communication_step(core.time(), t, 0.1);
+            core.step(h, before, v).unwrap();
+            for inst in [&mut every, &mut late] {
+                assert_eq!(inst.set_real(&vin, &v), Status::Ok);
+                assert_eq!(inst.do_step(t, 0.1), Status::Ok);
+            }
+            assert_eq!(every.get_real(&vrs, &mut a), Status::Ok);
+            if k % 7 == 6 {
+                assert_eq!(late.get_real(&vrs, &mut b), Status::Ok);
+                assert_eq!(
+                    a.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    b.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
+                    "step {k}"
+                );
+                let o = core.outputs();
+                for (&vr, x) in vrs.iter().zip(&b) {
+                    assert_eq!(
+                        output(&o, vr).map(f64::to_bits),
+                        Some(x.to_bits()),
+                        "vr {vr}"
+                    );
+                }
+                compared += 1;
+            }
+        }
+        assert_eq!(compared, 4);
+        assert!(a.iter().any(|&x| x != 0.0));
     }
 
     #[test]
