@@ -30,9 +30,17 @@ from the rung two below it (dtM/2: a visibly unsettled rung) - printed per mesh.
 
 Cost: wall time of the stepping loop per simulated second, median of the repeats, the two
 codes' runs interleaved (repeat after repeat) so that a shared machine's load falls on both.
-TowedSystem's loop is fmpy's bound C functions on preallocated ctypes arrays
-(tests/python/fmu_driver.py), MoorDyn's only moordyn.Step and GetPointPos
-(PeerModel.drive); MoorDyn's settling is not counted. The ratio at MoorDyn's error levels
+Both loops are equally lean and ask for what the comparison uses, the body's position:
+TowedSystem's loop (tests/python/fmu_driver.py) calls fmi2SetReal, fmi2DoStep and fmi2GetReal
+of body.position.x/y/z through the ctypes functions fmpy loaded (not fmpy's Python wrapper
+around them) on preallocated ctypes arrays and keeps each row as a list; MoorDyn's
+(PeerModel.drive) calls moordyn.Step and GetPointPos and keeps their lists. MoorDyn's settling
+is not counted. Python's share of TowedSystem's step, measured under callgrind at 10 segments
+(the step's instructions less those of a run without the FMU's work: fmi2SetReal and
+fmi2GetReal of no variable, a status query for fmi2DoStep): ≈ 27 000 instructions, 2.4 µs,
+of ≈ 107 000 (fmpy's wrapper would add 6 000, the eight outputs and a NumPy row copy 3 000
+more), a floor that the coarsest level's cost ratio cannot pass: MoorDyn's 10-segment step
+costs ≈ 84 µs. The ratio at MoorDyn's error levels
 divides MoorDyn's cost by ours interpolated (log-log, piecewise linear) on our error-cost
 curve at the same error; outside our range it is extrapolated from the nearest two points
 and marked so.
@@ -65,6 +73,7 @@ import moordyn_peer as peer  # noqa: E402
 
 BEGIN, END = "<!-- work-precision:begin -->", "<!-- work-precision:end -->"
 COUPLING = 0.1
+BODY = tuple(f"body.position.{a}" for a in "xyz")  # TowedSystem's outputs that the table uses
 LADDER = tuple(3.2e-3 * 2.0 ** (-k / 2) for k in range(13))  # 3.2 ms ... 50 µs
 
 FULL = {"ours": (6, 8, 10, 20, 40, 80, 160, 320), "moordyn": (10, 20, 40, 80), "duration": 60.0,
@@ -102,7 +111,7 @@ class Ours:
         self.walls, self.tf, self.amp = [], None, None
 
     def run(self, t_from):
-        r = self.fmu.run(self.v, COUPLING, self.params, instance=f"wp{self.segments}")
+        r = self.fmu.run(self.v, COUPLING, self.params, outputs=BODY, instance=f"wp{self.segments}")
         if r["error"] is not None:
             raise SystemExit(f"TowedSystem {self.segments} segments refused a step: {r['error']}")
         body = np.column_stack([r[f"body.position.{a}"] for a in "xyz"])

@@ -1,9 +1,16 @@
 """Drive the packaged fmu/TowedSystem.fmu through fmpy as a performance-minded master would.
 
 One instance per run: parameters set by name in initialization mode, the tow-point velocity
-given as samples at the step ends, and the loop on fmpy's bound C functions with
-preallocated ctypes arrays (fmi2SetReal, fmi2DoStep, fmi2GetReal): the Python side costs a
-few microseconds per step, so the wall time measured is the FMU's.
+given as samples at the step ends, and a lean loop of the three C functions a co-simulation
+step needs (fmi2SetReal, fmi2DoStep, fmi2GetReal): the ctypes functions fmpy loaded, with
+fmpy's own argument types, called on preallocated ctypes arrays, the status checked in the
+loop (as fmpy's wrapper does: above fmi2Warning ends the run) and each step's outputs kept
+as a list (``x_out[:]``), turned into arrays after the timed loop. fmpy's bound methods
+(``f.fmi2DoStep`` ...) call the same functions through a Python wrapper (a dictionary look-up,
+its call logger and status checks): about 2 000 instructions more per call, 6 000 per step,
+beside the ≈ 27 000 of the three ctypes calls and the loop themselves (callgrind, 10
+segments). That Python side, 2–3 µs per step, is part of the wall time measured: ask only
+for the outputs you use (``outputs``).
 
 The FMU ramps the tow-point velocity linearly over each step from its value at the end of
 the previous step to the value set before the step (README, "Communication step and
@@ -22,10 +29,9 @@ from pathlib import Path
 
 import numpy as np
 from fmpy import extract, read_model_description
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True,
-                       fmi2ValueReference)
+                       fmi2ValueReference, fmi2Warning)
 
 REPO = Path(__file__).resolve().parents[2]
 FMU = REPO / "fmu" / "TowedSystem.fmu"
@@ -79,30 +85,34 @@ class Fmu:
             f.exitInitializationMode()
             vout = [self.vars[name].valueReference for name in outputs]
             m = len(vout)
-            rows = np.empty((n + 1, m))
-            rows[0] = f.getReal(vout)
+            rows = [f.getReal(vout)]
+            keep = rows.append
             c = f.component
-            set_real, do_step, get_real = f.fmi2SetReal, f.fmi2DoStep, f.fmi2GetReal
+            # fmpy's ctypes functions (argument types set by fmpy), without its Python wrapper
+            set_real, do_step, get_real = f.dll.fmi2SetReal, f.dll.fmi2DoStep, f.dll.fmi2GetReal
             r_in, r_out = (fmi2ValueReference * 3)(*vin), (fmi2ValueReference * m)(*vout)
             x_in, x_out = (fmi2Real * 3)(), (fmi2Real * m)()
             v_next = velocity[1:].tolist()
-            done, error = n, None
+            error = None
             start = time.perf_counter()
-            try:
-                for k in range(n):
-                    x_in[0], x_in[1], x_in[2] = v_next[k]
-                    set_real(c, r_in, 3, x_in)
-                    do_step(c, k * dt, dt, fmi2True)
-                    get_real(c, r_out, m, x_out)
-                    rows[k + 1] = x_out
-            except FMICallException as exc:
-                done = k
-                error = {"time": k * dt, "status": exc.status, "messages": list(messages)}
+            for k in range(n):
+                x_in[0], x_in[1], x_in[2] = v_next[k]
+                status = set_real(c, r_in, 3, x_in)
+                if status <= fmi2Warning:
+                    status = do_step(c, k * dt, dt, fmi2True)
+                if status <= fmi2Warning:
+                    status = get_real(c, r_out, m, x_out)
+                if status > fmi2Warning:
+                    error = {"time": k * dt, "status": status, "messages": list(messages)}
+                    break
+                keep(x_out[:])
             wall = time.perf_counter() - start
             if error is None:
                 f.terminate()
         finally:
             f.freeInstance()
-        out = {name: rows[:done + 1, i] for i, name in enumerate(outputs)}
+        rows = np.array(rows, dtype=float).reshape(-1, m)
+        done = len(rows) - 1
+        out = {name: rows[:, i] for i, name in enumerate(outputs)}
         out.update(t=np.arange(done + 1) * dt, wall=wall, error=error)
         return out
