@@ -98,3 +98,43 @@ fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
         );
     }
 }
+
+#[test]
+fn profile_fmu_mode_runs_through_the_c_abi_and_refuses_bad_arguments() {
+    for (args, steps, mesh) in [
+        (&["0.1", "1"][..], "10 steps of 0.1 s", "(None)"),
+        (
+            &["0.05", "1", "6", "1.0"],
+            "20 steps of 0.05 s",
+            "(Some((6, 1.0)))",
+        ),
+    ] {
+        let text = bench(&[&["--profile-fmu"][..], args].concat());
+        let us: f64 = text
+            .split(": ")
+            .nth(1)
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|x| x.parse().ok())
+            .expect(&text);
+        assert!(
+            text.starts_with(steps) && text.contains(mesh) && us.is_finite() && us > 0.0,
+            "{text}"
+        );
+    }
+    for bad in [
+        &["--profile-fmu"][..],
+        &["--profile-fmu", "0.1"],
+        &["--profile-fmu", "0.1", "1", "6"],
+        &["--profile-fmu", "x", "1"],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
+            .args(bad)
+            .output()
+            .expect("run towed-bench");
+        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains("usage"),
+            "{bad:?}"
+        );
+    }
+}
