@@ -63,7 +63,6 @@ fn benchmark_quick_mode_prints_all_sections() {
 
 #[test]
 fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
-    let bin = env!("CARGO_BIN_EXE_towed-bench");
     for scheme in ["second-order", "paper"] {
         let text = bench(&["--profile", scheme, "0.1", "1"]);
         assert!(
@@ -87,16 +86,21 @@ fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
         &["--profile", "paper", "x", "1"],
         &["--profile", "paper", "0.1", "1", "4d"],
     ] {
-        let out = Command::new(bin)
-            .args(bad)
-            .output()
-            .expect("run towed-bench");
-        assert_eq!(out.status.code(), Some(2), "{bad:?}");
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains("usage"),
-            "{bad:?}"
-        );
+        refuses(bad);
     }
+}
+
+/// `towed-bench ARGS` must exit with status 2 and print its usage.
+fn refuses(bad: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
+        .args(bad)
+        .output()
+        .expect("run towed-bench");
+    assert_eq!(out.status.code(), Some(2), "{bad:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("usage"),
+        "{bad:?}"
+    );
 }
 
 #[test]
@@ -127,14 +131,6 @@ fn profile_fmu_mode_runs_through_the_c_abi_and_refuses_bad_arguments() {
         &["--profile-fmu", "0.1", "1", "6"],
         &["--profile-fmu", "x", "1"],
     ] {
-        let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
-            .args(bad)
-            .output()
-            .expect("run towed-bench");
-        assert_eq!(out.status.code(), Some(2), "{bad:?}");
-        assert!(
-            String::from_utf8_lossy(&out.stderr).contains("usage"),
-            "{bad:?}"
-        );
+        refuses(bad);
     }
 }
