@@ -456,14 +456,23 @@ impl Simulation {
     /// ([`frames`]: `Trig::new`'s bits), and the same sums in the same order. Allocates
     /// nothing.
     fn chords(&self, f: impl FnMut(usize, [f64; 3])) {
+        let flat = self.is_flat();
         match stencil_len(self.derived.n) {
-            3 => self.chords_of::<3>(f),
-            _ => self.chords_of::<4>(f),
+            3 => self.chords_of::<3>(flat, f),
+            _ => self.chords_of::<4>(flat, f),
         }
     }
 
+    /// Whether every θ of the line is a zero (of either sign): a line in the towing plane.
+    fn is_flat(&self) -> bool {
+        self.state
+            .theta
+            .iter()
+            .fold(true, |flat, &t| flat & (t == 0.0))
+    }
+
     /// [`Simulation::chords`] with the stencil's length `M` ([`stencil_len`]) a constant.
-    fn chords_of<const M: usize>(&self, mut f: impl FnMut(usize, [f64; 3])) {
+    fn chords_of<const M: usize>(&self, flat: bool, mut f: impl FnMut(usize, [f64; 3])) {
         let n = self.derived.n;
         // x·frac + (i − j0) with frac = 1 is x + (i − j0) exactly.
         let table: [[[f64; 4]; 2]; 3] =
@@ -474,7 +483,7 @@ impl Simulation {
         while hi > 0 {
             let lo = hi.saturating_sub(CHORD_BLOCK / 2);
             let cells = (lo..hi).map(|i| (i, &table[i - stencil_start(n, i)]));
-            self.gauss_frames::<M>(cells, &mut trig);
+            self.gauss_frames::<M>(cells, flat, &mut trig);
             for i in (lo..hi).rev() {
                 f(i, chord(len, &trig[2 * (i - lo)..2 * (i - lo) + 2]));
             }
@@ -484,11 +493,13 @@ impl Simulation {
 
     /// The frames at the two Gauss points of each of `cells` (a cell's index and its
     /// stencil's weights at the two points; at most `CHORD_BLOCK / 2` cells) into `trig`, two
-    /// per cell: the angles interpolated as in [`Simulation::cell_chord`], the frames by
-    /// [`frames`] on the simulation's SIMD path.
+    /// per cell: the angles interpolated as in [`Simulation::cell_chord`] (θ = +0 without
+    /// the sums when the line is `flat`, [`Simulation::is_flat`]: the sums' value there), the
+    /// frames by [`frames`] on the simulation's SIMD path.
     fn gauss_frames<'a, const M: usize>(
         &self,
         cells: impl Iterator<Item = (usize, &'a [[f64; 4]; 2])>,
+        flat: bool,
         trig: &mut [[f64; 4]; CHORD_BLOCK],
     ) {
         let s = &self.state;
@@ -502,13 +513,19 @@ impl Simulation {
             let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
             let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
             for w in weights {
-                let (mut p, mut t) = (0.0, 0.0);
+                let mut p = 0.0;
                 for k in 0..M {
                     p += w[k] * ph[k];
-                    t += w[k] * th[k];
+                }
+                // On a flat line every product is a zero and 0 + ±0 = +0: θ stays +0.
+                if !flat {
+                    let mut t = 0.0;
+                    for k in 0..M {
+                        t += w[k] * th[k];
+                    }
+                    theta[used] = t;
                 }
                 phi[used] = p;
-                theta[used] = t;
                 used += 1;
             }
         }
@@ -523,7 +540,7 @@ impl Simulation {
 
     /// The chords [`Simulation::cell_chord`]`(i, frac)` of the stations inside a cell (frac >
     /// 0; the others' entries are zeros), by the blocked frames of [`Simulation::chords`].
-    fn station_chords<const M: usize>(&self) -> [[f64; 3]; STATIONS - 1] {
+    fn station_chords<const M: usize>(&self, flat: bool) -> [[f64; 3]; STATIONS - 1] {
         let mut out = [[0.0; 3]; STATIONS - 1];
         let (mut inside, mut count) = ([0; STATIONS - 1], 0);
         for (k, st) in self.stations.iter().enumerate() {
@@ -537,6 +554,7 @@ impl Simulation {
             let st = &self.stations;
             self.gauss_frames::<M>(
                 block.iter().map(|&k| (st[k].cell, &st[k].weights)),
+                flat,
                 &mut trig,
             );
             for (q, &k) in block.iter().enumerate() {
@@ -627,8 +645,8 @@ impl Simulation {
         let mut stations = [[0.0; 3]; STATIONS];
         stations[STATIONS - 1] = tp;
         let inside = match stencil_len(n) {
-            3 => self.station_chords::<3>(),
-            _ => self.station_chords::<4>(),
+            3 => self.station_chords::<3>(self.is_flat()),
+            _ => self.station_chords::<4>(self.is_flat()),
         };
         let mut next = STATIONS - 1; // stations below this one are still to fill
         let mut r = tp;
@@ -811,8 +829,8 @@ mod tests {
     /// SIMD dispatch) are `cell_chord(i, 1.0)`'s bits on every SIMD path this CPU runs, cell
     /// by cell from the top down: on lines of 2, 3, 7, 15, 16, 17 and 80 segments (one-sided
     /// stencils, the quadratic of short lines, blocks of 16 cells with and without a
-    /// remainder), planar and 3-D, and with an angle beyond the fast sine's range (the
-    /// element-by-element frames).
+    /// remainder), planar (θ = +0, and ±0: the flat line's skipped sums) and 3-D, and with an
+    /// angle beyond the fast sine's range (the element-by-element frames).
     #[test]
     fn blocked_chords_are_the_cell_chords_bit_for_bit() {
         use crate::model::simd::SimdPath;
@@ -822,20 +840,28 @@ mod tests {
             .collect();
         let mut checked = 0;
         for segments in [2, 3, 7, 15, 16, 17, 80] {
-            for case in 0..3 {
+            // 0: planar, 1: 3-D, 2: 3-D with an angle out of range, 3: planar with θ = −0
+            // at every other node (a flat line: θ's sums skipped, their +0 kept)
+            for case in 0..4 {
                 let mut p = Params::default();
                 p.cable.segments = segments;
                 let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
+                let planar = case == 0 || case == 3;
                 for k in 0..5 {
                     let t = k as f64 * 0.1;
-                    let z = |t: f64| if case == 0 { 0.0 } else { 0.5 * libm::sin(t) };
+                    let z = |t: f64| if planar { 0.0 } else { 0.5 * libm::sin(t) };
                     let v = |t: f64| [10.0, 0.3 * libm::sin(t), z(t)];
                     sim.step(0.1, v(t), v(t + 0.1)).unwrap();
                 }
                 if case == 2 {
                     sim.state.phi[segments / 2] += 2e5;
                 }
-                assert!(case == 0 || sim.state.theta.iter().any(|&x| x != 0.0));
+                if case == 3 {
+                    for t in sim.state.theta.iter_mut().step_by(2) {
+                        *t = -0.0;
+                    }
+                }
+                assert_eq!(sim.is_flat(), planar, "case {case}");
                 for &simd in &paths {
                     sim.set_simd(simd);
                     let mut want = (0..segments).rev();
@@ -854,29 +880,29 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 3 * 140, "{checked} chords");
+        assert!(checked >= 4 * 140, "{checked} chords");
     }
 
     /// The allocation-free reconstruction in `outputs` (blocked frames for the whole cells
     /// and for the stations inside cells) gives exactly the positions of `node_positions` and
-    /// `position_at` (`cell_chord`, scalar), on a 3-D line in motion, on meshes whose stations
-    /// fall inside cells (7 and 6 segments, ≤ 9 stations in one block), on the quadratic
-    /// stencil of short lines (2 segments) and on 3, 10 and 80 segments.
+    /// `position_at` (`cell_chord`, scalar, for the stations), on a 3-D and a planar line in
+    /// motion, on meshes whose stations fall inside cells (7 and 6 segments, ≤ 9 stations in
+    /// one block), on the quadratic stencil of short lines (2 segments) and on 3, 10 and 80.
     #[test]
     fn outputs_positions_equal_the_node_reconstruction() {
-        for segments in [80, 7, 6, 10, 3, 2] {
+        for (segments, lateral) in [80, 7, 6, 10, 3, 2]
+            .into_iter()
+            .flat_map(|n| [(n, 0.5), (n, 0.0)])
+        {
             let mut p = Params::default();
             p.cable.segments = segments;
             let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
+            let v = |t: f64| [10.0, 0.3 * libm::sin(t), lateral * libm::cos(t)];
             for k in 0..20 {
                 let t = k as f64 * 0.1;
-                sim.step(
-                    0.1,
-                    [10.0, 0.3 * libm::sin(t), 0.5 * libm::cos(t)],
-                    [10.0, 0.3 * libm::sin(t + 0.1), 0.5 * libm::cos(t + 0.1)],
-                )
-                .unwrap();
+                sim.step(0.1, v(t), v(t + 0.1)).unwrap();
             }
+            assert_eq!(sim.is_flat(), lateral == 0.0);
             let o = sim.outputs();
             let nodes = sim.node_positions();
             assert_eq!(o.body_position, nodes[0]);
@@ -886,7 +912,11 @@ mod tests {
                 } else {
                     sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes)
                 };
-                assert_eq!(*st, want, "station {k} of {segments} segments");
+                assert_eq!(
+                    st.map(f64::to_bits),
+                    want.map(f64::to_bits),
+                    "station {k} of {segments} segments, lateral {lateral}"
+                );
             }
         }
     }
