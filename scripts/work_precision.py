@@ -35,15 +35,15 @@ TowedSystem's loop (tests/python/fmu_driver.py) calls fmi2SetReal, fmi2DoStep an
 of body.position.x/y/z through the ctypes functions fmpy loaded (not fmpy's Python wrapper
 around them) on preallocated ctypes arrays and keeps each row as a list; MoorDyn's
 (PeerModel.drive) calls moordyn.Step and GetPointPos and keeps their lists. MoorDyn's settling
-is not counted. Python's share of TowedSystem's step, measured under callgrind at 10 segments
-(the step's instructions less those of a run without the FMU's work: fmi2SetReal and
-fmi2GetReal of no variable, a status query for fmi2DoStep): ≈ 27 000 instructions, 2.4 µs,
-of ≈ 107 000 (fmpy's wrapper would add 6 000, the eight outputs and a NumPy row copy 3 000
-more), a floor that the coarsest level's cost ratio cannot pass: MoorDyn's 10-segment step
-costs ≈ 84 µs. The ratio at MoorDyn's error levels
-divides MoorDyn's cost by ours interpolated (log-log, piecewise linear) on our error-cost
-curve at the same error; outside our range it is extrapolated from the nearest two points
-and marked so.
+is not counted. Python's share of TowedSystem's step (callgrind, 10 segments: the same loop
+with the FMU's work taken out, fmi2SetReal and fmi2GetReal of no variable and a status query
+in place of fmi2DoStep) is ≈ 27 000 instructions, 2.4 µs, of the step's ≈ 107 000 (fmpy's
+wrapper would add 6 000, the eight outputs and a NumPy row copy 3 000 more). It bounds the
+coarsest level's cost ratio: MoorDyn's 10-segment step costs ≈ 84 µs, so even an FMU that
+cost nothing would be at most ≈ 35× cheaper there (≈ 27× through fmpy's wrapper, 3.1 µs).
+The ratio at MoorDyn's error levels divides MoorDyn's cost by ours interpolated (log-log,
+piecewise linear) on our error-cost curve at the same error; outside our range it is
+extrapolated from the nearest two points and marked so.
 
 ``--markdown FILE`` writes the table (with the date, the commit and the machine) into FILE
 between the lines ``<!-- work-precision:begin -->`` and ``<!-- work-precision:end -->``
