@@ -39,8 +39,8 @@ is not counted. Python's share of TowedSystem's step (callgrind, 10 segments: th
 with the FMU's work taken out, fmi2SetReal and fmi2GetReal of no variable and a status query
 in place of fmi2DoStep) is ≈ 27 000 instructions, 2.4 µs, of the step's ≈ 107 000 (fmpy's
 wrapper would add 6 000, the eight outputs and a NumPy row copy 3 000 more). It bounds the
-coarsest level's cost ratio: MoorDyn's 10-segment step costs ≈ 84 µs, so even an FMU that
-cost nothing would be at most ≈ 35× cheaper there (≈ 27× through fmpy's wrapper, 3.1 µs).
+coarsest level's cost ratio, whatever the FMU costs: at most MoorDyn's step cost there over
+2.4 µs (over 3.1 µs through fmpy's wrapper), ≈ 35–39× for its 10-segment step of 84–93 µs.
 The ratio at MoorDyn's error levels divides MoorDyn's cost by ours interpolated (log-log,
 piecewise linear) on our error-cost curve at the same error; outside our range it is
 extrapolated from the nearest two points and marked so.
