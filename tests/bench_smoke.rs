@@ -63,7 +63,6 @@ fn benchmark_quick_mode_prints_all_sections() {
 
 #[test]
 fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
-    let bin = env!("CARGO_BIN_EXE_towed-bench");
     for scheme in ["second-order", "paper"] {
         let text = bench(&["--profile", scheme, "0.1", "1"]);
         assert!(
@@ -87,14 +86,51 @@ fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
         &["--profile", "paper", "x", "1"],
         &["--profile", "paper", "0.1", "1", "4d"],
     ] {
-        let out = Command::new(bin)
-            .args(bad)
-            .output()
-            .expect("run towed-bench");
-        assert_eq!(out.status.code(), Some(2), "{bad:?}");
+        refuses(bad);
+    }
+}
+
+/// `towed-bench ARGS` must exit with status 2 and print its usage.
+fn refuses(bad: &[&str]) {
+    let out = Command::new(env!("CARGO_BIN_EXE_towed-bench"))
+        .args(bad)
+        .output()
+        .expect("run towed-bench");
+    assert_eq!(out.status.code(), Some(2), "{bad:?}");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("usage"),
+        "{bad:?}"
+    );
+}
+
+#[test]
+fn profile_fmu_mode_runs_through_the_c_abi_and_refuses_bad_arguments() {
+    for (args, steps, mesh) in [
+        (&["0.1", "1"][..], "10 steps of 0.1 s", "(None)"),
+        (
+            &["0.05", "1", "6", "1.0"],
+            "20 steps of 0.05 s",
+            "(Some((6, 1.0)))",
+        ),
+    ] {
+        let text = bench(&[&["--profile-fmu"][..], args].concat());
+        let us: f64 = text
+            .split(": ")
+            .nth(1)
+            .and_then(|t| t.split_whitespace().next())
+            .and_then(|x| x.parse().ok())
+            .expect(&text);
         assert!(
-            String::from_utf8_lossy(&out.stderr).contains("usage"),
-            "{bad:?}"
+            text.starts_with(steps) && text.contains(mesh) && us.is_finite() && us > 0.0,
+            "{text}"
         );
+    }
+    for bad in [
+        &["--profile-fmu"][..],
+        &["--profile-fmu", "0.1"],
+        &["--profile-fmu", "0.1", "1", "6"],
+        &["--profile-fmu", "x", "1"],
+    ] {
+        refuses(bad);
     }
 }

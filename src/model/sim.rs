@@ -1,7 +1,7 @@
 //! [`Simulation`]: parameters, state and stepper together, the API the FMI layer adapts.
 
 use super::error::{FailureKind, InitError, StepError};
-use super::frame::Trig;
+use super::frame::{frames, Trig};
 use super::params::Params;
 use super::simd::Simd;
 use super::state::State;
@@ -19,6 +19,93 @@ pub const MAX_SUBSTEPS_PER_STEP: u64 = 1_000_000;
 /// Relative slack on the target substep when counting substeps: covers the rounding of the
 /// step length, never a real excess (the Courant number then stays below ν·(1 + 1e-9)).
 const SUBSTEP_ROUNDING: f64 = 1e-9;
+
+/// The cell i and the fraction of it at arc length `s` (clamped to [0, L]) on the mesh of `d`.
+fn cell_at(d: &Derived, s: f64) -> (usize, f64) {
+    let n = d.n;
+    let x = (s / d.h).clamp(0.0, n as f64);
+    let i = (x.floor() as usize).min(n - 1);
+    (i, x - i as f64)
+}
+
+/// Where an output station lies: its cell i and the fraction of the cell below it
+/// ([`cell_at`]), and the Lagrange weights of [`Simulation::cell_chord`]`(i, frac)` at its two
+/// Gauss points (a function of the mesh only, evaluated once).
+#[derive(Clone, Copy, Debug)]
+struct Station {
+    cell: usize,
+    frac: f64,
+    weights: [[f64; 4]; 2],
+}
+
+/// The output stations s = k·L/10, k = 0 … 9, on the mesh of `d` for a line of length `length`.
+fn stations(d: &Derived, length: f64) -> [Station; STATIONS - 1] {
+    std::array::from_fn(|k| {
+        let (cell, frac) = cell_at(d, k as f64 * length / (STATIONS - 1) as f64);
+        let c = (cell - stencil_start(d.n, cell)) as f64;
+        Station {
+            cell,
+            frac,
+            weights: gauss_points().map(|x| lagrange_weights(d.n, x * frac + c)),
+        }
+    })
+}
+
+/// ∫ e_y ds over a cell's part of length `len` by two-point Gauss, from the frames
+/// (sin φ, cos φ, sin θ, cos θ) at its two points (the sums of [`Simulation::cell_chord`]).
+fn chord(len: f64, trig: &[[f64; 4]]) -> [f64; 3] {
+    let mut out = [0.0; 3];
+    for &[sp, cp, st, ct] in trig {
+        let e = [ct * cp, ct * sp, st];
+        for k in 0..3 {
+            out[k] += 0.5 * len * e[k];
+        }
+    }
+    out
+}
+
+/// Gauss points per block of [`Simulation::chords`] (the frames of 16 cells at a time).
+const CHORD_BLOCK: usize = 32;
+
+/// The two Gauss points of a cell, as fractions of it.
+fn gauss_points() -> [f64; 2] {
+    let g = 0.5 / 3f64.sqrt();
+    [0.5 - g, 0.5 + g]
+}
+
+/// The first node of the angles' interpolation stencil of cell i on a line of n segments.
+fn stencil_start(n: usize, i: usize) -> usize {
+    if n < 3 {
+        0
+    } else {
+        i.saturating_sub(1).min(n - 3)
+    }
+}
+
+/// Nodes in the stencil: four (a cubic), three on a line of fewer than three segments.
+fn stencil_len(n: usize) -> usize {
+    if n < 3 {
+        3
+    } else {
+        4
+    }
+}
+
+/// The stencil's Lagrange weights at ξ cells above its first node (the fourth 0 for three nodes).
+fn lagrange_weights(n: usize, xi: f64) -> [f64; 4] {
+    if n < 3 {
+        let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
+        [0.5 * b * c, -(a * c), 0.5 * a * b, 0.0]
+    } else {
+        let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
+        [
+            -(b * c * d) / 6.0,
+            0.5 * (a * c * d),
+            -0.5 * (a * b * d),
+            (a * b * c) / 6.0,
+        ]
+    }
+}
 
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
 /// Courant condition inside it, or a substep's Newton solve fails to converge.
@@ -95,6 +182,8 @@ pub struct Simulation {
     state: State,
     work: State,
     stepper: Stepper,
+    /// The output stations on the mesh (not state: a function of the parameters).
+    stations: [Station; STATIONS - 1],
 }
 
 impl Simulation {
@@ -148,6 +237,7 @@ impl Simulation {
         Ok(Simulation {
             work: state.clone(),
             stepper: Stepper::new(nodes),
+            stations: stations(&derived, params.cable.length),
             params,
             derived,
             state,
@@ -348,17 +438,130 @@ impl Simulation {
     /// Reconstruction (rather than integrating each node's velocity in time) keeps the line
     /// exactly inextensible and free of drift.
     pub fn node_positions(&self) -> Vec<[f64; 3]> {
-        let s = &self.state;
         let n = self.derived.n;
         let mut r = vec![[0.0; 3]; n + 1];
-        r[n] = s.tow_position;
-        for i in (0..n).rev() {
-            let d = self.cell_chord(i, 1.0);
+        r[n] = self.state.tow_position;
+        self.chords(|i, d| {
             for k in 0..3 {
                 r[i][k] = r[i + 1][k] - d[k];
             }
-        }
+        });
         r
+    }
+
+    /// Calls `f(i, chord)` for the cells i = n−1 … 0 in that order, the chord of a whole cell
+    /// being [`Simulation::cell_chord`]`(i, 1.0)` bit for bit: the same interpolated angles
+    /// (with the Lagrange weights, which depend only on the cell's place in its stencil,
+    /// evaluated once), their frames a block of cells at a time through the SIMD dispatch
+    /// ([`frames`]: `Trig::new`'s bits), and the same sums in the same order. Allocates
+    /// nothing.
+    fn chords(&self, f: impl FnMut(usize, [f64; 3])) {
+        let flat = self.is_flat();
+        match stencil_len(self.derived.n) {
+            3 => self.chords_of::<3>(flat, f),
+            _ => self.chords_of::<4>(flat, f),
+        }
+    }
+
+    /// Whether every θ of the line is a zero (of either sign): a line in the towing plane.
+    fn is_flat(&self) -> bool {
+        self.state
+            .theta
+            .iter()
+            .fold(true, |flat, &t| flat & (t == 0.0))
+    }
+
+    /// [`Simulation::chords`] with the stencil's length `M` ([`stencil_len`]) a constant.
+    fn chords_of<const M: usize>(&self, flat: bool, mut f: impl FnMut(usize, [f64; 3])) {
+        let n = self.derived.n;
+        // x·frac + (i − j0) with frac = 1 is x + (i − j0) exactly.
+        let table: [[[f64; 4]; 2]; 3] =
+            std::array::from_fn(|c| gauss_points().map(|x| lagrange_weights(n, x + c as f64)));
+        let len = self.derived.h;
+        let mut trig = [[0.0; 4]; CHORD_BLOCK];
+        let mut hi = n;
+        while hi > 0 {
+            let lo = hi.saturating_sub(CHORD_BLOCK / 2);
+            let cells = (lo..hi).map(|i| (i, &table[i - stencil_start(n, i)]));
+            self.gauss_frames::<M>(cells, flat, &mut trig);
+            for i in (lo..hi).rev() {
+                f(i, chord(len, &trig[2 * (i - lo)..2 * (i - lo) + 2]));
+            }
+            hi = lo;
+        }
+    }
+
+    /// The frames at the two Gauss points of each of `cells` (a cell's index and its
+    /// stencil's weights at the two points; at most `CHORD_BLOCK / 2` cells) into `trig`, two
+    /// per cell: the angles interpolated as in [`Simulation::cell_chord`] (θ = +0 without
+    /// the sums when the line is `flat`, [`Simulation::is_flat`]: the sums' value there), the
+    /// frames by [`frames`] on the simulation's SIMD path.
+    fn gauss_frames<'a, const M: usize>(
+        &self,
+        cells: impl Iterator<Item = (usize, &'a [[f64; 4]; 2])>,
+        flat: bool,
+        trig: &mut [[f64; 4]; CHORD_BLOCK],
+    ) {
+        let s = &self.state;
+        let n = self.derived.n;
+        let mut phi = [0.0; CHORD_BLOCK];
+        let mut theta = [0.0; CHORD_BLOCK];
+        let mut angles = [[0.0; 2]; CHORD_BLOCK];
+        let mut used = 0;
+        for (i, weights) in cells {
+            let j0 = stencil_start(n, i);
+            let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
+            let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
+            for w in weights {
+                let mut p = 0.0;
+                for k in 0..M {
+                    p += w[k] * ph[k];
+                }
+                // On a flat line every product is a zero and 0 + ±0 = +0: θ stays +0.
+                if !flat {
+                    let mut t = 0.0;
+                    for k in 0..M {
+                        t += w[k] * th[k];
+                    }
+                    theta[used] = t;
+                }
+                phi[used] = p;
+                used += 1;
+            }
+        }
+        frames(
+            self.stepper.simd,
+            &phi[..used],
+            &theta[..used],
+            &mut trig[..used],
+            &mut angles[..used],
+        );
+    }
+
+    /// The chords [`Simulation::cell_chord`]`(i, frac)` of the stations inside a cell (frac >
+    /// 0; the others' entries are zeros), by the blocked frames of [`Simulation::chords`].
+    fn station_chords<const M: usize>(&self, flat: bool) -> [[f64; 3]; STATIONS - 1] {
+        let mut out = [[0.0; 3]; STATIONS - 1];
+        let (mut inside, mut count) = ([0; STATIONS - 1], 0);
+        for (k, st) in self.stations.iter().enumerate() {
+            if st.frac > 0.0 {
+                inside[count] = k;
+                count += 1;
+            }
+        }
+        let mut trig = [[0.0; 4]; CHORD_BLOCK];
+        for block in inside[..count].chunks(CHORD_BLOCK / 2) {
+            let st = &self.stations;
+            self.gauss_frames::<M>(
+                block.iter().map(|&k| (st[k].cell, &st[k].weights)),
+                flat,
+                &mut trig,
+            );
+            for (q, &k) in block.iter().enumerate() {
+                out[k] = chord(st[k].frac * self.derived.h, &trig[2 * q..2 * q + 2]);
+            }
+        }
+        out
     }
 
     /// ∫ e_y ds from node i to s_i + frac·δh: two-point Gauss with the angles interpolated
@@ -370,31 +573,11 @@ impl Simulation {
         let s = &self.state;
         let n = self.derived.n;
         let len = frac * self.derived.h;
-        let g = 0.5 / 3f64.sqrt();
         let mut out = [0.0; 3];
-        // The stencil's first node, and the four (or three) Lagrange weights at ξ cells above it.
-        let j0 = if n < 3 {
-            0
-        } else {
-            i.saturating_sub(1).min(n - 3)
-        };
-        let weights = |xi: f64| -> [f64; 4] {
-            if n < 3 {
-                let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
-                [0.5 * b * c, -(a * c), 0.5 * a * b, 0.0]
-            } else {
-                let (a, b, c, d) = (xi, xi - 1.0, xi - 2.0, xi - 3.0);
-                [
-                    -(b * c * d) / 6.0,
-                    0.5 * (a * c * d),
-                    -0.5 * (a * b * d),
-                    (a * b * c) / 6.0,
-                ]
-            }
-        };
-        let m = if n < 3 { 3 } else { 4 };
-        for x in [0.5 - g, 0.5 + g] {
-            let w = weights(x * frac + (i - j0) as f64);
+        let j0 = stencil_start(n, i);
+        let m = stencil_len(n);
+        for x in gauss_points() {
+            let w = lagrange_weights(n, x * frac + (i - j0) as f64);
             let (mut phi, mut theta) = (0.0, 0.0);
             for k in 0..m {
                 phi += w[k] * s.phi[j0 + k];
@@ -410,10 +593,7 @@ impl Simulation {
 
     /// The cell i and the fraction of it at arc length `s` (clamped to [0, L]).
     fn cell_at(&self, s: f64) -> (usize, f64) {
-        let n = self.derived.n;
-        let x = (s / self.derived.h).clamp(0.0, n as f64);
-        let i = (x.floor() as usize).min(n - 1);
-        (i, x - i as f64)
+        cell_at(&self.derived, s)
     }
 
     /// Position [m] of the point at arc length `s` (clamped to [0, L]) from the body, given
@@ -464,24 +644,24 @@ impl Simulation {
         let tp = s.tow_position;
         let mut stations = [[0.0; 3]; STATIONS];
         stations[STATIONS - 1] = tp;
-        let locate =
-            |k: usize| self.cell_at(k as f64 * self.params.cable.length / (STATIONS - 1) as f64);
+        let inside = match stencil_len(n) {
+            3 => self.station_chords::<3>(self.is_flat()),
+            _ => self.station_chords::<4>(self.is_flat()),
+        };
         let mut next = STATIONS - 1; // stations below this one are still to fill
         let mut r = tp;
-        for i in (0..n).rev() {
-            let d = self.cell_chord(i, 1.0);
+        self.chords(|i, d| {
             r = [r[0] - d[0], r[1] - d[1], r[2] - d[2]];
-            while next > 0 && locate(next - 1).0 == i {
-                let frac = locate(next - 1).1;
-                stations[next - 1] = if frac <= 0.0 {
+            while next > 0 && self.stations[next - 1].cell == i {
+                stations[next - 1] = if self.stations[next - 1].frac <= 0.0 {
                     r
                 } else {
-                    let c = self.cell_chord(i, frac);
+                    let c = inside[next - 1];
                     [r[0] + c[0], r[1] + c[1], r[2] + c[2]]
                 };
                 next -= 1;
             }
-        }
+        });
         let body = r;
         Outputs {
             time: s.time,
@@ -513,8 +693,10 @@ impl Simulation {
     pub fn from_snapshot(snap: &super::Snapshot) -> Result<Simulation, super::SnapshotError> {
         snap.check()?;
         let nodes = snap.state.nodes();
+        let derived = Derived::new(&snap.params);
         Ok(Simulation {
-            derived: Derived::new(&snap.params),
+            stations: stations(&derived, snap.params.cable.length),
+            derived,
             params: snap.params.clone(),
             state: snap.state.clone(),
             work: snap.state.clone(),
@@ -643,24 +825,84 @@ mod tests {
         }
     }
 
-    /// The allocation-free reconstruction in `outputs` gives exactly the positions of
-    /// `node_positions` and `position_at`, on a 3-D line in motion and on a mesh whose
-    /// stations fall inside cells (7 segments).
+    /// The whole-cell chords of the blocked reconstruction (`chords`: the frames through the
+    /// SIMD dispatch) are `cell_chord(i, 1.0)`'s bits on every SIMD path this CPU runs, cell
+    /// by cell from the top down: on lines of 2, 3, 7, 15, 16, 17 and 80 segments (one-sided
+    /// stencils, the quadratic of short lines, blocks of 16 cells with and without a
+    /// remainder), planar (θ = +0, and ±0: the flat line's skipped sums) and 3-D, and with an
+    /// angle beyond the fast sine's range (the element-by-element frames).
+    #[test]
+    fn blocked_chords_are_the_cell_chords_bit_for_bit() {
+        use crate::model::simd::SimdPath;
+        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect();
+        let mut checked = 0;
+        for segments in [2, 3, 7, 15, 16, 17, 80] {
+            // 0: planar, 1: 3-D, 2: 3-D with an angle out of range, 3: planar with θ = −0
+            // at every other node (a flat line: θ's sums skipped, their +0 kept)
+            for case in 0..4 {
+                let mut p = Params::default();
+                p.cable.segments = segments;
+                let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
+                let planar = case == 0 || case == 3;
+                for k in 0..5 {
+                    let t = k as f64 * 0.1;
+                    let z = |t: f64| if planar { 0.0 } else { 0.5 * libm::sin(t) };
+                    let v = |t: f64| [10.0, 0.3 * libm::sin(t), z(t)];
+                    sim.step(0.1, v(t), v(t + 0.1)).unwrap();
+                }
+                if case == 2 {
+                    sim.state.phi[segments / 2] += 2e5;
+                }
+                if case == 3 {
+                    for t in sim.state.theta.iter_mut().step_by(2) {
+                        *t = -0.0;
+                    }
+                }
+                assert_eq!(sim.is_flat(), planar, "case {case}");
+                for &simd in &paths {
+                    sim.set_simd(simd);
+                    let mut want = (0..segments).rev();
+                    sim.chords(|i, d| {
+                        assert_eq!(Some(i), want.next());
+                        let c = sim.cell_chord(i, 1.0);
+                        assert_eq!(
+                            d.map(f64::to_bits),
+                            c.map(f64::to_bits),
+                            "cell {i} of {segments}, case {case}, {:?}",
+                            simd.path()
+                        );
+                        checked += 1;
+                    });
+                    assert_eq!(want.next(), None);
+                }
+            }
+        }
+        assert!(checked >= 4 * 140, "{checked} chords");
+    }
+
+    /// The allocation-free reconstruction in `outputs` (blocked frames for the whole cells
+    /// and for the stations inside cells) gives exactly the positions of `node_positions` and
+    /// `position_at` (`cell_chord`, scalar, for the stations), on a 3-D and a planar line in
+    /// motion, on meshes whose stations fall inside cells (7 and 6 segments, ≤ 9 stations in
+    /// one block), on the quadratic stencil of short lines (2 segments) and on 3, 10 and 80.
     #[test]
     fn outputs_positions_equal_the_node_reconstruction() {
-        for segments in [80, 7] {
+        for (segments, lateral) in [80, 7, 6, 10, 3, 2]
+            .into_iter()
+            .flat_map(|n| [(n, 0.5), (n, 0.0)])
+        {
             let mut p = Params::default();
             p.cable.segments = segments;
             let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
+            let v = |t: f64| [10.0, 0.3 * libm::sin(t), lateral * libm::cos(t)];
             for k in 0..20 {
                 let t = k as f64 * 0.1;
-                sim.step(
-                    0.1,
-                    [10.0, 0.3 * libm::sin(t), 0.5 * libm::cos(t)],
-                    [10.0, 0.3 * libm::sin(t + 0.1), 0.5 * libm::cos(t + 0.1)],
-                )
-                .unwrap();
+                sim.step(0.1, v(t), v(t + 0.1)).unwrap();
             }
+            assert_eq!(sim.is_flat(), lateral == 0.0);
             let o = sim.outputs();
             let nodes = sim.node_positions();
             assert_eq!(o.body_position, nodes[0]);
@@ -670,7 +912,11 @@ mod tests {
                 } else {
                     sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes)
                 };
-                assert_eq!(*st, want, "station {k} of {segments} segments");
+                assert_eq!(
+                    st.map(f64::to_bits),
+                    want.map(f64::to_bits),
+                    "station {k} of {segments} segments, lateral {lateral}"
+                );
             }
         }
     }
