@@ -160,11 +160,9 @@ impl Frames {
     }
 
     /// The frames of the angles `phi`, `theta` (of one length, at most the room) into the
-    /// first nodes, the values of [`Trig::new`] bit for bit, with the angles. On the SIMD path
-    /// `simd`: one kernel source for both paths, vectorised on each.
+    /// first nodes, the values of [`Trig::new`] bit for bit, with the angles: [`frames`].
     pub fn eval(&mut self, simd: Simd, phi: &[f64], theta: &[f64]) {
         let n = phi.len();
-        let theta = &theta[..n];
         let out = [
             &mut self.sp[..n],
             &mut self.cp[..n],
@@ -173,30 +171,39 @@ impl Frames {
             &mut self.phi[..n],
             &mut self.theta[..n],
         ];
-        if fastmath::in_range(phi) && fastmath::in_range(theta) {
-            // A line in the towing plane (every θ ±0, a branch-free sweep) skips θ's sine
-            // and cosine: Trig::new's θ = 0 case at every node.
-            let flat = theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
-            simd.run(|| {
-                if flat {
-                    frames_kernel::<true>(phi, theta, out)
-                } else {
-                    frames_kernel::<false>(phi, theta, out)
-                }
-            });
-        } else {
-            // Some angle beyond the kernel's reduction (or not finite): element by element.
-            let [sp, cp, st, ct, ap, at] = out;
-            for i in 0..n {
-                let t = Trig::new(phi[i], theta[i]);
-                (sp[i], cp[i], st[i], ct[i]) = (t.sp, t.cp, t.st, t.ct);
-                (ap[i], at[i]) = (phi[i], theta[i]);
+        frames(simd, phi, theta, out);
+    }
+}
+
+/// The frames of the angles `phi`, `theta` (of one length) into the columns `out` = (sin φ,
+/// cos φ, sin θ, cos θ, φ, θ), the values of [`Trig::new`] bit for bit. On the SIMD path
+/// `simd`: one kernel source for both paths, vectorised on each.
+pub fn frames(simd: Simd, phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
+    let n = phi.len();
+    let theta = &theta[..n];
+    if fastmath::in_range(phi) && fastmath::in_range(theta) {
+        // A line in the towing plane (every θ ±0, a branch-free sweep) skips θ's sine
+        // and cosine: Trig::new's θ = 0 case at every node.
+        let flat = theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
+        simd.run(|| {
+            if flat {
+                frames_kernel::<true>(phi, theta, out)
+            } else {
+                frames_kernel::<false>(phi, theta, out)
             }
+        });
+    } else {
+        // Some angle beyond the kernel's reduction (or not finite): element by element.
+        let [sp, cp, st, ct, ap, at] = out;
+        for i in 0..n {
+            let t = Trig::new(phi[i], theta[i]);
+            (sp[i], cp[i], st[i], ct[i]) = (t.sp, t.cp, t.st, t.ct);
+            (ap[i], at[i]) = (phi[i], theta[i]);
         }
     }
 }
 
-/// [`Frames::eval`]'s loop, for angles that [`fastmath::in_range`] accepts; inlined into the
+/// [`frames`]' loop, for angles that [`fastmath::in_range`] accepts; inlined into the
 /// dispatched function of each path. Trig::new's θ = 0 case is a select, not a branch;
 /// `FLAT`: every θ is ±0 (θ's kernel left out).
 #[inline(always)]

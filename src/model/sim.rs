@@ -506,7 +506,6 @@ impl Simulation {
         let n = self.derived.n;
         let mut phi = [0.0; CHORD_BLOCK];
         let mut theta = [0.0; CHORD_BLOCK];
-        let mut angles = [[0.0; 2]; CHORD_BLOCK];
         let mut used = 0;
         for (i, weights) in cells {
             let j0 = stencil_start(n, i);
@@ -529,13 +528,29 @@ impl Simulation {
                 used += 1;
             }
         }
+        let (mut sp, mut cp, mut st, mut ct) = (
+            [0.0; CHORD_BLOCK],
+            [0.0; CHORD_BLOCK],
+            [0.0; CHORD_BLOCK],
+            [0.0; CHORD_BLOCK],
+        );
+        let (mut ap, mut at) = ([0.0; CHORD_BLOCK], [0.0; CHORD_BLOCK]);
         frames(
             self.stepper.simd,
             &phi[..used],
             &theta[..used],
-            &mut trig[..used],
-            &mut angles[..used],
+            [
+                &mut sp[..used],
+                &mut cp[..used],
+                &mut st[..used],
+                &mut ct[..used],
+                &mut ap[..used],
+                &mut at[..used],
+            ],
         );
+        for (k, t) in trig[..used].iter_mut().enumerate() {
+            *t = [sp[k], cp[k], st[k], ct[k]];
+        }
     }
 
     /// The chords [`Simulation::cell_chord`]`(i, frac)` of the stations inside a cell (frac >
