@@ -376,7 +376,7 @@
       <Real unit="N" start="1" min="0" max="1e9"/>
     </ScalarVariable>
     <ScalarVariable name="solver.tolerance" valueReference="523" causality="parameter" variability="fixed" initial="exact"
-      description="Tolerance of the Newton solve per substep: it iterates again while the scaled correction exceeds the square root of this; allowed [1e-12, 1e-4]">
+      description="Tolerance of the Newton solve per substep: the bound on its estimated remainder (K times the square of the last scaled correction); allowed [1e-12, 1e-4]">
       <Real start="1e-07" min="1e-12" max="0.0001"/>
     </ScalarVariable>
   </ModelVariables>

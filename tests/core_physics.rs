@@ -635,9 +635,12 @@ fn failures_are_typed_and_atomic() {
 }
 
 /// `solver.tolerance` controls the Newton iteration's error: against a run solved to 1e-12,
-/// the tension and body position errors fall with the tolerance (both schemes), tighter
-/// tolerances take more iterations, and the default's error is far below the discretisation
-/// error of the default mesh (≈ 1 mm in the body position, ≈ 1 N in the tension).
+/// tighter tolerances take more iterations (both schemes), 1e-11 cuts the error more than
+/// tenfold against the default and 1e-9, and the default's error is far below the discretisation error of the default
+/// mesh (≈ 1 mm in the body position, ≈ 1 N in the tension). (From the default up, one
+/// iteration serves nearly every substep: the predictor's first correction is within the
+/// tolerance, and the error is the one-step remainder, ≈ 1e-5 N; between 1e-7 and 1e-9 it is
+/// not monotonic, as substeps change from one iteration to two.)
 #[test]
 fn solver_tolerance_controls_the_iteration_error() {
     use towed_system::scenario::ShipMotion;
@@ -660,36 +663,57 @@ fn solver_tolerance_controls_the_iteration_error() {
             (o.tow_tension, o.body_position, passes)
         };
         let (t_ref, x_ref, _) = run(1e-12);
-        let mut last = (f64::INFINITY, 0u64);
-        for tol in [1e-5, 1e-7, 1e-9] {
+        let mut rows = Vec::new();
+        for tol in [1e-5, 1e-7, 1e-9, 1e-11] {
             let (t, x, passes) = run(tol);
             let dt = (t - t_ref).abs();
             let dx = (0..3).map(|k| (x[k] - x_ref[k]).abs()).fold(0.0, f64::max);
             println!("{scheme:?} tolerance {tol:e}: tension error {dt:.2e} N, body {dx:.2e} m, {passes} Newton iterations");
-            assert!(
-                dt < last.0 && passes > last.1,
-                "{scheme:?} {tol:e}: error {dt} after {}, passes {passes} after {}",
-                last.0,
-                last.1
-            );
             if tol == 1e-7 {
                 assert!(
                     dt < 0.05 && dx < 1e-5,
                     "{scheme:?}: default tolerance error {dt} N, {dx} m"
                 );
             }
-            last = (dt, passes);
+            rows.push((dt, dx, passes));
+        }
+        let [loose, default, tight, tightest] = rows[..] else {
+            unreachable!()
+        };
+        assert!(
+            loose.2 <= default.2 && default.2 < tight.2 && tight.2 < tightest.2,
+            "{scheme:?}: iterations {rows:?}"
+        );
+        for (dt, dx, _) in [default, tight] {
+            assert!(
+                tightest.0 < 0.1 * dt && tightest.1 < 0.1 * dx,
+                "{scheme:?}: errors {rows:?}"
+            );
         }
     }
 }
 
+/// What [`kinked_outputs`] returns: tensions, body position, Newton iterations, substeps.
+type Kinked = (Vec<f64>, [f64; 3], u64, u64);
+
 /// Tensions at s = k·L/8 and the body position after `t_end` of the paper's experiment at
 /// 0.1-s communication steps (a kink of the input every step), with `segments` and `tolerance`.
-fn kinked_outputs(segments: usize, tolerance: f64, t_end: f64) -> (Vec<f64>, [f64; 3], u64, u64) {
+fn kinked_outputs(segments: usize, tolerance: f64, t_end: f64) -> Kinked {
+    kinked_outputs_at(
+        segments,
+        tolerance,
+        t_end,
+        Params::default().solver.max_substep,
+    )
+}
+
+/// The same with the largest substep `max_substep` (1 s: the Courant number alone sets it).
+fn kinked_outputs_at(segments: usize, tolerance: f64, t_end: f64, max_substep: f64) -> Kinked {
     let motion = ShipMotion::paper(20.0 * KNOT);
     let mut p = Params::default();
     p.cable.segments = segments;
     p.solver.tolerance = tolerance;
+    p.solver.max_substep = max_substep;
     let mut sim = Simulation::new(p, motion.velocity(0.0)).unwrap();
     let (mut iterations, mut substeps) = (0u64, 0u64);
     for k in 0..(t_end / 0.1).round() as usize {
@@ -705,6 +729,23 @@ fn kinked_outputs(segments: usize, tolerance: f64, t_end: f64) -> (Vec<f64>, [f6
     (t, sim.outputs().body_position, iterations, substeps)
 }
 
+/// The largest differences of `run`'s tensions and body position from `converged`'s (the
+/// Newton error) and of `converged`'s from `fine`'s (the grid error): [Newton error in T, grid
+/// error in T, the same in the body position].
+fn newton_and_grid_errors(run: &Kinked, converged: &Kinked, fine: &Kinked) -> [f64; 4] {
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
+    };
+    [
+        diff(&run.0, &converged.0),
+        diff(&converged.0, &fine.0),
+        diff(&run.1, &converged.1),
+        diff(&converged.1, &fine.1),
+    ]
+}
+
 /// One Newton step per substep (from the linear predictor) is the converged level to far
 /// below the discretisation error: on the default scenario with a kinked 0.1-s input, the
 /// difference from the same levels solved to a tolerance of 1e-12 is below 1e-3 of the grid
@@ -713,16 +754,11 @@ fn kinked_outputs(segments: usize, tolerance: f64, t_end: f64) -> (Vec<f64>, [f6
 #[test]
 fn one_newton_step_is_the_converged_level_to_far_below_the_grid_error() {
     let t_end = 12.0;
-    let (t1, x1, its, subs) = kinked_outputs(80, 1e-7, t_end);
-    let (tc, xc, its_c, _) = kinked_outputs(80, 1e-12, t_end);
-    let (tf, xf, _, _) = kinked_outputs(160, 1e-12, t_end);
-    let diff = |a: &[f64], b: &[f64]| {
-        a.iter()
-            .zip(b)
-            .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
-    };
-    let (newton_t, grid_t) = (diff(&t1, &tc), diff(&tc, &tf));
-    let (newton_x, grid_x) = (diff(&x1, &xc), diff(&xc, &xf));
+    let run = kinked_outputs(80, 1e-7, t_end);
+    let converged = kinked_outputs(80, 1e-12, t_end);
+    let (its, subs, its_c) = (run.2, run.3, converged.2);
+    let [newton_t, grid_t, newton_x, grid_x] =
+        newton_and_grid_errors(&run, &converged, &kinked_outputs(160, 1e-12, t_end));
     println!(
         "Newton at the default tolerance against converged: {newton_t:.2e} N, {newton_x:.2e} m; \
          grid error {grid_t:.2e} N, {grid_x:.2e} m; {:.4} iterations per substep ({:.3} converged)",
@@ -735,6 +771,39 @@ fn one_newton_step_is_the_converged_level_to_far_below_the_grid_error() {
         (its as f64) < 1.25 * subs as f64,
         "{its} iterations, {subs} substeps"
     );
+}
+
+/// The same at the coarse meshes of the work-precision table (10 and 20 segments, the substep
+/// set by the Courant number alone, so one or two substeps per 0.1-s step and a kink of the
+/// input in nearly every one): one Newton iteration from the predictor, corrected for the
+/// kinks, is the converged level to below 1e-3 of the grid error (against 80 segments) over
+/// three periods of the paper's motion, and a second iteration runs in fewer than one substep
+/// in five at 10 segments and one in twenty at 20 (with the linear predictor alone and the
+/// stop at δ ≤ √tolerance, in 8 of 10 and 6 of 10).
+#[test]
+fn one_newton_step_serves_the_coarse_meshes_too() {
+    let t_end = 24.0;
+    let fine = kinked_outputs_at(80, 1e-12, t_end, 1.0);
+    for (n, most) in [(10, 1.2), (20, 1.05)] {
+        let run = kinked_outputs_at(n, 1e-7, t_end, 1.0);
+        let converged = kinked_outputs_at(n, 1e-12, t_end, 1.0);
+        let (its, subs) = (run.2, run.3);
+        let [newton_t, grid_t, newton_x, grid_x] = newton_and_grid_errors(&run, &converged, &fine);
+        let per = its as f64 / subs as f64;
+        println!(
+            "N = {n}: Newton against converged {newton_t:.2e} N, {newton_x:.2e} m; grid error \
+             {grid_t:.2e} N, {grid_x:.2e} m; {per:.4} iterations per substep"
+        );
+        assert!(
+            newton_t < 1e-3 * grid_t,
+            "N = {n}: {newton_t} N against {grid_t} N"
+        );
+        assert!(
+            newton_x < 1e-3 * grid_x,
+            "N = {n}: {newton_x} m against {grid_x} m"
+        );
+        assert!(per < most, "N = {n}: {its} iterations, {subs} substeps");
+    }
 }
 
 /// After a jump of the input (the tow point's velocity jumps by 0.5 m/s at a step's start) the

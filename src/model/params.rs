@@ -111,12 +111,14 @@ pub struct SolverParams {
     /// Smallest tension T_min [N] allowed anywhere on the line; below it the step fails as slack;
     /// default 1; allowed (0, 1e9].
     pub min_tension: f64,
-    /// Tolerance ε of the Newton solve in each substep [-]: it iterates again while the scaled
-    /// correction (τ against the largest τ, the angles in radians, the velocities against
-    /// 1 + |value|) exceeds √ε, which leaves a remainder of about 0.02·ε
-    /// (`docs/NUMERICS.md` §7.3). Default 1e-7 (one iteration for most substeps; the remainder
-    /// is far below the discretisation error of the default mesh); allowed [1e-12, 1e-4].
-    /// Tighter values cost iterations.
+    /// Tolerance ε of the Newton solve in each substep [-]: the bound on its estimated
+    /// remainder. After a correction δ (scaled: τ against the largest τ, the angles in
+    /// radians, the velocities against 1 + |value|) the remainder is about K·δ², and the solve
+    /// stops when K·δ² ≤ ε (K = 0.15·τ_max/τ_min after the first iteration from the linear
+    /// predictor, τ_max/τ_min otherwise; `docs/NUMERICS.md` §7.3). Default 1e-7 (one
+    /// iteration for nearly every substep; the remainder is far below the discretisation
+    /// error of the default mesh and of 10–20 segments); allowed [1e-12, 1e-4]. Tighter
+    /// values cost iterations.
     pub tolerance: f64,
 }
 

@@ -12,9 +12,10 @@ use super::params::{BodyParams, CableParams, Params, Scheme, SolverParams, Water
 use super::state::State;
 
 const MAGIC: &[u8; 6] = b"TOWSYS";
-/// Version of the byte form written by [`Snapshot::to_bytes`] (6: the Newton substep's state,
-/// `docs/NUMERICS.md` §7: τ of the last two substeps and level n−1; no iteration memory).
-pub const FORMAT_VERSION: u32 = 6;
+/// Version of the byte form written by [`Snapshot::to_bytes`] (7: the Newton substep's state,
+/// `docs/NUMERICS.md` §7: τ of the last two substeps, level n−1 and the level's response to
+/// the last kink of the input; no iteration memory).
+pub const FORMAT_VERSION: u32 = 7;
 
 /// Parameters and dynamic state: everything a run needs to continue bit for bit.
 #[derive(Clone, Debug, PartialEq)]
@@ -44,7 +45,7 @@ impl From<String> for SnapshotError {
 }
 
 /// Per-node scalar arrays of the state in the byte form ([`State::arrays`]).
-const ARRAYS: usize = 13;
+const ARRAYS: usize = 22;
 
 impl Snapshot {
     /// The versioned byte form.
@@ -92,6 +93,10 @@ impl Snapshot {
         w.f64s(&st.tow_position);
         w.f64s(&st.tow_velocity);
         w.f64s(&st.prev_tow_velocity);
+        w.f64s(&st.kink_input);
+        w.u64(st.kink_last as u64);
+        w.f64s(&st.kink_after_input);
+        w.f64s(&[st.kink_dt, st.kink_after_dt]);
         w.u64(st.last_substeps as u64);
         w.u64(st.last_newton_iterations as u64);
         w.f64(st.min_tension);
@@ -107,7 +112,9 @@ impl Snapshot {
         let version = r.u32()?;
         if version != FORMAT_VERSION {
             return Err(SnapshotError(format!(
-                "format version {version}, this build reads version {FORMAT_VERSION}"
+                "format version {version}, this build reads version {FORMAT_VERSION} only \
+                 (a state saved by another build of TowedSystem cannot be restored: rerun \
+                 from the start with this build)"
             )));
         }
         let body = unseal(bytes)?;
@@ -142,6 +149,15 @@ impl Snapshot {
         state.tow_position = three()?;
         state.tow_velocity = three()?;
         state.prev_tow_velocity = three()?;
+        state.kink_input = three()?;
+        state.kink_last = match r.u64()? {
+            0 => false,
+            1 => true,
+            k => return Err(SnapshotError(format!("kink flag {k} is neither 0 nor 1"))),
+        };
+        state.kink_after_input = [r.f64()?, r.f64()?, r.f64()?];
+        state.kink_dt = r.f64()?;
+        state.kink_after_dt = r.f64()?;
         let count = |x: u64, what: &str| u32::try_from(x).map_err(|_| SnapshotError(what.into()));
         state.last_substeps = count(r.u64()?, "substep count")?;
         state.last_newton_iterations = count(r.u64()?, "iteration count")?;
@@ -172,10 +188,15 @@ impl Snapshot {
                 .iter()
                 .chain(&s.tow_velocity)
                 .chain(&s.prev_tow_velocity)
+                .chain(&s.kink_input)
+                .chain(&s.kink_after_input)
                 .all(|x| x.is_finite())
             && s.time.is_finite()
             && s.prev_dt.is_finite()
-            && s.prev_dt >= 0.0;
+            && s.prev_dt >= 0.0
+            && [s.kink_dt, s.kink_after_dt]
+                .iter()
+                .all(|x| x.is_finite() && *x >= 0.0);
         if !finite {
             return Err(SnapshotError("non-finite values".into()));
         }
@@ -262,10 +283,18 @@ mod tests {
     #[test]
     fn the_history_round_trips_and_inconsistent_states_are_refused() {
         let snap = heaved(12, 5);
-        assert!(snap.state.prev_dt > 0.0 && snap.state.tau != snap.state.tau_prev);
+        let st = &snap.state;
+        assert!(st.prev_dt > 0.0 && st.tau != st.tau_prev);
+        // (The heave kinks the input at every step: the predictor has learned a response.)
+        assert!(st.kink_input != [0.0; 3] && st.kink_dt > 0.0);
+        assert!(st.kink[5].iter().any(|&x| x != 0.0));
         let back = Snapshot::from_bytes(&snap.to_bytes()).unwrap();
         assert_eq!(back, snap);
         for bad in [
+            |s: &mut State| s.kink[5][3] = f64::NAN,
+            |s: &mut State| s.kink_after[0][1] = f64::INFINITY,
+            |s: &mut State| s.kink_input[1] = f64::NAN,
+            |s: &mut State| s.kink_after_dt = -1.0,
             |s: &mut State| s.prev[3][2] = f64::NAN,
             |s: &mut State| s.tau_prev[0] = -1.0,
             |s: &mut State| s.prev_dt = -0.1,
@@ -281,5 +310,28 @@ mod tests {
                 assert!(Snapshot::from_bytes(&wrong.to_bytes()).is_err());
             }
         }
+        // A kink flag other than 0 or 1, re-sealed: refused with the reason.
+        let bytes = snap.to_bytes();
+        let body = &bytes[..bytes.len() - 8];
+        // (After the flag: the response's kink, the two lengths, two counts, the tension.)
+        let at = body.len() - 8 * (1 + 3 + 2 + 2 + 1);
+        assert_eq!(
+            &body[at..at + 8],
+            &(snap.state.kink_last as u64).to_le_bytes()
+        );
+        let mut w = crate::model::codec::Writer::default();
+        w.bytes(&body[..at]);
+        w.u64(2);
+        w.bytes(&body[at + 8..]);
+        let e = Snapshot::from_bytes(&w.seal()).unwrap_err();
+        assert!(e.to_string().contains("kink flag"), "{e}");
+        // A blob of the previous format version is refused with a sentence naming both.
+        let mut old = bytes.clone();
+        old[6..10].copy_from_slice(&6u32.to_le_bytes());
+        let e = Snapshot::from_bytes(&old).unwrap_err().to_string();
+        assert!(
+            e.contains("format version 6") && e.contains("reads version 7"),
+            "{e}"
+        );
     }
 }

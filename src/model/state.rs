@@ -3,7 +3,8 @@
 /// The complete dynamic state. Node i sits at arc length s_i = i·δh, i = 0 the body,
 /// i = N the tow point. Everything needed to continue a run bit for bit is in here: the
 /// current level n, the substep's constraint force τ (`docs/NUMERICS.md` §4) of the last two
-/// substeps, level n−1 (for the Newton predictor and the BDF2 output tension), the tow point.
+/// substeps, level n−1 (for the Newton predictor and the BDF2 output tension), the level's
+/// response to the last kink of the input (the predictor's, §7.2), the tow point.
 #[derive(Clone, Debug, PartialEq)]
 pub struct State {
     /// Simulated time [s].
@@ -27,6 +28,23 @@ pub struct State {
     pub tau_prev: Vec<f64>,
     /// Level n−1: U, V, W, φ, θ (the predictor's history); equal to level n without history.
     pub prev: [Vec<f64>; 5],
+    /// The level's response to the last kink of the input: U, V, W, φ, θ, τ of that substep
+    /// less their linear prediction (`docs/NUMERICS.md` §7.2); zero before the first.
+    pub kink: [Vec<f64>; 6],
+    /// That kink: the tow-point velocity of its substep less its linear extrapolation [m/s];
+    /// zero when none has been seen.
+    pub kink_input: [f64; 3],
+    /// The length of that kink's substep [s] (0 before the first).
+    pub kink_dt: f64,
+    /// Whether the last substep was that kink's (its jump of τ is then in τ's history).
+    pub kink_last: bool,
+    /// The response of U, V and τ in the substep after a kink, beyond the prediction with
+    /// τ's jump taken out [m/s, m/s, N]; zero before the first.
+    pub kink_after: [Vec<f64>; 3],
+    /// The kink that response followed [m/s].
+    pub kink_after_input: [f64; 3],
+    /// The length of the substep of that response [s].
+    pub kink_after_dt: f64,
     /// Global velocity (X, Y, Z) of each node at level n−1 [m/s] (BDF2 history of the output).
     pub prev_velocity: Vec<[f64; 3]>,
     /// Length of the previous substep [s]; 0 when there is no history yet.
@@ -60,6 +78,13 @@ impl State {
             tau: z(),
             tau_prev: z(),
             prev: [z(), z(), z(), z(), z()],
+            kink: [z(), z(), z(), z(), z(), z()],
+            kink_input: [0.0; 3],
+            kink_dt: 0.0,
+            kink_last: false,
+            kink_after: [z(), z(), z()],
+            kink_after_input: [0.0; 3],
+            kink_after_dt: 0.0,
             prev_velocity: vec![[0.0; 3]; nodes],
             prev_dt: 0.0,
             tow_position: [0.0; 3],
@@ -72,7 +97,7 @@ impl State {
     }
 
     /// The per-node arrays of scalars, in the order of the byte form.
-    pub fn arrays(&self) -> [&Vec<f64>; 13] {
+    pub fn arrays(&self) -> [&Vec<f64>; 22] {
         let p = &self.prev;
         [
             &self.u,
@@ -88,12 +113,23 @@ impl State {
             &p[2],
             &p[3],
             &p[4],
+            &self.kink[0],
+            &self.kink[1],
+            &self.kink[2],
+            &self.kink[3],
+            &self.kink[4],
+            &self.kink[5],
+            &self.kink_after[0],
+            &self.kink_after[1],
+            &self.kink_after[2],
         ]
     }
 
     /// The same, to write.
-    pub fn arrays_mut(&mut self) -> [&mut Vec<f64>; 13] {
+    pub fn arrays_mut(&mut self) -> [&mut Vec<f64>; 22] {
         let [p0, p1, p2, p3, p4] = &mut self.prev;
+        let [k0, k1, k2, k3, k4, k5] = &mut self.kink;
+        let [a0, a1, a2] = &mut self.kink_after;
         [
             &mut self.u,
             &mut self.v,
@@ -108,6 +144,15 @@ impl State {
             p2,
             p3,
             p4,
+            k0,
+            k1,
+            k2,
+            k3,
+            k4,
+            k5,
+            a0,
+            a1,
+            a2,
         ]
     }
 
@@ -122,14 +167,19 @@ impl State {
         self.tow_position = other.tow_position;
         self.tow_velocity = other.tow_velocity;
         self.prev_tow_velocity = other.prev_tow_velocity;
+        self.kink_input = other.kink_input;
+        self.kink_last = other.kink_last;
+        self.kink_after_input = other.kink_after_input;
+        self.kink_dt = other.kink_dt;
+        self.kink_after_dt = other.kink_after_dt;
         self.last_substeps = other.last_substeps;
         self.last_newton_iterations = other.last_newton_iterations;
         self.min_tension = other.min_tension;
     }
 
     /// Takes the current level as the whole history (as at the start of a run): τ of both
-    /// previous substeps the tension, level n−1 level n, no previous substep. For a state set
-    /// up by hand (e.g. a perturbed equilibrium).
+    /// previous substeps the tension, level n−1 level n, no previous substep, no kink seen. For
+    /// a state set up by hand (e.g. a perturbed equilibrium).
     pub fn forget_history(&mut self) {
         self.tau.clone_from(&self.tension);
         self.tau_prev.clone_from(&self.tension);
@@ -141,6 +191,14 @@ impl State {
         p4.clone_from(&self.theta);
         self.prev_tow_velocity = self.tow_velocity;
         self.prev_dt = 0.0;
+        for k in self.kink.iter_mut().chain(&mut self.kink_after) {
+            k.fill(0.0);
+        }
+        self.kink_input = [0.0; 3];
+        self.kink_last = false;
+        self.kink_after_input = [0.0; 3];
+        self.kink_dt = 0.0;
+        self.kink_after_dt = 0.0;
     }
 
     /// Heap bytes held by the arrays.

@@ -16,6 +16,7 @@ use newton::Locals;
 
 use super::error::{FailureKind, StepError};
 use super::scheme::batch::Batch;
+use super::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use super::scheme::OldLevel;
 use super::simd::Simd;
 use super::solver::Staircase;
@@ -35,6 +36,8 @@ pub struct Stepper {
     lin: Locals,
     /// The reduced system.
     band: Staircase,
+    /// One field's learned kink response, before it goes into the state.
+    scratch: Vec<f64>,
     /// The interior nodes' equations by the SIMD kernel, a block at a time.
     batch: Batch,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
@@ -43,6 +46,66 @@ pub struct Stepper {
     pub(crate) planar_substeps: u64,
     /// The SIMD path of the data-parallel kernels, detected once (never part of the state).
     pub(crate) simd: Simd,
+}
+
+/// A kink of the input is learned from and predicted only when its size, scaled as the Newton
+/// correction, is at least this fraction of η (smaller ones need no second iteration; the
+/// rounding of the ramps within a step is far below it).
+const KINK_MIN: f64 = 0.1;
+
+/// The learned kink response is scaled by at most this factor (a kink much larger than the
+/// learned one, or opposed to it, is left to Newton).
+const KINK_RATIO: f64 = 2.0;
+
+/// K₀ of the remainder estimate after the first iteration from the linear predictor: the
+/// typical ratio of the second correction to the square of the first, measured on the paper's
+/// motion at 10–80 segments (median 0.1–0.25 per τ_max/τ_min ≈ 1.2; largest 1.4), so that
+/// the estimate is the typical remainder (`docs/NUMERICS.md` §7.3).
+const K_LINEAR: f64 = 0.15;
+
+/// K₀ of the remainder estimate otherwise (from the held old level after an input jump or
+/// on the first substep, whose remainders were measured up to 1.5 δ², and later iterations).
+const K_OTHER: f64 = 1.0;
+
+/// The fields whose response in the substep after a kink is learned (U, V and τ: where the
+/// first correction of that substep is largest).
+const AFTER: [usize; 3] = [U, V, TAU];
+
+/// The projection of kink `a` on kink `b`, a·b/|b|², clamped to ±[`KINK_RATIO`]; 0 when b is
+/// zero (none learned).
+fn ratio(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let norm = b[0] * b[0] + b[1] * b[1] + b[2] * b[2];
+    if norm > 0.0 {
+        ((a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) / norm).clamp(-KINK_RATIO, KINK_RATIO)
+    } else {
+        0.0
+    }
+}
+
+/// Whether a response learned over substeps of `learned` seconds applies to one of `dt` (the
+/// same length: the responses scale differently with it, τ's as the kink over Δt).
+fn same_dt(dt: f64, learned: f64) -> bool {
+    (dt - learned).abs() <= 1e-9 * dt
+}
+
+/// Level n−1's unknowns in the iterate's order (with τ of the substep before the last).
+fn history(s: &State) -> [&[f64]; 6] {
+    [
+        &s.prev[0],
+        &s.prev[1],
+        &s.prev[2],
+        &s.prev[3],
+        &s.prev[4],
+        &s.tau_prev,
+    ]
+}
+
+/// What the predictor chose.
+struct Prediction {
+    /// Extrapolated from the last two levels (else held at the old level).
+    linear: bool,
+    /// This substep's input kink, if one to learn from.
+    kink: Option<[f64; 3]>,
 }
 
 /// Outcome of one successful substep.
@@ -61,6 +124,7 @@ impl Stepper {
             x: std::array::from_fn(|_| vec![0.0; nodes]),
             lin: Locals::new(nodes),
             band: Staircase::new(n),
+            scratch: vec![0.0; nodes],
             batch: Batch::new(nodes),
             planar_fast_path: true,
             planar_substeps: 0,
@@ -74,14 +138,14 @@ impl Stepper {
             + self.x.iter().map(|a| a.capacity() * 8).sum::<usize>()
             + self.lin.heap_bytes()
             + self.band.heap_bytes()
+            + self.scratch.capacity() * 8
             + self.batch.heap_bytes()
     }
 
-    /// The Newton tolerance η on the scaled correction for `solver.tolerance` = `tol`: the
-    /// remainder after a Newton step with correction δ is about Kδ² (K ≈ 0.02 measured), so
-    /// stopping at δ ≤ η = √tol leaves about 0.02·tol (`docs/NUMERICS.md` §7.3). (η = √(10·tol)
-    /// at the default left 1.5e-6 m in the body position after 12 s of the kinked default run,
-    /// 1.2e-3 of the grid error; η = √tol leaves 1e-7 m for 14 % more iterations.)
+    /// The scale η = √tol of the scaled correction for `solver.tolerance` = `tol`: a correction
+    /// δ = η has the estimated remainder K·δ² = tol at K = 1 (`docs/NUMERICS.md` §7.3). The
+    /// solve stops on that estimate ([`Stepper::remainder_factor`]); η scales the kinks the
+    /// predictor learns from and the non-convergence's report.
     pub fn newton_tolerance(tol: f64) -> f64 {
         tol.sqrt()
     }
@@ -104,7 +168,7 @@ impl Stepper {
         } else {
             self.batch.take_old::<false>(&self.old);
         }
-        self.predict(s, dt, tow_vel);
+        let pred = self.predict(d, s, dt, tow_vel, planar);
         let vb = self.old.vel[0];
         let speed = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
         let body_scale = super::boundary::body::force_scale(d, s.tau[0], speed, dt);
@@ -117,7 +181,8 @@ impl Stepper {
             } else {
                 self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new)?
             };
-            if it.correction <= eta {
+            let k = self.remainder_factor(pred.linear && iterations == 1);
+            if k * it.correction * it.correction <= d.tension_tol {
                 break it.courant;
             }
             if iterations >= MAX_NEWTON {
@@ -125,8 +190,28 @@ impl Stepper {
             }
         };
         self.check(d, s, dt, tow_vel, courant, t_new)?;
+        self.learn_kink(s, dt, &pred);
         self.commit(d, s, dt, tow_vel);
         Ok(SubstepInfo { iterations })
+    }
+
+    /// The factor K of the Newton remainder's estimate K·δ² after a correction δ
+    /// (`docs/NUMERICS.md` §7.3): K₀·τ_max/τ_min over the iterate (the square root in the wave
+    /// speed makes the remainder grow as τ falls toward slack), with K₀ = [`K_LINEAR`] for the
+    /// first iteration from the linear predictor and [`K_OTHER`] otherwise.
+    fn remainder_factor(&self, linear_first: bool) -> f64 {
+        let (lo, hi) = self.x[TAU]
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
+                (lo.min(t), hi.max(t))
+            });
+        let k0 = if linear_first { K_LINEAR } else { K_OTHER };
+        // (τ_min ≤ 0 only on a shortened step's way to slack: then no estimate holds.)
+        if lo > 0.0 {
+            k0 * hi / lo
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in
@@ -148,48 +233,140 @@ impl Stepper {
     }
 
     /// The predictor (`docs/NUMERICS.md` §7.2): the level and τ extrapolated linearly from the
-    /// last two, unless there is no history or the tow-point input is better predicted by
-    /// holding it than by extrapolating it (an input jump or a change of acceleration larger
-    /// than the acceleration itself): then the old level and the last τ.
-    fn predict(&mut self, s: &State, dt: f64, tow_vel: [f64; 3]) {
-        let linear = s.prev_dt > 0.0 && {
-            let om = dt / s.prev_dt;
-            let (mut e_lin, mut e_hold) = (0.0f64, 0.0f64);
-            for k in 0..3 {
-                let v = s.tow_velocity[k];
-                let pred = v + om * (v - s.prev_tow_velocity[k]);
-                e_lin = e_lin.max((tow_vel[k] - pred).abs());
-                e_hold = e_hold.max((tow_vel[k] - v).abs());
+    /// last two, corrected for the input's kinks, unless there is no history or the tow-point
+    /// input is better predicted by holding it than by extrapolating it and its kink is larger
+    /// than the learned one (an input jump): then the old level and the last τ. The ramps of
+    /// the communication steps change the tow point's acceleration at every step's start, and
+    /// the line answers within the substep (τ at once) and the next: in the substep after a
+    /// kink, the jump of τ that it put into τ's history is taken out of the extrapolation; a
+    /// kink of this substep's input adds the level's response to the last kink seen, scaled
+    /// by this kink's projection on that one; a substep after a kink that is none itself adds
+    /// the learned response of U, V and τ in such a substep, scaled likewise.
+    fn predict(
+        &mut self,
+        d: &Derived,
+        s: &State,
+        dt: f64,
+        tow_vel: [f64; 3],
+        planar: bool,
+    ) -> Prediction {
+        let om = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
+        let mut kink = [0.0; 3];
+        let (mut e_lin, mut e_hold, mut scaled) = (0.0f64, 0.0f64, 0.0f64);
+        for k in 0..3 {
+            let v = s.tow_velocity[k];
+            kink[k] = tow_vel[k] - (v + om * (v - s.prev_tow_velocity[k]));
+            e_lin = e_lin.max(kink[k].abs());
+            e_hold = e_hold.max((tow_vel[k] - v).abs());
+            scaled = scaled.max(kink[k].abs() / (1.0 + tow_vel[k].abs()));
+        }
+        // (A kink no larger than the learned one, scaled, is predicted by its response.)
+        let learned = s.kink_input.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        let linear = s.prev_dt > 0.0 && (e_lin <= e_hold || e_lin <= KINK_RATIO * learned);
+        if !linear {
+            for (x, a) in self.x.iter_mut().zip(s.unknowns()) {
+                x.copy_from_slice(a);
             }
-            e_lin <= e_hold
-        };
-        let now = s.unknowns();
-        let before = [
-            &s.prev[0],
-            &s.prev[1],
-            &s.prev[2],
-            &s.prev[3],
-            &s.prev[4],
-            &s.tau_prev,
-        ];
-        for f in 0..6 {
-            let x = &mut self.x[f];
-            if linear {
-                let om = dt / s.prev_dt;
-                for ((x, &a), &b) in x.iter_mut().zip(now[f]).zip(before[f]) {
-                    *x = a + om * (a - b);
-                }
-                if f == 5 {
-                    // τ extrapolated toward zero (a falling tension) is held at half its value.
-                    for (x, &a) in x.iter_mut().zip(now[f]) {
-                        if !(*x >= 0.5 * a) {
-                            *x = 0.5 * a;
-                        }
-                    }
-                }
+            return Prediction { linear, kink: None };
+        }
+        let m = s.nodes();
+        self.base(s, om);
+        let significant = scaled >= KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
+        // The learned response: to this substep's kink (learned at this substep length), or
+        // after the last one (learned for a kink and a substep after it of this length). The
+        // out-of-plane fields only off the plane, where they are held.
+        let (scale, fields, response): (f64, &[usize], &[Vec<f64>]) = if significant {
+            let r = if same_dt(dt, s.kink_dt) {
+                ratio(&kink, &s.kink_input)
             } else {
-                x.copy_from_slice(now[f]);
+                0.0
+            };
+            let fields: &[usize] = if planar {
+                &[U, V, PHI, TAU]
+            } else {
+                &[U, V, W, PHI, THETA, TAU]
+            };
+            (r, fields, &s.kink[..])
+        } else if s.kink_last && same_dt(dt, s.kink_after_dt) && same_dt(s.kink_dt, dt) {
+            let r = ratio(&s.kink_input, &s.kink_after_input);
+            (r, &AFTER, &s.kink_after[..])
+        } else {
+            (0.0, &[], &[])
+        };
+        for (k, &f) in fields.iter().enumerate() {
+            let j = if response.len() == 6 { f } else { k };
+            for (x, &r) in self.x[f][..m].iter_mut().zip(&response[j][..m]) {
+                *x += scale * r;
             }
+        }
+        // τ extrapolated toward zero (a falling tension) is held at half its value.
+        for (x, &a) in self.x[TAU][..m].iter_mut().zip(&s.tau[..m]) {
+            if !(*x >= 0.5 * a) {
+                *x = 0.5 * a;
+            }
+        }
+        Prediction {
+            linear,
+            kink: significant.then_some(kink),
+        }
+    }
+
+    /// The linear prediction from `s` with ω = `om` into the iterate, less, after a kink, the
+    /// jump of τ that it put into τ's history (its response of τ, extrapolated once more).
+    fn base(&mut self, s: &State, om: f64) {
+        let m = s.nodes();
+        let jump = if s.kink_last { om } else { 0.0 };
+        let (now, before) = (s.unknowns(), history(s));
+        for f in 0..6 {
+            let x = &mut self.x[f][..m];
+            let (a, b) = (&now[f][..m], &before[f][..m]);
+            for i in 0..m {
+                x[i] = a[i] + om * (a[i] - b[i]);
+            }
+            if f == TAU {
+                for (x, &j) in x.iter_mut().zip(&s.kink[TAU][..m]) {
+                    *x -= jump * j;
+                }
+            }
+        }
+    }
+
+    /// After a converged substep from `s` (`pred` its prediction): this substep's input kink
+    /// and the level's response to it (the converged values less [`Stepper::base`]) replace
+    /// the last ones in the state; in a substep after a kink that is none itself, the response
+    /// of U, V and τ in such a substep, likewise.
+    fn learn_kink(&mut self, s: &mut State, dt: f64, pred: &Prediction) {
+        let last = s.kink_last;
+        s.kink_last = pred.kink.is_some();
+        if !pred.linear || !(pred.kink.is_some() || last) {
+            return;
+        }
+        let m = s.nodes();
+        let om = dt / s.prev_dt;
+        let jump = if last { om } else { 0.0 };
+        let fields: &[usize] = if pred.kink.is_some() {
+            &[U, V, W, PHI, THETA, TAU]
+        } else {
+            &AFTER
+        };
+        for (k, &f) in fields.iter().enumerate() {
+            let (now, before) = (s.unknowns(), history(s));
+            let (a, b, j) = (&now[f][..m], &before[f][..m], &s.kink[TAU][..m]);
+            let (x, out) = (&self.x[f][..m], &mut self.scratch[..m]);
+            let jump = if f == TAU { jump } else { 0.0 };
+            for i in 0..m {
+                out[i] = x[i] - (a[i] + om * (a[i] - b[i]) - jump * j[i]);
+            }
+            let store = if pred.kink.is_some() {
+                &mut s.kink[f]
+            } else {
+                &mut s.kink_after[k]
+            };
+            store[..m].copy_from_slice(out);
+        }
+        match pred.kink {
+            Some(k) => (s.kink_input, s.kink_dt) = (k, dt),
+            None => (s.kink_after_input, s.kink_after_dt) = (s.kink_input, dt),
         }
     }
 
