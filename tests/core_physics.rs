@@ -806,6 +806,81 @@ fn one_newton_step_serves_the_coarse_meshes_too() {
     }
 }
 
+/// Tensions at s = k·L/8, the body position, Newton iterations and substeps after 60 s of an
+/// irregular tow-point motion (40 sines of random frequency 0.3–1.5 rad/s, phase and
+/// amplitude in X, Y and, when `lateral`, Z; built up over 10 s) at 0.1-s steps.
+fn irregular_outputs(segments: usize, tolerance: f64, lateral: bool) -> Kinked {
+    let mut seed = 12345u64;
+    let mut rnd = || {
+        seed = seed
+            .wrapping_mul(6_364_136_223_846_793_005)
+            .wrapping_add(1_442_695_040_888_963_407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let parts: Vec<[f64; 3]> = (0..40)
+        .map(|_| {
+            [
+                0.3 + 1.2 * rnd(),
+                std::f64::consts::TAU * rnd(),
+                0.15 * rnd(),
+            ]
+        })
+        .collect();
+    let vel = |t: f64| {
+        let ramp = 1.0 - libm::exp(-(t / 10.0) * (t / 10.0));
+        let mut v = [20.0 * KNOT, 0.0, 0.0];
+        for (k, &[w, phase, a]) in parts.iter().enumerate() {
+            let f = a * w * libm::cos(w * t + phase) * ramp;
+            match k % 3 {
+                0 => v[0] += f,
+                1 => v[1] += 2.0 * f,
+                _ if lateral => v[2] += f,
+                _ => {}
+            }
+        }
+        v
+    };
+    let mut p = Params::default();
+    p.cable.segments = segments;
+    p.solver.tolerance = tolerance;
+    p.solver.max_substep = 1.0;
+    let mut sim = Simulation::new(p, vel(0.0)).unwrap();
+    let (mut iterations, mut substeps) = (0u64, 0u64);
+    for k in 0..600 {
+        let (t0, t1) = (k as f64 * 0.1, (k + 1) as f64 * 0.1);
+        let r = sim.step(t1 - sim.time(), vel(t0), vel(t1)).unwrap();
+        iterations += r.newton_iterations as u64;
+        substeps += r.substeps as u64;
+    }
+    let s = sim.state();
+    let t = (0..=8).map(|k| s.tension[k * segments / 8]).collect();
+    (t, sim.outputs().body_position, iterations, substeps)
+}
+
+/// The predictor's learned kink response is no property of a periodic input: on an irregular
+/// motion (planar and 3-D, 20 segments, the Courant-limited substep) one Newton iteration
+/// still serves nearly every substep (the linear predictor alone with the stop at
+/// δ ≤ √tolerance took 1.41 and 1.63 per substep), and the level is the converged one to
+/// below 1e-3 of the grid error (against 40 segments).
+#[test]
+fn one_newton_step_serves_an_irregular_motion() {
+    for lateral in [false, true] {
+        let run = irregular_outputs(20, 1e-7, lateral);
+        let converged = irregular_outputs(20, 1e-12, lateral);
+        let fine = irregular_outputs(40, 1e-12, lateral);
+        let [newton_t, grid_t, newton_x, grid_x] = newton_and_grid_errors(&run, &converged, &fine);
+        let per = run.2 as f64 / run.3 as f64;
+        println!(
+            "irregular, lateral {lateral}: Newton against converged {newton_t:.2e} N, \
+             {newton_x:.2e} m; grid error {grid_t:.2e} N, {grid_x:.2e} m; {per:.4} iterations \
+             per substep"
+        );
+        assert!(newton_t < 1e-3 * grid_t, "{newton_t} N against {grid_t} N");
+        assert!(newton_x < 1e-3 * grid_x, "{newton_x} m against {grid_x} m");
+        assert!(per < 1.1, "{} iterations, {} substeps", run.2, run.3);
+    }
+}
+
 /// After a jump of the input (the tow point's velocity jumps by 0.5 m/s at a step's start) the
 /// first Newton correction is large and a second iteration fires; the step then agrees with
 /// the converged solve.
