@@ -466,8 +466,7 @@ fn kernel_batch_loop<const K: usize, const PLANAR: bool>(
     reps: usize,
 ) {
     let n = x[0].len() - 1;
-    // (The old level once, as per substep; the reps are iterates on it.)
-    b.take_old::<PLANAR>(ctx.old);
+    // (The reps are iterates on one old level, as in a substep.)
     for _ in 0..reps {
         let xs: [&[f64]; 6] = std::hint::black_box(x).each_ref().map(|v| &v[..]);
         b.start::<PLANAR>(ctx, &xs);

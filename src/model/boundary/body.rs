@@ -39,9 +39,9 @@ pub fn rows<const K: usize>(ctx: &Ctx, tau: Dual<K>, e: &NodeEval<K>, scale: f64
             f = f - speed2 * d.body.kl;
         }
         let weight = if k == 1 { d.wb } else { 0.0 };
-        let inertia = (e.vel[k] - old.vel[0][k]) * m_dt;
+        let inertia = (e.vel[k] - old.vel(0)[k]) * m_dt;
         out[k] = if second {
-            (inertia - tau * ((e.ey[k] + old.ey[0][k]) * 0.5) - (f + old.body_force[k]) * 0.5
+            (inertia - tau * ((e.ey[k] + old.ey(0)[k]) * 0.5) - (f + old.body_force[k]) * 0.5
                 + weight)
                 * inv
         } else {

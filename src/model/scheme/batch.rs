@@ -6,9 +6,9 @@
 //! level's rows i−2 … i+2 and the iterate at i), so the loop over nodes vectorises: on the
 //! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
-//! only lays the data out. The old level's fields are copied into columns (one array per
-//! field) in the batch's own scratch, once per substep, so that the loop reads four consecutive nodes with one
-//! load; the iterate is already in columns. A block of `LANES` (16) nodes goes into one column
+//! only lays the data out. The old level's fields are columns (one array per field,
+//! [`OldLevel::columns`](super::old::OldLevel::columns)) and so is the iterate: the loop reads four consecutive nodes with
+//! one load. A block of `LANES` (16) nodes goes into one column
 //! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
 //! and the derivatives that the structure of the equations does not make 0 or 1:
 //! `stored`); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
@@ -20,7 +20,8 @@
 //! `node::eval`'s alone.
 
 use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
-use super::old::{row, OldLevel};
+use super::old::col::{CF, DD, EY, GN, VEL};
+use super::old::row;
 use crate::model::fastmath;
 use crate::model::params::Scheme;
 use crate::model::simd::Simd;
@@ -30,15 +31,6 @@ use field::{PHI, TAU, THETA, U, V, W};
 /// The rows of a [`NodeEval`] in storage order: α (U, W rows), β (U, W rows), u^{n+1}
 /// (X, Y, Z), e_y^{n+1} (X, Y, Z), the tangential load g.
 const ROWS: usize = 11;
-
-/// The old level's columns in the scratch: the row fields ([`row`]), c♭, uⁿ, e_yⁿ, ḡⁿ, the
-/// drag's change (X, Z).
-const CF: usize = row::LEN;
-const VEL: usize = CF + 1;
-const EY: usize = VEL + 3;
-const GN: usize = EY + 3;
-const DD: usize = GN + 1;
-const IN_COLUMNS: usize = DD + 2;
 
 /// The most result columns of a block (3-D SecondOrder: 58 entries and the Courant number).
 const OUT_COLUMNS: usize = 59;
@@ -123,15 +115,12 @@ pub const LANES: usize = 16;
 pub type Block = [[f64; LANES]; OUT_COLUMNS];
 
 /// The interior nodes' equations of one iterate, a block of nodes at a time, in columns;
-/// allocated once per line. [`Batch::take_old`] takes the substep's old level,
-/// [`Batch::start`] an iterate on it, each
+/// allocated once per line. [`Batch::start`] starts an iterate on a substep's old level, each
 /// [`Batch::block`] evaluates the next nodes, [`Batch::get`] reads one of them.
 #[derive(Clone, Debug)]
 pub struct Batch {
     /// Nodes of the line (N + 1): the length of every column.
     nodes: usize,
-    /// The old level's columns ([`IN_COLUMNS`] of them).
-    old: Vec<f64>,
     /// The last block's results ([`OUT_COLUMNS`] columns of lanes, the first ones used).
     buf: Vec<[f64; LANES]>,
     /// The evaluation's scheme (SecondOrder?), whether the fast sine-cosine takes every
@@ -142,8 +131,6 @@ pub struct Batch {
     /// The last block: its first node and its length.
     first: usize,
     len: usize,
-    /// The path (`PLANAR`) whose old level [`Batch::take_old`] took last.
-    taken: Option<bool>,
 }
 
 impl Batch {
@@ -151,42 +138,26 @@ impl Batch {
     pub fn new(nodes: usize) -> Batch {
         Batch {
             nodes,
-            old: vec![0.0; IN_COLUMNS * nodes],
             buf: vec![[0.0; LANES]; OUT_COLUMNS],
             second: true,
             fast: false,
             still: false,
             first: 0,
             len: 0,
-            taken: None,
         }
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        (self.old.capacity() + self.buf.capacity() * LANES) * std::mem::size_of::<f64>()
-    }
-
-    /// Takes the old level `old` of a substep (in the plane the fields that
-    /// [`node::eval`](super::node::eval)'s `PLANAR` path reads), once per substep: it does
-    /// not change between the substep's Newton iterations.
-    pub fn take_old<const PLANAR: bool>(&mut self, old: &OldLevel) {
-        assert_eq!(old.rows.len(), self.nodes, "the batch's line");
-        self.columns::<PLANAR>(old);
-        self.taken = Some(PLANAR);
+        self.buf.capacity() * LANES * std::mem::size_of::<f64>()
     }
 
     /// Starts an iterate `x` (its fields U, V, W, φ, θ, τ as columns over the nodes; in the
     /// plane W and θ zero, as [`node::eval`](super::node::eval)'s `PLANAR` path takes them)
-    /// on the old level of the last [`Batch::take_old`], which must be `ctx`'s.
+    /// on `ctx`'s old level.
     pub fn start<const PLANAR: bool>(&mut self, ctx: &Ctx, x: &[&[f64]; 6]) {
         let nodes = self.nodes;
-        assert_eq!(ctx.old.rows.len(), nodes, "the batch's line");
-        assert_eq!(
-            self.taken,
-            Some(PLANAR),
-            "the old level taken for this path"
-        );
+        assert_eq!(ctx.old.nodes(), nodes, "the batch's line");
         // (The batch's nodes: 2 … N−2.)
         let inner = |f: usize| &x[f][2..(nodes - 2).max(2)];
         self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
@@ -212,8 +183,9 @@ impl Batch {
         let l = LANES.min(last - 1);
         let j = i.min(last + 1 - l);
         let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
-        let (old, buf) = (&self.old[..], &mut self.buf[..]);
-        let buf: &mut Block = buf.try_into().unwrap();
+        assert_eq!(ctx.old.nodes(), nodes, "the batch's line");
+        let old = ctx.old.columns();
+        let buf: &mut Block = (&mut self.buf[..]).try_into().unwrap();
         let a = (ctx, old, x, buf, nodes, j, l);
         // (A block shorter than LANES, on a short line, takes the kernel with the range
         // check: each shape of the loop is a copy of the whole kernel.)
@@ -242,43 +214,6 @@ impl Batch {
         }
         (self.first, self.len) = (j, l);
         j + l
-    }
-
-    /// The old level's fields as columns: those the kernel reads (in the plane the rows'
-    /// fields of the in-plane relations and cos θ).
-    fn columns<const PLANAR: bool>(&mut self, old: &OldLevel) {
-        let n = self.nodes;
-        fn col(cols: &mut [f64], c: usize, n: usize) -> &mut [f64] {
-            &mut cols[c * n..(c + 1) * n]
-        }
-        let fields: &[usize] = if PLANAR {
-            &[row::U, row::PHI, row::CT, row::Q, row::H]
-        } else {
-            &[0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
-        };
-        for &m in fields {
-            for (o, r) in col(&mut self.old, m, n).iter_mut().zip(&old.rows) {
-                *o = r[m];
-            }
-        }
-        col(&mut self.old, CF, n).copy_from_slice(&old.cflat[..n]);
-        col(&mut self.old, GN, n).copy_from_slice(&old.gn[..n]);
-        for m in 0..2 {
-            for (o, d) in col(&mut self.old, DD + m, n)
-                .iter_mut()
-                .zip(&old.drag_change)
-            {
-                *o = d[m];
-            }
-        }
-        for m in 0..3 {
-            for (o, v) in col(&mut self.old, VEL + m, n).iter_mut().zip(&old.vel) {
-                *o = v[m];
-            }
-            for (o, e) in col(&mut self.old, EY + m, n).iter_mut().zip(&old.ey) {
-                *o = e[m];
-            }
-        }
     }
 
     /// Interior node `i`'s equations, of the last [`Batch::block`] (of the same `K` and
@@ -382,7 +317,8 @@ pub fn lane<const K: usize, const PLANAR: bool, const SECOND: bool>(
     }
 }
 
-/// A kernel's arguments: the context, the old level's columns, the iterate's, the block
+/// A kernel's arguments: the context, the old level's columns ([`OldLevel::columns`](super::old::OldLevel::columns)), the
+/// iterate's, the block
 /// buffer, the nodes of the line, the block's first node and its length.
 type Args<'a, 'b> = (
     &'a Ctx<'a>,
@@ -514,6 +450,7 @@ mod tests {
     use super::*;
     use crate::model::params::Scheme;
     use crate::model::scheme::node;
+    use crate::model::scheme::old::OldLevel;
     use crate::model::scheme::oracle::tests::{context, iterate, sample, samples, seed};
     use crate::model::simd::SimdPath;
     use crate::model::Params;
@@ -535,10 +472,9 @@ mod tests {
         xv: &[Vec<f64>; 6],
         what: &str,
     ) {
-        let n = ctx.old.rows.len() - 1;
+        let n = ctx.old.nodes() - 1;
         let mut b = Batch::new(n + 1);
         let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
-        b.take_old::<PLANAR>(ctx.old);
         b.start::<PLANAR>(ctx, &x);
         let mut end = 2;
         for i in 2..n - 1 {
@@ -610,7 +546,8 @@ mod tests {
                 let mut folded = old.clone();
                 let (i, k) = (10, dt / c.d.h);
                 if full {
-                    folded.cflat[i - 1] = folded.cflat[i] + 4.0 / k;
+                    let cf = folded.cflat_mut();
+                    cf[i - 1] = cf[i] + 4.0 / k;
                 }
                 let variants: &[(u64, bool, bool)] = if full {
                     &[(1, false, false), (2, false, true), (3, true, false)]

@@ -656,12 +656,16 @@ pub fn eval<const K: usize, const PLANAR: bool>(
 ) -> NodeEval<K> {
     debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
     let xv = x.map(|a| a.v);
-    let n = ctx.old.rows.len() - 1;
-    // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic.)
+    let (old, n) = (ctx.old, ctx.old.nodes() - 1);
+    // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic, on
+    // the rows gathered from the old level's columns, in the plane only the fields it reads.
+    // The stepper evaluates only the ends and their neighbours here, on the old level's
+    // packed end rows.)
     if 2 <= i && i + 2 <= n {
-        by_scheme::<K, PLANAR>(ctx, &Near::inside(ctx.old, i), &xv)
+        let rows = old.rows::<5, PLANAR>(i - 2);
+        by_scheme::<K, PLANAR>(ctx, &Near::inside(old, i, &rows), &xv)
     } else {
-        by_scheme::<K, PLANAR>(ctx, &Near::of(ctx.old, i), &xv)
+        by_scheme::<K, PLANAR>(ctx, &Near::of(old, i), &xv)
     }
 }
 
@@ -731,19 +735,18 @@ pub(super) fn foot_nodes(i: usize, n: usize, sign: f64) -> (usize, bool) {
 }
 
 impl<'a> Near<'a> {
-    /// Node `i` of `old` away from the ends (2 ≤ i ≤ N − 2): the cubic stencils i−2 … i+1
-    /// (α) and i−1 … i+2 (β).
+    /// Node `i` of `old` away from the ends (2 ≤ i ≤ N − 2), its rows i−2 … i+2 `rows`: the
+    /// cubic stencils i−2 … i+1 (α) and i−1 … i+2 (β).
     #[inline(always)]
-    fn inside(old: &'a OldLevel, i: usize) -> Near<'a> {
-        let (cf, dd) = (&old.cflat, &old.drag_change);
-        let rows: &[[f64; row::LEN]; 5] = old.rows[i - 2..i + 3].try_into().unwrap();
+    fn inside(old: &OldLevel, i: usize, rows: &'a [[f64; row::LEN]; 5]) -> Near<'a> {
+        let (cf, dd) = (|j| old.cflat(j), |j| old.drag_change(j));
         Near::interior(
             [&rows[0], &rows[1], &rows[2], &rows[3], &rows[4]],
-            [cf[i - 1], cf[i], cf[i + 1]],
-            [dd[i - 1], dd[i], dd[i + 1]],
-            old.vel[i],
-            old.ey[i],
-            old.gn[i],
+            [cf(i - 1), cf(i), cf(i + 1)],
+            [dd(i - 1), dd(i), dd(i + 1)],
+            old.vel(i),
+            old.ey(i),
+            old.gn(i),
         )
     }
 
@@ -780,33 +783,35 @@ impl<'a> Near<'a> {
         }
     }
 
-    /// Any node `i` of `old`, its feet's stencils chosen by [`foot_nodes`].
+    /// An end node or its neighbour `i` of `old` (i < 2 or i > N − 2), its feet's stencils
+    /// chosen by [`foot_nodes`] (on the rows 0 … 3 or N−3 … N, [`OldLevel::end_row`]).
     #[inline(always)]
     fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
-        let n = old.rows.len() - 1;
-        let (rows, cf, dd) = (&old.rows, &old.cflat, &old.drag_change);
+        let n = old.nodes() - 1;
+        let (cf, dd) = (|j| old.cflat(j), |j| old.drag_change(j));
         let stencil = |sign: f64| {
             let (j0, cubic) = foot_nodes(i, n, sign);
             let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+            let r = |j: usize| old.end_row(j);
             Stencil {
                 rows: [
-                    &rows[j0],
-                    &rows[j0 + 1],
-                    &rows[j0 + 2],
-                    &rows[if cubic { j0 + 3 } else { j0 + 2 }],
+                    r(j0),
+                    r(j0 + 1),
+                    r(j0 + 2),
+                    r(if cubic { j0 + 3 } else { j0 + 2 }),
                 ],
                 own: i - j0,
                 cubic,
-                cf: [cf[a], cf[b]],
-                dd: [dd[a], dd[b]],
+                cf: [cf(a), cf(b)],
+                dd: [dd(a), dd(b)],
             }
         };
         Near {
             alpha: (i > 0).then(|| stencil(1.0)),
             beta: (i < n).then(|| stencil(-1.0)),
-            vel: old.vel[i],
-            ey: old.ey[i],
-            gn: old.gn[i],
+            vel: old.vel(i),
+            ey: old.ey(i),
+            gn: old.gn(i),
         }
     }
 }

@@ -33,6 +33,28 @@ pub mod row {
     pub const LEN: usize = 10;
     /// The fields the in-plane relations read (the others belong to the (W, θ) relations).
     pub const IN_PLANE: [usize; 4] = [U, PHI, Q, H];
+    /// The fields a planar node's equations read: the in-plane ones and cos θ (Paper's
+    /// frozen coefficient).
+    pub const PLANAR: [usize; 5] = [U, PHI, CT, Q, H];
+}
+
+/// The old level's columns, each as long as the line ([`OldLevel::columns`]): the row
+/// fields ([`row`], columns 0 … `row::LEN` − 1), then c♭, uⁿ (X, Y, Z), e_yⁿ (X, Y, Z), ḡⁿ
+/// and the drag's change (X, Z).
+pub mod col {
+    use super::row;
+    /// c♭
+    pub const CF: usize = row::LEN;
+    /// uⁿ, three columns.
+    pub const VEL: usize = CF + 1;
+    /// e_yⁿ, three columns.
+    pub const EY: usize = VEL + 3;
+    /// ḡⁿ
+    pub const GN: usize = EY + 3;
+    /// The drag's change, two columns.
+    pub const DD: usize = GN + 1;
+    /// Columns of the old level.
+    pub const LEN: usize = DD + 2;
 }
 
 /// BDF2 (or backward Euler) weights: D y = a0 y^{n+1} + a1 y^n + a2 y^{n−1}.
@@ -69,26 +91,26 @@ impl Bdf {
     }
 }
 
-/// Level n per node, prepared once per substep.
+/// Level n per node, prepared once per substep. The per-node fields are columns (one array
+/// per field, [`col`]) in one vector, written by the preparing kernel and read as they are by
+/// the interior batch (`scheme/batch.rs`); the end nodes' equations gather a node's fields
+/// by value ([`OldLevel::row`] and the other accessors). The fields besides the rows: c♭ =
+/// √(τ/μ) of the last substep's τ (SecondOrder: the wave speed's variation along the line,
+/// §4.1); the global velocity uⁿ; the tangent e_yⁿ; ḡⁿ, the level-n part of the SecondOrder
+/// tangential load ḡ (§5.2), −(μ/2Δt)Vⁿ + ½W_t (cos θ sin φ)ⁿ − ½f_yⁿ; the drag's change, the
+/// change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and 𝓛)
+/// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
+/// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
+/// `docs/NUMERICS.md` §4.2). Paper writes only the rows, uⁿ and e_yⁿ. The rows the end nodes'
+/// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, gathered once per substep.
 #[derive(Clone, Debug, Default)]
 pub struct OldLevel {
-    /// Packed rows (see [`row`]).
-    pub rows: Vec<[f64; row::LEN]>,
-    /// c♭ = √(τ/μ) of the last substep's τ (SecondOrder: the wave speed's variation along the
-    /// line, §4.1).
-    pub cflat: Vec<f64>,
-    /// Global velocity uⁿ.
-    pub vel: Vec<[f64; 3]>,
-    /// Tangent e_yⁿ.
-    pub ey: Vec<[f64; 3]>,
-    /// The level-n part of the SecondOrder tangential load ḡ (§5.2): −(μ/2Δt)Vⁿ + ½W_t (cos θ
-    /// sin φ)ⁿ − ½f_yⁿ.
-    pub gn: Vec<f64>,
-    /// The change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and
-    /// 𝓛) over the last substep, D^n − D^{n−1}, times Δt/Δt_prev; zero without a previous
-    /// substep (SecondOrder: the cross term of the drag's quadrature along the
-    /// characteristics, `docs/NUMERICS.md` §4.2).
-    pub drag_change: Vec<[f64; 2]>,
+    /// Nodes of the line: the length of every column.
+    nodes: usize,
+    /// The columns ([`col::LEN`] of `nodes` each, one after another).
+    cols: Vec<f64>,
+    /// Rows 0 … 3 and, on a line of four nodes or more, N−3 … N, packed ([`OldLevel::end_row`]).
+    ends: [[f64; row::LEN]; 8],
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9).
     pub hist: Vec<[f64; 3]>,
     /// The body's hydrodynamic force at level n [N].
@@ -105,12 +127,9 @@ impl OldLevel {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> OldLevel {
         OldLevel {
-            rows: vec![[0.0; row::LEN]; nodes],
-            cflat: vec![0.0; nodes],
-            vel: vec![[0.0; 3]; nodes],
-            ey: vec![[0.0; 3]; nodes],
-            gn: vec![0.0; nodes],
-            drag_change: vec![[0.0; 2]; nodes],
+            nodes,
+            cols: vec![0.0; col::LEN * nodes],
+            ends: [[0.0; row::LEN]; 8],
             hist: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
@@ -121,13 +140,121 @@ impl OldLevel {
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.rows.capacity() * row::LEN
-            + self.cflat.capacity()
-            + self.gn.capacity()
-            + 2 * self.drag_change.capacity()
-            + 3 * (self.vel.capacity() + self.ey.capacity() + self.hist.capacity()))
-            * f
-            + self.frames.heap_bytes()
+        (self.cols.capacity() + 3 * self.hist.capacity()) * f + self.frames.heap_bytes()
+    }
+
+    /// Nodes of the line.
+    #[inline(always)]
+    pub fn nodes(&self) -> usize {
+        self.nodes
+    }
+
+    /// Every column ([`col`]), one after another, each [`OldLevel::nodes`] long.
+    #[inline(always)]
+    pub fn columns(&self) -> &[f64] {
+        &self.cols
+    }
+
+    /// Column `c` ([`col`]).
+    #[inline(always)]
+    pub fn column(&self, c: usize) -> &[f64] {
+        &self.cols[c * self.nodes..(c + 1) * self.nodes]
+    }
+
+    /// The c♭ column, to change (tests: a level no state prepares).
+    pub fn cflat_mut(&mut self) -> &mut [f64] {
+        let n = self.nodes;
+        &mut self.cols[col::CF * n..(col::CF + 1) * n]
+    }
+
+    /// Row `j` ([`row`]) of the first four or the last four, packed: the rows the end nodes'
+    /// stencils read.
+    #[inline(always)]
+    pub fn end_row(&self, j: usize) -> &[f64; row::LEN] {
+        if j < 4 {
+            &self.ends[j]
+        } else {
+            let n = self.nodes;
+            assert!(
+                j < n && j + 4 >= n,
+                "row {j} is one of the first or last four"
+            );
+            &self.ends[j + 8 - n]
+        }
+    }
+
+    /// Node `i`'s field `c` ([`col`]).
+    #[inline(always)]
+    fn at(&self, c: usize, i: usize) -> f64 {
+        self.cols[c * self.nodes + i]
+    }
+
+    /// Node `i`'s packed row ([`row`]), gathered.
+    #[inline(always)]
+    pub fn row(&self, i: usize) -> [f64; row::LEN] {
+        std::array::from_fn(|f| self.at(f, i))
+    }
+
+    /// Rows j0 … j0 + M − 1 ([`row`]), gathered: every field, or (`PLANAR`) those a planar
+    /// node's equations read ([`row::PLANAR`], the others 0).
+    #[inline(always)]
+    pub fn rows<const M: usize, const PLANAR: bool>(&self, j0: usize) -> [[f64; row::LEN]; M] {
+        let mut out = [[0.0; row::LEN]; M];
+        let mut one = |f: usize| {
+            let c: &[f64; M] = self.column(f)[j0..j0 + M].try_into().unwrap();
+            for (o, &v) in out.iter_mut().zip(c) {
+                o[f] = v;
+            }
+        };
+        if PLANAR {
+            row::PLANAR.into_iter().for_each(&mut one);
+        } else {
+            (0..row::LEN).for_each(one);
+        }
+        out
+    }
+
+    /// Node `i`'s c♭.
+    #[inline(always)]
+    pub fn cflat(&self, i: usize) -> f64 {
+        self.at(col::CF, i)
+    }
+
+    /// Node `i`'s uⁿ.
+    #[inline(always)]
+    pub fn vel(&self, i: usize) -> [f64; 3] {
+        std::array::from_fn(|m| self.at(col::VEL + m, i))
+    }
+
+    /// Node `i`'s e_yⁿ.
+    #[inline(always)]
+    pub fn ey(&self, i: usize) -> [f64; 3] {
+        std::array::from_fn(|m| self.at(col::EY + m, i))
+    }
+
+    /// Node `i`'s ḡⁿ.
+    #[inline(always)]
+    pub fn gn(&self, i: usize) -> f64 {
+        self.at(col::GN, i)
+    }
+
+    /// Node `i`'s drag's change (X, Z).
+    #[inline(always)]
+    pub fn drag_change(&self, i: usize) -> [f64; 2] {
+        [self.at(col::DD, i), self.at(col::DD + 1, i)]
+    }
+
+    /// Copies uⁿ into `out` (a row of three per node).
+    pub fn copy_velocity(&self, out: &mut [[f64; 3]]) {
+        let n = self.nodes;
+        let (vx, vy, vz) = (
+            self.column(col::VEL),
+            self.column(col::VEL + 1),
+            self.column(col::VEL + 2),
+        );
+        for (i, o) in out[..n].iter_mut().enumerate() {
+            *o = [vx[i], vy[i], vz[i]];
+        }
     }
 
     /// Fills everything from the state `s` for a substep of `dt`, on the baseline SIMD path
@@ -148,7 +275,8 @@ impl OldLevel {
             Bdf::new(dt, 0.0)
         };
         self.bdf = bdf;
-        let m = s.nodes();
+        let m = self.nodes;
+        assert_eq!(s.nodes(), m, "the old level's line");
         let (phi, theta) = (&s.phi[..m], &s.theta[..m]);
         if !self.frames.kept(phi, theta) {
             self.frames.eval(simd, phi, theta);
@@ -164,13 +292,9 @@ impl OldLevel {
             current: d.current,
             still: d.still_water,
         };
+        let mut cols = self.cols.chunks_exact_mut(m);
         let out = Out {
-            rows: &mut self.rows[..m],
-            vel: &mut self.vel[..m],
-            ey: &mut self.ey[..m],
-            cflat: &mut self.cflat[..m],
-            gn: &mut self.gn[..m],
-            drag_change: &mut self.drag_change[..m],
+            cols: std::array::from_fn(|_| cols.next().unwrap()),
             hist: &mut self.hist[..m],
         };
         let a = (&k, s, &self.frames, out);
@@ -185,7 +309,7 @@ impl OldLevel {
                 || sweep::<false>(a),
             );
         }
-        let vb = self.vel[0];
+        let vb = self.vel(0);
         let rel = nalgebra::Vector3::new(
             vb[0] - d.current[0],
             vb[1] - d.current[1],
@@ -193,6 +317,15 @@ impl OldLevel {
         );
         let f = d.body.force(&rel);
         self.body_force = [f.x, f.y, f.z];
+        if m >= 4 {
+            let [a, b, c, d] = self.rows::<4, false>(0);
+            let [e, f, g, h] = self.rows::<4, false>(m - 4);
+            self.ends = [a, b, c, d, e, f, g, h];
+        } else {
+            for j in 0..m {
+                self.ends[j] = self.row(j);
+            }
+        }
     }
 }
 
@@ -211,26 +344,12 @@ struct Consts {
     still: bool,
 }
 
-/// The old level's per-node outputs, each sliced to the node count.
+/// The old level's per-node outputs, each the node count long: the columns ([`col`]) and
+/// the output's history.
 struct Out<'a> {
-    rows: &'a mut [[f64; row::LEN]],
-    vel: &'a mut [[f64; 3]],
-    ey: &'a mut [[f64; 3]],
-    cflat: &'a mut [f64],
-    gn: &'a mut [f64],
-    drag_change: &'a mut [[f64; 2]],
+    cols: [&'a mut [f64]; col::LEN],
     hist: &'a mut [[f64; 3]],
 }
-
-/// The outputs of [`nodes`]: rows, uⁿ, e_yⁿ, c♭, ḡⁿ, the drag's change.
-type Outputs<'a> = (
-    &'a mut [[f64; row::LEN]],
-    &'a mut [[f64; 3]],
-    &'a mut [[f64; 3]],
-    &'a mut [f64],
-    &'a mut [f64],
-    &'a mut [[f64; 2]],
-);
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
 type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
@@ -241,7 +360,7 @@ type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
 /// (Paper reads only the rows, uⁿ and e_yⁿ).
 #[inline(always)]
 fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
-    let m = out.rows.len();
+    let m = out.hist.len();
     let col = |a: &'a Vec<f64>| &a[..m];
     let cols = [
         col(&s.u),
@@ -258,25 +377,33 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
         col(&fr.st),
         col(&fr.ct),
     ];
-    let Out {
-        rows,
-        vel,
-        ey,
-        cflat,
-        gn,
-        drag_change,
-        hist,
-    } = out;
+    let Out { cols: mut o, hist } = out;
     // (A loop of its own with a previous substep, the common case, and without: Paper
     // reads no drag's change.)
-    let o = (rows, &mut *vel, ey, cflat, gn, drag_change);
-    if SECOND && k.prev {
-        nodes::<SECOND, true>(k, cols, o);
-    } else {
-        nodes::<SECOND, false>(k, cols, o);
+    {
+        let [a, b, c, d, e, f, g, h, i, j, k1, l, m1, n, o1, p, q, r, s1, t] = o.each_mut();
+        let o = (
+            a, b, c, d, e, f, g, h, i, j, k1, l, m1, n, o1, p, q, r, s1, t,
+        );
+        // (Each output a parameter of its own: the compiler knows that they do not overlap,
+        // and vectorises the loop; in one array it does not.)
+        macro_rules! call {
+            ($prev:expr) => {
+                nodes::<SECOND, $prev>(
+                    k, cols, o.0, o.1, o.2, o.3, o.4, o.5, o.6, o.7, o.8, o.9, o.10, o.11, o.12,
+                    o.13, o.14, o.15, o.16, o.17, o.18, o.19,
+                )
+            };
+        }
+        if SECOND && k.prev {
+            call!(true);
+        } else {
+            call!(false);
+        }
     }
     if SECOND {
-        history(k.bdf, vel, &s.prev_velocity[..m], hist);
+        let [.., vx, vy, vz, _, _, _, _, _, _] = o;
+        history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hist);
     }
 }
 
@@ -286,18 +413,64 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
 /// the loop: with that branch, or the constants loaded inside, it keeps it scalar. Still
 /// water is a select: the current's local components are computed and not used.)
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn nodes<const SECOND: bool, const PREV: bool>(
     k: &Consts,
     cols: [&[f64]; 12],
-    (rows, vel, ey, cflat, gn, drag_change): Outputs,
+    o_u: &mut [f64],
+    o_w: &mut [f64],
+    o_phi: &mut [f64],
+    o_theta: &mut [f64],
+    o_ct: &mut [f64],
+    o_q: &mut [f64],
+    o_v: &mut [f64],
+    o_k: &mut [f64],
+    o_h: &mut [f64],
+    o_l: &mut [f64],
+    o_cf: &mut [f64],
+    o_vx: &mut [f64],
+    o_vy: &mut [f64],
+    o_vz: &mut [f64],
+    o_ex: &mut [f64],
+    o_ey: &mut [f64],
+    o_ez: &mut [f64],
+    o_gn: &mut [f64],
+    o_ddx: &mut [f64],
+    o_ddz: &mut [f64],
 ) {
     // The constants by value: read through the reference, the compiler would load them
     // again at every node (a store to an output might change them) and leave the loop scalar.
     let k = *k;
-    let m = rows.len();
+    let m = o_u.len();
     let [u, v, w, tau, phi, theta, u_prev, w_prev, sp, cp, st, ct] = cols.map(|c| &c[..m]);
-    let (vel, ey, cflat, gn) = (&mut vel[..m], &mut ey[..m], &mut cflat[..m], &mut gn[..m]);
-    let drag_change = &mut drag_change[..m];
+    let (o_u, o_w, o_phi, o_theta, o_ct) = (
+        &mut o_u[..m],
+        &mut o_w[..m],
+        &mut o_phi[..m],
+        &mut o_theta[..m],
+        &mut o_ct[..m],
+    );
+    let (o_q, o_v, o_k, o_h, o_l) = (
+        &mut o_q[..m],
+        &mut o_v[..m],
+        &mut o_k[..m],
+        &mut o_h[..m],
+        &mut o_l[..m],
+    );
+    let (o_cf, o_vx, o_vy, o_vz, o_ex) = (
+        &mut o_cf[..m],
+        &mut o_vx[..m],
+        &mut o_vy[..m],
+        &mut o_vz[..m],
+        &mut o_ex[..m],
+    );
+    let (o_ey, o_ez, o_gn, o_ddx, o_ddz) = (
+        &mut o_ey[..m],
+        &mut o_ez[..m],
+        &mut o_gn[..m],
+        &mut o_ddx[..m],
+        &mut o_ddz[..m],
+    );
     for i in 0..m {
         let tr = Trig {
             sp: sp[i],
@@ -312,30 +485,30 @@ fn nodes<const SECOND: bool, const PREV: bool>(
             tr.to_local(k.current)
         };
         let ([fx, fz], _) = k.cable.normal(u - cur[0], w - cur[2]);
-        rows[i] = [
-            u,
-            w,
-            phi[i],
-            theta[i],
-            tr.ct,
-            -v * tr.ct + w * tr.st,
-            v,
-            -u * tr.st,
-            -(fx + k.wt * tr.cp) * k.inv_mu,
-            -(fz + k.wt * tr.sp * tr.st) * k.inv_mu,
-        ];
-        vel[i] = tr.to_global([u, v, w]);
-        ey[i] = tr.ey_arr();
+        o_u[i] = u;
+        o_w[i] = w;
+        o_phi[i] = phi[i];
+        o_theta[i] = theta[i];
+        o_ct[i] = tr.ct;
+        o_q[i] = -v * tr.ct + w * tr.st;
+        o_v[i] = v;
+        o_k[i] = -u * tr.st;
+        o_h[i] = -(fx + k.wt * tr.cp) * k.inv_mu;
+        o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
+        let g = tr.to_global([u, v, w]);
+        (o_vx[i], o_vy[i], o_vz[i]) = (g[0], g[1], g[2]);
+        let e = tr.ey_arr();
+        (o_ex[i], o_ey[i], o_ez[i]) = (e[0], e[1], e[2]);
         if !SECOND {
             // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
             continue;
         }
         let fy = k.cable.tangential(v - cur[1]);
-        cflat[i] = (tau[i].max(0.0) * k.inv_mu).sqrt();
-        gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
+        o_cf[i] = (tau[i].max(0.0) * k.inv_mu).sqrt();
+        o_gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
         // Level n−1's normal drag, relative to the current as level n's frame sees it (the
         // frame's change over a substep changes the correction at O(Δt⁴) only).
-        drag_change[i] = if PREV {
+        [o_ddx[i], o_ddz[i]] = if PREV {
             let ([fxp, fzp], _) = k.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
             [
                 k.ratio * ((fxp - fx) * k.inv_mu),
@@ -347,14 +520,16 @@ fn nodes<const SECOND: bool, const PREV: bool>(
     }
 }
 
-/// The output's BDF2 history a1 uⁿ + a2 u^{n−1} per node from uⁿ `vel` and u^{n−1} `prev`
-/// (level n−1 read only where a2 ≠ 0).
+/// The output's BDF2 history a1 uⁿ + a2 u^{n−1} per node from uⁿ's columns `vel` and
+/// u^{n−1} `prev` (level n−1 read only where a2 ≠ 0).
 #[inline(always)]
-fn history(bdf: Bdf, vel: &[[f64; 3]], prev: &[[f64; 3]], hist: &mut [[f64; 3]]) {
+fn history(bdf: Bdf, vel: [&mut [f64]; 3], prev: &[[f64; 3]], hist: &mut [[f64; 3]]) {
     let m = hist.len();
-    let (vel, prev) = (&vel[..m], &prev[..m]);
+    let [vx, vy, vz] = vel.map(|c| &c[..m]);
+    let prev = &prev[..m];
     for i in 0..m {
-        let (g, p) = (vel[i], if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] });
+        let g = [vx[i], vy[i], vz[i]];
+        let p = if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] };
         hist[i] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
     }
 }
@@ -370,12 +545,12 @@ mod tests {
     fn bits(o: &OldLevel) -> Vec<u64> {
         let mut v: Vec<f64> = o.body_force.to_vec();
         v.extend([o.bdf.a0, o.bdf.a1, o.bdf.a2]);
-        for i in 0..o.rows.len() {
-            v.extend(o.rows[i]);
-            v.extend(o.vel[i]);
-            v.extend(o.ey[i]);
-            v.extend([o.cflat[i], o.gn[i]]);
-            v.extend(o.drag_change[i]);
+        for i in 0..o.nodes() {
+            v.extend(o.row(i));
+            v.extend(o.vel(i));
+            v.extend(o.ey(i));
+            v.extend([o.cflat(i), o.gn(i)]);
+            v.extend(o.drag_change(i));
             v.extend(o.hist[i]);
             let t = o.frames.trig(i);
             v.extend([t.sp, t.cp, t.st, t.ct, o.frames.phi[i], o.frames.theta[i]]);
@@ -419,7 +594,7 @@ mod tests {
                 let t = Trig::new(s.phi[i], s.theta[i]);
                 let cur = t.to_local(d.current);
                 let ([fx, fz], _) = d.cable.normal(s.u[i] - cur[0], s.w[i] - cur[2]);
-                let r = &want.rows[i];
+                let r = &want.row(i);
                 let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * (1.0 + b.abs());
                 assert!(close(r[row::Q], -s.v[i] * t.ct + s.w[i] * t.st));
                 assert!(
@@ -429,9 +604,9 @@ mod tests {
                 );
                 assert!(close(r[row::L], -(fz + d.wt * t.sp * t.st) * d.inv_mu));
                 let g = t.to_global([s.u[i], s.v[i], s.w[i]]);
-                assert!((0..3).all(|k| close(want.vel[i][k], g[k])));
+                assert!((0..3).all(|k| close(want.vel(i)[k], g[k])));
                 if d.scheme == Scheme::SecondOrder {
-                    assert!(close(want.cflat[i], (s.tau[i] / d.mu).sqrt()));
+                    assert!(close(want.cflat(i), (s.tau[i] / d.mu).sqrt()));
                     let b = want.bdf;
                     let p = if b.a2 != 0.0 {
                         s.prev_velocity[i]
@@ -439,7 +614,7 @@ mod tests {
                         [0.0; 3]
                     };
                     assert!((0..3).all(|k| close(want.hist[i][k], b.a1 * g[k] + b.a2 * p[k])));
-                    let dd = want.drag_change[i];
+                    let dd = want.drag_change(i);
                     if s.prev_dt > 0.0 {
                         let ([fxp, _], _) =
                             d.cable.normal(s.prev[0][i] - cur[0], s.prev[2][i] - cur[2]);

@@ -85,7 +85,7 @@ fn point<const K: usize, const PLANAR: bool>(d: &Derived, x: &Unknowns<K>) -> Po
 /// the relations read): the cubic through four nodes (`M` = 4), or the quadratic through the
 /// three nodes of a two-segment line (`M` = 3).
 fn lagrange<const K: usize, const PLANAR: bool, const M: usize>(
-    rows: &[[f64; row::LEN]],
+    old: &OldLevel,
     j0: usize,
     xi: Dual<K>,
 ) -> [Dual<K>; row::LEN] {
@@ -103,7 +103,7 @@ fn lagrange<const K: usize, const PLANAR: bool, const M: usize>(
         let (a, b, c) = (xi, xi - 1.0, xi - 2.0);
         [b * c * 0.5, -(a * c), a * b * 0.5, zero]
     };
-    let r = &rows[j0..j0 + M];
+    let r = old.rows::<M, false>(j0);
     let mut out = [zero; row::LEN];
     let mut one = |f: usize| {
         let v = w[0] * r[0][f] + w[1] * r[1][f] + w[2] * r[2][f];
@@ -155,13 +155,13 @@ fn second_order<const K: usize, const PLANAR: bool>(
     c: Dual<1>,
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
-    let (old, k, n) = (ctx.old, ctx.k, ctx.old.rows.len() - 1);
-    let cf = &old.cflat;
+    let (old, k, n) = (ctx.old, ctx.k, ctx.old.nodes() - 1);
+    let cf = |j| old.cflat(j);
     // The old level's wave-speed difference across the cell the foot lies in.
     let dc = if sign > 0.0 {
-        cf[i] - cf[i - 1]
+        cf(i) - cf(i - 1)
     } else {
-        cf[i + 1] - cf[i]
+        cf(i + 1) - cf(i)
     };
     let den = 1.0 + sign * 0.5 * k * dc;
     let xf = c * (k / den);
@@ -176,22 +176,22 @@ fn second_order<const K: usize, const PLANAR: bool>(
     // Foot location and values depend on τ alone: interpolated and combined over that one
     // variable.
     let f = if cubic {
-        lagrange::<1, PLANAR, 4>(&old.rows, j0, xi)
+        lagrange::<1, PLANAR, 4>(old, j0, xi)
     } else {
-        lagrange::<1, PLANAR, 3>(&old.rows, j0, xi)
+        lagrange::<1, PLANAR, 3>(old, j0, xi)
     };
     let g = p.ct.add_last(f[row::CT]).mul_last(cm) * (0.5 * sign) + p.q.add_last(f[row::Q]) * 0.5;
     let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
-    let dd = &old.drag_change;
+    let (da, db) = (old.drag_change(a), old.drag_change(b));
     let wc = xf * (sign / 6.0);
-    let hh = (p.hh.add_last(f[row::H]) * 0.5).sub_last(wc * (dd[b][0] - dd[a][0]));
+    let hh = (p.hh.add_last(f[row::H]) * 0.5).sub_last(wc * (db[0] - da[0]));
     let (j, kk, ll) = if PLANAR {
         (Dual::cst(0.0), Dual::cst(0.0), Dual::cst(0.0))
     } else {
         (
             (x[1].add_last(f[row::V]) * 0.5).sub_last(cm * sign),
             p.kk.add_last(f[row::K]) * 0.5,
-            (p.ll.add_last(f[row::L]) * 0.5).sub_last(wc * (dd[b][1] - dd[a][1])),
+            (p.ll.add_last(f[row::L]) * 0.5).sub_last(wc * (db[1] - da[1])),
         )
     };
     let courant = if den > 0.0 { xf.v } else { f64::INFINITY };
@@ -211,10 +211,9 @@ fn paper<const K: usize, const PLANAR: bool>(
     c: Dual<1>,
     sign: f64,
 ) -> ([Dual<K>; 2], f64) {
-    let rows = &ctx.old.rows;
     let nb = if sign > 0.0 { i - 1 } else { i + 1 };
     let xf = c * ctx.k;
-    let (a, b) = (&rows[i], &rows[nb]);
+    let (a, b) = (&ctx.old.row(i), &ctx.old.row(nb));
     let mut f = [Dual::cst(0.0); row::LEN];
     for fi in [row::U, row::W, row::PHI, row::THETA] {
         f[fi] = xf * (b[fi] - a[fi]) + a[fi];
@@ -253,7 +252,7 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     x: &Unknowns<K>,
 ) -> NodeEval<K> {
     let d = ctx.d;
-    let n = ctx.old.rows.len() - 1;
+    let n = ctx.old.nodes() - 1;
     let p = point::<K, PLANAR>(d, x);
     // The wave speed depends on τ alone (the last variable).
     let c = (Dual::<1>::var(x[5].v, 0).pos() * d.inv_mu).sqrt();
@@ -273,13 +272,13 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     let load = p.ct * p.sp;
     let g = if second {
         let half_mu_dt = 0.5 * d.mu / ctx.dt;
-        (dot(&old.ey[i], &p.vel) + x[1] - dot(&old.vel[i], &p.ey)) * half_mu_dt
+        (dot(&old.ey(i), &p.vel) + x[1] - dot(&old.vel(i), &p.ey)) * half_mu_dt
             + load * (0.5 * d.wt)
             - p.fy * 0.5
-            + old.gn[i]
+            + old.gn(i)
     } else {
         let mu_dt = d.mu / ctx.dt;
-        (x[1] - dot(&old.vel[i], &p.ey)) * mu_dt + load * d.wt - p.fy
+        (x[1] - dot(&old.vel(i), &p.ey)) * mu_dt + load * d.wt - p.fy
     };
     NodeEval {
         alpha,
@@ -523,7 +522,7 @@ pub(super) mod tests {
         x: &[Vec<f64>; 6],
         what: &str,
     ) -> (f64, f64) {
-        let n = ctx.old.rows.len() - 1;
+        let n = ctx.old.nodes() - 1;
         let (mut courant, mut worst) = (0.0f64, 0.0f64);
         for i in 0..=n {
             let xi = seed::<K, PLANAR>(x, i);
@@ -557,7 +556,8 @@ pub(super) mod tests {
                 old.prepare(&c.d, &c.s, dt);
                 let mut folded = old.clone();
                 let (i, k) = (10, dt / c.d.h);
-                folded.cflat[i - 1] = folded.cflat[i] + 4.0 / k;
+                let cf = folded.cflat_mut();
+                cf[i - 1] = cf[i] + 4.0 / k;
                 for (seed, degenerate) in [(1, false), (2, false), (3, true)] {
                     let x = iterate(&c, seed, degenerate);
                     let level = if degenerate { &folded } else { &old };

@@ -99,13 +99,8 @@ impl Stepper {
         let planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
         self.planar_substeps += planar as u64;
         self.old.prepare_on(self.simd, d, s, dt);
-        if planar {
-            self.batch.take_old::<true>(&self.old);
-        } else {
-            self.batch.take_old::<false>(&self.old);
-        }
         self.predict(s, dt, tow_vel);
-        let vb = self.old.vel[0];
+        let vb = self.old.vel(0);
         let speed = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
         let body_scale = super::boundary::body::force_scale(d, s.tau[0], speed, dt);
         let eta = Stepper::newton_tolerance(d.tension_tol);

@@ -826,7 +826,6 @@ mod tests {
             let n = d.n;
             for &simd in &paths {
                 let mut batch = Batch::new(n + 1);
-                batch.take_old::<true>(&old);
                 batch.start::<true>(&ctx, &xs);
                 let mut red = Reduced::new();
                 // The share of the node before each block, as the iteration carries it.

@@ -90,10 +90,11 @@ impl Stepper {
     /// Moves the new level into `s`: level n becomes n−1, the iterate level n + 1, with its
     /// output tension; the tow point advances by the trapezoid (exact for a linear velocity).
     pub(super) fn commit(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) {
-        // Rotations instead of copies: level n → n−1, the iterate → level n + 1, and the
-        // scratch takes the old n−1 arrays (rewritten before they are read again: the
-        // predictor fills the iterate, `prepare` the old level's velocities).
-        std::mem::swap(&mut s.prev_velocity, &mut self.old.vel);
+        // Level n's velocities (the old level's columns) become n−1's; rotations instead of
+        // copies for the rest: level n → n−1, the iterate → level n + 1, and the scratch
+        // takes the old n−1 arrays (rewritten before they are read again: the predictor
+        // fills the iterate).
+        self.old.copy_velocity(&mut s.prev_velocity);
         {
             let [p0, p1, p2, p3, p4] = &mut s.prev;
             let fields = [
