@@ -783,29 +783,33 @@ impl<'a> Near<'a> {
         }
     }
 
+    /// The stencil of family `sign` of end node or neighbour `i` on a line of `n` segments
+    /// ([`Near::of`]).
+    #[inline(always)]
+    fn end_stencil(old: &'a OldLevel, i: usize, n: usize, sign: f64) -> Stencil<'a> {
+        let (j0, cubic) = foot_nodes(i, n, sign);
+        let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
+        let r = |j: usize| old.end_row(j);
+        Stencil {
+            rows: [
+                r(j0),
+                r(j0 + 1),
+                r(j0 + 2),
+                r(if cubic { j0 + 3 } else { j0 + 2 }),
+            ],
+            own: i - j0,
+            cubic,
+            cf: [old.cflat(a), old.cflat(b)],
+            dd: [old.drag_change(a), old.drag_change(b)],
+        }
+    }
+
     /// An end node or its neighbour `i` of `old` (i < 2 or i > N − 2), its feet's stencils
     /// chosen by [`foot_nodes`] (on the rows 0 … 3 or N−3 … N, [`OldLevel::end_row`]).
     #[inline(always)]
     fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
         let n = old.nodes() - 1;
-        let (cf, dd) = (|j| old.cflat(j), |j| old.drag_change(j));
-        let stencil = |sign: f64| {
-            let (j0, cubic) = foot_nodes(i, n, sign);
-            let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
-            let r = |j: usize| old.end_row(j);
-            Stencil {
-                rows: [
-                    r(j0),
-                    r(j0 + 1),
-                    r(j0 + 2),
-                    r(if cubic { j0 + 3 } else { j0 + 2 }),
-                ],
-                own: i - j0,
-                cubic,
-                cf: [cf(a), cf(b)],
-                dd: [dd(a), dd(b)],
-            }
-        };
+        let stencil = |sign: f64| Near::end_stencil(old, i, n, sign);
         Near {
             alpha: (i > 0).then(|| stencil(1.0)),
             beta: (i < n).then(|| stencil(-1.0)),
