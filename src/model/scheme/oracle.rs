@@ -582,6 +582,37 @@ pub(super) mod tests {
         eprintln!("largest relative derivative difference: {worst:e}");
     }
 
+    /// On short lines, where the old level's packed end rows (nodes 0 … 3 and N−3 … N) overlap
+    /// or the first four hold the whole line, every node's equations by `node::eval` are the
+    /// oracle's, which reads the old level's columns: the same values bit for bit, the
+    /// derivatives to roundoff. Planar and 3-D, both schemes, with a current.
+    #[test]
+    fn on_short_lines_the_end_rows_are_the_columns() {
+        for segments in [2, 3, 4, 5, 7] {
+            for (scheme, lateral) in [
+                (Scheme::SecondOrder, false),
+                (Scheme::SecondOrder, true),
+                (Scheme::Paper, false),
+                (Scheme::Paper, true),
+            ] {
+                let mut p = Params::default();
+                p.solver.scheme = scheme;
+                p.cable.segments = segments;
+                p.water.current = [0.3, 0.0, if lateral { 0.2 } else { 0.0 }];
+                let what = format!("{segments} segments, {scheme:?}, lateral {lateral}");
+                let c = sample(&what, p, lateral, 10);
+                let mut old = OldLevel::new(c.s.nodes());
+                old.prepare(&c.d, &c.s, c.dt);
+                let ctx = context(&c, &old, c.dt);
+                let x = iterate(&c, 1, false);
+                sweep::<6, false>(&ctx, &x, &what);
+                if c.planar {
+                    sweep::<4, true>(&ctx, &x, &format!("{what}, planar path"));
+                }
+            }
+        }
+    }
+
     /// The hand-written derivatives against central differences of `node::eval`'s own values
     /// (independent of the oracle): every row and column, every node, SecondOrder and Paper,
     /// 3-D with current and lift.
