@@ -66,6 +66,24 @@ impl Staircase {
         self.cells[c][r] = [a[0], a[1], b[0], b[1], rhs];
     }
 
+    /// Sets both rows of cells c, c+1, … from columns of lanes: `rows[r][q][k]` is entry q
+    /// (a₀, a₁, b₀, b₁, rhs, as [`Staircase::set`] takes them) of row r of cell
+    /// c + k − lanes.start, for each lane k in `lanes`.
+    #[inline(always)]
+    pub fn set_lanes<const L: usize>(
+        &mut self,
+        c: usize,
+        rows: &[[[f64; L]; 5]; 2],
+        lanes: std::ops::Range<usize>,
+    ) {
+        let cells = &mut self.cells[c..c + lanes.len()];
+        for (cell, k) in cells.iter_mut().zip(lanes) {
+            for (row, cols) in cell.iter_mut().zip(rows) {
+                *row = std::array::from_fn(|q| cols[q][k]);
+            }
+        }
+    }
+
     /// Solves (the rows are destroyed) and returns the solution in node order.
     ///
     /// The rows' known zeros are not operated on: node 0's and node N's missing second

@@ -133,9 +133,10 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
 }
 
 /// Every node's local elimination: the change of field f ∈ (U, V, W, φ, θ) at node i is
-/// b + cv·δV_i + ct·δτ_i with [b, cv, ct] = `rec[i][f]` (δV = 0 at the ends); τ's change is
-/// δτ itself. One record per node: the assembly writes a node's at once (one bounds check,
-/// contiguous stores); the update reads them field by field.
+/// b + cv·δV_i + ct·δτ_i with b, cv, ct = `rec[f][0][i]`, `rec[f][1][i]`, `rec[f][2][i]`
+/// (δV = 0 at the ends); τ's change is δτ itself. A column per coefficient and field: the
+/// block kernel's records go in as whole columns, and the update reads them as it reads the
+/// fields.
 #[derive(Clone, Debug)]
 pub struct Locals {
     rec: Records,
@@ -152,7 +153,7 @@ impl Locals {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> Locals {
         Locals {
-            rec: vec![[[0.0; 3]; 5]; nodes],
+            rec: std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; nodes])),
             dv: vec![0.0; nodes],
             dt: vec![0.0; nodes],
             delta: vec![0.0; nodes],
@@ -163,14 +164,14 @@ impl Locals {
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.rec.capacity() * 15 + self.dv.capacity() + self.dt.capacity() + self.delta.capacity())
-            * f
+        let rec: usize = self.rec.iter().flatten().map(Vec::capacity).sum();
+        (rec + self.dv.capacity() + self.dt.capacity() + self.delta.capacity()) * f
             + std::mem::size_of::<Reduced>()
     }
 }
 
-/// The records of the nodes of a line.
-type Records = Vec<[[f64; 3]; 5]>;
+/// The records of the nodes of a line: (b, cv, ct) columns of U, V, W, φ, θ.
+type Records = [[Vec<f64>; 3]; 5];
 
 /// The columns of a [`NodeShare`] in [`Reduced::share`]: (v, b, c₀, c₁) of u (X, Y, Z), e_y
 /// (X, Y, Z), g and τ.
@@ -241,20 +242,26 @@ impl Reduced {
 /// An end node's record.
 #[inline(always)]
 fn end_record(rec: &mut Records, i: usize, l: &Local) {
-    rec[i] = std::array::from_fn(|f| [l.base[f], 0.0, l.cols[f][0]]);
+    for (f, [b, cv, ct]) in rec.iter_mut().enumerate() {
+        (b[i], cv[i], ct[i]) = (l.base[f], 0.0, l.cols[f][0]);
+    }
 }
 
 /// Writes an interior node's record (W and θ only off the plane).
 #[inline(always)]
 fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
-    let r = &mut rec[i];
-    r[U] = [l.base[Y_U], l.cv[Y_U], l.ct[Y_U]];
-    r[PHI] = [l.base[Y_PHI], l.cv[Y_PHI], l.ct[Y_PHI]];
-    r[V] = [0.0, 1.0, 0.0];
+    let mut put = |f: usize, y: usize| {
+        let [b, cv, ct] = &mut rec[f];
+        (b[i], cv[i], ct[i]) = (l.base[y], l.cv[y], l.ct[y]);
+    };
+    put(U, Y_U);
+    put(PHI, Y_PHI);
     if !PLANAR {
-        r[W] = [l.base[Y_W], l.cv[Y_W], l.ct[Y_W]];
-        r[THETA] = [l.base[Y_THETA], l.cv[Y_THETA], l.ct[Y_THETA]];
+        put(W, Y_W);
+        put(THETA, Y_THETA);
     }
+    let [b, cv, ct] = &mut rec[V];
+    (b[i], cv[i], ct[i]) = (0.0, 1.0, 0.0);
 }
 
 /// Solves an end node's `M` local rows (over the fields `y`) for δy given its reduced field
@@ -414,25 +421,51 @@ fn share_of<const K: usize, const PLANAR: bool>(
     }
 }
 
-/// Adds `delta` (times λ when λ < 1) to `x`; returns the largest |δ|/scale(old) (NaN
-/// ignored, as by `f64::max`).
+/// Adds `delta` (times λ when λ < 1) to `x`; returns the largest |δ|/scale(old). (Every
+/// such ratio is +0, positive or NaN, and `f64::max` ignores NaN: the largest is one value
+/// whatever the order of the comparisons, so four running maxima, which the compiler keeps
+/// in vectors, give the one maximum's bits.)
 #[inline(always)]
 fn update(x: &mut [f64], lambda: f64, delta: &[f64], scale: impl Fn(f64) -> f64) -> f64 {
-    let mut corr = 0.0f64;
     if lambda < 1.0 {
-        for (x, &delta) in x.iter_mut().zip(delta) {
-            let old = *x;
-            *x = old + lambda * delta;
-            corr = corr.max(delta.abs() / scale(old));
-        }
+        update_by(x, delta, scale, |old, delta| old + lambda * delta)
     } else {
-        for (x, &delta) in x.iter_mut().zip(delta) {
-            let old = *x;
-            *x = old + delta;
-            corr = corr.max(delta.abs() / scale(old));
+        update_by(x, delta, scale, |old, delta| old + delta)
+    }
+}
+
+/// [`update`] with the step `step(old, δ)`.
+#[inline(always)]
+fn update_by(
+    x: &mut [f64],
+    delta: &[f64],
+    scale: impl Fn(f64) -> f64,
+    step: impl Fn(f64, f64) -> f64,
+) -> f64 {
+    const W: usize = 4;
+    let mut corr = [0.0f64; W];
+    let one = |x: &mut f64, delta: f64, corr: &mut f64| {
+        let old = *x;
+        *x = step(old, delta);
+        *corr = corr.max(delta.abs() / scale(old));
+    };
+    let delta = &delta[..x.len()];
+    let mut xs = x.chunks_exact_mut(W);
+    let mut ds = delta.chunks_exact(W);
+    for (x, d) in (&mut xs).zip(&mut ds) {
+        for k in 0..W {
+            one(&mut x[k], d[k], &mut corr[k]);
         }
     }
-    corr
+    for (k, (x, &d)) in xs
+        .into_remainder()
+        .iter_mut()
+        .zip(ds.remainder())
+        .enumerate()
+    {
+        one(x, d, &mut corr[k]);
+    }
+    corr.into_iter().fold(0.0, f64::max)
 }
 
 /// What the nodes of an iteration assemble into, in node order.
@@ -563,8 +596,9 @@ impl Stepper {
                 Ok(())
             },
         );
-        let (mut block_end, mut first) = (2, 0);
-        for i in 0..m {
+        let mut block_end = 2;
+        let mut i = 0;
+        while i < m {
             if i < 2 || i + 2 > n {
                 let xi = seed::<K, PLANAR>(&xs, i);
                 node(
@@ -574,6 +608,7 @@ impl Stepper {
                     &xi,
                     &eval::<K, PLANAR>(&ctx, i, &xi),
                 )?;
+                i += 1;
                 continue;
             }
             // Off the plane node by node.
@@ -583,54 +618,53 @@ impl Stepper {
                 }
                 let xi = seed::<K, PLANAR>(&xs, i);
                 node(&mut asm, i, false, &xi, &batch.get::<K, PLANAR>(i))?;
+                i += 1;
                 continue;
             }
-            // In the plane a block at a time: the node kernel, then the reduction kernel.
-            if i >= block_end {
-                block_end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
-                let (j, len) = batch.span();
-                first = j;
-                // The node before node i: node 1, or the previous block's last.
-                red.put_share(0, &asm.shares[(i + 1) & 1]);
-                let mut tau = [0.0; LANES];
-                tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
-                let (b, h) = (batch.results(), d.h);
-                if batch.second() {
-                    simd.run(
-                        #[inline(always)]
-                        || reduce_block::<true>(b, &tau, h, red),
-                    );
-                } else {
-                    simd.run(
-                        #[inline(always)]
-                        || reduce_block::<false>(b, &tau, h, red),
-                    );
+            // In the plane a block at a time: the node kernel, then the reduction kernel, then
+            // the block's nodes i … end−1 (lanes i − j … end − 1 − j: the last block of the
+            // line is shifted back over nodes the block before held) into the line's columns,
+            // a straight loop per quantity.
+            let end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
+            let (j, len) = batch.span();
+            // The node before node i: node 1, or the previous block's last.
+            red.put_share(0, &asm.shares[(i + 1) & 1]);
+            let mut tau = [0.0; LANES];
+            tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+            let (b, h) = (batch.results(), d.h);
+            if batch.second() {
+                simd.run(
+                    #[inline(always)]
+                    || reduce_block::<true>(b, &tau, h, red),
+                );
+            } else {
+                simd.run(
+                    #[inline(always)]
+                    || reduce_block::<false>(b, &tau, h, red),
+                );
+            }
+            let lanes = i - j..end - j;
+            // The first singular node (the node-by-node order's error).
+            if let Some(k) = red.ok[lanes.clone()].iter().position(|&ok| ok == 0) {
+                return Err(singular(i + k, n, t_new));
+            }
+            for (k, &c) in red.courant[lanes.clone()].iter().enumerate() {
+                if !(c <= asm.courant.0) {
+                    asm.courant = (c, i + k);
                 }
-                // The block's records into the line's (a node the block before also held
-                // gets the same values again).
-                let [ru, rp] = &red.rec;
-                for (k, r) in asm.rec[j..j + len].iter_mut().enumerate() {
-                    r[U] = [ru[0][k], ru[1][k], ru[2][k]];
-                    r[PHI] = [rp[0][k], rp[1][k], rp[2][k]];
-                    r[V] = [0.0, 1.0, 0.0];
+            }
+            for (y, f) in [(Y_U, U), (Y_PHI, PHI)] {
+                for (col, lane) in asm.rec[f].iter_mut().zip(&red.rec[y]) {
+                    col[i..end].copy_from_slice(&lane[lanes.clone()]);
                 }
             }
-            let lane = i - first;
-            let c = red.courant[lane];
-            if !(c <= asm.courant.0) {
-                asm.courant = (c, i);
+            for (col, v) in asm.rec[V].iter_mut().zip([0.0, 1.0, 0.0]) {
+                col[i..end].fill(v);
             }
-            if red.ok[lane] == 0 {
-                return Err(singular(i, n, t_new));
-            }
-            for (r, [ca0, ca1, cb0, cb1, rhs]) in red.rows.iter().enumerate() {
-                let (ca, cb) = ([ca0[lane], ca1[lane]], [cb0[lane], cb1[lane]]);
-                asm.band.set(i - 1, r, ca, cb, rhs[lane]);
-            }
-            // The last node of the block: its share for the cell above it.
-            if i + 1 == block_end {
-                asm.shares[i & 1] = red.share(lane + 1);
-            }
+            asm.band.set_lanes(i - 1, &red.rows, lanes);
+            // The block's last node: its share for the cell above it.
+            asm.shares[(end - 1) & 1] = red.share(end - j);
+            i = end;
         }
         let courant = asm.courant;
         let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
@@ -638,23 +672,35 @@ impl Stepper {
         // at the ends, whose one reduced unknown is τ.
         let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
         (dv[0], dt[0]) = (0.0, dx[0]);
-        for i in 1..n {
-            (dv[i], dt[i]) = (dx[2 * i - 1], dx[2 * i]);
+        let inner = dv[1..n].iter_mut().zip(&mut dt[1..n]);
+        for ((v, t), x) in inner.zip(dx[1..2 * n - 1].chunks_exact(2)) {
+            (*v, *t) = (x[0], x[1]);
         }
         (dv[n], dt[n]) = (0.0, dx[2 * n - 1]);
         let (dv, dt) = (&dv[..], &dt[..]);
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
         // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
+        // (With λ = 1 throughout unless some node shortens it: the loop over λ's changes
+        // runs only when the full step takes some τ there.)
+        let taus = &self.x[TAU][..m];
         let mut lambda = 1.0f64;
+        let short = taus
+            .iter()
+            .zip(dt)
+            .fold(false, |s, (&tau, &delta)| s | (tau + delta < 0.1 * tau));
+        if short {
+            for (&tau, &delta) in taus.iter().zip(dt) {
+                if tau + lambda * delta < 0.1 * tau {
+                    lambda = 0.9 * tau / -delta;
+                }
+            }
+        }
         let mut target = (f64::INFINITY, 0usize);
         let mut tmax = 0.0f64;
-        for (i, (&tau, &delta)) in self.x[TAU][..m].iter().zip(dt).enumerate() {
+        for (i, (&tau, &delta)) in taus.iter().zip(dt).enumerate() {
             tmax = tmax.max(tau);
             if !(tau + delta >= target.0) {
                 target = (tau + delta, i);
-            }
-            if tau + lambda * delta < 0.1 * tau {
-                lambda = 0.9 * tau / -delta;
             }
         }
         // The update and the scaled correction (§7.3) in one pass per field.
@@ -666,11 +712,15 @@ impl Stepper {
             &[U, V, W, PHI, THETA]
         };
         for &f in fields {
-            let rec = &self.lin.rec[..m];
+            let [b, cv, ct] = &self.lin.rec[f];
             let delta = &mut self.lin.delta[..m];
-            for i in 0..m {
-                let [b, cv, ct] = rec[i][f];
-                delta[i] = b + cv * dv[i] + ct * dt[i];
+            for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
+                .iter_mut()
+                .zip(b)
+                .zip(cv.iter().zip(ct))
+                .zip(dv.iter().zip(dt))
+            {
+                *d = b + cv * dv + ct * dt;
             }
             let x = &mut self.x[f][..m];
             let c = if f == PHI || f == THETA {
@@ -890,6 +940,86 @@ mod tests {
             }
         }
         assert!(checked > 100, "{checked}");
+    }
+
+    /// A node whose local elimination fails (its iterate not finite) stops the iteration
+    /// with the typed error naming that node, on both paths and wherever the node lies: the
+    /// first lane of a block, inside one, in the last block (shifted back over the one
+    /// before), next to the ends (node by node); the reduced system's cells set from the
+    /// block kernel's columns ([`Staircase::set_lanes`]) give the bits of setting them row
+    /// by row.
+    #[test]
+    fn a_failing_node_is_named_and_the_cells_set_from_lanes_are_the_rows() {
+        use crate::model::{Params, Simulation};
+        let p = Params::default();
+        let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
+        sim.step(0.1, [10.0, 0.0, 0.0], [10.0, 0.0, 0.0]).unwrap();
+        let st = sim.state().clone();
+        let d = Derived::new(&p);
+        let n = d.n;
+        let dt = 0.01;
+        for bad in [1, 2, 17, 18, 40, n - 2, n - 1] {
+            for planar in [true, false] {
+                let mut stepper = Stepper::new(st.nodes());
+                stepper.old.prepare(&d, &st, dt);
+                if planar {
+                    stepper.batch.take_old::<true>(&stepper.old);
+                } else {
+                    stepper.batch.take_old::<false>(&stepper.old);
+                }
+                for (x, v) in stepper.x.iter_mut().zip(st.unknowns()) {
+                    x.copy_from_slice(v);
+                }
+                stepper.x[U][bad] = f64::NAN;
+                let tow = [10.0, 0.0, 0.0];
+                let r = if planar {
+                    stepper
+                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0)
+                        .map(|_| ())
+                } else {
+                    stepper
+                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0)
+                        .map(|_| ())
+                };
+                let e = r.expect_err("a non-finite node");
+                assert_eq!(e.node, Some(bad), "planar {planar}");
+                assert!(
+                    matches!(
+                        e.kind,
+                        FailureKind::NewtonDiverged {
+                            boundary: "line",
+                            ..
+                        }
+                    ),
+                    "{e}"
+                );
+            }
+        }
+        // The cells from columns of lanes against the same rows one by one.
+        let mut seed = 17u64;
+        let mut rows = [[[0.0; LANES]; 5]; 2];
+        for x in rows.iter_mut().flatten().flatten() {
+            *x = lcg(&mut seed);
+        }
+        let cells = 30;
+        let (mut by_lanes, mut by_rows) = (Staircase::new(cells), Staircase::new(cells));
+        for (c, r) in (0..cells).flat_map(|c| [(c, 0), (c, 1)]) {
+            let v: [f64; 5] =
+                std::array::from_fn(|_| lcg(&mut seed) + if r == 0 { 2.0 } else { 0.0 });
+            by_lanes.set(c, r, [v[0], v[1]], [v[2], v[3]], v[4]);
+            by_rows.set(c, r, [v[0], v[1]], [v[2], v[3]], v[4]);
+        }
+        by_lanes.set_lanes(7, &rows, 3..LANES);
+        for (k, c) in (3..LANES).zip(7..) {
+            for (r, q) in rows.iter().enumerate() {
+                by_rows.set(c, r, [q[0][k], q[1][k]], [q[2][k], q[3][k]], q[4][k]);
+            }
+        }
+        let (a, b) = (by_lanes.solve().unwrap(), by_rows.solve().unwrap());
+        assert_eq!(a.len(), 2 * cells);
+        for (x, y) in a.iter().zip(b) {
+            assert_eq!(x.to_bits(), y.to_bits());
+        }
     }
 
     /// The iterate at node `i` as duals over (U, V, φ, τ).
