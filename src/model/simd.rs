@@ -16,9 +16,9 @@
 //!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
 //! `step/output.rs`); the interior nodes' equations, a block of 16 nodes at a time
-//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); in
-//! the plane, the same block's local eliminations, shares and cell rows (`reduce_block` in
-//! `step/newton.rs`).
+//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
+//! same block's local eliminations, shares and cell rows (`reduce_block` in
+//! `step/newton.rs`, in the plane and off it).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -41,9 +41,9 @@ ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld
 SIZE_MAX = 1 << 20
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
 # AVX2: the new level's frames (frame::frames), the interior nodes' equations
-# (scheme/batch.rs: planar and 3-D, SecondOrder and Paper, still water and a current) and,
-# in the plane, their reduction to the cell rows (step/newton.rs: SecondOrder and Paper).
-KERNELS = 11
+# (scheme/batch.rs: planar and 3-D, SecondOrder and Paper, still water and a current) and
+# their reduction to the cell rows (step/newton.rs: planar and 3-D, SecondOrder and Paper).
+KERNELS = 13
 
 
 @pytest.fixture(scope="module")

@@ -63,45 +63,81 @@ pub fn solve_lanes<const M: usize, const R: usize>(
     a: &mut [[f64; M]; M],
     b: &mut [[f64; R]; M],
 ) -> bool {
+    assert!(M <= 5, "a system of the substep");
+    // (Each step called with its constant k, and the back substitution row by row: as loops
+    // over k the compiler left the 4×4 system's steps rolled, and a lane loop around them
+    // unvectorised.)
     let mut ok = true;
-    for k in 0..M {
-        let mut p = k;
-        let mut best = a[k][k].abs();
-        for (i, row) in a.iter().enumerate().skip(k + 1) {
-            let x = row[k].abs();
-            let m = mask(x > best);
-            best = pick(m, x, best);
-            p = (i & m as usize) | (p & !m as usize);
-        }
-        ok &= (best > 0.0) & (best < f64::INFINITY);
-        // (Columns before k are no longer read: only the rest of each row is exchanged.)
-        for i in k + 1..M {
-            let m = mask(p == i);
-            for c in k..M {
-                let (x, y) = (a[k][c], a[i][c]);
-                (a[k][c], a[i][c]) = (pick(m, y, x), pick(m, x, y));
-            }
-            for c in 0..R {
-                let (x, y) = (b[k][c], b[i][c]);
-                (b[k][c], b[i][c]) = (pick(m, y, x), pick(m, x, y));
-            }
-        }
-        let inv = 1.0 / a[k][k];
-        for i in k + 1..M {
-            let l = a[i][k] * inv;
-            let keep = mask(l == 0.0);
-            for c in k + 1..M {
-                a[i][c] = pick(keep, a[i][c], a[i][c] - l * a[k][c]);
-            }
-            for c in 0..R {
-                b[i][c] = pick(keep, b[i][c], b[i][c] - l * b[k][c]);
-            }
+    for k in [0, 1, 2, 3, 4] {
+        if k < M {
+            ok &= eliminate_lanes(a, b, k);
         }
     }
-    back_substitute(a, b);
+    for k in [4, 3, 2, 1, 0] {
+        if k < M {
+            substitute_row(a, b, k);
+        }
+    }
     b.iter()
         .flatten()
         .fold(ok, |ok, x| ok & (x.abs() < f64::INFINITY))
+}
+
+/// Step k of [`solve_lanes`]'s elimination; whether its pivot is nonzero and finite.
+#[inline(always)]
+fn eliminate_lanes<const M: usize, const R: usize>(
+    a: &mut [[f64; M]; M],
+    b: &mut [[f64; R]; M],
+    k: usize,
+) -> bool {
+    let mut p = k;
+    let mut best = a[k][k].abs();
+    for (i, row) in a.iter().enumerate().skip(k + 1) {
+        let x = row[k].abs();
+        let m = mask(x > best);
+        best = pick(m, x, best);
+        p = (i & m as usize) | (p & !m as usize);
+    }
+    // (Columns before k are no longer read: only the rest of each row is exchanged.)
+    for i in k + 1..M {
+        let m = mask(p == i);
+        for c in k..M {
+            let (x, y) = (a[k][c], a[i][c]);
+            (a[k][c], a[i][c]) = (pick(m, y, x), pick(m, x, y));
+        }
+        for c in 0..R {
+            let (x, y) = (b[k][c], b[i][c]);
+            (b[k][c], b[i][c]) = (pick(m, y, x), pick(m, x, y));
+        }
+    }
+    let inv = 1.0 / a[k][k];
+    for i in k + 1..M {
+        let l = a[i][k] * inv;
+        let keep = mask(l == 0.0);
+        for c in k + 1..M {
+            a[i][c] = pick(keep, a[i][c], a[i][c] - l * a[k][c]);
+        }
+        for c in 0..R {
+            b[i][c] = pick(keep, b[i][c], b[i][c] - l * b[k][c]);
+        }
+    }
+    (best > 0.0) & (best < f64::INFINITY)
+}
+
+/// Row k of the back substitution ([`back_substitute`]'s operations).
+#[inline(always)]
+fn substitute_row<const M: usize, const R: usize>(
+    a: &[[f64; M]; M],
+    b: &mut [[f64; R]; M],
+    k: usize,
+) {
+    for c in 0..R {
+        let mut s = b[k][c];
+        for j in k + 1..M {
+            s -= a[k][j] * b[j][c];
+        }
+        b[k][c] = s / a[k][k];
+    }
 }
 
 /// The back substitution of an eliminated system: X overwrites B.

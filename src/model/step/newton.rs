@@ -1,9 +1,9 @@
 //! One Newton iteration on the whole new level (`docs/NUMERICS.md` §7): every node's
 //! equations at the iterate, the local eliminations, the reduced banded system in
-//! (τ₀; V₁, τ₁; …; V_{N−1}, τ_{N−1}; τ_N), its solve and the update. In the plane the
-//! interior nodes' eliminations, shares and cell rows run a block at a time as a SIMD kernel
-//! ([`reduce_block`]) on the node kernel's block (`scheme/batch.rs`), the same operations as
-//! the node-by-node code, so the same bits.
+//! (τ₀; V₁, τ₁; …; V_{N−1}, τ_{N−1}; τ_N), its solve and the update. The interior nodes'
+//! eliminations, shares and cell rows run a block at a time as a SIMD kernel
+//! ([`reduce_block`], in the plane and off it) on the node kernel's block (`scheme/batch.rs`),
+//! the same operations as the node-by-node code, so the same bits.
 
 use super::Stepper;
 use crate::model::boundary::{body, top};
@@ -177,7 +177,7 @@ type Records = [[Vec<f64>; 3]; 5];
 /// (X, Y, Z), g and τ.
 const SHARE: usize = 32;
 
-/// A block of interior nodes in the plane reduced by [`reduce_block`], a column of lanes per
+/// A block of interior nodes reduced by [`reduce_block`], a column of lanes per
 /// quantity.
 #[derive(Clone, Debug)]
 struct Reduced {
@@ -185,8 +185,8 @@ struct Reduced {
     /// integer, as wide as the loop's f64s: with a narrower type the compiler chose a
     /// vector width that the block's 16 lanes never fill, and ran the loop scalar.)
     ok: [u64; LANES],
-    /// The lanes' records ([`Inner`]: base, cv, ct of U and φ).
-    rec: [[[f64; LANES]; 3]; 2],
+    /// The lanes' records ([`Inner`]: base, cv, ct of U, φ and, off the plane, W, θ).
+    rec: [[[f64; LANES]; 3]; 4],
     /// The lanes' shares from column 1 on; column 0 the share of the node before the block's
     /// first node (carried from the node before).
     share: [[f64; LANES + 1]; SHARE],
@@ -201,7 +201,7 @@ impl Reduced {
     fn new() -> Reduced {
         Reduced {
             ok: [0; LANES],
-            rec: [[[0.0; LANES]; 3]; 2],
+            rec: [[[0.0; LANES]; 3]; 4],
             share: [[0.0; LANES + 1]; SHARE],
             rows: [[[0.0; LANES]; 5]; 2],
             courant: [0.0; LANES],
@@ -331,53 +331,98 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
     Some(out)
 }
 
-/// [`eliminate_inner`] in the plane without a branch on the data ([`dense::solve_lanes`]),
-/// for the block kernel: the same bits where that returns Some, and whether it does.
+/// [`eliminate_inner`] without a branch on the data ([`dense::solve_lanes`]), for the block
+/// kernel: the same bits where that returns Some, and whether it does.
 #[inline(always)]
-fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
+fn eliminate_inner_lanes<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> (Inner, bool) {
     let (a, b) = (e.alpha, e.beta);
     let mut out = Inner::default();
-    // Variables (U, V, φ, τ).
-    let row = |r: &Dual<4>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
-    let (ma, ra) = row(&a[0]);
-    let (mb, rb) = row(&b[0]);
-    let mut m = [ma, mb];
-    let mut r = [ra, rb];
-    let ok = dense::solve_lanes(&mut m, &mut r);
-    for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
-        (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+    if PLANAR {
+        // Variables (U, V, φ, τ).
+        let row = |r: &Dual<K>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
+        let (ma, ra) = row(&a[0]);
+        let (mb, rb) = row(&b[0]);
+        let mut m = [ma, mb];
+        let mut r = [ra, rb];
+        let ok = dense::solve_lanes(&mut m, &mut r);
+        for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+        }
+        (out, ok)
+    } else {
+        // (The rows and columns of `eliminate_inner`'s `solve_rows`, which gives `solve`'s
+        // bits.)
+        let row = |r: &Dual<K>| {
+            (
+                [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
+                [-r.v, -r.d[V], -r.d[TAU]],
+            )
+        };
+        let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
+        let mut m = rows.map(|r| r.0);
+        let mut r = rows.map(|r| r.1);
+        let ok = dense::solve_lanes(&mut m, &mut r);
+        for (y, x) in r.into_iter().enumerate() {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+        }
+        (out, ok)
     }
-    (out, ok)
 }
 
-/// The interior nodes of a planar block whose equations are `buf` (and τ `tau`), every lane
-/// at once (loops over [`LANES`] that the compiler vectorises, dispatched by `Simd::run`):
-/// each node's local elimination ([`eliminate_inner`]'s bits), its record, its share of the
-/// cell equations and the cell rows between it and the node before (whose share is `red`'s
-/// share column 0 for the first lane), into `red`'s columns. The same operations as the
+/// The interior nodes of a block whose equations are `buf` (and τ `tau`), every lane at
+/// once (loops over [`LANES`] that the compiler vectorises, dispatched by `Simd::run`): each
+/// node's local elimination ([`eliminate_inner`]'s bits), its record, its share of the cell
+/// equations and the cell rows between it and the node before (whose share is `red`'s share
+/// column 0 for the first lane), into `red`'s columns. The same operations as the
 /// node-by-node path, so the same bits; a singular lane is flagged, not left early.
-///
-/// (Planar only: off the plane the 4×4 elimination by selects did not vectorise and cost
-/// more than the node-by-node one, which the general path keeps.)
 #[inline(always)]
-fn reduce_block<const SECOND: bool>(buf: &Block, tau: &[f64; LANES], h: f64, red: &mut Reduced) {
+fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    buf: &Block,
+    tau: &[f64; LANES],
+    h: f64,
+    red: &mut Reduced,
+) {
+    let ys: &[usize] = if PLANAR {
+        &[Y_U, Y_PHI]
+    } else {
+        &[Y_U, Y_PHI, Y_W, Y_THETA]
+    };
     for lane in 0..LANES {
-        let e = batch::lane::<4, true, SECOND>(buf, lane);
-        let (l, ok) = eliminate_inner_lanes(&e);
+        let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
+        let (l, ok) = eliminate_inner_lanes::<K, PLANAR>(&e);
         red.ok[lane] = ok as u64;
         red.courant[lane] = e.courant;
-        for y in [Y_U, Y_PHI] {
+        for &y in ys {
             red.rec[y][0][lane] = l.base[y];
             red.rec[y][1][lane] = l.cv[y];
             red.rec[y][2][lane] = l.ct[y];
         }
-        let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
-        let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
+        if PLANAR {
+            let reduce = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+            let share = share_of::<K, PLANAR>(&e, tau[lane], [0.0, 1.0], reduce);
+            red.put_share(lane + 1, &share);
+        }
+    }
+    // (Off the plane the shares in a loop of their own, from the records: in one loop with
+    // the eliminations the compiler left it scalar.)
+    for lane in 0..LANES {
+        if PLANAR {
+            break;
+        }
+        let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
+        let mut l = Inner::default();
+        for &y in ys {
+            l.base[y] = red.rec[y][0][lane];
+            l.cv[y] = red.rec[y][1][lane];
+            l.ct[y] = red.rec[y][2][lane];
+        }
+        let reduce = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+        let share = share_of::<K, PLANAR>(&e, tau[lane], [0.0, 1.0], reduce);
         red.put_share(lane + 1, &share);
     }
     for lane in 0..LANES {
         let (lo, hi) = (red.share(lane), red.share(lane + 1));
-        let rows = [compatibility::<true>(&lo, &hi), tangential(&lo, &hi, h)];
+        let rows = [compatibility::<PLANAR>(&lo, &hi), tangential(&lo, &hi, h)];
         for (cols, row) in red.rows.iter_mut().zip(rows) {
             let [ca0, ca1, cb0, cb1, rhs] = cols;
             (ca0[lane], ca1[lane]) = (row.ca[0], row.ca[1]);
@@ -596,7 +641,6 @@ impl Stepper {
                 Ok(())
             },
         );
-        let mut block_end = 2;
         let mut i = 0;
         while i < m {
             if i < 2 || i + 2 > n {
@@ -611,17 +655,7 @@ impl Stepper {
                 i += 1;
                 continue;
             }
-            // Off the plane node by node.
-            if !PLANAR {
-                if i >= block_end {
-                    block_end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
-                }
-                let xi = seed::<K, PLANAR>(&xs, i);
-                node(&mut asm, i, false, &xi, &batch.get::<K, PLANAR>(i))?;
-                i += 1;
-                continue;
-            }
-            // In the plane a block at a time: the node kernel, then the reduction kernel, then
+            // A block at a time: the node kernel, then the reduction kernel, then
             // the block's nodes i … end−1 (lanes i − j … end − 1 − j: the last block of the
             // line is shifted back over nodes the block before held) into the line's columns,
             // a straight loop per quantity.
@@ -635,12 +669,12 @@ impl Stepper {
             if batch.second() {
                 simd.run(
                     #[inline(always)]
-                    || reduce_block::<true>(b, &tau, h, red),
+                    || reduce_block::<K, PLANAR, true>(b, &tau, h, red),
                 );
             } else {
                 simd.run(
                     #[inline(always)]
-                    || reduce_block::<false>(b, &tau, h, red),
+                    || reduce_block::<K, PLANAR, false>(b, &tau, h, red),
                 );
             }
             let lanes = i - j..end - j;
@@ -653,7 +687,12 @@ impl Stepper {
                     asm.courant = (c, i + k);
                 }
             }
-            for (y, f) in [(Y_U, U), (Y_PHI, PHI)] {
+            let fields: &[(usize, usize)] = if PLANAR {
+                &[(Y_U, U), (Y_PHI, PHI)]
+            } else {
+                &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
+            };
+            for &(y, f) in fields {
                 for (col, lane) in asm.rec[f].iter_mut().zip(&red.rec[y]) {
                     col[i..end].copy_from_slice(&lane[lanes.clone()]);
                 }
@@ -896,9 +935,9 @@ mod tests {
                     tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
                     let (b, h) = (batch.results(), d.h);
                     if batch.second() {
-                        simd.run(|| reduce_block::<true>(b, &tau, h, &mut red));
+                        simd.run(|| reduce_block::<4, true, true>(b, &tau, h, &mut red));
                     } else {
-                        simd.run(|| reduce_block::<false>(b, &tau, h, &mut red));
+                        simd.run(|| reduce_block::<4, true, false>(b, &tau, h, &mut red));
                     }
                     for node in i..end {
                         let lane = node - j;
