@@ -847,14 +847,40 @@ mod tests {
         }
     }
 
-    /// The block kernel of the plane gives the node-by-node code's bits on every SIMD path
-    /// this CPU runs: each lane's verdict, Courant number, record, share and cell rows (the
-    /// first lane's row from the carried share of the node before), on lines in the plane
-    /// (both schemes, still water and an in-plane current) at Newton-like iterates, blocks of
-    /// 16 and the last one shifted back, and a short line's short block.
+    /// The block kernel gives the node-by-node code's bits on every SIMD path this CPU runs:
+    /// each lane's verdict, Courant number, record, share and cell rows (the first lane's row
+    /// from the carried share of the node before), in the plane and off it (both schemes,
+    /// still water and a current) at Newton-like iterates, blocks of 16 and the last one
+    /// shifted back, and a short line's short block.
     #[test]
     fn the_block_kernel_is_the_node_by_node_reduction_bit_for_bit() {
         use crate::model::params::Scheme;
+        let mut seed = 9u64;
+        let mut checked = 0;
+        for (scheme, current, segments) in [
+            (Scheme::SecondOrder, [0.0; 3], 40),
+            (Scheme::Paper, [0.0; 3], 40),
+            (Scheme::SecondOrder, [0.5, 0.0, 0.0], 40),
+            (Scheme::Paper, [0.5, 0.0, 0.0], 11),
+            (Scheme::SecondOrder, [0.4, 0.1, 0.3], 40),
+            (Scheme::Paper, [0.4, 0.1, 0.3], 23),
+        ] {
+            if current[2] == 0.0 {
+                checked += check_blocks::<4, true>(scheme, current, segments, &mut seed);
+            }
+            checked += check_blocks::<6, false>(scheme, current, segments, &mut seed);
+        }
+        assert!(checked > 300, "{checked}");
+    }
+
+    /// [`the_block_kernel_is_the_node_by_node_reduction_bit_for_bit`] on one line; the nodes
+    /// checked.
+    fn check_blocks<const K: usize, const PLANAR: bool>(
+        scheme: crate::model::params::Scheme,
+        current: [f64; 3],
+        segments: usize,
+        seed: &mut u64,
+    ) -> usize {
         use crate::model::scheme::batch::Batch;
         use crate::model::scheme::node::Ctx;
         use crate::model::scheme::old::OldLevel;
@@ -865,120 +891,122 @@ mod tests {
             .filter_map(Simd::with_path)
             .collect();
         let bits = |l: &Lin| [l.v, l.b, l.c[0], l.c[1]].map(f64::to_bits);
-        let mut seed = 9u64;
         let mut checked = 0;
-        for (scheme, current, segments) in [
-            (Scheme::SecondOrder, 0.0, 40),
-            (Scheme::Paper, 0.0, 40),
-            (Scheme::SecondOrder, 0.5, 40),
-            (Scheme::Paper, 0.5, 11),
-        ] {
-            let mut p = Params::default();
-            p.solver.scheme = scheme;
-            p.cable.segments = segments;
-            p.water.current = [current, 0.0, 0.0];
-            let vel = |t: f64| {
-                [
-                    10.0 + 0.2 * libm::cos(0.8 * t),
-                    1.5 * libm::cos(0.8 * t) - 1.5,
-                    0.0,
-                ]
-            };
-            let mut sim = Simulation::new(p.clone(), vel(0.0)).unwrap();
-            for k in 0..20 {
-                let t = k as f64 * 0.1;
-                sim.step(0.1, vel(t), vel(t + 0.1)).unwrap();
-            }
-            let st = sim.state().clone();
-            let d = Derived::new(&p);
-            let dt = 0.02;
-            let mut old = OldLevel::new(st.nodes());
-            old.prepare(&d, &st, dt);
-            let ctx = Ctx {
-                d: &d,
-                old: &old,
-                dt,
-                k: dt / d.h,
-            };
-            let mut x = st.unknowns().map(<[f64]>::to_vec);
-            for f in [U, V, PHI, TAU] {
-                for v in x[f].iter_mut() {
-                    let r = lcg(&mut seed);
-                    *v += if f == TAU {
-                        0.02 * r * v.abs()
-                    } else {
-                        0.03 * r
-                    };
-                }
-            }
-            let xs: [&[f64]; 6] = x.each_ref().map(|v| &v[..]);
-            let n = d.n;
-            for &simd in &paths {
-                let mut batch = Batch::new(n + 1);
-                batch.take_old::<true>(&old);
-                batch.start::<true>(&ctx, &xs);
-                let mut red = Reduced::new();
-                // The share of the node before each block, as the iteration carries it.
-                let mut before = {
-                    let e = eval::<4, true>(&ctx, 1, &seed_of(&xs, 1));
-                    let l = eliminate_inner::<4, true>(&e).unwrap();
-                    share_of::<4, true>(&e, xs[TAU][1], [0.0, 1.0], |q| {
-                        reduce_inner::<4, true>(q, &l)
-                    })
+        let mut p = Params::default();
+        p.solver.scheme = scheme;
+        p.cable.segments = segments;
+        p.water.current = current;
+        let lateral = if PLANAR { 0.0 } else { 1.0 };
+        let vel = |t: f64| {
+            [
+                10.0 + 0.2 * libm::cos(0.8 * t),
+                1.5 * libm::cos(0.8 * t) - 1.5,
+                lateral * libm::sin(0.8 * t),
+            ]
+        };
+        let mut sim = Simulation::new(p.clone(), vel(0.0)).unwrap();
+        for k in 0..20 {
+            let t = k as f64 * 0.1;
+            sim.step(0.1, vel(t), vel(t + 0.1)).unwrap();
+        }
+        let st = sim.state().clone();
+        let d = Derived::new(&p);
+        let dt = 0.02;
+        let mut old = OldLevel::new(st.nodes());
+        old.prepare(&d, &st, dt);
+        let ctx = Ctx {
+            d: &d,
+            old: &old,
+            dt,
+            k: dt / d.h,
+        };
+        let mut x = st.unknowns().map(<[f64]>::to_vec);
+        let fields: &[usize] = if PLANAR {
+            &[U, V, PHI, TAU]
+        } else {
+            &[U, V, W, PHI, THETA, TAU]
+        };
+        for &f in fields {
+            for v in x[f].iter_mut() {
+                let r = lcg(seed);
+                *v += if f == TAU {
+                    0.02 * r * v.abs()
+                } else {
+                    0.03 * r
                 };
-                let mut i = 2;
-                while i + 2 <= n {
-                    let end = batch.block::<4, true>(simd, &ctx, &xs, i);
-                    let (j, len) = batch.span();
-                    red.put_share(0, &before);
-                    let mut tau = [0.0; LANES];
-                    tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
-                    let (b, h) = (batch.results(), d.h);
-                    if batch.second() {
-                        simd.run(|| reduce_block::<4, true, true>(b, &tau, h, &mut red));
-                    } else {
-                        simd.run(|| reduce_block::<4, true, false>(b, &tau, h, &mut red));
-                    }
-                    for node in i..end {
-                        let lane = node - j;
-                        let e = batch.get::<4, true>(node);
-                        let l = eliminate_inner::<4, true>(&e).expect("regular");
-                        assert_eq!(red.ok[lane], 1);
-                        assert_eq!(red.courant[lane].to_bits(), e.courant.to_bits());
-                        for y in [Y_U, Y_PHI] {
-                            let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
-                            assert_eq!(red.rec[y].map(|c| c[lane].to_bits()), want);
-                        }
-                        let sh = share_of::<4, true>(&e, xs[TAU][node], [0.0, 1.0], |q| {
-                            reduce_inner::<4, true>(q, &l)
-                        });
-                        let got = red.share(lane + 1);
-                        for (g, w) in [got.vel, got.ey]
-                            .iter()
-                            .flatten()
-                            .zip([sh.vel, sh.ey].iter().flatten())
-                        {
-                            assert_eq!(bits(g), bits(w));
-                        }
-                        assert_eq!((bits(&got.g), bits(&got.tau)), (bits(&sh.g), bits(&sh.tau)));
-                        let rows = [
-                            compatibility::<true>(&before, &sh),
-                            tangential(&before, &sh, d.h),
-                        ];
-                        for (r, row) in rows.iter().enumerate() {
-                            let want = [row.ca[0], row.ca[1], row.cb[0], row.cb[1], row.rhs];
-                            let got: Vec<u64> =
-                                red.rows[r].iter().map(|c| c[lane].to_bits()).collect();
-                            assert_eq!(got, want.map(f64::to_bits), "node {node} row {r}");
-                        }
-                        before = sh;
-                        checked += 1;
-                    }
-                    i = end;
-                }
             }
         }
-        assert!(checked > 100, "{checked}");
+        let xs: [&[f64]; 6] = x.each_ref().map(|v| &v[..]);
+        let n = d.n;
+        let ys: &[usize] = if PLANAR {
+            &[Y_U, Y_PHI]
+        } else {
+            &[Y_U, Y_PHI, Y_W, Y_THETA]
+        };
+        let share = |e: &NodeEval<K>, l: &Inner, node: usize| {
+            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |q| {
+                reduce_inner::<K, PLANAR>(q, l)
+            })
+        };
+        for &simd in &paths {
+            let mut batch = Batch::new(n + 1);
+            batch.take_old::<PLANAR>(&old);
+            batch.start::<PLANAR>(&ctx, &xs);
+            let mut red = Reduced::new();
+            // The share of the node before each block, as the iteration carries it.
+            let mut before = {
+                let e = eval::<K, PLANAR>(&ctx, 1, &super::seed::<K, PLANAR>(&xs, 1));
+                share(&e, &eliminate_inner::<K, PLANAR>(&e).unwrap(), 1)
+            };
+            let mut i = 2;
+            while i + 2 <= n {
+                let end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
+                let (j, len) = batch.span();
+                red.put_share(0, &before);
+                let mut tau = [0.0; LANES];
+                tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+                let (b, h) = (batch.results(), d.h);
+                if batch.second() {
+                    simd.run(|| reduce_block::<K, PLANAR, true>(b, &tau, h, &mut red));
+                } else {
+                    simd.run(|| reduce_block::<K, PLANAR, false>(b, &tau, h, &mut red));
+                }
+                for node in i..end {
+                    let lane = node - j;
+                    let e = batch.get::<K, PLANAR>(node);
+                    let l = eliminate_inner::<K, PLANAR>(&e).expect("regular");
+                    assert_eq!(red.ok[lane], 1);
+                    assert_eq!(red.courant[lane].to_bits(), e.courant.to_bits());
+                    for &y in ys {
+                        let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
+                        assert_eq!(red.rec[y].map(|c| c[lane].to_bits()), want);
+                    }
+                    let sh = share(&e, &l, node);
+                    let got = red.share(lane + 1);
+                    for (g, w) in [got.vel, got.ey]
+                        .iter()
+                        .flatten()
+                        .zip([sh.vel, sh.ey].iter().flatten())
+                    {
+                        assert_eq!(bits(g), bits(w));
+                    }
+                    assert_eq!((bits(&got.g), bits(&got.tau)), (bits(&sh.g), bits(&sh.tau)));
+                    let rows = [
+                        compatibility::<PLANAR>(&before, &sh),
+                        tangential(&before, &sh, d.h),
+                    ];
+                    for (r, row) in rows.iter().enumerate() {
+                        let want = [row.ca[0], row.ca[1], row.cb[0], row.cb[1], row.rhs];
+                        let got: Vec<u64> = red.rows[r].iter().map(|c| c[lane].to_bits()).collect();
+                        assert_eq!(got, want.map(f64::to_bits), "node {node} row {r}");
+                    }
+                    before = sh;
+                    checked += 1;
+                }
+                i = end;
+            }
+        }
+        checked
     }
 
     /// A node whose local elimination fails (its iterate not finite) stops the iteration
@@ -1059,11 +1087,6 @@ mod tests {
         for (x, y) in a.iter().zip(b) {
             assert_eq!(x.to_bits(), y.to_bits());
         }
-    }
-
-    /// The iterate at node `i` as duals over (U, V, φ, τ).
-    fn seed_of(x: &[&[f64]; 6], i: usize) -> Unknowns<4> {
-        seed::<4, true>(x, i)
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
