@@ -63,80 +63,149 @@ pub fn solve_lanes<const M: usize, const R: usize>(
     a: &mut [[f64; M]; M],
     b: &mut [[f64; R]; M],
 ) -> bool {
-    assert!(M <= 5, "a system of the substep");
-    // (Each step called with its constant k, and the back substitution row by row: as loops
-    // over k the compiler left the 4×4 system's steps rolled, and a lane loop around them
-    // unvectorised.)
     let mut ok = true;
-    for k in [0, 1, 2, 3, 4] {
-        if k < M {
-            ok &= eliminate_lanes(a, b, k);
+    for k in 0..M {
+        let mut p = k;
+        let mut best = a[k][k].abs();
+        for (i, row) in a.iter().enumerate().skip(k + 1) {
+            let x = row[k].abs();
+            let m = mask(x > best);
+            best = pick(m, x, best);
+            p = (i & m as usize) | (p & !m as usize);
+        }
+        ok &= (best > 0.0) & (best < f64::INFINITY);
+        // (Columns before k are no longer read: only the rest of each row is exchanged.)
+        for i in k + 1..M {
+            let m = mask(p == i);
+            for c in k..M {
+                let (x, y) = (a[k][c], a[i][c]);
+                (a[k][c], a[i][c]) = (pick(m, y, x), pick(m, x, y));
+            }
+            for c in 0..R {
+                let (x, y) = (b[k][c], b[i][c]);
+                (b[k][c], b[i][c]) = (pick(m, y, x), pick(m, x, y));
+            }
+        }
+        let inv = 1.0 / a[k][k];
+        for i in k + 1..M {
+            let l = a[i][k] * inv;
+            let keep = mask(l == 0.0);
+            for c in k + 1..M {
+                a[i][c] = pick(keep, a[i][c], a[i][c] - l * a[k][c]);
+            }
+            for c in 0..R {
+                b[i][c] = pick(keep, b[i][c], b[i][c] - l * b[k][c]);
+            }
         }
     }
-    for k in [4, 3, 2, 1, 0] {
-        if k < M {
-            substitute_row(a, b, k);
-        }
-    }
+    back_substitute(a, b);
     b.iter()
         .flatten()
         .fold(ok, |ok, x| ok & (x.abs() < f64::INFINITY))
 }
 
-/// Step k of [`solve_lanes`]'s elimination; whether its pivot is nonzero and finite.
+/// [`solve_lanes`] on `L` systems at once, stored by lanes (`a[i][j][lane]`,
+/// `b[i][c][lane]`), each step of the elimination and each row of the back substitution a
+/// loop over the lanes of its own whose indices are constants (as one loop over whole
+/// solves the compiler left the 4×4 systems scalar): the same operations on each system in
+/// the same order, so where [`solve`] returns true the same bits; `ok[lane]` is 1 where
+/// [`solve`] returns true, else 0.
 #[inline(always)]
-fn eliminate_lanes<const M: usize, const R: usize>(
-    a: &mut [[f64; M]; M],
-    b: &mut [[f64; R]; M],
-    k: usize,
-) -> bool {
-    let mut p = k;
-    let mut best = a[k][k].abs();
-    for (i, row) in a.iter().enumerate().skip(k + 1) {
-        let x = row[k].abs();
-        let m = mask(x > best);
-        best = pick(m, x, best);
-        p = (i & m as usize) | (p & !m as usize);
+pub fn solve_columns<const M: usize, const R: usize, const L: usize>(
+    a: &mut [[[f64; L]; M]; M],
+    b: &mut [[[f64; L]; R]; M],
+    ok: &mut [u64; L],
+) {
+    assert!(M <= 5, "a system of the substep");
+    *ok = [1; L];
+    column_step::<M, R, L, 0>(a, b, ok);
+    column_step::<M, R, L, 1>(a, b, ok);
+    column_step::<M, R, L, 2>(a, b, ok);
+    column_step::<M, R, L, 3>(a, b, ok);
+    column_step::<M, R, L, 4>(a, b, ok);
+    column_row::<M, R, L, 4>(a, b);
+    column_row::<M, R, L, 3>(a, b);
+    column_row::<M, R, L, 2>(a, b);
+    column_row::<M, R, L, 1>(a, b);
+    column_row::<M, R, L, 0>(a, b);
+    for lane in 0..L {
+        let mut finite = true;
+        for row in b.iter() {
+            for x in row {
+                finite &= x[lane].abs() < f64::INFINITY;
+            }
+        }
+        ok[lane] &= finite as u64;
     }
-    // (Columns before k are no longer read: only the rest of each row is exchanged.)
-    for i in k + 1..M {
-        let m = mask(p == i);
-        for c in k..M {
-            let (x, y) = (a[k][c], a[i][c]);
-            (a[k][c], a[i][c]) = (pick(m, y, x), pick(m, x, y));
-        }
-        for c in 0..R {
-            let (x, y) = (b[k][c], b[i][c]);
-            (b[k][c], b[i][c]) = (pick(m, y, x), pick(m, x, y));
-        }
-    }
-    let inv = 1.0 / a[k][k];
-    for i in k + 1..M {
-        let l = a[i][k] * inv;
-        let keep = mask(l == 0.0);
-        for c in k + 1..M {
-            a[i][c] = pick(keep, a[i][c], a[i][c] - l * a[k][c]);
-        }
-        for c in 0..R {
-            b[i][c] = pick(keep, b[i][c], b[i][c] - l * b[k][c]);
-        }
-    }
-    (best > 0.0) & (best < f64::INFINITY)
 }
 
-/// Row k of the back substitution ([`back_substitute`]'s operations).
+/// Row `S` of [`solve_columns`]'s back substitution ([`back_substitute`]'s operations) on
+/// every lane.
 #[inline(always)]
-fn substitute_row<const M: usize, const R: usize>(
-    a: &[[f64; M]; M],
-    b: &mut [[f64; R]; M],
-    k: usize,
+fn column_row<const M: usize, const R: usize, const L: usize, const S: usize>(
+    a: &[[[f64; L]; M]; M],
+    b: &mut [[[f64; L]; R]; M],
 ) {
-    for c in 0..R {
-        let mut s = b[k][c];
-        for j in k + 1..M {
-            s -= a[k][j] * b[j][c];
+    if S >= M {
+        return;
+    }
+    let k = S;
+    for lane in 0..L {
+        for c in 0..R {
+            let mut s = b[k][c][lane];
+            for j in k + 1..M {
+                s -= a[k][j][lane] * b[j][c][lane];
+            }
+            b[k][c][lane] = s / a[k][k][lane];
         }
-        b[k][c] = s / a[k][k];
+    }
+}
+
+/// Step `S` of [`solve_columns`]'s elimination on every lane.
+#[inline(always)]
+fn column_step<const M: usize, const R: usize, const L: usize, const S: usize>(
+    a: &mut [[[f64; L]; M]; M],
+    b: &mut [[[f64; L]; R]; M],
+    ok: &mut [u64; L],
+) {
+    if S >= M {
+        return;
+    }
+    let k = S;
+    for lane in 0..L {
+        let mut p = k;
+        let mut best = a[k][k][lane].abs();
+        for i in k + 1..M {
+            let x = a[i][k][lane].abs();
+            let m = mask(x > best);
+            best = pick(m, x, best);
+            p = (i & m as usize) | (p & !m as usize);
+        }
+        for i in k + 1..M {
+            let m = mask(p == i);
+            for c in k..M {
+                let (x, y) = (a[k][c][lane], a[i][c][lane]);
+                (a[k][c][lane], a[i][c][lane]) = (pick(m, y, x), pick(m, x, y));
+            }
+            for c in 0..R {
+                let (x, y) = (b[k][c][lane], b[i][c][lane]);
+                (b[k][c][lane], b[i][c][lane]) = (pick(m, y, x), pick(m, x, y));
+            }
+        }
+        let inv = 1.0 / a[k][k][lane];
+        for i in k + 1..M {
+            let l = a[i][k][lane] * inv;
+            let keep = mask(l == 0.0);
+            for c in k + 1..M {
+                let x = a[i][c][lane];
+                a[i][c][lane] = pick(keep, x, x - l * a[k][c][lane]);
+            }
+            for c in 0..R {
+                let x = b[i][c][lane];
+                b[i][c][lane] = pick(keep, x, x - l * b[k][c][lane]);
+            }
+        }
+        ok[lane] &= ((best > 0.0) & (best < f64::INFINITY)) as u64;
     }
 }
 
@@ -295,9 +364,10 @@ mod tests {
     }
 
     /// Random systems with entries zeroed or scaled down at random (so that every row order
-    /// gets pivoted, and some are singular) give the reference's bits and verdict, in all three
-    /// forms ([`solve`], [`solve_rows`] on the `W = M + R` augmented rows, and the
-    /// branch-free [`solve_lanes`]).
+    /// gets pivoted, and some are singular) give the reference's bits and verdict, in all four
+    /// forms ([`solve`], [`solve_rows`] on the `W = M + R` augmented rows, the branch-free
+    /// [`solve_lanes`] and [`solve_columns`], the latter with another system in the lane
+    /// beside).
     fn bitwise<const M: usize, const R: usize, const W: usize>(
         rnd: &mut dyn FnMut() -> f64,
     ) -> (u32, u32) {
@@ -330,10 +400,20 @@ mod tests {
             }
             let (mut a1, mut b1) = (a, b);
             let (mut a2, mut b2) = (a, b);
+            // By columns: this system in lane 1, the lane before it another (the first row
+            // doubled).
+            let mut ac = a.map(|row| row.map(|x| [x, x]));
+            let mut bc = b.map(|row| row.map(|x| [x, x]));
+            for c in ac[0].iter_mut().chain(bc[0].iter_mut()) {
+                c[0] *= 2.0;
+            }
+            let mut okc = [0; 2];
+            solve_columns(&mut ac, &mut bc, &mut okc);
             let ok = solve(&mut a, &mut b);
+            assert_eq!(okc[1] == 1, ok);
+            assert_eq!(ok, solve_lanes(&mut a2, &mut b2));
             assert_eq!(ok, reference(&mut a1, &mut b1));
             assert_eq!(ok, solve_rows(&mut rows));
-            assert_eq!(ok, solve_lanes(&mut a2, &mut b2));
             if ok {
                 regular += 1;
                 for (x, y) in b.iter().flatten().zip(b1.iter().flatten()) {
@@ -346,6 +426,9 @@ mod tests {
                 }
                 for (x, y) in b2.iter().flatten().zip(b1.iter().flatten()) {
                     assert_eq!(x.to_bits(), y.to_bits());
+                }
+                for (x, y) in bc.iter().flatten().zip(b1.iter().flatten()) {
+                    assert_eq!(x[1].to_bits(), y.to_bits());
                 }
             } else {
                 singular += 1;
@@ -375,9 +458,13 @@ mod tests {
         // A non-finite entry is refused as the reference refuses it.
         let mut a = [[1.0, f64::NAN], [0.5, 2.0]];
         let mut b = [[1.0], [1.0]];
+        let (mut ac, mut bc) = (a.map(|r| r.map(|x| [x])), b.map(|r| r.map(|x| [x])));
         let (mut a2, mut b2) = (a, b);
         assert!(!solve(&mut a, &mut b));
         assert!(!solve_lanes(&mut a2, &mut b2));
+        let mut ok = [1];
+        solve_columns(&mut ac, &mut bc, &mut ok);
+        assert_eq!(ok, [0]);
     }
 
     #[test]

@@ -331,42 +331,47 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
     Some(out)
 }
 
-/// [`eliminate_inner`] without a branch on the data ([`dense::solve_lanes`]), for the block
-/// kernel: the same bits where that returns Some, and whether it does.
+/// [`eliminate_inner`] in the plane without a branch on the data ([`dense::solve_lanes`]),
+/// for the block kernel: the same bits where that returns Some, and whether it does.
 #[inline(always)]
-fn eliminate_inner_lanes<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> (Inner, bool) {
+fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
     let (a, b) = (e.alpha, e.beta);
     let mut out = Inner::default();
-    if PLANAR {
-        // Variables (U, V, φ, τ).
-        let row = |r: &Dual<K>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
-        let (ma, ra) = row(&a[0]);
-        let (mb, rb) = row(&b[0]);
-        let mut m = [ma, mb];
-        let mut r = [ra, rb];
-        let ok = dense::solve_lanes(&mut m, &mut r);
-        for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
-        }
-        (out, ok)
-    } else {
-        // (The rows and columns of `eliminate_inner`'s `solve_rows`, which gives `solve`'s
-        // bits.)
-        let row = |r: &Dual<K>| {
-            (
-                [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
-                [-r.v, -r.d[V], -r.d[TAU]],
-            )
-        };
-        let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
-        let mut m = rows.map(|r| r.0);
-        let mut r = rows.map(|r| r.1);
-        let ok = dense::solve_lanes(&mut m, &mut r);
-        for (y, x) in r.into_iter().enumerate() {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
-        }
-        (out, ok)
+    // Variables (U, V, φ, τ).
+    let row = |r: &Dual<4>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
+    let (ma, ra) = row(&a[0]);
+    let (mb, rb) = row(&b[0]);
+    let mut m = [ma, mb];
+    let mut r = [ra, rb];
+    let ok = dense::solve_lanes(&mut m, &mut r);
+    for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
+        (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
     }
+    (out, ok)
+}
+
+/// The local eliminations of a block's nodes (`buf`) off the plane, every lane at once: the
+/// relations' rows (α U, β U, α W, β W) over the columns (U, φ, W, θ), right-hand sides the
+/// residual and the V and τ columns, as [`eliminate_inner`] takes them, solved by
+/// [`dense::solve_columns`] (the bits of [`eliminate_inner`]'s solve where it is regular);
+/// into `red`'s records, verdicts and Courant numbers.
+#[inline(always)]
+fn eliminate_block<const SECOND: bool>(buf: &Block, red: &mut Reduced) {
+    let mut a = [[[0.0; LANES]; 4]; 4];
+    let mut b = [[[0.0; LANES]; 3]; 4];
+    for lane in 0..LANES {
+        let e = batch::lane::<6, false, SECOND>(buf, lane);
+        let rows = [e.alpha[0], e.beta[0], e.alpha[1], e.beta[1]];
+        for (r, q) in rows.iter().enumerate() {
+            for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
+                a[r][c][lane] = q.d[f];
+            }
+            (b[r][0][lane], b[r][1][lane], b[r][2][lane]) = (-q.v, -q.d[V], -q.d[TAU]);
+        }
+        red.courant[lane] = e.courant;
+    }
+    dense::solve_columns(&mut a, &mut b, &mut red.ok);
+    red.rec = b;
 }
 
 /// The interior nodes of a block whose equations are `buf` (and τ `tau`), every lane at
@@ -374,7 +379,9 @@ fn eliminate_inner_lanes<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) ->
 /// node's local elimination ([`eliminate_inner`]'s bits), its record, its share of the cell
 /// equations and the cell rows between it and the node before (whose share is `red`'s share
 /// column 0 for the first lane), into `red`'s columns. The same operations as the
-/// node-by-node path, so the same bits; a singular lane is flagged, not left early.
+/// node-by-node path, so the same bits; a singular lane is flagged, not left early. (Each
+/// stage a loop over the lanes of its own off the plane: as one loop the compiler left it
+/// scalar.)
 #[inline(always)]
 fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     buf: &Block,
@@ -382,43 +389,36 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     h: f64,
     red: &mut Reduced,
 ) {
-    let ys: &[usize] = if PLANAR {
-        &[Y_U, Y_PHI]
-    } else {
-        &[Y_U, Y_PHI, Y_W, Y_THETA]
-    };
-    for lane in 0..LANES {
-        let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
-        let (l, ok) = eliminate_inner_lanes::<K, PLANAR>(&e);
-        red.ok[lane] = ok as u64;
-        red.courant[lane] = e.courant;
-        for &y in ys {
-            red.rec[y][0][lane] = l.base[y];
-            red.rec[y][1][lane] = l.cv[y];
-            red.rec[y][2][lane] = l.ct[y];
+    if PLANAR {
+        // In the plane the 2×2 eliminations and the shares in one loop.
+        for lane in 0..LANES {
+            let e = batch::lane::<4, true, SECOND>(buf, lane);
+            let (l, ok) = eliminate_inner_lanes(&e);
+            red.ok[lane] = ok as u64;
+            red.courant[lane] = e.courant;
+            for y in [Y_U, Y_PHI] {
+                red.rec[y][0][lane] = l.base[y];
+                red.rec[y][1][lane] = l.cv[y];
+                red.rec[y][2][lane] = l.ct[y];
+            }
+            let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
+            let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
+            red.put_share(lane + 1, &share);
         }
-        if PLANAR {
+    } else {
+        eliminate_block::<SECOND>(buf, red);
+        for lane in 0..LANES {
+            let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
+            let mut l = Inner::default();
+            for y in [Y_U, Y_PHI, Y_W, Y_THETA] {
+                l.base[y] = red.rec[y][0][lane];
+                l.cv[y] = red.rec[y][1][lane];
+                l.ct[y] = red.rec[y][2][lane];
+            }
             let reduce = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
             let share = share_of::<K, PLANAR>(&e, tau[lane], [0.0, 1.0], reduce);
             red.put_share(lane + 1, &share);
         }
-    }
-    // (Off the plane the shares in a loop of their own, from the records: in one loop with
-    // the eliminations the compiler left it scalar.)
-    for lane in 0..LANES {
-        if PLANAR {
-            break;
-        }
-        let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
-        let mut l = Inner::default();
-        for &y in ys {
-            l.base[y] = red.rec[y][0][lane];
-            l.cv[y] = red.rec[y][1][lane];
-            l.ct[y] = red.rec[y][2][lane];
-        }
-        let reduce = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
-        let share = share_of::<K, PLANAR>(&e, tau[lane], [0.0, 1.0], reduce);
-        red.put_share(lane + 1, &share);
     }
     for lane in 0..LANES {
         let (lo, hi) = (red.share(lane), red.share(lane + 1));
