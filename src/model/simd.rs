@@ -14,13 +14,13 @@
 //! compares whole runs on both paths bit for bit; `tests/python/test_portable_binary.py` runs
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
-//! Kernels today: the new level's frames ([`Frames::eval`](super::frame::Frames::eval), called
-//! from `step/output.rs`); the old level's fields
+//! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
+//! `step/output.rs` and the output reconstruction in `sim.rs`); the old level's fields
 //! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the
 //! interior nodes' equations, a block of 16 nodes at a time
-//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); in
-//! the plane, the same block's local eliminations, shares and cell rows (`reduce_block` in
-//! `step/newton.rs`).
+//! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
+//! same block's local eliminations, shares and cell rows (`reduce_block` in
+//! `step/newton.rs`, in the plane and off it).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -40,11 +40,11 @@ ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld
 # 20 % room to grow.
 SIZE_MAX = 1 << 20
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
-# AVX2: the new level's frames (frame::Frames::eval), the old level's fields
-# (scheme/old.rs: SecondOrder and Paper), the interior nodes' equations (scheme/batch.rs:
-# planar and 3-D, SecondOrder and Paper, still water and a current) and, in the plane, their
-# reduction to the cell rows (step/newton.rs: SecondOrder and Paper).
-KERNELS = 13
+# AVX2: the frames (frame::frames), the old level's fields (scheme/old.rs: SecondOrder and
+# Paper), the interior nodes' equations (scheme/batch.rs: planar and 3-D, SecondOrder and
+# Paper, still water and a current) and their reduction to the cell rows (step/newton.rs:
+# planar and 3-D, SecondOrder and Paper).
+KERNELS = 15
 
 
 @pytest.fixture(scope="module")
