@@ -229,7 +229,6 @@ fn frames_kernel<const FLAT: bool>(phi: &[f64], theta: &[f64], out: [&mut [f64];
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::simd::SimdPath;
 
     /// The frames of a line are Trig::new's bits on every SIMD path this CPU runs, with the
     /// angles beside them (and kept for exactly those angles): angles the line takes, ±0
@@ -239,10 +238,7 @@ mod tests {
     #[test]
     fn frames_are_trig_new_bit_for_bit_on_every_path() {
         let base: Vec<f64> = (0..203).map(|i| (i as f64 - 101.0) * 0.031_7).collect();
-        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
-            .into_iter()
-            .filter_map(Simd::with_path)
-            .collect();
+        let paths: Vec<Simd> = Simd::available();
         let cases = [None, Some(2e5), Some(f64::NAN), Some(f64::INFINITY)]
             .into_iter()
             .flat_map(|extra| [(extra, false), (extra, true)]);

@@ -848,11 +848,7 @@ mod tests {
     /// angle beyond the fast sine's range (the element-by-element frames).
     #[test]
     fn blocked_chords_are_the_cell_chords_bit_for_bit() {
-        use crate::model::simd::SimdPath;
-        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
-            .into_iter()
-            .filter_map(Simd::with_path)
-            .collect();
+        let paths: Vec<Simd> = Simd::available();
         let mut checked = 0;
         for segments in [2, 3, 7, 15, 16, 17, 80] {
             // 0: planar, 1: 3-D, 2: 3-D with an angle out of range, 3: planar with θ = −0

@@ -66,6 +66,14 @@ impl Simd {
         }
     }
 
+    /// Every path this CPU runs, the baseline first (the tests compare them bit for bit).
+    pub fn available() -> Vec<Simd> {
+        [SimdPath::Baseline, SimdPath::Avx2]
+            .into_iter()
+            .filter_map(Simd::with_path)
+            .collect()
+    }
+
     /// The path this token runs.
     pub fn path(self) -> SimdPath {
         match self.0 {

@@ -452,7 +452,6 @@ mod tests {
     use crate::model::scheme::node;
     use crate::model::scheme::old::OldLevel;
     use crate::model::scheme::oracle::tests::{context, iterate, sample, samples, seed};
-    use crate::model::simd::SimdPath;
     use crate::model::Params;
 
     /// Every entry of `e` as bits.
@@ -513,10 +512,7 @@ mod tests {
     /// fast sine-cosine's range (the loop on the range-checked one).
     #[test]
     fn the_batch_is_eval_bit_for_bit_on_every_path() {
-        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
-            .into_iter()
-            .filter_map(Simd::with_path)
-            .collect();
+        let paths: Vec<Simd> = Simd::available();
         eprintln!(
             "paths: {:?}",
             paths.iter().map(|s| s.path()).collect::<Vec<_>>()

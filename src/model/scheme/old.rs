@@ -538,7 +538,6 @@ fn history(bdf: Bdf, vel: [&mut [f64]; 3], prev: &[[f64; 3]], hist: &mut [[f64; 
 mod tests {
     use super::*;
     use crate::model::scheme::oracle::tests::{sample, samples};
-    use crate::model::simd::SimdPath;
     use crate::model::Params;
 
     /// Every per-node field of `o` and the body force, as bits.
@@ -565,10 +564,7 @@ mod tests {
     /// (backward Euler, no change), on lines longer and shorter than the vector lanes.
     #[test]
     fn the_old_level_is_the_same_bits_on_every_path_and_kept_frames_change_nothing() {
-        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
-            .into_iter()
-            .filter_map(Simd::with_path)
-            .collect();
+        let paths: Vec<Simd> = Simd::available();
         let mut cases = samples();
         let mut p = Params::default();
         p.cable.segments = 2;

@@ -884,12 +884,9 @@ mod tests {
         use crate::model::scheme::batch::Batch;
         use crate::model::scheme::node::Ctx;
         use crate::model::scheme::old::OldLevel;
-        use crate::model::simd::{Simd, SimdPath};
+        use crate::model::simd::Simd;
         use crate::model::{Params, Simulation};
-        let paths: Vec<Simd> = [SimdPath::Baseline, SimdPath::Avx2]
-            .into_iter()
-            .filter_map(Simd::with_path)
-            .collect();
+        let paths: Vec<Simd> = Simd::available();
         let bits = |l: &Lin| [l.v, l.b, l.c[0], l.c[1]].map(f64::to_bits);
         let mut checked = 0;
         let mut p = Params::default();
