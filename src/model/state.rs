@@ -220,4 +220,10 @@ impl State {
     pub fn unknowns(&self) -> [&[f64]; 6] {
         [&self.u, &self.v, &self.w, &self.phi, &self.theta, &self.tau]
     }
+
+    /// The same of level n−1 (with τ of the substep before the last).
+    pub fn previous(&self) -> [&[f64]; 6] {
+        let p = &self.prev;
+        [&p[0], &p[1], &p[2], &p[3], &p[4], &self.tau_prev]
+    }
 }

@@ -88,18 +88,6 @@ fn same_dt(dt: f64, learned: f64) -> bool {
     (dt - learned).abs() <= 1e-9 * dt
 }
 
-/// Level n−1's unknowns in the iterate's order (with τ of the substep before the last).
-fn history(s: &State) -> [&[f64]; 6] {
-    [
-        &s.prev[0],
-        &s.prev[1],
-        &s.prev[2],
-        &s.prev[3],
-        &s.prev[4],
-        &s.tau_prev,
-    ]
-}
-
 /// What the predictor chose.
 struct Prediction {
     /// Extrapolated from the last two levels (else held at the old level).
@@ -311,7 +299,7 @@ impl Stepper {
     fn base(&mut self, s: &State, om: f64) {
         let m = s.nodes();
         let jump = if s.kink_last { om } else { 0.0 };
-        let (now, before) = (s.unknowns(), history(s));
+        let (now, before) = (s.unknowns(), s.previous());
         for f in 0..6 {
             let x = &mut self.x[f][..m];
             let (a, b) = (&now[f][..m], &before[f][..m]);
@@ -345,7 +333,7 @@ impl Stepper {
             &AFTER
         };
         for (k, &f) in fields.iter().enumerate() {
-            let (now, before) = (s.unknowns(), history(s));
+            let (now, before) = (s.unknowns(), s.previous());
             let (a, b, j) = (&now[f][..m], &before[f][..m], &s.kink[TAU][..m]);
             let (x, out) = (&self.x[f][..m], &mut self.scratch[..m]);
             let jump = if f == TAU { jump } else { 0.0 };
