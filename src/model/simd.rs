@@ -14,13 +14,17 @@
 //! compares whole runs on both paths bit for bit; `tests/python/test_portable_binary.py` runs
 //! the packaged library on an emulated CPU without AVX2 and compares it with the native run.
 //!
+//! A kernel written on explicit vectors instead is a [`pulp::WithSimd`] that
+//! [`Simd::dispatch`] runs, generic over `pulp`'s [`Simd`](pulp::Simd) trait (safe
+//! operations only, none fused).
+//!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
 //! `step/output.rs` and the output reconstruction in `sim.rs`); the old level's fields
 //! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the
 //! interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
-//! `step/newton.rs`, in the plane and off it).
+//! `step/newton.rs`, in the plane by `run`, off it by `dispatch`).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -91,6 +95,20 @@ impl Simd {
             Token::Baseline => kernel(),
             #[cfg(target_arch = "x86_64")]
             Token::Avx2(v3) => v3.vectorize(kernel),
+        }
+    }
+
+    /// Runs `op` on this path with explicit SIMD vectors (`pulp`'s [`Simd`](pulp::Simd)
+    /// trait, its safe operations only): on the AVX2 path `V3`'s four f64 lanes inside a
+    /// function compiled for x86-64-v3, on the baseline `pulp::Scalar`'s one (plain `f64`;
+    /// its two-lane `Scalar128b` came out slower there). Each vector operation is the
+    /// correctly rounded operation on every lane, so both paths give the same bits.
+    #[inline(always)]
+    pub fn dispatch<Op: pulp::WithSimd>(self, op: Op) -> Op::Output {
+        match self.0 {
+            Token::Baseline => pulp::Simd::vectorize(pulp::Scalar, op),
+            #[cfg(target_arch = "x86_64")]
+            Token::Avx2(v3) => pulp::Simd::vectorize(v3, op),
         }
     }
 }

@@ -30,7 +30,7 @@ use field::{PHI, TAU, THETA, U, V, W};
 
 /// The rows of a [`NodeEval`] in storage order: α (U, W rows), β (U, W rows), u^{n+1}
 /// (X, Y, Z), e_y^{n+1} (X, Y, Z), the tangential load g.
-const ROWS: usize = 11;
+pub const ROWS: usize = 11;
 
 /// The most result columns of a block (3-D SecondOrder: 58 entries and the Courant number).
 const OUT_COLUMNS: usize = 59;
@@ -263,14 +263,64 @@ pub fn lane<const K: usize, const PLANAR: bool, const SECOND: bool>(
     buf: &Block,
     lane: usize,
 ) -> NodeEval<K> {
+    let (rows, courant) = entries::<K, PLANAR, SECOND, f64>(|c| buf[c][lane], |x| x);
+    let dual = |k: usize| Dual {
+        v: rows[k].v,
+        d: rows[k].d,
+    };
+    let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = [
+        dual(0),
+        dual(1),
+        dual(2),
+        dual(3),
+        dual(4),
+        dual(5),
+        dual(6),
+        dual(7),
+        dual(8),
+        dual(9),
+        dual(10),
+    ];
+    NodeEval {
+        alpha: [a0, a1],
+        beta: [b0, b1],
+        vel: [v0, v1, v2],
+        ey: [e0, e1, e2],
+        g,
+        courant,
+    }
+}
+
+/// A row of a [`NodeEval`] in any representation `T` of its entries: a lane's `f64`, or a
+/// SIMD vector of lanes.
+#[derive(Clone, Copy, Debug)]
+pub struct Entry<T, const K: usize> {
+    /// The value.
+    pub v: T,
+    /// Its derivative in each dual variable (as [`Dual`]'s).
+    pub d: [T; K],
+}
+
+/// The rows of a node's [`NodeEval`] in storage order (α U, α W, β U, β W, u^{n+1} X, Y, Z,
+/// e_y^{n+1} X, Y, Z, g) and its Courant number, the stored entries as `load(column)`, the
+/// others as `cst(value)` ([`lane`] with `load` reading one lane; a SIMD kernel's `load`
+/// reads a vector of lanes).
+#[inline(always)]
+pub fn entries<const K: usize, const PLANAR: bool, const SECOND: bool, T: Copy>(
+    load: impl Fn(usize) -> T,
+    cst: impl Fn(f64) -> T,
+) -> ([Entry<T, K>; ROWS], T) {
     let m = const { stored(PLANAR, SECOND) };
     let mut c = 0;
     // (Written out, so that the column of every entry is a constant.)
     macro_rules! take {
         ($r:expr) => {{
-            let mut d = Dual::<K>::cst(0.0);
+            let mut d = Entry::<T, K> {
+                v: cst(0.0),
+                d: [cst(0.0); K],
+            };
             if m[$r] & 1 != 0 {
-                d.v = buf[c][lane];
+                d.v = load(c);
                 c += 1;
             }
             take!($r, d, 0);
@@ -286,9 +336,9 @@ pub fn lane<const K: usize, const PLANAR: bool, const SECOND: bool>(
                 let f = slot_field(PLANAR, $k);
                 $d.d[$k] = if m[$r] & (2 << f) != 0 {
                     c += 1;
-                    buf[c - 1][lane]
+                    load(c - 1)
                 } else {
-                    constant(SECOND, $r, f)
+                    cst(constant(SECOND, $r, f))
                 };
             }
         };
@@ -306,15 +356,7 @@ pub fn lane<const K: usize, const PLANAR: bool, const SECOND: bool>(
         take!(9),
         take!(10),
     ];
-    let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, g] = rows;
-    NodeEval {
-        alpha: [a0, a1],
-        beta: [b0, b1],
-        vel: [v0, v1, v2],
-        ey: [e0, e1, e2],
-        g,
-        courant: buf[c][lane],
-    }
+    (rows, load(c))
 }
 
 /// A kernel's arguments: the context, the old level's columns ([`OldLevel::columns`](super::old::OldLevel::columns)), the

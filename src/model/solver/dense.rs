@@ -3,6 +3,8 @@
 //! the local eliminations of the substep (each node's angles and normal velocities, the body,
 //! the tow point) use it.
 
+use pulp::Simd;
+
 /// Solves A X = B in place (X overwrites B). Returns false for a singular or non-finite
 /// matrix. For a matrix whose leading block is decoupled from the rest by exact zeros, the
 /// leading block's solution has the bits of solving that block alone (the elimination then
@@ -104,108 +106,121 @@ pub fn solve_lanes<const M: usize, const R: usize>(
         .fold(ok, |ok, x| ok & (x.abs() < f64::INFINITY))
 }
 
-/// [`solve_lanes`] on `L` systems at once, stored by lanes (`a[i][j][lane]`,
-/// `b[i][c][lane]`), each step of the elimination and each row of the back substitution a
-/// loop over the lanes of its own whose indices are constants (as one loop over whole
-/// solves the compiler left the 4×4 systems scalar): the same operations on each system in
-/// the same order, so where [`solve`] returns true the same bits; `ok[lane]` is 1 where
-/// [`solve`] returns true, else 0.
+/// [`solve_lanes`] on a SIMD vector of systems at once (`a[i][j]`, `b[i][c]` each a vector of
+/// one entry of every lane's system), by the safe operations of `pulp`'s [`Simd`] trait: the
+/// same operations on each lane in the same order (a pivot row chosen by compare and select
+/// on whole vectors, "first of equals" as [`solve`]), so where [`solve`] returns true the same
+/// bits; the mask is true in the lanes where [`solve`] returns true. Each step of the
+/// elimination and each row of the back substitution is a function of its own whose indices
+/// are constants (as one loop over the steps the compiler kept the systems in memory), so
+/// the systems can stay in registers.
 #[inline(always)]
-pub fn solve_columns<const M: usize, const R: usize, const L: usize>(
-    a: &mut [[[f64; L]; M]; M],
-    b: &mut [[[f64; L]; R]; M],
-    ok: &mut [u64; L],
-) {
+pub fn solve_vectors<S: Simd, const M: usize, const R: usize>(
+    s: S,
+    a: &mut [[S::f64s; M]; M],
+    b: &mut [[S::f64s; R]; M],
+) -> S::m64s {
     assert!(M <= 5, "a system of the substep");
-    *ok = [1; L];
-    column_step::<M, R, L, 0>(a, b, ok);
-    column_step::<M, R, L, 1>(a, b, ok);
-    column_step::<M, R, L, 2>(a, b, ok);
-    column_step::<M, R, L, 3>(a, b, ok);
-    column_step::<M, R, L, 4>(a, b, ok);
-    column_row::<M, R, L, 4>(a, b);
-    column_row::<M, R, L, 3>(a, b);
-    column_row::<M, R, L, 2>(a, b);
-    column_row::<M, R, L, 1>(a, b);
-    column_row::<M, R, L, 0>(a, b);
-    for lane in 0..L {
-        let mut finite = true;
-        for row in b.iter() {
-            for x in row {
-                finite &= x[lane].abs() < f64::INFINITY;
-            }
-        }
-        ok[lane] &= finite as u64;
+    let inf = s.splat_f64s(f64::INFINITY);
+    let mut ok = s.less_than_f64s(s.splat_f64s(0.0), inf);
+    vector_step::<S, M, R, 0>(s, a, b, &mut ok);
+    vector_step::<S, M, R, 1>(s, a, b, &mut ok);
+    vector_step::<S, M, R, 2>(s, a, b, &mut ok);
+    vector_step::<S, M, R, 3>(s, a, b, &mut ok);
+    vector_step::<S, M, R, 4>(s, a, b, &mut ok);
+    vector_row::<S, M, R, 4>(s, a, b);
+    vector_row::<S, M, R, 3>(s, a, b);
+    vector_row::<S, M, R, 2>(s, a, b);
+    vector_row::<S, M, R, 1>(s, a, b);
+    vector_row::<S, M, R, 0>(s, a, b);
+    for x in b.iter().flatten() {
+        ok = s.and_m64s(ok, s.less_than_f64s(s.abs_f64s(*x), inf));
     }
+    ok
 }
 
-/// Row `S` of [`solve_columns`]'s back substitution ([`back_substitute`]'s operations) on
-/// every lane.
+/// Step `K` of [`solve_vectors`]'s elimination.
 #[inline(always)]
-fn column_row<const M: usize, const R: usize, const L: usize, const S: usize>(
-    a: &[[[f64; L]; M]; M],
-    b: &mut [[[f64; L]; R]; M],
+fn vector_step<S: Simd, const M: usize, const R: usize, const K: usize>(
+    s: S,
+    a: &mut [[S::f64s; M]; M],
+    b: &mut [[S::f64s; R]; M],
+    ok: &mut S::m64s,
 ) {
-    if S >= M {
+    if K >= M {
         return;
     }
-    let k = S;
-    for lane in 0..L {
+    let k = K;
+    let (zero, inf) = (s.splat_f64s(0.0), s.splat_f64s(f64::INFINITY));
+    let no = s.less_than_f64s(inf, zero);
+    // The pivot: the first row of the largest |a[i][k]|, i ≥ k (the running maximum moves
+    // on a strictly larger value only), its rest of a row and right-hand sides gathered by
+    // selects as the candidates go by.
+    let mut best = s.abs_f64s(a[k][k]);
+    let (mut pa, mut pb) = (a[k], b[k]);
+    let mut moved = [no; M];
+    for i in k + 1..M {
+        let x = s.abs_f64s(a[i][k]);
+        let m = s.greater_than_f64s(x, best);
+        best = s.select_f64s(m, x, best);
+        for c in k..M {
+            pa[c] = s.select_f64s(m, a[i][c], pa[c]);
+        }
         for c in 0..R {
-            let mut s = b[k][c][lane];
-            for j in k + 1..M {
-                s -= a[k][j][lane] * b[j][c][lane];
-            }
-            b[k][c][lane] = s / a[k][k][lane];
+            pb[c] = s.select_f64s(m, b[i][c], pb[c]);
+        }
+        moved[i] = m;
+    }
+    let regular = s.and_m64s(s.greater_than_f64s(best, zero), s.less_than_f64s(best, inf));
+    *ok = s.and_m64s(*ok, regular);
+    // The pivot row p (the last candidate that moved the maximum) takes row k's place and
+    // row k takes p's. (Columns before k are no longer read: only the rest of each row is
+    // exchanged.)
+    let mut later = no;
+    for i in (k + 1..M).rev() {
+        let p = s.and_m64s(moved[i], s.not_m64s(later));
+        later = s.or_m64s(later, moved[i]);
+        for c in k..M {
+            a[i][c] = s.select_f64s(p, a[k][c], a[i][c]);
+        }
+        for c in 0..R {
+            b[i][c] = s.select_f64s(p, b[k][c], b[i][c]);
+        }
+    }
+    a[k][k..].copy_from_slice(&pa[k..]);
+    b[k] = pb;
+    let inv = s.div_f64s(s.splat_f64s(1.0), a[k][k]);
+    for i in k + 1..M {
+        let l = s.mul_f64s(a[i][k], inv);
+        let keep = s.equal_f64s(l, zero);
+        for c in k + 1..M {
+            let x = a[i][c];
+            a[i][c] = s.select_f64s(keep, x, s.sub_f64s(x, s.mul_f64s(l, a[k][c])));
+        }
+        for c in 0..R {
+            let x = b[i][c];
+            b[i][c] = s.select_f64s(keep, x, s.sub_f64s(x, s.mul_f64s(l, b[k][c])));
         }
     }
 }
 
-/// Step `S` of [`solve_columns`]'s elimination on every lane.
+/// Row `K` of [`solve_vectors`]'s back substitution ([`back_substitute`]'s operations).
 #[inline(always)]
-fn column_step<const M: usize, const R: usize, const L: usize, const S: usize>(
-    a: &mut [[[f64; L]; M]; M],
-    b: &mut [[[f64; L]; R]; M],
-    ok: &mut [u64; L],
+fn vector_row<S: Simd, const M: usize, const R: usize, const K: usize>(
+    s: S,
+    a: &[[S::f64s; M]; M],
+    b: &mut [[S::f64s; R]; M],
 ) {
-    if S >= M {
+    if K >= M {
         return;
     }
-    let k = S;
-    for lane in 0..L {
-        let mut p = k;
-        let mut best = a[k][k][lane].abs();
-        for i in k + 1..M {
-            let x = a[i][k][lane].abs();
-            let m = mask(x > best);
-            best = pick(m, x, best);
-            p = (i & m as usize) | (p & !m as usize);
+    let k = K;
+    for c in 0..R {
+        let mut x = b[k][c];
+        for j in k + 1..M {
+            x = s.sub_f64s(x, s.mul_f64s(a[k][j], b[j][c]));
         }
-        for i in k + 1..M {
-            let m = mask(p == i);
-            for c in k..M {
-                let (x, y) = (a[k][c][lane], a[i][c][lane]);
-                (a[k][c][lane], a[i][c][lane]) = (pick(m, y, x), pick(m, x, y));
-            }
-            for c in 0..R {
-                let (x, y) = (b[k][c][lane], b[i][c][lane]);
-                (b[k][c][lane], b[i][c][lane]) = (pick(m, y, x), pick(m, x, y));
-            }
-        }
-        let inv = 1.0 / a[k][k][lane];
-        for i in k + 1..M {
-            let l = a[i][k][lane] * inv;
-            let keep = mask(l == 0.0);
-            for c in k + 1..M {
-                let x = a[i][c][lane];
-                a[i][c][lane] = pick(keep, x, x - l * a[k][c][lane]);
-            }
-            for c in 0..R {
-                let x = b[i][c][lane];
-                b[i][c][lane] = pick(keep, x, x - l * b[k][c][lane]);
-            }
-        }
-        ok[lane] &= ((best > 0.0) & (best < f64::INFINITY)) as u64;
+        b[k][c] = s.div_f64s(x, a[k][k]);
     }
 }
 
@@ -363,10 +378,51 @@ mod tests {
         b.iter().all(|row| row.iter().all(|x| x.is_finite()))
     }
 
+    /// [`solve_vectors`] on `s`'s vectors: the system (a, b) in the last lane, the lanes before
+    /// it (a, b) with the first row doubled; the last lane's verdict and solution.
+    fn lanes<S: Simd, const M: usize, const R: usize>(
+        s: S,
+        a: &[[f64; M]; M],
+        b: &[[f64; R]; M],
+    ) -> (bool, [[f64; R]; M]) {
+        let w = S::F64_LANES;
+        let put = |x: f64, row: usize| {
+            let mut l = vec![if row == 0 { 2.0 * x } else { x }; w];
+            l[w - 1] = x;
+            s.partial_load_f64s(&l)
+        };
+        let mut av: [[S::f64s; M]; M] = std::array::from_fn(|i| a[i].map(|x| put(x, i)));
+        let mut bv: [[S::f64s; R]; M] = std::array::from_fn(|i| b[i].map(|x| put(x, i)));
+        let ok = solve_vectors(s, &mut av, &mut bv);
+        let last = |v: S::f64s| {
+            let mut l = vec![0.0; w];
+            s.partial_store_f64s(&mut l, v);
+            l[w - 1]
+        };
+        let mut okl = vec![0u64; w];
+        let ok = s.select_u64s(ok, s.splat_u64s(1), s.splat_u64s(0));
+        s.partial_store_u64s(&mut okl, ok);
+        (okl[w - 1] == 1, bv.map(|row| row.map(last)))
+    }
+
+    /// [`lanes`] on every form of vectors this CPU runs: scalar, two lanes, and four (AVX2)
+    /// where it has the x86-64-v3 features.
+    fn vectors<const M: usize, const R: usize>(
+        a: &[[f64; M]; M],
+        b: &[[f64; R]; M],
+    ) -> Vec<(bool, [[f64; R]; M])> {
+        let mut out = vec![lanes(pulp::Scalar, a, b), lanes(pulp::Scalar128b, a, b)];
+        #[cfg(target_arch = "x86_64")]
+        if let Some(v3) = pulp::x86::V3::try_new() {
+            out.push(lanes(v3, a, b));
+        }
+        out
+    }
+
     /// Random systems with entries zeroed or scaled down at random (so that every row order
     /// gets pivoted, and some are singular) give the reference's bits and verdict, in all four
     /// forms ([`solve`], [`solve_rows`] on the `W = M + R` augmented rows, the branch-free
-    /// [`solve_lanes`] and [`solve_columns`], the latter with another system in the lane
+    /// [`solve_lanes`] and [`solve_vectors`], the latter with another system in the lanes
     /// beside).
     fn bitwise<const M: usize, const R: usize, const W: usize>(
         rnd: &mut dyn FnMut() -> f64,
@@ -400,17 +456,13 @@ mod tests {
             }
             let (mut a1, mut b1) = (a, b);
             let (mut a2, mut b2) = (a, b);
-            // By columns: this system in lane 1, the lane before it another (the first row
-            // doubled).
-            let mut ac = a.map(|row| row.map(|x| [x, x]));
-            let mut bc = b.map(|row| row.map(|x| [x, x]));
-            for c in ac[0].iter_mut().chain(bc[0].iter_mut()) {
-                c[0] *= 2.0;
-            }
-            let mut okc = [0; 2];
-            solve_columns(&mut ac, &mut bc, &mut okc);
+            // By vectors: this system in the last lane, the lanes before it another (the first
+            // row doubled), on every form of `pulp`'s vectors this CPU runs.
+            let by_vectors = vectors(&a, &b);
             let ok = solve(&mut a, &mut b);
-            assert_eq!(okc[1] == 1, ok);
+            for (okv, _) in &by_vectors {
+                assert_eq!(*okv, ok);
+            }
             assert_eq!(ok, solve_lanes(&mut a2, &mut b2));
             assert_eq!(ok, reference(&mut a1, &mut b1));
             assert_eq!(ok, solve_rows(&mut rows));
@@ -427,8 +479,10 @@ mod tests {
                 for (x, y) in b2.iter().flatten().zip(b1.iter().flatten()) {
                     assert_eq!(x.to_bits(), y.to_bits());
                 }
-                for (x, y) in bc.iter().flatten().zip(b1.iter().flatten()) {
-                    assert_eq!(x[1].to_bits(), y.to_bits());
+                for (_, bv) in &by_vectors {
+                    for (x, y) in bv.iter().flatten().zip(b1.iter().flatten()) {
+                        assert_eq!(x.to_bits(), y.to_bits());
+                    }
                 }
             } else {
                 singular += 1;
@@ -458,13 +512,12 @@ mod tests {
         // A non-finite entry is refused as the reference refuses it.
         let mut a = [[1.0, f64::NAN], [0.5, 2.0]];
         let mut b = [[1.0], [1.0]];
-        let (mut ac, mut bc) = (a.map(|r| r.map(|x| [x])), b.map(|r| r.map(|x| [x])));
         let (mut a2, mut b2) = (a, b);
         assert!(!solve(&mut a, &mut b));
         assert!(!solve_lanes(&mut a2, &mut b2));
-        let mut ok = [1];
-        solve_columns(&mut ac, &mut bc, &mut ok);
-        assert_eq!(ok, [0]);
+        for (ok, _) in vectors(&a, &b) {
+            assert!(!ok);
+        }
     }
 
     #[test]

@@ -13,6 +13,7 @@ use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
 use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval, Ctx};
 use crate::model::scheme::{NodeEval, Unknowns};
+use crate::model::simd::Simd;
 use crate::model::solver::dense;
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
@@ -110,24 +111,11 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
         }
     } else {
         // Variables (U, V, W, φ, θ, τ).
+        let [b, c0, c1] = inner_sums(&[d[0], d[1], d[2], d[3], d[4], d[5]], &l.base, &l.cv, &l.ct);
         Lin {
             v: q.v,
-            b: d[U] * l.base[Y_U]
-                + d[W] * l.base[Y_W]
-                + d[PHI] * l.base[Y_PHI]
-                + d[THETA] * l.base[Y_THETA],
-            c: [
-                d[U] * l.cv[Y_U]
-                    + d[V]
-                    + d[W] * l.cv[Y_W]
-                    + d[PHI] * l.cv[Y_PHI]
-                    + d[THETA] * l.cv[Y_THETA],
-                d[U] * l.ct[Y_U]
-                    + d[W] * l.ct[Y_W]
-                    + d[PHI] * l.ct[Y_PHI]
-                    + d[THETA] * l.ct[Y_THETA]
-                    + d[TAU],
-            ],
+            b,
+            c: [c0, c1],
         }
     }
 }
@@ -350,76 +338,157 @@ fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
     (out, ok)
 }
 
-/// The local eliminations of a block's nodes (`buf`) off the plane, every lane at once: the
-/// relations' rows (α U, β U, α W, β W) over the columns (U, φ, W, θ), right-hand sides the
-/// residual and the V and τ columns, as [`eliminate_inner`] takes them, solved by
-/// [`dense::solve_columns`] (the bits of [`eliminate_inner`]'s solve where it is regular);
-/// into `red`'s records, verdicts and Courant numbers.
-#[inline(always)]
-fn eliminate_block<const SECOND: bool>(buf: &Block, red: &mut Reduced) {
-    let mut a = [[[0.0; LANES]; 4]; 4];
-    let mut b = [[[0.0; LANES]; 3]; 4];
-    for lane in 0..LANES {
-        let e = batch::lane::<6, false, SECOND>(buf, lane);
-        let rows = [e.alpha[0], e.beta[0], e.alpha[1], e.beta[1]];
-        for (r, q) in rows.iter().enumerate() {
-            for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
-                a[r][c][lane] = q.d[f];
-            }
-            (b[r][0][lane], b[r][1][lane], b[r][2][lane]) = (-q.v, -q.d[V], -q.d[TAU]);
-        }
-        red.courant[lane] = e.courant;
-    }
-    dense::solve_columns(&mut a, &mut b, &mut red.ok);
-    red.rec = b;
-}
-
 /// The interior nodes of a block whose equations are `buf` (and τ `tau`), every lane at
-/// once (loops over [`LANES`] that the compiler vectorises, dispatched by `Simd::run`): each
-/// node's local elimination ([`eliminate_inner`]'s bits), its record, its share of the cell
-/// equations and the cell rows between it and the node before (whose share is `red`'s share
-/// column 0 for the first lane), into `red`'s columns. The same operations as the
-/// node-by-node path, so the same bits; a singular lane is flagged, not left early. (Each
-/// stage a loop over the lanes of its own off the plane: as one loop the compiler left it
-/// scalar.)
+/// once, dispatched on the SIMD path `simd`: each node's local elimination
+/// ([`eliminate_inner`]'s bits), its record, its share of the cell equations and the cell
+/// rows between it and the node before (whose share is `red`'s share column 0 for the first
+/// lane), into `red`'s columns. The same operations as the node-by-node path, so the same
+/// bits; a singular lane is flagged, not left early. In the plane a loop over [`LANES`] that
+/// the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
 #[inline(always)]
 fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
+    simd: Simd,
     buf: &Block,
     tau: &[f64; LANES],
     h: f64,
     red: &mut Reduced,
 ) {
     if PLANAR {
-        // In the plane the 2×2 eliminations and the shares in one loop.
-        for lane in 0..LANES {
-            let e = batch::lane::<4, true, SECOND>(buf, lane);
-            let (l, ok) = eliminate_inner_lanes(&e);
-            red.ok[lane] = ok as u64;
-            red.courant[lane] = e.courant;
-            for y in [Y_U, Y_PHI] {
-                red.rec[y][0][lane] = l.base[y];
-                red.rec[y][1][lane] = l.cv[y];
-                red.rec[y][2][lane] = l.ct[y];
-            }
-            let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
-            let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
-            red.put_share(lane + 1, &share);
-        }
+        simd.run(
+            #[inline(always)]
+            || {
+                // In the plane the 2×2 eliminations and the shares in one loop.
+                for lane in 0..LANES {
+                    let e = batch::lane::<4, true, SECOND>(buf, lane);
+                    let (l, ok) = eliminate_inner_lanes(&e);
+                    red.ok[lane] = ok as u64;
+                    red.courant[lane] = e.courant;
+                    for y in [Y_U, Y_PHI] {
+                        red.rec[y][0][lane] = l.base[y];
+                        red.rec[y][1][lane] = l.cv[y];
+                        red.rec[y][2][lane] = l.ct[y];
+                    }
+                    let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
+                    let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
+                    red.put_share(lane + 1, &share);
+                }
+                cell_rows::<true>(h, red);
+            },
+        );
     } else {
-        eliminate_block::<SECOND>(buf, red);
-        for lane in 0..LANES {
-            let e = batch::lane::<K, PLANAR, SECOND>(buf, lane);
-            let mut l = Inner::default();
-            for y in [Y_U, Y_PHI, Y_W, Y_THETA] {
-                l.base[y] = red.rec[y][0][lane];
-                l.cv[y] = red.rec[y][1][lane];
-                l.ct[y] = red.rec[y][2][lane];
-            }
-            let reduce = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
-            let share = share_of::<K, PLANAR>(&e, tau[lane], [0.0, 1.0], reduce);
-            red.put_share(lane + 1, &share);
-        }
+        simd.dispatch(Reduce3d::<SECOND> { buf, tau, h, red });
     }
+}
+
+/// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, two on the
+/// baseline): for each vector of lanes the entries straight from the block's columns, the
+/// 4×4 elimination of the relations' rows (α U, β U, α W, β W) over (U, φ, W, θ) with the
+/// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors`], the bits
+/// of [`eliminate_inner`]'s solve where it is regular), and the shares reduced through it
+/// ([`reduce_inner`]'s sums, [`share_of`]'s layout) while the solution is in registers; then
+/// the cell rows lane by lane.
+struct Reduce3d<'a, const SECOND: bool> {
+    buf: &'a Block,
+    tau: &'a [f64; LANES],
+    h: f64,
+    red: &'a mut Reduced,
+}
+
+impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, s: S) {
+        let Reduce3d { buf, tau, h, red } = self;
+        let v = |x: S::f64s| Lanes(s, x);
+        for g in 0..LANES / S::F64_LANES {
+            let (rows, courant) = batch::entries::<6, false, SECOND, Lanes<S>>(
+                |c| v(S::as_simd_f64s(&buf[c]).0[g]),
+                |x| v(s.splat_f64s(x)),
+            );
+            let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, gl] = rows;
+            let mut a = [[s.splat_f64s(0.0); 4]; 4];
+            let mut b = [[s.splat_f64s(0.0); 3]; 4];
+            for (r, q) in [a0, b0, a1, b1].iter().enumerate() {
+                for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
+                    a[r][c] = q.d[f].1;
+                }
+                for (c, x) in [q.v, q.d[V], q.d[TAU]].into_iter().enumerate() {
+                    b[r][c] = s.neg_f64s(x.1);
+                }
+            }
+            let ok = dense::solve_vectors(s, &mut a, &mut b);
+            let ok = s.select_u64s(ok, s.splat_u64s(1), s.splat_u64s(0));
+            S::as_mut_simd_u64s(&mut red.ok).0[g] = ok;
+            S::as_mut_simd_f64s(&mut red.courant).0[g] = courant.1;
+            for (y, x) in b.iter().enumerate() {
+                for (k, &x) in x.iter().enumerate() {
+                    S::as_mut_simd_f64s(&mut red.rec[y][k]).0[g] = x;
+                }
+            }
+            let col = |k: usize| [v(b[0][k]), v(b[1][k]), v(b[2][k]), v(b[3][k])];
+            let (base, cv, ct) = (col(0), col(1), col(2));
+            let mut put = |q: usize, lin: [S::f64s; 4]| {
+                for (k, x) in lin.into_iter().enumerate() {
+                    S::as_mut_simd_f64s(&mut red.share[4 * q + k][1..]).0[g] = x;
+                }
+            };
+            for (q, e) in [v0, v1, v2, e0, e1, e2, gl].iter().enumerate() {
+                let [b, c0, c1] = inner_sums(&e.d, &base, &cv, &ct);
+                put(q, [e.v.1, b.1, c0.1, c1.1]);
+            }
+            let t = S::as_simd_f64s(tau).0[g];
+            put(
+                7,
+                [t, s.splat_f64s(0.0), s.splat_f64s(0.0), s.splat_f64s(1.0)],
+            );
+        }
+        cell_rows::<false>(h, red);
+    }
+}
+
+/// One `pulp` vector of lanes with its token, for arithmetic written once for `f64` and
+/// vectors ([`inner_sums`]): each operator the vector's correctly rounded operation.
+#[derive(Clone, Copy)]
+struct Lanes<S: pulp::Simd>(S, S::f64s);
+
+impl<S: pulp::Simd> std::ops::Add for Lanes<S> {
+    type Output = Self;
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Lanes(self.0, self.0.add_f64s(self.1, o.1))
+    }
+}
+
+impl<S: pulp::Simd> std::ops::Mul for Lanes<S> {
+    type Output = Self;
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Lanes(self.0, self.0.mul_f64s(self.1, o.1))
+    }
+}
+
+/// The sums of [`reduce_inner`] off the plane (b, c₀, c₁) from a quantity's derivatives `d`
+/// over (U, V, W, φ, θ, τ) and an elimination's columns indexed by `Y_*`, in `f64` or in
+/// vectors of lanes: one source for both, the same order.
+#[inline(always)]
+fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>>(
+    d: &[T; 6],
+    base: &[T; 4],
+    cv: &[T; 4],
+    ct: &[T; 4],
+) -> [T; 3] {
+    [
+        d[U] * base[Y_U] + d[W] * base[Y_W] + d[PHI] * base[Y_PHI] + d[THETA] * base[Y_THETA],
+        d[U] * cv[Y_U] + d[V] + d[W] * cv[Y_W] + d[PHI] * cv[Y_PHI] + d[THETA] * cv[Y_THETA],
+        d[U] * ct[Y_U] + d[W] * ct[Y_W] + d[PHI] * ct[Y_PHI] + d[THETA] * ct[Y_THETA] + d[TAU],
+    ]
+}
+
+/// The cell rows between each lane's node and the node before, from `red`'s shares, into
+/// `red`'s rows (inlined into both forms of [`reduce_block`]).
+#[inline(always)]
+fn cell_rows<const PLANAR: bool>(h: f64, red: &mut Reduced) {
     for lane in 0..LANES {
         let (lo, hi) = (red.share(lane), red.share(lane + 1));
         let rows = [compatibility::<PLANAR>(&lo, &hi), tangential(&lo, &hi, h)];
@@ -667,15 +736,9 @@ impl Stepper {
             tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
             let (b, h) = (batch.results(), d.h);
             if batch.second() {
-                simd.run(
-                    #[inline(always)]
-                    || reduce_block::<K, PLANAR, true>(b, &tau, h, red),
-                );
+                reduce_block::<K, PLANAR, true>(simd, b, &tau, h, red);
             } else {
-                simd.run(
-                    #[inline(always)]
-                    || reduce_block::<K, PLANAR, false>(b, &tau, h, red),
-                );
+                reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red);
             }
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error).
@@ -884,7 +947,6 @@ mod tests {
         use crate::model::scheme::batch::Batch;
         use crate::model::scheme::node::Ctx;
         use crate::model::scheme::old::OldLevel;
-        use crate::model::simd::Simd;
         use crate::model::{Params, Simulation};
         let paths: Vec<Simd> = Simd::available();
         let bits = |l: &Lin| [l.v, l.b, l.c[0], l.c[1]].map(f64::to_bits);
@@ -963,9 +1025,9 @@ mod tests {
                 tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
                 let (b, h) = (batch.results(), d.h);
                 if batch.second() {
-                    simd.run(|| reduce_block::<K, PLANAR, true>(b, &tau, h, &mut red));
+                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red);
                 } else {
-                    simd.run(|| reduce_block::<K, PLANAR, false>(b, &tau, h, &mut red));
+                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red);
                 }
                 for node in i..end {
                     let lane = node - j;
