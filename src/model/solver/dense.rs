@@ -128,14 +128,11 @@ pub fn solve_vectors<S: Simd, const M: usize, const R: usize>(
     vector_step::<S, M, R, 2>(s, a, b, &mut ok);
     vector_step::<S, M, R, 3>(s, a, b, &mut ok);
     vector_step::<S, M, R, 4>(s, a, b, &mut ok);
-    vector_row::<S, M, R, 4>(s, a, b);
-    vector_row::<S, M, R, 3>(s, a, b);
-    vector_row::<S, M, R, 2>(s, a, b);
-    vector_row::<S, M, R, 1>(s, a, b);
-    vector_row::<S, M, R, 0>(s, a, b);
-    for x in b.iter().flatten() {
-        ok = s.and_m64s(ok, s.less_than_f64s(s.abs_f64s(*x), inf));
-    }
+    vector_row::<S, M, R, 4>(s, a, b, &mut ok);
+    vector_row::<S, M, R, 3>(s, a, b, &mut ok);
+    vector_row::<S, M, R, 2>(s, a, b, &mut ok);
+    vector_row::<S, M, R, 1>(s, a, b, &mut ok);
+    vector_row::<S, M, R, 0>(s, a, b, &mut ok);
     ok
 }
 
@@ -204,23 +201,27 @@ fn vector_step<S: Simd, const M: usize, const R: usize, const K: usize>(
     }
 }
 
-/// Row `K` of [`solve_vectors`]'s back substitution ([`back_substitute`]'s operations).
+/// Row `K` of [`solve_vectors`]'s back substitution ([`back_substitute`]'s operations), and
+/// whether its solution is finite (into `ok`).
 #[inline(always)]
 fn vector_row<S: Simd, const M: usize, const R: usize, const K: usize>(
     s: S,
     a: &[[S::f64s; M]; M],
     b: &mut [[S::f64s; R]; M],
+    ok: &mut S::m64s,
 ) {
     if K >= M {
         return;
     }
     let k = K;
+    let inf = s.splat_f64s(f64::INFINITY);
     for c in 0..R {
         let mut x = b[k][c];
         for j in k + 1..M {
             x = s.sub_f64s(x, s.mul_f64s(a[k][j], b[j][c]));
         }
         b[k][c] = s.div_f64s(x, a[k][k]);
+        *ok = s.and_m64s(*ok, s.less_than_f64s(s.abs_f64s(b[k][c]), inf));
     }
 }
 

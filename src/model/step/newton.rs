@@ -433,10 +433,18 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
                     S::as_mut_simd_f64s(&mut red.share[4 * q + k][1..]).0[g] = x;
                 }
             };
-            for (q, e) in [v0, v1, v2, e0, e1, e2, gl].iter().enumerate() {
+            let mut reduced = |q: usize, e: &batch::Entry<Lanes<S>, 6>| {
                 let [b, c0, c1] = inner_sums(&e.d, &base, &cv, &ct);
                 put(q, [e.v.1, b.1, c0.1, c1.1]);
-            }
+            };
+            // (Written out: as a loop over the quantities the compiler kept them in memory.)
+            reduced(0, &v0);
+            reduced(1, &v1);
+            reduced(2, &v2);
+            reduced(3, &e0);
+            reduced(4, &e1);
+            reduced(5, &e2);
+            reduced(6, &gl);
             let t = S::as_simd_f64s(tau).0[g];
             put(
                 7,
