@@ -420,8 +420,9 @@ mod tests {
         out
     }
 
-    /// Random systems with entries zeroed or scaled down at random (so that every row order
-    /// gets pivoted, and some are singular) give the reference's bits and verdict, in all four
+    /// Random systems with entries zeroed, scaled down or equal in magnitude to the entry above
+    /// at random (so that every row order gets pivoted, ties among them, and some are
+    /// singular) give the reference's bits and verdict, in all four
     /// forms ([`solve`], [`solve_rows`] on the `W = M + R` augmented rows, the branch-free
     /// [`solve_lanes`] and [`solve_vectors`], the latter with another system in the lanes
     /// beside).
@@ -433,15 +434,23 @@ mod tests {
         for _ in 0..400 {
             let mut a = [[0.0; M]; M];
             let mut b = [[0.0; R]; M];
-            for row in a.iter_mut() {
-                for x in row.iter_mut() {
+            for i in 0..M {
+                for j in 0..M {
                     let (v, pick) = (rnd(), rnd());
-                    *x = if pick < -0.2 {
+                    a[i][j] = if pick < -0.2 {
                         0.0
                     } else if pick < 0.2 {
                         v * 1e-3
-                    } else {
+                    } else if pick < 0.5 || i == 0 {
                         v
+                    } else {
+                        // A tie in magnitude with the row above (the pivot is the first of
+                        // equals).
+                        if v < 0.0 {
+                            -a[i - 1][j]
+                        } else {
+                            a[i - 1][j]
+                        }
                     };
                 }
             }
