@@ -11,7 +11,9 @@
 //! one load. A block of `LANES` (16) nodes goes into one column
 //! of lanes per entry of [`NodeEval`] that is not a constant by construction (the values,
 //! and the derivatives that the structure of the equations does not make 0 or 1:
-//! `stored`); [`Batch::get`] puts a node's [`NodeEval`] back together. (A block at a time,
+//! `stored`); [`Batch::get`] puts a node's [`NodeEval`] back together ([`entries`]: its
+//! entries one lane at a time, or a SIMD vector of lanes for `step/newton.rs`'s 3-D
+//! reduction). (A block at a time,
 //! not the whole line: the Newton iteration consumes a block while it is in the cache, and
 //! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
 //! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
