@@ -380,7 +380,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     }
 }
 
-/// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, two on the
+/// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
 /// baseline): for each vector of lanes the entries straight from the block's columns, the
 /// 4×4 elimination of the relations' rows (α U, β U, α W, β W) over (U, φ, W, θ) with the
 /// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors`], the bits
