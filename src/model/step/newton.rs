@@ -400,6 +400,8 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, s: S) {
         let Reduce3d { buf, tau, h, red } = self;
+        // (Whole vectors of lanes: none left over.)
+        const { assert!(LANES % S::F64_LANES == 0) };
         let v = |x: S::f64s| Lanes(s, x);
         for g in 0..LANES / S::F64_LANES {
             let (rows, courant) = batch::entries::<6, false, SECOND, Lanes<S>>(
