@@ -602,6 +602,24 @@ fn failures_are_typed_and_atomic() {
         "the input is named: {e}"
     );
     check_atomic(&sim);
+    // Plunges in a step shorter than one substep, whose first try runs on the state itself
+    // (no work copy; the retries with more substeps run on the copy): refused, slack at once
+    // (60 m/s) or after the retries (400 m/s), and the state unchanged, the tow-point velocity
+    // set for the substep put back.
+    let h = 0.5 * sim.target_substep();
+    for (down, slack) in [(60.0, true), (400.0, false)] {
+        let plunge = [20.0 * KNOT, -down, 0.0];
+        let e = sim.step(h, plunge, plunge).unwrap_err();
+        println!("{down} m/s in one substep: {e}");
+        let kind = if slack {
+            matches!(e.kind, FailureKind::Slack { .. })
+        } else {
+            matches!(e.kind, FailureKind::CorrectorDiverged { .. })
+        };
+        assert!(kind, "{e}");
+        assert!(e.time > before.state.time && e.time <= before.state.time + h);
+        check_atomic(&sim);
+    }
     // A hanging line whose tow point accelerates downward faster than the body can fall
     // (W_B/M_B = 8.7 m/s²): the tension drops below T_min.
     let mut hang = Simulation::new(Params::default(), [0.0; 3]).unwrap();

@@ -342,10 +342,7 @@ impl Simulation {
         let jump: [f64; 3] = std::array::from_fn(|k| v_start[k] - self.state.tow_velocity[k]);
         loop {
             match self.try_step(h, n, v_start, v_end) {
-                Ok(report) => {
-                    std::mem::swap(&mut self.state, &mut self.work);
-                    return Ok(report);
-                }
+                Ok(report) => return Ok(report),
                 Err(e)
                     if e.kind.is_retryable()
                         && tries < COURANT_RETRIES
@@ -386,7 +383,10 @@ impl Simulation {
         }
     }
 
-    /// Runs `n` substeps on the work copy.
+    /// Runs `n` substeps and, on success, makes their end the state. One substep runs on the
+    /// state itself (a failed substep leaves its state unchanged: only the tow-point velocity
+    /// set for it is put back); more run on the work copy, swapped in at the end, so that a
+    /// failure in a later substep leaves the state as it was before the first.
     fn try_step(
         &mut self,
         h: f64,
@@ -394,8 +394,15 @@ impl Simulation {
         v0: [f64; 3],
         v1: [f64; 3],
     ) -> Result<StepReport, StepError> {
-        self.work.copy_from(&self.state);
+        let direct = n == 1;
         let t0 = self.state.time;
+        let v_before = self.state.tow_velocity;
+        let s = if direct {
+            &mut self.state
+        } else {
+            self.work.copy_from(&self.state);
+            &mut self.work
+        };
         let dt = h / n as f64;
         let mut iterations = 0u32;
         for k in 1..=n {
@@ -408,23 +415,26 @@ impl Simulation {
             if k == 1 {
                 // The input may jump at the start of the step: the tow point's own motion over
                 // the first substep then starts from v_start.
-                self.work.tow_velocity = v0;
+                s.tow_velocity = v0;
             }
-            let info = self
-                .stepper
-                .substep(&self.derived, &mut self.work, dt, vel)?;
-            iterations = iterations.saturating_add(info.iterations);
+            match self.stepper.substep(&self.derived, s, dt, vel) {
+                Ok(info) => iterations = iterations.saturating_add(info.iterations),
+                Err(e) => {
+                    if direct {
+                        s.tow_velocity = v_before;
+                    }
+                    return Err(e);
+                }
+            }
         }
-        self.work.time = t0 + h;
-        let min_t = self
-            .work
-            .tension
-            .iter()
-            .cloned()
-            .fold(f64::INFINITY, f64::min);
-        self.work.min_tension = min_t;
-        self.work.last_substeps = n as u32;
-        self.work.last_newton_iterations = iterations;
+        s.time = t0 + h;
+        let min_t = s.tension.iter().cloned().fold(f64::INFINITY, f64::min);
+        s.min_tension = min_t;
+        s.last_substeps = n as u32;
+        s.last_newton_iterations = iterations;
+        if !direct {
+            std::mem::swap(&mut self.state, &mut self.work);
+        }
         Ok(StepReport {
             substeps: n as u32,
             newton_iterations: iterations,
