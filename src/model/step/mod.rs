@@ -253,7 +253,6 @@ impl Stepper {
             return Prediction { linear, kink: None };
         }
         let m = s.nodes();
-        self.base(s, om);
         let significant = scaled >= KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
         // The learned response: to this substep's kink (learned at this substep length), or
         // after the last one (learned for a kink and a substep after it of this length). The
@@ -276,46 +275,33 @@ impl Stepper {
         } else {
             (0.0, &[], &[])
         };
+        let mut resp: [Option<&[f64]>; 6] = [None; 6];
         for (k, &f) in fields.iter().enumerate() {
             let j = if response.len() == 6 { f } else { k };
-            for (x, &r) in self.x[f][..m].iter_mut().zip(&response[j][..m]) {
-                *x += scale * r;
-            }
+            resp[f] = Some(&response[j][..m]);
         }
-        // τ extrapolated toward zero (a falling tension) is held at half its value.
-        for (x, &a) in self.x[TAU][..m].iter_mut().zip(&s.tau[..m]) {
-            if !(*x >= 0.5 * a) {
-                *x = 0.5 * a;
-            }
-        }
+        let e = Extrapolation {
+            om,
+            jump: if s.kink_last { om } else { 0.0 },
+            scale,
+            now: s.unknowns(),
+            before: s.previous(),
+            kink_tau: &s.kink[TAU][..m],
+            response: resp,
+        };
+        let x = &mut self.x;
+        self.simd.run(
+            #[inline(always)]
+            || extrapolate(x, &e, m),
+        );
         Prediction {
             linear,
             kink: significant.then_some(kink),
         }
     }
 
-    /// The linear prediction from `s` with ω = `om` into the iterate, less, after a kink, the
-    /// jump of τ that it put into τ's history (its response of τ, extrapolated once more).
-    fn base(&mut self, s: &State, om: f64) {
-        let m = s.nodes();
-        let jump = if s.kink_last { om } else { 0.0 };
-        let (now, before) = (s.unknowns(), s.previous());
-        for f in 0..6 {
-            let x = &mut self.x[f][..m];
-            let (a, b) = (&now[f][..m], &before[f][..m]);
-            for i in 0..m {
-                x[i] = a[i] + om * (a[i] - b[i]);
-            }
-            if f == TAU {
-                for (x, &j) in x.iter_mut().zip(&s.kink[TAU][..m]) {
-                    *x -= jump * j;
-                }
-            }
-        }
-    }
-
     /// After a converged substep from `s` (`pred` its prediction): this substep's input kink
-    /// and the level's response to it (the converged values less [`Stepper::base`]) replace
+    /// and the level's response to it (the converged values less their linear prediction, [`extrapolate`] without the response) replace
     /// the last ones in the state; in a substep after a kink that is none itself, the response
     /// of U, V and τ in such a substep, likewise.
     fn learn_kink(&mut self, s: &mut State, dt: f64, pred: &Prediction) {
@@ -393,6 +379,64 @@ impl Stepper {
             },
             node: None,
             time: t_new,
+        }
+    }
+}
+
+/// The predictor's data (`docs/NUMERICS.md` §7.2): the linear extrapolation with ω = `om`
+/// from level n (`now`) and level n−1 (`before`), less, after a kink, the jump of τ that it
+/// put into τ's history (`jump` times τ's learned response, `kink_tau`), plus `scale` times
+/// the learned response of each field that has one.
+struct Extrapolation<'a> {
+    om: f64,
+    jump: f64,
+    scale: f64,
+    now: [&'a [f64]; 6],
+    before: [&'a [f64]; 6],
+    kink_tau: &'a [f64],
+    response: [Option<&'a [f64]>; 6],
+}
+
+/// The predictor in one pass per field over the first `m` nodes (a kernel, SIMD-dispatched):
+/// x = a + ω(a − b), for τ less the jump, plus the response, and τ extrapolated toward zero
+/// (a falling tension) held at half its value.
+#[inline(always)]
+fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+    let (om, jump, scale) = (e.om, e.jump, e.scale);
+    for (f, x) in x.iter_mut().enumerate() {
+        let x = &mut x[..m];
+        let (a, b) = (&e.now[f][..m], &e.before[f][..m]);
+        if f == TAU {
+            let j = &e.kink_tau[..m];
+            let hold = |y: f64, a: f64| if !(y >= 0.5 * a) { 0.5 * a } else { y };
+            match e.response[f] {
+                Some(r) => {
+                    let r = &r[..m];
+                    for i in 0..m {
+                        let y = a[i] + om * (a[i] - b[i]) - jump * j[i];
+                        x[i] = hold(y + scale * r[i], a[i]);
+                    }
+                }
+                None => {
+                    for i in 0..m {
+                        x[i] = hold(a[i] + om * (a[i] - b[i]) - jump * j[i], a[i]);
+                    }
+                }
+            }
+        } else {
+            match e.response[f] {
+                Some(r) => {
+                    let r = &r[..m];
+                    for i in 0..m {
+                        x[i] = a[i] + om * (a[i] - b[i]) + scale * r[i];
+                    }
+                }
+                None => {
+                    for i in 0..m {
+                        x[i] = a[i] + om * (a[i] - b[i]);
+                    }
+                }
+            }
         }
     }
 }
