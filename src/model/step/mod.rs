@@ -132,7 +132,7 @@ impl Stepper {
 
     /// The scale η = √tol of the scaled correction for `solver.tolerance` = `tol`: a correction
     /// δ = η has the estimated remainder K·δ² = tol at K = 1 (`docs/NUMERICS.md` §7.3). The
-    /// solve stops on that estimate ([`Stepper::remainder_factor`]); η scales the kinks the
+    /// solve stops on that estimate ([`remainder_factor`]); η scales the kinks the
     /// predictor learns from and the non-convergence's report.
     pub fn newton_tolerance(tol: f64) -> f64 {
         tol.sqrt()
@@ -157,44 +157,25 @@ impl Stepper {
         let body_scale = super::boundary::body::force_scale(d, s.tau[0], speed, dt);
         let eta = Stepper::newton_tolerance(d.tension_tol);
         let mut iterations = 0;
-        let courant = loop {
+        let it = loop {
             iterations += 1;
             let it = if planar {
                 self.iterate::<4, true>(d, dt, tow_vel, body_scale, t_new)?
             } else {
                 self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new)?
             };
-            let k = self.remainder_factor(pred.linear && iterations == 1);
+            let k = remainder_factor(it.tau_range, pred.linear && iterations == 1);
             if k * it.correction * it.correction <= d.tension_tol {
-                break it.courant;
+                break it;
             }
             if iterations >= MAX_NEWTON {
                 return Err(self.diverged(d, s, dt, tow_vel, &it, eta, t_new));
             }
         };
-        self.check(d, s, dt, tow_vel, courant, t_new)?;
+        self.check(d, s, dt, tow_vel, &it, t_new)?;
         self.learn_kink(s, dt, &pred);
         self.commit(d, s, dt, tow_vel);
         Ok(SubstepInfo { iterations })
-    }
-
-    /// The factor K of the Newton remainder's estimate K·δ² after a correction δ
-    /// (`docs/NUMERICS.md` §7.3): K₀·τ_max/τ_min over the iterate (the square root in the wave
-    /// speed makes the remainder grow as τ falls toward slack), with K₀ = [`K_LINEAR`] for the
-    /// first iteration from the linear predictor and [`K_OTHER`] otherwise.
-    fn remainder_factor(&self, linear_first: bool) -> f64 {
-        let (lo, hi) = self.x[TAU]
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
-                (lo.min(t), hi.max(t))
-            });
-        let k0 = if linear_first { K_LINEAR } else { K_OTHER };
-        // (τ_min ≤ 0 only on a shortened step's way to slack: then no estimate holds.)
-        if lo > 0.0 {
-            k0 * hi / lo
-        } else {
-            f64::INFINITY
-        }
     }
 
     /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in
@@ -380,6 +361,21 @@ impl Stepper {
             node: None,
             time: t_new,
         }
+    }
+}
+
+/// The factor K of the Newton remainder's estimate K·δ² after a correction δ
+/// (`docs/NUMERICS.md` §7.3): K₀·τ_max/τ_min over the iterate (`tau_range`, from its update;
+/// the square root in the wave speed makes the remainder grow as τ falls toward slack), with
+/// K₀ = [`K_LINEAR`] for the first iteration from the linear predictor and [`K_OTHER`]
+/// otherwise.
+fn remainder_factor((lo, hi): (f64, f64), linear_first: bool) -> f64 {
+    let k0 = if linear_first { K_LINEAR } else { K_OTHER };
+    // (τ_min ≤ 0 only on a shortened step's way to slack: then no estimate holds.)
+    if lo > 0.0 {
+        k0 * hi / lo
+    } else {
+        f64::INFINITY
     }
 }
 

@@ -16,7 +16,7 @@ use crate::model::scheme::{NodeEval, Unknowns};
 use crate::model::solver::dense;
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
-use crate::model::Derived;
+use crate::model::{Derived, THETA_LIMIT};
 
 /// The dual variable of field `f`, or None for a field held constant (W and θ when planar).
 #[inline(always)]
@@ -466,16 +466,34 @@ fn share_of<const K: usize, const PLANAR: bool>(
     }
 }
 
-/// Adds `delta` (times λ when λ < 1) to `x`; returns the largest |δ|/scale(old). (Every
-/// such ratio is +0, positive or NaN, and `f64::max` ignores NaN: the largest is one value
-/// whatever the order of the comparisons, so four running maxima, which the compiler keeps
-/// in vectors, give the one maximum's bits.)
+/// What one field's update reports: the largest |δ|/scale(old), whether every new value is
+/// within the field's bounds (`ok`), and the least and largest new value.
+#[derive(Clone, Copy)]
+struct Pass {
+    corr: f64,
+    ok: bool,
+    lo: f64,
+    hi: f64,
+}
+
+/// Adds `delta` (times λ when λ < 1) to `x` in one pass (inlined into the dispatched
+/// [`apply`]). (Every ratio |δ|/scale(old) is +0, positive or NaN, and `f64::max` ignores
+/// NaN: the largest is one value whatever the order of the comparisons, so four running
+/// maxima, which the compiler keeps in vectors, give the one maximum's bits. The least and
+/// largest new value likewise, but for the sign of a zero, which its only reader, the
+/// remainder's estimate, does not see.)
 #[inline(always)]
-fn update(x: &mut [f64], lambda: f64, delta: &[f64], scale: impl Fn(f64) -> f64) -> f64 {
+fn update(
+    x: &mut [f64],
+    lambda: f64,
+    delta: &[f64],
+    scale: impl Fn(f64) -> f64,
+    ok: impl Fn(f64) -> bool,
+) -> Pass {
     if lambda < 1.0 {
-        update_by(x, delta, scale, |old, delta| old + lambda * delta)
+        update_by(x, delta, scale, ok, |old, delta| old + lambda * delta)
     } else {
-        update_by(x, delta, scale, |old, delta| old + delta)
+        update_by(x, delta, scale, ok, |old, delta| old + delta)
     }
 }
 
@@ -485,21 +503,26 @@ fn update_by(
     x: &mut [f64],
     delta: &[f64],
     scale: impl Fn(f64) -> f64,
+    ok: impl Fn(f64) -> bool,
     step: impl Fn(f64, f64) -> f64,
-) -> f64 {
+) -> Pass {
     const W: usize = 4;
-    let mut corr = [0.0f64; W];
-    let one = |x: &mut f64, delta: f64, corr: &mut f64| {
+    let (mut corr, mut fine) = ([0.0f64; W], [true; W]);
+    let (mut lo, mut hi) = ([f64::INFINITY; W], [0.0f64; W]);
+    let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
-        *x = step(old, delta);
-        *corr = corr.max(delta.abs() / scale(old));
+        let new = step(old, delta);
+        *x = new;
+        corr[k] = corr[k].max(delta.abs() / scale(old));
+        fine[k] &= ok(new);
+        (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
     };
     let delta = &delta[..x.len()];
     let mut xs = x.chunks_exact_mut(W);
     let mut ds = delta.chunks_exact(W);
     for (x, d) in (&mut xs).zip(&mut ds) {
         for k in 0..W {
-            one(&mut x[k], d[k], &mut corr[k]);
+            one(&mut x[k], d[k], k);
         }
     }
     for (k, (x, &d)) in xs
@@ -508,9 +531,72 @@ fn update_by(
         .zip(ds.remainder())
         .enumerate()
     {
-        one(x, d, &mut corr[k]);
+        one(x, d, k);
     }
-    corr.into_iter().fold(0.0, f64::max)
+    Pass {
+        corr: corr.into_iter().fold(0.0, f64::max),
+        ok: fine.into_iter().all(|f| f),
+        lo: lo.into_iter().fold(f64::INFINITY, f64::min),
+        hi: hi.into_iter().fold(0.0, f64::max),
+    }
+}
+
+/// The update of the iterate `x` (its first `m` nodes) by the reduced solution (δV, δτ)
+/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first, then each other
+/// unknown of the path, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct)
+/// into `delta` and then the update, the checks' bounds and τ's range in one pass. Returns the scaled correction (§7.3), per field whether its new values are within
+/// the bounds that `Stepper::check` judges (None for a field not updated: W and θ in the
+/// plane), and τ's least and largest new value (the remainder's estimate).
+#[inline(always)]
+fn apply<const PLANAR: bool>(
+    x: &mut [Vec<f64>; 6],
+    rec: &Records,
+    (dv, dt, delta): (&[f64], &[f64], &mut [f64]),
+    lambda: f64,
+    tau_scale: f64,
+    min_tension: f64,
+    m: usize,
+) -> (f64, [Option<bool>; 6], (f64, f64)) {
+    let (dv, dt, delta) = (&dv[..m], &dt[..m], &mut delta[..m]);
+    let finite = |x: f64| x.abs() < f64::INFINITY;
+    let t = update(
+        &mut x[TAU][..m],
+        lambda,
+        dt,
+        |_| tau_scale,
+        |t: f64| (t >= min_tension) & (t < f64::INFINITY),
+    );
+    let mut corr = t.corr;
+    let mut ok = [None; 6];
+    ok[TAU] = Some(t.ok);
+    let fields: &[usize] = if PLANAR {
+        &[U, V, PHI]
+    } else {
+        &[U, V, W, PHI, THETA]
+    };
+    for &f in fields {
+        let [b, cv, ct] = &rec[f];
+        for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
+            .iter_mut()
+            .zip(b)
+            .zip(cv.iter().zip(ct))
+            .zip(dv.iter().zip(dt))
+        {
+            *d = b + cv * dv + ct * dt;
+        }
+        let x = &mut x[f][..m];
+        let p = if f == THETA {
+            let ok = |x: f64| x.abs() <= THETA_LIMIT;
+            update(x, lambda, delta, |_| 1.0, ok)
+        } else if f == PHI {
+            update(x, lambda, delta, |_| 1.0, finite)
+        } else {
+            update(x, lambda, delta, |old| 1.0 + old.abs(), finite)
+        };
+        corr = corr.max(p.corr);
+        ok[f] = Some(p.ok);
+    }
+    (corr, ok, (t.lo, t.hi))
 }
 
 /// What the nodes of an iteration assemble into, in node order.
@@ -521,12 +607,18 @@ struct Assembly<'a> {
     shares: [NodeShare; 2],
 }
 
-/// What one iteration reports: the scaled correction, the largest Courant number, and the
-/// lowest τ the full Newton step aimed at (with its node).
+/// What one iteration reports: the scaled correction, the largest Courant number, the
+/// lowest τ the full Newton step aimed at (with its node), and what its update saw of the
+/// new values.
 pub struct Iteration {
     pub correction: f64,
     pub courant: (f64, usize),
     pub target: (f64, usize),
+    /// Per field whether the new values are within the bounds of `Stepper::check` (None:
+    /// not updated, W and θ in the plane).
+    pub in_bounds: [Option<bool>; 6],
+    /// The least and largest new τ.
+    pub tau_range: (f64, f64),
 }
 
 impl Stepper {
@@ -744,31 +836,12 @@ impl Stepper {
         }
         // The update and the scaled correction (§7.3) in one pass per field.
         let tau_scale = tmax.max(d.min_tension).max(1.0);
-        let mut corr = update(&mut self.x[TAU][..m], lambda, dt, |_| tau_scale);
-        let fields: &[usize] = if PLANAR {
-            &[U, V, PHI]
-        } else {
-            &[U, V, W, PHI, THETA]
-        };
-        for &f in fields {
-            let [b, cv, ct] = &self.lin.rec[f];
-            let delta = &mut self.lin.delta[..m];
-            for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
-                .iter_mut()
-                .zip(b)
-                .zip(cv.iter().zip(ct))
-                .zip(dv.iter().zip(dt))
-            {
-                *d = b + cv * dv + ct * dt;
-            }
-            let x = &mut self.x[f][..m];
-            let c = if f == PHI || f == THETA {
-                update(x, lambda, delta, |_| 1.0)
-            } else {
-                update(x, lambda, delta, |old| 1.0 + old.abs())
-            };
-            corr = corr.max(c);
-        }
+        let (x, rec, min_t) = (&mut self.x, &self.lin.rec, d.min_tension);
+        let cols = (dv, dt, &mut self.lin.delta[..]);
+        let (corr, in_bounds, tau_range) = self.simd.run(
+            #[inline(always)]
+            || apply::<PLANAR>(x, rec, cols, lambda, tau_scale, min_t, m),
+        );
         if !corr.is_finite() {
             return Err(StepError {
                 kind: FailureKind::NonFinite {
@@ -782,6 +855,8 @@ impl Stepper {
             correction: corr,
             courant,
             target,
+            in_bounds,
+            tau_range,
         })
     }
 }

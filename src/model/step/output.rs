@@ -1,5 +1,6 @@
 //! The new level's checks, its output tension and the commit (`docs/NUMERICS.md` §8–9).
 
+use super::newton::Iteration;
 use super::{acceleration, Stepper};
 use crate::model::boundary::body;
 use crate::model::error::{FailureKind, StepError};
@@ -9,27 +10,31 @@ use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
 
 impl Stepper {
-    /// Finiteness, the Courant condition, slack (judged on the substep's τ) and θ near ±90°.
+    /// Finiteness, the Courant condition, slack (judged on the substep's τ) and θ near ±90°,
+    /// of the iterate after the last iteration `it`.
     pub(super) fn check(
         &self,
         d: &Derived,
         s: &State,
         dt: f64,
         tow_vel: [f64; 3],
-        courant: (f64, usize),
+        it: &Iteration,
         t_new: f64,
     ) -> Result<(), StepError> {
+        let courant = it.courant;
         let n = d.n;
         let err = |kind, node| StepError {
             kind,
             node: Some(node),
             time: t_new,
         };
-        // The common case in one branch-free sweep per field, each bound implying that the
-        // field is finite (a NaN fails every comparison): U, V, W, φ finite, |θ| within its
-        // limit, τ at least the minimum and finite. Else the checks one by one, in order.
+        // The common case: per field, each bound implying that the field is finite (a NaN
+        // fails every comparison): U, V, W, φ finite, |θ| within its limit, τ at least the
+        // minimum and finite, as the last update judged the fields it wrote, and in one
+        // branch-free sweep each of the others. Else the checks one by one, in order.
         let sweep = |f: usize, ok: &dyn Fn(f64) -> bool| {
-            self.x[f][..=n].iter().fold(true, |all, &x| all & ok(x))
+            it.in_bounds[f]
+                .unwrap_or_else(|| self.x[f][..=n].iter().fold(true, |all, &x| all & ok(x)))
         };
         let finite = |x: f64| x.abs() < f64::INFINITY;
         let common = sweep(0, &finite)
