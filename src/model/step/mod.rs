@@ -394,45 +394,29 @@ struct Extrapolation<'a> {
 }
 
 /// The predictor in one pass per field over the first `m` nodes (a kernel, SIMD-dispatched):
-/// x = a + ω(a − b), for τ less the jump, plus the response, and τ extrapolated toward zero
-/// (a falling tension) held at half its value.
+/// x = a + ω(a − b), for τ less the jump, plus the response where there is one, and τ
+/// extrapolated toward zero (a falling tension) held at half its value. (One loop for every
+/// field, the field's terms chosen by selects: the operations of each element are those of
+/// its field, in their order.)
 #[inline(always)]
 fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
-    let (om, jump, scale) = (e.om, e.jump, e.scale);
+    let (om, jump) = (e.om, e.jump);
     for (f, x) in x.iter_mut().enumerate() {
         let x = &mut x[..m];
         let (a, b) = (&e.now[f][..m], &e.before[f][..m]);
-        if f == TAU {
-            let j = &e.kink_tau[..m];
-            let hold = |y: f64, a: f64| if !(y >= 0.5 * a) { 0.5 * a } else { y };
-            match e.response[f] {
-                Some(r) => {
-                    let r = &r[..m];
-                    for i in 0..m {
-                        let y = a[i] + om * (a[i] - b[i]) - jump * j[i];
-                        x[i] = hold(y + scale * r[i], a[i]);
-                    }
-                }
-                None => {
-                    for i in 0..m {
-                        x[i] = hold(a[i] + om * (a[i] - b[i]) - jump * j[i], a[i]);
-                    }
-                }
-            }
-        } else {
-            match e.response[f] {
-                Some(r) => {
-                    let r = &r[..m];
-                    for i in 0..m {
-                        x[i] = a[i] + om * (a[i] - b[i]) + scale * r[i];
-                    }
-                }
-                None => {
-                    for i in 0..m {
-                        x[i] = a[i] + om * (a[i] - b[i]);
-                    }
-                }
-            }
+        let tau = f == TAU;
+        // (A field without a response reads τ's jump in its place, and does not use it.)
+        let (add, r) = match e.response[f] {
+            Some(r) => (true, &r[..m]),
+            None => (false, &e.kink_tau[..m]),
+        };
+        let (scale, j) = (e.scale, &e.kink_tau[..m]);
+        for i in 0..m {
+            let y = a[i] + om * (a[i] - b[i]);
+            let y = if tau { y - jump * j[i] } else { y };
+            let y = if add { y + scale * r[i] } else { y };
+            let h = 0.5 * a[i];
+            x[i] = if tau & !(y >= h) { h } else { y };
         }
     }
 }

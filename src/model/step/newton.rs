@@ -13,6 +13,7 @@ use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
 use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval, Ctx};
 use crate::model::scheme::{NodeEval, Unknowns};
+use crate::model::simd::Simd;
 use crate::model::solver::dense;
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
@@ -476,12 +477,12 @@ struct Pass {
     hi: f64,
 }
 
-/// Adds `delta` (times λ when λ < 1) to `x` in one pass (inlined into the dispatched
-/// [`apply`]). (Every ratio |δ|/scale(old) is +0, positive or NaN, and `f64::max` ignores
-/// NaN: the largest is one value whatever the order of the comparisons, so four running
-/// maxima, which the compiler keeps in vectors, give the one maximum's bits. The least and
-/// largest new value likewise, but for the sign of a zero, which its only reader, the
-/// remainder's estimate, does not see.)
+/// Adds λ·`delta` to `x` in one pass (inlined into the dispatched [`apply`]; at λ = 1,
+/// 1·δ is δ exactly). (Every ratio |δ|/scale(old) is +0, positive or NaN, and `f64::max`
+/// ignores NaN: the largest is one value whatever the order of the comparisons, so four
+/// running maxima, which the compiler keeps in vectors, give the one maximum's bits. The
+/// least and largest new value likewise, but for the sign of a zero, which their only
+/// reader, the remainder's estimate, does not see.)
 #[inline(always)]
 fn update(
     x: &mut [f64],
@@ -490,28 +491,12 @@ fn update(
     scale: impl Fn(f64) -> f64,
     ok: impl Fn(f64) -> bool,
 ) -> Pass {
-    if lambda < 1.0 {
-        update_by(x, delta, scale, ok, |old, delta| old + lambda * delta)
-    } else {
-        update_by(x, delta, scale, ok, |old, delta| old + delta)
-    }
-}
-
-/// [`update`] with the step `step(old, δ)`.
-#[inline(always)]
-fn update_by(
-    x: &mut [f64],
-    delta: &[f64],
-    scale: impl Fn(f64) -> f64,
-    ok: impl Fn(f64) -> bool,
-    step: impl Fn(f64, f64) -> f64,
-) -> Pass {
     const W: usize = 4;
     let (mut corr, mut fine) = ([0.0f64; W], [true; W]);
     let (mut lo, mut hi) = ([f64::INFINITY; W], [0.0f64; W]);
     let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
-        let new = step(old, delta);
+        let new = old + lambda * delta;
         *x = new;
         corr[k] = corr[k].max(delta.abs() / scale(old));
         fine[k] &= ok(new);
@@ -542,23 +527,25 @@ fn update_by(
 }
 
 /// The update of the iterate `x` (its first `m` nodes) by the reduced solution (δV, δτ)
-/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first, then each other
-/// unknown of the path, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct)
-/// into `delta` and then the update, the checks' bounds and τ's range in one pass. Returns the scaled correction (§7.3), per field whether its new values are within
-/// the bounds that `Stepper::check` judges (None for a field not updated: W and θ in the
-/// plane), and τ's least and largest new value (the remainder's estimate).
+/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first, then each of
+/// `fields`, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct) into `delta`
+/// and then the update, the checks' bounds and τ's range in one pass. A field's scale is
+/// 1 + |old| capped at 1 for the angles (min(1 + |old|, 1) is 1 for every old value, NaN
+/// included, as `f64::min` returns the other argument), its bound |x| ≤ the θ limit for θ
+/// and |x| ≤ `f64::MAX` (finite) for the others. Returns the scaled correction (§7.3), per
+/// field whether its new values are within the bounds that `Stepper::check` judges (None
+/// for a field not updated: W and θ in the plane), and τ's least and largest new value (the
+/// remainder's estimate).
 #[inline(always)]
-fn apply<const PLANAR: bool>(
+fn apply(
     x: &mut [Vec<f64>; 6],
     rec: &Records,
     (dv, dt, delta): (&[f64], &[f64], &mut [f64]),
-    lambda: f64,
-    tau_scale: f64,
-    min_tension: f64,
+    (lambda, tau_scale, min_tension): (f64, f64, f64),
+    fields: &[usize],
     m: usize,
 ) -> (f64, [Option<bool>; 6], (f64, f64)) {
     let (dv, dt, delta) = (&dv[..m], &dt[..m], &mut delta[..m]);
-    let finite = |x: f64| x.abs() < f64::INFINITY;
     let t = update(
         &mut x[TAU][..m],
         lambda,
@@ -569,11 +556,6 @@ fn apply<const PLANAR: bool>(
     let mut corr = t.corr;
     let mut ok = [None; 6];
     ok[TAU] = Some(t.ok);
-    let fields: &[usize] = if PLANAR {
-        &[U, V, PHI]
-    } else {
-        &[U, V, W, PHI, THETA]
-    };
     for &f in fields {
         let [b, cv, ct] = &rec[f];
         for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
@@ -584,19 +566,37 @@ fn apply<const PLANAR: bool>(
         {
             *d = b + cv * dv + ct * dt;
         }
-        let x = &mut x[f][..m];
-        let p = if f == THETA {
-            let ok = |x: f64| x.abs() <= THETA_LIMIT;
-            update(x, lambda, delta, |_| 1.0, ok)
-        } else if f == PHI {
-            update(x, lambda, delta, |_| 1.0, finite)
-        } else {
-            update(x, lambda, delta, |old| 1.0 + old.abs(), finite)
-        };
+        let angle = f == PHI || f == THETA;
+        let cap = if angle { 1.0 } else { f64::INFINITY };
+        let bound = if f == THETA { THETA_LIMIT } else { f64::MAX };
+        let p = update(
+            &mut x[f][..m],
+            lambda,
+            delta,
+            |old| (1.0 + old.abs()).min(cap),
+            |x| x.abs() <= bound,
+        );
         corr = corr.max(p.corr);
         ok[f] = Some(p.ok);
     }
     (corr, ok, (t.lo, t.hi))
+}
+
+/// [`apply`] on the SIMD path `simd` (one function for both of `iterate`'s paths).
+#[inline(never)]
+fn apply_on(
+    simd: Simd,
+    x: &mut [Vec<f64>; 6],
+    rec: &Records,
+    cols: (&[f64], &[f64], &mut [f64]),
+    consts: (f64, f64, f64),
+    fields: &[usize],
+    m: usize,
+) -> (f64, [Option<bool>; 6], (f64, f64)) {
+    simd.run(
+        #[inline(always)]
+        || apply(x, rec, cols, consts, fields, m),
+    )
 }
 
 /// What the nodes of an iteration assemble into, in node order.
@@ -836,12 +836,15 @@ impl Stepper {
         }
         // The update and the scaled correction (§7.3) in one pass per field.
         let tau_scale = tmax.max(d.min_tension).max(1.0);
-        let (x, rec, min_t) = (&mut self.x, &self.lin.rec, d.min_tension);
+        let fields: &[usize] = if PLANAR {
+            &[U, V, PHI]
+        } else {
+            &[U, V, W, PHI, THETA]
+        };
+        let (x, rec) = (&mut self.x, &self.lin.rec);
         let cols = (dv, dt, &mut self.lin.delta[..]);
-        let (corr, in_bounds, tau_range) = self.simd.run(
-            #[inline(always)]
-            || apply::<PLANAR>(x, rec, cols, lambda, tau_scale, min_t, m),
-        );
+        let consts = (lambda, tau_scale, d.min_tension);
+        let (corr, in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
         if !corr.is_finite() {
             return Err(StepError {
                 kind: FailureKind::NonFinite {
