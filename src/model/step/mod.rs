@@ -270,11 +270,7 @@ impl Stepper {
             kink_tau: &s.kink[TAU][..m],
             response: resp,
         };
-        let x = &mut self.x;
-        self.simd.run(
-            #[inline(always)]
-            || extrapolate(x, &e, m),
-        );
+        extrapolate_on(self.simd, &mut self.x, &e, m);
         Prediction {
             linear,
             kink: significant.then_some(kink),
@@ -421,7 +417,111 @@ fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
     }
 }
 
+/// [`extrapolate`] on the SIMD path `simd`.
+fn extrapolate_on(simd: Simd, x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+    simd.run(
+        #[inline(always)]
+        || extrapolate(x, e, m),
+    );
+}
+
 /// The tow point's acceleration over the substep [m/s²] (what makes a line go slack).
 fn acceleration(s: &State, dt: f64, tow_vel: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|k| (tow_vel[k] - s.tow_velocity[k]) / dt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::solver::stair::tests::lcg;
+
+    /// The predictor as separate passes before its kernel: the extrapolation of every field,
+    /// then τ's jump, then the responses, then τ's hold.
+    fn by_passes(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+        for (f, x) in x.iter_mut().enumerate() {
+            let (a, b) = (e.now[f], e.before[f]);
+            for i in 0..m {
+                x[i] = a[i] + e.om * (a[i] - b[i]);
+            }
+            if f == TAU {
+                for i in 0..m {
+                    x[i] -= e.jump * e.kink_tau[i];
+                }
+            }
+        }
+        for (f, x) in x.iter_mut().enumerate() {
+            if let Some(r) = e.response[f] {
+                for i in 0..m {
+                    x[i] += e.scale * r[i];
+                }
+            }
+        }
+        for i in 0..m {
+            let a = e.now[TAU][i];
+            if !(x[TAU][i] >= 0.5 * a) {
+                x[TAU][i] = 0.5 * a;
+            }
+        }
+    }
+
+    #[test]
+    fn the_predictor_kernel_is_its_passes_bit_for_bit() {
+        let mut seed = 5u64;
+        let mut col = |m: usize, scale: f64, zeros: bool| -> Vec<f64> {
+            (0..m)
+                .map(|i| match (zeros, i % 5) {
+                    // Signed zeros, as the out-of-plane fields of a planar line hold.
+                    (true, 0) => -0.0,
+                    (true, 1) => 0.0,
+                    _ => scale * lcg(&mut seed),
+                })
+                .collect()
+        };
+        for m in [1, 5, 81] {
+            for case in 0..4 {
+                let zeros = case >= 2;
+                let now: Vec<Vec<f64>> = (0..6)
+                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
+                    .collect();
+                let before: Vec<Vec<f64>> = (0..6)
+                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
+                    .collect();
+                let kink: Vec<Vec<f64>> = (0..6).map(|_| col(m, 100.0, zeros)).collect();
+                // Responses for U, V, τ (after a kink) or every field but W (a planar kink).
+                let with: &[usize] = if case % 2 == 0 {
+                    &AFTER
+                } else {
+                    &[U, V, PHI, THETA, TAU]
+                };
+                let mut response = [None; 6];
+                for &f in with {
+                    response[f] = Some(&kink[f][..]);
+                }
+                let e = Extrapolation {
+                    om: 0.9,
+                    jump: [0.0, 0.9][case % 2],
+                    scale: [0.0, -1.3][(case + 1) % 2],
+                    now: std::array::from_fn(|f| &now[f][..]),
+                    before: std::array::from_fn(|f| &before[f][..]),
+                    kink_tau: &kink[TAU],
+                    response,
+                };
+                let mut want: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
+                by_passes(&mut want, &e, m);
+                for simd in Simd::available() {
+                    let mut got: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
+                    extrapolate_on(simd, &mut got, &e, m);
+                    for f in 0..6 {
+                        let bits = |a: &[f64]| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(
+                            bits(&got[f]),
+                            bits(&want[f]),
+                            "{:?} {m} {case} {f}",
+                            simd.path()
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

@@ -888,6 +888,134 @@ mod tests {
     use crate::model::solver::stair::tests::lcg;
     use nalgebra::{DMatrix, DVector};
 
+    /// The update as written out field by field before its kernel: the step old + δ at λ = 1,
+    /// else old + λδ, the scale 1 + |old| (1 for the angles), the checks' sweeps of the new
+    /// values, τ's range by a fold in node order.
+    #[allow(clippy::type_complexity)]
+    fn update_by_fields(
+        x: &mut [Vec<f64>; 6],
+        rec: &Records,
+        (dv, dt): (&[f64], &[f64]),
+        (lambda, tau_scale, min_tension): (f64, f64, f64),
+        fields: &[usize],
+    ) -> (f64, [Option<bool>; 6], (f64, f64)) {
+        let step = |old: f64, d: f64| {
+            if lambda < 1.0 {
+                old + lambda * d
+            } else {
+                old + d
+            }
+        };
+        let mut corr = 0.0f64;
+        for (x, &d) in x[TAU].iter_mut().zip(dt) {
+            corr = corr.max(d.abs() / tau_scale);
+            *x = step(*x, d);
+        }
+        let mut ok = [None; 6];
+        let t = &x[TAU];
+        ok[TAU] = Some(t.iter().all(|&t| (t >= min_tension) & (t < f64::INFINITY)));
+        let range = t.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
+            (lo.min(t), hi.max(t))
+        });
+        for &f in fields {
+            let [b, cv, ct] = &rec[f];
+            for i in 0..x[f].len() {
+                let d = b[i] + cv[i] * dv[i] + ct[i] * dt[i];
+                let old = x[f][i];
+                let scale = if f == PHI || f == THETA {
+                    1.0
+                } else {
+                    1.0 + old.abs()
+                };
+                corr = corr.max(d.abs() / scale);
+                x[f][i] = step(old, d);
+            }
+            ok[f] = Some(if f == THETA {
+                x[f].iter().all(|x| x.abs() <= THETA_LIMIT)
+            } else {
+                x[f].iter().all(|x| x.abs() < f64::INFINITY)
+            });
+        }
+        (corr, ok, range)
+    }
+
+    #[test]
+    fn the_update_kernel_is_the_update_field_by_field_bit_for_bit() {
+        let special = [
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            0.0,
+            -0.0,
+            1.6,
+            -1.6,
+            1e300,
+        ];
+        let mut seed = 11u64;
+        let (mut checked, mut refused) = (0, 0);
+        for m in [1, 3, 4, 7, 81] {
+            for case in 0..6 {
+                // Cases 2 … 5: one value in about eight special (non-finite, signed zeros,
+                // θ beyond its limit, huge); odd cases a shortened step.
+                let mut val = |scale: f64, offset: f64| {
+                    let r = lcg(&mut seed);
+                    if case >= 2 && lcg(&mut seed).abs() < 0.125 {
+                        special[(lcg(&mut seed).abs() * 8.0) as usize % 8]
+                    } else {
+                        offset + scale * r
+                    }
+                };
+                let x: [Vec<f64>; 6] = std::array::from_fn(|f| {
+                    let (scale, offset) = if f == TAU { (4e3, 5e3) } else { (1.0, 0.0) };
+                    (0..m).map(|_| val(scale, offset)).collect()
+                });
+                let rec: Records = std::array::from_fn(|_| {
+                    std::array::from_fn(|_| (0..m).map(|_| val(0.1, 0.0)).collect())
+                });
+                let dv: Vec<f64> = (0..m).map(|_| val(0.1, 0.0)).collect();
+                let dt: Vec<f64> = (0..m).map(|_| val(300.0, 0.0)).collect();
+                let lambda = if case % 2 == 0 { 1.0 } else { 0.37 };
+                let consts = (lambda, 7e3, 1.0);
+                for fields in [&[U, V, PHI][..], &[U, V, W, PHI, THETA][..]] {
+                    let mut want = x.clone();
+                    let (corr, ok, (lo, hi)) =
+                        update_by_fields(&mut want, &rec, (&dv, &dt), consts, fields);
+                    for simd in Simd::available() {
+                        let mut got = x.clone();
+                        let mut delta = vec![0.0; m];
+                        let cols = (&dv[..], &dt[..], &mut delta[..]);
+                        let r = apply_on(simd, &mut got, &rec, cols, consts, fields, m);
+                        let what = format!("{:?}, {m} nodes, case {case}", simd.path());
+                        // (Every NaN as one: which operand's NaN a sum of two passes on depends on the
+                        // order the compiler gives the operands; a NaN never reaches the state, the
+                        // checks refuse it.)
+                        let bits = |a: &[f64]| {
+                            let one = |x: &f64| if x.is_nan() { f64::NAN } else { *x }.to_bits();
+                            a.iter().map(one).collect::<Vec<_>>()
+                        };
+                        for f in 0..6 {
+                            assert_eq!(bits(&got[f]), bits(&want[f]), "{what}: field {f}");
+                        }
+                        assert_eq!(r.0.to_bits(), corr.to_bits(), "{what}: correction");
+                        assert_eq!(r.1, ok, "{what}: bounds");
+                        // The range up to the sign of a zero.
+                        let (glo, ghi) = r.2;
+                        let same =
+                            |a: f64, b: f64| a.to_bits() == b.to_bits() || a == 0.0 && b == 0.0;
+                        assert!(same(glo, lo) && same(ghi, hi), "{what}: range");
+                        checked += 1;
+                        refused += ok.contains(&Some(false)) as usize;
+                    }
+                }
+            }
+        }
+        // Both outcomes of the bounds were compared.
+        assert!(
+            checked >= 60 && refused > 0 && refused < checked,
+            "{refused} of {checked}"
+        );
+    }
+
     fn random<const K: usize>(seed: &mut u64) -> Dual<K> {
         Dual {
             v: lcg(seed),
