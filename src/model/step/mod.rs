@@ -159,10 +159,11 @@ impl Stepper {
         let mut iterations = 0;
         let it = loop {
             iterations += 1;
+            let last = iterations >= MAX_NEWTON;
             let it = if planar {
-                self.iterate::<4, true>(d, dt, tow_vel, body_scale, t_new)?
+                self.iterate::<4, true>(d, dt, tow_vel, body_scale, t_new, last)?
             } else {
-                self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new)?
+                self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new, last)?
             };
             let k = remainder_factor(it.tau_range, pred.linear && iterations == 1);
             if k * it.correction * it.correction <= d.tension_tol {

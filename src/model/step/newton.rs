@@ -608,8 +608,8 @@ struct Assembly<'a> {
 }
 
 /// What one iteration reports: the scaled correction, the largest Courant number, the
-/// lowest τ the full Newton step aimed at (with its node), and what its update saw of the
-/// new values.
+/// lowest τ the full Newton step aimed at (with its node; on the last iteration allowed
+/// only), and what its update saw of the new values.
 pub struct Iteration {
     pub correction: f64,
     pub courant: (f64, usize),
@@ -652,7 +652,8 @@ impl Stepper {
         }
     }
 
-    /// One Newton iteration from the iterate `self.x`; updates it.
+    /// One Newton iteration from the iterate `self.x`; updates it. `last`: the last iteration
+    /// allowed, which reports the lowest τ the full step aimed at (else left at +∞).
     pub(super) fn iterate<const K: usize, const PLANAR: bool>(
         &mut self,
         d: &Derived,
@@ -660,6 +661,7 @@ impl Stepper {
         tow: [f64; 3],
         body_scale: f64,
         t_new: f64,
+        last: bool,
     ) -> Result<Iteration, StepError> {
         let n = d.n;
         let ctx = Ctx {
@@ -815,10 +817,12 @@ impl Stepper {
         // runs only when the full step takes some τ there.)
         let taus = &self.x[TAU][..m];
         let mut lambda = 1.0f64;
-        let short = taus
+        let (short, tmax) = taus
             .iter()
             .zip(dt)
-            .fold(false, |s, (&tau, &delta)| s | (tau + delta < 0.1 * tau));
+            .fold((false, 0.0f64), |(s, t), (&tau, &delta)| {
+                (s | (tau + delta < 0.1 * tau), t.max(tau))
+            });
         if short {
             for (&tau, &delta) in taus.iter().zip(dt) {
                 if tau + lambda * delta < 0.1 * tau {
@@ -826,12 +830,13 @@ impl Stepper {
                 }
             }
         }
+        // (Read only when the solve has not converged by the last iteration allowed.)
         let mut target = (f64::INFINITY, 0usize);
-        let mut tmax = 0.0f64;
-        for (i, (&tau, &delta)) in taus.iter().zip(dt).enumerate() {
-            tmax = tmax.max(tau);
-            if !(tau + delta >= target.0) {
-                target = (tau + delta, i);
+        if last {
+            for (i, (&tau, &delta)) in taus.iter().zip(dt).enumerate() {
+                if !(tau + delta >= target.0) {
+                    target = (tau + delta, i);
+                }
             }
         }
         // The update and the scaled correction (§7.3) in one pass per field.
@@ -1238,11 +1243,11 @@ mod tests {
                 let tow = [10.0, 0.0, 0.0];
                 let r = if planar {
                     stepper
-                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0)
+                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0, false)
                         .map(|_| ())
                 } else {
                     stepper
-                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0)
+                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0, false)
                         .map(|_| ())
                 };
                 let e = r.expect_err("a non-finite node");
