@@ -5,7 +5,9 @@ use super::{acceleration, Stepper};
 use crate::model::boundary::body;
 use crate::model::error::{FailureKind, StepError};
 use crate::model::frame::Trig;
+use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
+use crate::model::scheme::old::col;
 use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
 
@@ -95,11 +97,10 @@ impl Stepper {
     /// Moves the new level into `s`: level n becomes n−1, the iterate level n + 1, with its
     /// output tension; the tow point advances by the trapezoid (exact for a linear velocity).
     pub(super) fn commit(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) {
-        // Level n's velocities (the old level's columns) become n−1's; rotations instead of
-        // copies for the rest: level n → n−1, the iterate → level n + 1, and the scratch
-        // takes the old n−1 arrays (rewritten before they are read again: the predictor
-        // fills the iterate).
-        self.old.copy_velocity(&mut s.prev_velocity);
+        // Rotations instead of copies: level n → n−1, the iterate → level n + 1, and the
+        // scratch takes the old n−1 arrays (rewritten before they are read again: the
+        // predictor fills the iterate); level n's velocities (the old level's columns) become
+        // n−1's with the output tension.
         {
             let [p0, p1, p2, p3, p4] = &mut s.prev;
             let fields = [
@@ -125,11 +126,13 @@ impl Stepper {
         s.time += dt;
     }
 
-    /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself. SecondOrder:
-    /// the body's equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations
-    /// from the body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
+    /// The output tension T^{n+1} of the new level in `s` (§9), and level n's velocities
+    /// (the old level's columns) into level n−1's. Paper: τ itself. SecondOrder: the body's
+    /// equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations from the
+    /// body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
     fn output_tension(&mut self, d: &Derived, s: &mut State) {
         if d.scheme == Scheme::Paper {
+            self.old.copy_velocity(&mut s.prev_velocity);
             s.tension.copy_from_slice(&s.tau);
             return;
         }
@@ -142,28 +145,29 @@ impl Stepper {
         let (f, hist) = (&old.frames, &old.hist[..m]);
         let (sp, cp, st, ct) = (&f.sp[..m], &f.cp[..m], &f.st[..m], &f.ct[..m]);
         let (v, tension) = (&s.v[..m], &mut s.tension[..m]);
-        let (mu, wt, cable, current, still) = (d.mu, d.wt, d.cable, d.current, d.still_water);
-        let trig = |i: usize| Trig {
-            sp: sp[i],
-            cp: cp[i],
-            st: st[i],
-            ct: ct[i],
-        };
         // The tangential load g at every node into `tension` first (a loop of independent
-        // nodes), then the trapezoid's running sum in place, from the body's T₀ up.
-        for i in 0..m {
-            let tr = trig(i);
-            let ey = tr.ey_arr();
-            let h = &hist[i];
-            let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
-            let vr = if still {
-                v[i]
-            } else {
-                v[i] - (ey[0] * current[0] + ey[1] * current[1] + ey[2] * current[2])
-            };
-            tension[i] = mu * ay + wt * tr.ct * tr.sp - cable.tangential(vr);
-        }
-        let tr0 = trig(0);
+        // nodes, SIMD-dispatched), then the trapezoid's running sum in place, from the body's
+        // T₀ up.
+        let k = LoadConsts {
+            a0,
+            mu: d.mu,
+            wt: d.wt,
+            cable: d.cable,
+            current: d.current,
+            still: d.still_water,
+        };
+        let vel = [col::VEL, col::VEL + 1, col::VEL + 2].map(|c| &old.column(c)[..m]);
+        let prev = &mut s.prev_velocity[..m];
+        self.simd.run(
+            #[inline(always)]
+            || tangential_loads(k, [sp, cp, st, ct], v, hist, tension, (vel, prev)),
+        );
+        let tr0 = Trig {
+            sp: sp[0],
+            cp: cp[0],
+            st: st[0],
+            ct: ct[0],
+        };
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
         let mut t = body::output_tension(d, tr0.ey_arr(), vel0, hist[0], a0);
         let mut g_prev = tension[0];
@@ -175,5 +179,50 @@ impl Stepper {
             *g = t;
             g_prev = gi;
         }
+    }
+}
+
+/// The constants of the tangential load at the new level.
+#[derive(Clone, Copy)]
+struct LoadConsts {
+    a0: f64,
+    mu: f64,
+    wt: f64,
+    cable: CableLoad,
+    current: [f64; 3],
+    still: bool,
+}
+
+/// The tangential load g = μ a_y + W_t cos θ sin φ − f_y at every node into `out` (a kernel,
+/// SIMD-dispatched): a_y = a0 V + e_y·h from the BDF2 history h, f_y of the relative
+/// tangential velocity (V itself in still water: a select, the current's part computed and
+/// not used); and level n's velocities `vel` (X, Y, Z columns) into `prev`, rows of three.
+#[inline(always)]
+fn tangential_loads(
+    k: LoadConsts,
+    [sp, cp, st, ct]: [&[f64]; 4],
+    v: &[f64],
+    hist: &[[f64; 3]],
+    out: &mut [f64],
+    ([vx, vy, vz], prev): ([&[f64]; 3], &mut [[f64; 3]]),
+) {
+    let m = out.len();
+    let (vx, vy, vz, prev) = (&vx[..m], &vy[..m], &vz[..m], &mut prev[..m]);
+    let (sp, cp, st, ct, v, hist) = (&sp[..m], &cp[..m], &st[..m], &ct[..m], &v[..m], &hist[..m]);
+    let (a0, mu, wt, cable, current) = (k.a0, k.mu, k.wt, k.cable, k.current);
+    for i in 0..m {
+        let tr = Trig {
+            sp: sp[i],
+            cp: cp[i],
+            st: st[i],
+            ct: ct[i],
+        };
+        let ey = tr.ey_arr();
+        let h = &hist[i];
+        let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
+        let moving = v[i] - (ey[0] * current[0] + ey[1] * current[1] + ey[2] * current[2]);
+        let vr = if k.still { v[i] } else { moving };
+        out[i] = mu * ay + wt * tr.ct * tr.sp - cable.tangential(vr);
+        prev[i] = [vx[i], vy[i], vz[i]];
     }
 }
