@@ -468,13 +468,15 @@ fn share_of<const K: usize, const PLANAR: bool>(
 }
 
 /// What one field's update reports: the largest |δ|/scale(old), whether every new value is
-/// within the field's bounds (`ok`), and the least and largest new value.
+/// within the field's bounds (`ok`), the least and largest new value, and the largest old
+/// value (`top`; from 0).
 #[derive(Clone, Copy)]
 struct Pass {
     corr: f64,
     ok: bool,
     lo: f64,
     hi: f64,
+    top: f64,
 }
 
 /// Adds λ·`delta` to `x` in one pass (inlined into the dispatched [`apply`]; at λ = 1,
@@ -493,7 +495,7 @@ fn update(
 ) -> Pass {
     const W: usize = 4;
     let (mut corr, mut fine) = ([0.0f64; W], [true; W]);
-    let (mut lo, mut hi) = ([f64::INFINITY; W], [0.0f64; W]);
+    let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
     let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
         let new = old + lambda * delta;
@@ -501,6 +503,7 @@ fn update(
         corr[k] = corr[k].max(delta.abs() / scale(old));
         fine[k] &= ok(new);
         (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
+        top[k] = top[k].max(old);
     };
     let delta = &delta[..x.len()];
     let mut xs = x.chunks_exact_mut(W);
@@ -523,11 +526,13 @@ fn update(
         ok: fine.into_iter().all(|f| f),
         lo: lo.into_iter().fold(f64::INFINITY, f64::min),
         hi: hi.into_iter().fold(0.0, f64::max),
+        top: top.into_iter().fold(0.0, f64::max),
     }
 }
 
 /// The update of the iterate `x` (its first `m` nodes) by the reduced solution (δV, δτ)
-/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first, then each of
+/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first (its scale the
+/// largest old τ, at least the minimum tension and 1 N), then each of
 /// `fields`, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct) into `delta`
 /// and then the update, the checks' bounds and τ's range in one pass. A field's scale is
 /// 1 + |old| capped at 1 for the angles (min(1 + |old|, 1) is 1 for every old value, NaN
@@ -541,7 +546,7 @@ fn apply(
     x: &mut [Vec<f64>; 6],
     rec: &Records,
     (dv, dt, delta): (&[f64], &[f64], &mut [f64]),
-    (lambda, tau_scale, min_tension): (f64, f64, f64),
+    (lambda, min_tension): (f64, f64),
     fields: &[usize],
     m: usize,
 ) -> (f64, [Option<bool>; 6], (f64, f64)) {
@@ -550,10 +555,13 @@ fn apply(
         &mut x[TAU][..m],
         lambda,
         dt,
-        |_| tau_scale,
+        |_| 1.0,
         |t: f64| (t >= min_tension) & (t < f64::INFINITY),
     );
-    let mut corr = t.corr;
+    // τ's scale from its largest old value; the largest |δ|/scale is the largest |δ| over
+    // the scale (a correctly rounded division by one positive number keeps the order).
+    let tau_scale = t.top.max(min_tension).max(1.0);
+    let mut corr = t.corr / tau_scale;
     let mut ok = [None; 6];
     ok[TAU] = Some(t.ok);
     for &f in fields {
@@ -589,7 +597,7 @@ fn apply_on(
     x: &mut [Vec<f64>; 6],
     rec: &Records,
     cols: (&[f64], &[f64], &mut [f64]),
-    consts: (f64, f64, f64),
+    consts: (f64, f64),
     fields: &[usize],
     m: usize,
 ) -> (f64, [Option<bool>; 6], (f64, f64)) {
@@ -817,12 +825,10 @@ impl Stepper {
         // runs only when the full step takes some τ there.)
         let taus = &self.x[TAU][..m];
         let mut lambda = 1.0f64;
-        let (short, tmax) = taus
+        let short = taus
             .iter()
             .zip(dt)
-            .fold((false, 0.0f64), |(s, t), (&tau, &delta)| {
-                (s | (tau + delta < 0.1 * tau), t.max(tau))
-            });
+            .fold(false, |s, (&tau, &delta)| s | (tau + delta < 0.1 * tau));
         if short {
             for (&tau, &delta) in taus.iter().zip(dt) {
                 if tau + lambda * delta < 0.1 * tau {
@@ -840,7 +846,6 @@ impl Stepper {
             }
         }
         // The update and the scaled correction (§7.3) in one pass per field.
-        let tau_scale = tmax.max(d.min_tension).max(1.0);
         let fields: &[usize] = if PLANAR {
             &[U, V, PHI]
         } else {
@@ -848,7 +853,7 @@ impl Stepper {
         };
         let (x, rec) = (&mut self.x, &self.lin.rec);
         let cols = (dv, dt, &mut self.lin.delta[..]);
-        let consts = (lambda, tau_scale, d.min_tension);
+        let consts = (lambda, d.min_tension);
         let (corr, in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
         if !corr.is_finite() {
             return Err(StepError {
@@ -894,14 +899,15 @@ mod tests {
     use nalgebra::{DMatrix, DVector};
 
     /// The update as written out field by field before its kernel: the step old + δ at λ = 1,
-    /// else old + λδ, the scale 1 + |old| (1 for the angles), the checks' sweeps of the new
-    /// values, τ's range by a fold in node order.
+    /// else old + λδ, the scale 1 + |old| (1 for the angles; τ's the largest old τ, at least
+    /// the minimum tension and 1 N) of each ratio, the checks' sweeps of the new values, τ's
+    /// range by a fold in node order.
     #[allow(clippy::type_complexity)]
     fn update_by_fields(
         x: &mut [Vec<f64>; 6],
         rec: &Records,
         (dv, dt): (&[f64], &[f64]),
-        (lambda, tau_scale, min_tension): (f64, f64, f64),
+        (lambda, min_tension): (f64, f64),
         fields: &[usize],
     ) -> (f64, [Option<bool>; 6], (f64, f64)) {
         let step = |old: f64, d: f64| {
@@ -911,6 +917,8 @@ mod tests {
                 old + d
             }
         };
+        let tmax = x[TAU].iter().fold(0.0f64, |t, &tau| t.max(tau));
+        let tau_scale = tmax.max(min_tension).max(1.0);
         let mut corr = 0.0f64;
         for (x, &d) in x[TAU].iter_mut().zip(dt) {
             corr = corr.max(d.abs() / tau_scale);
@@ -980,7 +988,7 @@ mod tests {
                 let dv: Vec<f64> = (0..m).map(|_| val(0.1, 0.0)).collect();
                 let dt: Vec<f64> = (0..m).map(|_| val(300.0, 0.0)).collect();
                 let lambda = if case % 2 == 0 { 1.0 } else { 0.37 };
-                let consts = (lambda, 7e3, 1.0);
+                let consts = (lambda, 1.0);
                 for fields in [&[U, V, PHI][..], &[U, V, W, PHI, THETA][..]] {
                     let mut want = x.clone();
                     let (corr, ok, (lo, hi)) =
