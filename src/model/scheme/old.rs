@@ -111,8 +111,8 @@ pub struct OldLevel {
     cols: Vec<f64>,
     /// Rows 0 … 3 and, on a line of four nodes or more, N−3 … N, packed ([`OldLevel::end_row`]).
     ends: [[f64; row::LEN]; 8],
-    /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9).
-    pub hist: Vec<[f64; 3]>,
+    /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9): X, Y, Z columns.
+    pub hist: [Vec<f64>; 3],
     /// The body's hydrodynamic force at level n [N].
     pub body_force: [f64; 3],
     /// The output's time-derivative weights.
@@ -130,7 +130,7 @@ impl OldLevel {
             nodes,
             cols: vec![0.0; col::LEN * nodes],
             ends: [[0.0; row::LEN]; 8],
-            hist: vec![[0.0; 3]; nodes],
+            hist: std::array::from_fn(|_| vec![0.0; nodes]),
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
             frames: Frames::new(nodes),
@@ -140,7 +140,8 @@ impl OldLevel {
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.cols.capacity() + 3 * self.hist.capacity()) * f + self.frames.heap_bytes()
+        (self.cols.capacity() + self.hist.iter().map(Vec::capacity).sum::<usize>()) * f
+            + self.frames.heap_bytes()
     }
 
     /// Nodes of the line.
@@ -238,6 +239,12 @@ impl OldLevel {
         self.at(col::GN, i)
     }
 
+    /// Node `i`'s BDF2 history of the output tension (X, Y, Z).
+    #[inline(always)]
+    pub fn history(&self, i: usize) -> [f64; 3] {
+        [self.hist[0][i], self.hist[1][i], self.hist[2][i]]
+    }
+
     /// Node `i`'s drag's change (X, Z).
     #[inline(always)]
     pub fn drag_change(&self, i: usize) -> [f64; 2] {
@@ -295,7 +302,7 @@ impl OldLevel {
         let mut cols = self.cols.chunks_exact_mut(m);
         let out = Out {
             cols: std::array::from_fn(|_| cols.next().unwrap()),
-            hist: &mut self.hist[..m],
+            hist: self.hist.each_mut().map(|h| &mut h[..m]),
         };
         let a = (&k, s, &self.frames, out);
         if second {
@@ -348,7 +355,7 @@ struct Consts {
 /// the output's history.
 struct Out<'a> {
     cols: [&'a mut [f64]; col::LEN],
-    hist: &'a mut [[f64; 3]],
+    hist: [&'a mut [f64]; 3],
 }
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
@@ -360,7 +367,7 @@ type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
 /// (Paper reads only the rows, uⁿ and e_yⁿ).
 #[inline(always)]
 fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
-    let m = out.hist.len();
+    let m = out.hist[0].len();
     let col = |a: &'a Vec<f64>| &a[..m];
     let cols = [
         col(&s.u),
@@ -403,7 +410,8 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
     }
     if SECOND {
         let [.., vx, vy, vz, _, _, _, _, _, _] = o;
-        history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hist);
+        let [hx, hy, hz] = hist;
+        history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hx, hy, hz);
     }
 }
 
@@ -521,16 +529,25 @@ fn nodes<const SECOND: bool, const PREV: bool>(
 }
 
 /// The output's BDF2 history a1 uⁿ + a2 u^{n−1} per node from uⁿ's columns `vel` and
-/// u^{n−1} `prev` (level n−1 read only where a2 ≠ 0).
+/// u^{n−1} `prev` (level n−1 read only where a2 ≠ 0) into the columns `hx`, `hy`, `hz`
+/// (each a parameter of its own, as [`nodes`]' outputs).
 #[inline(always)]
-fn history(bdf: Bdf, vel: [&mut [f64]; 3], prev: &[[f64; 3]], hist: &mut [[f64; 3]]) {
-    let m = hist.len();
+fn history(
+    bdf: Bdf,
+    vel: [&mut [f64]; 3],
+    prev: &[[f64; 3]],
+    hx: &mut [f64],
+    hy: &mut [f64],
+    hz: &mut [f64],
+) {
+    let m = hx.len();
     let [vx, vy, vz] = vel.map(|c| &c[..m]);
-    let prev = &prev[..m];
+    let (prev, hy, hz) = (&prev[..m], &mut hy[..m], &mut hz[..m]);
     for i in 0..m {
         let g = [vx[i], vy[i], vz[i]];
         let p = if bdf.a2 != 0.0 { prev[i] } else { [0.0; 3] };
-        hist[i] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
+        let h: [f64; 3] = std::array::from_fn(|c| bdf.a1 * g[c] + bdf.a2 * p[c]);
+        (hx[i], hy[i], hz[i]) = (h[0], h[1], h[2]);
     }
 }
 
@@ -550,7 +567,7 @@ mod tests {
             v.extend(o.ey(i));
             v.extend([o.cflat(i), o.gn(i)]);
             v.extend(o.drag_change(i));
-            v.extend(o.hist[i]);
+            v.extend(o.history(i));
             let t = o.frames.trig(i);
             v.extend([t.sp, t.cp, t.st, t.ct, o.frames.phi[i], o.frames.theta[i]]);
         }
@@ -609,7 +626,8 @@ mod tests {
                     } else {
                         [0.0; 3]
                     };
-                    assert!((0..3).all(|k| close(want.hist[i][k], b.a1 * g[k] + b.a2 * p[k])));
+                    let h = want.history(i);
+                    assert!((0..3).all(|k| close(h[k], b.a1 * g[k] + b.a2 * p[k])));
                     let dd = want.drag_change(i);
                     if s.prev_dt > 0.0 {
                         let ([fxp, _], _) =

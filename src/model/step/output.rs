@@ -142,7 +142,7 @@ impl Stepper {
         self.old.frames.eval(self.simd, &s.phi[..m], &s.theta[..m]);
         let old = &self.old;
         let a0 = old.bdf.a0;
-        let (f, hist) = (&old.frames, &old.hist[..m]);
+        let (f, hist) = (&old.frames, old.hist.each_ref().map(|h| &h[..m]));
         let (sp, cp, st, ct) = (&f.sp[..m], &f.cp[..m], &f.st[..m], &f.ct[..m]);
         let (v, tension) = (&s.v[..m], &mut s.tension[..m]);
         // The tangential load g at every node into `tension` first (a loop of independent
@@ -169,7 +169,7 @@ impl Stepper {
             ct: ct[0],
         };
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
-        let mut t = body::output_tension(d, tr0.ey_arr(), vel0, hist[0], a0);
+        let mut t = body::output_tension(d, tr0.ey_arr(), vel0, old.history(0), a0);
         let mut g_prev = tension[0];
         tension[0] = t;
         let half_h = 0.5 * d.h;
@@ -202,13 +202,14 @@ fn tangential_loads(
     k: LoadConsts,
     [sp, cp, st, ct]: [&[f64]; 4],
     v: &[f64],
-    hist: &[[f64; 3]],
+    [hx, hy, hz]: [&[f64]; 3],
     out: &mut [f64],
     ([vx, vy, vz], prev): ([&[f64]; 3], &mut [[f64; 3]]),
 ) {
     let m = out.len();
     let (vx, vy, vz, prev) = (&vx[..m], &vy[..m], &vz[..m], &mut prev[..m]);
-    let (sp, cp, st, ct, v, hist) = (&sp[..m], &cp[..m], &st[..m], &ct[..m], &v[..m], &hist[..m]);
+    let (sp, cp, st, ct, v) = (&sp[..m], &cp[..m], &st[..m], &ct[..m], &v[..m]);
+    let (hx, hy, hz) = (&hx[..m], &hy[..m], &hz[..m]);
     let (a0, mu, wt, cable, current) = (k.a0, k.mu, k.wt, k.cable, k.current);
     for i in 0..m {
         let tr = Trig {
@@ -218,7 +219,7 @@ fn tangential_loads(
             ct: ct[i],
         };
         let ey = tr.ey_arr();
-        let h = &hist[i];
+        let h = [hx[i], hy[i], hz[i]];
         let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
         let moving = v[i] - (ey[0] * current[0] + ey[1] * current[1] + ey[2] * current[2]);
         let vr = if k.still { v[i] } else { moving };
