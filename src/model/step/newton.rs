@@ -622,8 +622,8 @@ pub struct Iteration {
     pub correction: f64,
     pub courant: (f64, usize),
     pub target: (f64, usize),
-    /// Per field whether the new values are within the bounds of `Stepper::check` (None:
-    /// not updated, W and θ in the plane).
+    /// Per field whether the new values are within the bounds of `Stepper::check` (W and θ
+    /// in the plane, not updated: their zeros are).
     pub in_bounds: [Option<bool>; 6],
     /// The least and largest new τ.
     pub tau_range: (f64, f64),
@@ -854,7 +854,13 @@ impl Stepper {
         let (x, rec) = (&mut self.x, &self.lin.rec);
         let cols = (dv, dt, &mut self.lin.delta[..]);
         let consts = (lambda, d.min_tension);
-        let (corr, in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
+        let (corr, mut in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
+        if PLANAR {
+            // In the plane W and θ are the predictor's exact zeros (the line, level n−1 and
+            // every response it adds are zero out of the plane: `Stepper::is_planar`), within
+            // every bound.
+            (in_bounds[W], in_bounds[THETA]) = (Some(true), Some(true));
+        }
         if !corr.is_finite() {
             return Err(StepError {
                 kind: FailureKind::NonFinite {

@@ -32,8 +32,8 @@ impl Stepper {
         };
         // The common case: per field, each bound implying that the field is finite (a NaN
         // fails every comparison): U, V, W, φ finite, |θ| within its limit, τ at least the
-        // minimum and finite, as the last update judged the fields it wrote, and in one
-        // branch-free sweep each of the others. Else the checks one by one, in order.
+        // minimum and finite, as the last iteration judged them (a branch-free sweep of a
+        // field it has not). Else the checks one by one, in order.
         let sweep = |f: usize, ok: &dyn Fn(f64) -> bool| {
             it.in_bounds[f]
                 .unwrap_or_else(|| self.x[f][..=n].iter().fold(true, |all, &x| all & ok(x)))
