@@ -480,11 +480,11 @@ struct Pass {
 }
 
 /// Adds λ·`delta` to `x` in one pass (inlined into the dispatched [`apply`]; at λ = 1,
-/// 1·δ is δ exactly). (Every ratio |δ|/scale(old) is +0, positive or NaN, and `f64::max`
-/// ignores NaN: the largest is one value whatever the order of the comparisons, so four
+/// 1·δ is δ exactly). (Every ratio |δ|/scale(old) is +0, positive or NaN, and a NaN is
+/// ignored: the largest is one value whatever the order of the comparisons, so four
 /// running maxima, which the compiler keeps in vectors, give the one maximum's bits. The
-/// least and largest new value likewise, but for the sign of a zero, which their only
-/// reader, the remainder's estimate, does not see.)
+/// least and largest new value and the largest old one likewise, but for the sign of a
+/// zero, which their only readers, the remainder's estimate and τ's scale, do not see.)
 #[inline(always)]
 fn update(
     x: &mut [f64],
@@ -496,14 +496,19 @@ fn update(
     const W: usize = 4;
     let (mut corr, mut fine) = ([0.0f64; W], [true; W]);
     let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
+    // (The running extrema by comparisons, which a NaN fails, so that it leaves them: the
+    // values of `f64::max` and `f64::min` from an accumulator that is never NaN, in one
+    // instruction each instead of `max`'s test for NaN.)
+    let up = |acc: f64, x: f64| if x > acc { x } else { acc };
+    let down = |acc: f64, x: f64| if x < acc { x } else { acc };
     let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
         let new = old + lambda * delta;
         *x = new;
-        corr[k] = corr[k].max(delta.abs() / scale(old));
+        corr[k] = up(corr[k], delta.abs() / scale(old));
         fine[k] &= ok(new);
-        (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
-        top[k] = top[k].max(old);
+        (lo[k], hi[k]) = (down(lo[k], new), up(hi[k], new));
+        top[k] = up(top[k], old);
     };
     let delta = &delta[..x.len()];
     let mut xs = x.chunks_exact_mut(W);
