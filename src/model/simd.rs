@@ -22,7 +22,8 @@
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
 //! `step/newton.rs`, in the plane and off it); the Newton update with the checks' bounds
 //! (`apply` in `step/newton.rs`, every iteration); the predictor (`extrapolate` in
-//! `step/mod.rs`, once per substep); the output tension's tangential loads
+//! `step/mod.rs`, once per substep) and the planar path's sweep (`all_zero` there); the
+//! output tension's tangential loads
 //! (`tangential_loads` in `step/output.rs`, once per substep).
 
 /// Which code a [`Simd`] runs.

@@ -148,7 +148,7 @@ impl Stepper {
         tow_vel: [f64; 3],
     ) -> Result<SubstepInfo, StepError> {
         let t_new = s.time + dt;
-        let planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
+        let planar = self.planar_fast_path && self.is_planar(d, s, tow_vel);
         self.planar_substeps += planar as u64;
         self.old.prepare_on(self.simd, d, s, dt);
         let pred = self.predict(d, s, dt, tow_vel, planar);
@@ -184,17 +184,12 @@ impl Stepper {
     /// and nothing pushes out of the plane (no lateral current, no fairing lift, whose force
     /// is normal to the cross-flow). The out-of-plane relations then have all-zero data and
     /// an exactly-zero solution, and the planar path skips them with the same values.
-    fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
-        // Every element ±0: no bit set but the sign (a branch-free sweep that vectorises).
-        let zero = |a: &[f64]| a.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
+    fn is_planar(&self, d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
         d.current[2] == 0.0
             && d.cable.rl == 0.0
             && tow_vel[2] == 0.0
             && s.tow_velocity[2] == 0.0
-            && zero(&s.theta)
-            && zero(&s.w)
-            && zero(&s.prev[2])
-            && zero(&s.prev[4])
+            && all_zero(self.simd, [&s.theta, &s.w, &s.prev[2], &s.prev[4]])
     }
 
     /// The predictor (`docs/NUMERICS.md` §7.2): the level and τ extrapolated linearly from the
@@ -418,6 +413,23 @@ fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
     }
 }
 
+/// Whether every element of the four columns (of one length) is ±0: no bit set but the
+/// sign, in one branch-free sweep (a kernel, SIMD-dispatched).
+fn all_zero(simd: Simd, [a, b, c, d]: [&[f64]; 4]) -> bool {
+    let m = a.len();
+    let (b, c, d) = (&b[..m], &c[..m], &d[..m]);
+    simd.run(
+        #[inline(always)]
+        || {
+            let mut bits = 0u64;
+            for i in 0..m {
+                bits |= (a[i].to_bits() | b[i].to_bits() | c[i].to_bits() | d[i].to_bits()) << 1;
+            }
+            bits == 0
+        },
+    )
+}
+
 /// [`extrapolate`] on the SIMD path `simd`.
 fn extrapolate_on(simd: Simd, x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
     simd.run(
@@ -461,6 +473,28 @@ mod tests {
             let a = e.now[TAU][i];
             if !(x[TAU][i] >= 0.5 * a) {
                 x[TAU][i] = 0.5 * a;
+            }
+        }
+    }
+
+    #[test]
+    fn the_plane_sweep_sees_any_bit_but_the_sign() {
+        for m in [1, 5, 81] {
+            let zeros: Vec<f64> = (0..m)
+                .map(|i| if i % 3 == 0 { -0.0 } else { 0.0 })
+                .collect();
+            for simd in Simd::available() {
+                let z = &zeros[..];
+                assert!(all_zero(simd, [z, z, z, z]), "{m}");
+                for (c, i) in [(0, 0), (1, m - 1), (2, m / 2), (3, m - 1)] {
+                    for x in [f64::from_bits(1), -1e300, f64::NAN] {
+                        let mut one = zeros.clone();
+                        one[i] = x;
+                        let mut cols = [z; 4];
+                        cols[c] = &one;
+                        assert!(!all_zero(simd, cols), "{m} {c} {i} {x:e}");
+                    }
+                }
             }
         }
     }
