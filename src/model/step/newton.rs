@@ -494,7 +494,9 @@ fn update(
     ok: impl Fn(f64) -> bool,
 ) -> Pass {
     const W: usize = 4;
-    let (mut corr, mut fine) = ([0.0f64; W], [true; W]);
+    // (The bounds as 64-bit masks, as wide as the f64s: with bools the compiler splits the
+    // lanes into pairs.)
+    let (mut corr, mut fine) = ([0.0f64; W], [1u64; W]);
     let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
     // (The running extrema by comparisons, which a NaN fails, so that it leaves them: the
     // values of `f64::max` and `f64::min` from an accumulator that is never NaN, in one
@@ -506,7 +508,7 @@ fn update(
         let new = old + lambda * delta;
         *x = new;
         corr[k] = up(corr[k], delta.abs() / scale(old));
-        fine[k] &= ok(new);
+        fine[k] &= ok(new) as u64;
         (lo[k], hi[k]) = (down(lo[k], new), up(hi[k], new));
         top[k] = up(top[k], old);
     };
@@ -514,9 +516,13 @@ fn update(
     let mut xs = x.chunks_exact_mut(W);
     let mut ds = delta.chunks_exact(W);
     for (x, d) in (&mut xs).zip(&mut ds) {
+        // (A chunk into registers, updated there and stored at once: the compiler then keeps
+        // the four lanes in one vector.)
+        let mut c = [x[0], x[1], x[2], x[3]];
         for k in 0..W {
-            one(&mut x[k], d[k], k);
+            one(&mut c[k], d[k], k);
         }
+        x.copy_from_slice(&c);
     }
     for (k, (x, &d)) in xs
         .into_remainder()
@@ -528,7 +534,7 @@ fn update(
     }
     Pass {
         corr: corr.into_iter().fold(0.0, f64::max),
-        ok: fine.into_iter().all(|f| f),
+        ok: fine.into_iter().all(|f| f == 1),
         lo: lo.into_iter().fold(f64::INFINITY, f64::min),
         hi: hi.into_iter().fold(0.0, f64::max),
         top: top.into_iter().fold(0.0, f64::max),
