@@ -498,19 +498,19 @@ fn update(
     // lanes into pairs.)
     let (mut corr, mut fine) = ([0.0f64; W], [1u64; W]);
     let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
-    // (The running extrema by comparisons, which a NaN fails, so that it leaves them: the
-    // values of `f64::max` and `f64::min` from an accumulator that is never NaN, in one
-    // instruction each instead of `max`'s test for NaN.)
+    // (The running maximum of the ratios by a comparison, which a NaN fails, so that it
+    // leaves it: the value of `f64::max` from an accumulator that is never NaN, in one
+    // instruction instead of `max`'s test for NaN. For τ's extrema `f64::min` and `max`
+    // measured fewer instructions: the compiler packs the comparisons' masks otherwise.)
     let up = |acc: f64, x: f64| if x > acc { x } else { acc };
-    let down = |acc: f64, x: f64| if x < acc { x } else { acc };
     let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
         let new = old + lambda * delta;
         *x = new;
         corr[k] = up(corr[k], delta.abs() / scale(old));
         fine[k] &= ok(new) as u64;
-        (lo[k], hi[k]) = (down(lo[k], new), up(hi[k], new));
-        top[k] = up(top[k], old);
+        (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
+        top[k] = top[k].max(old);
     };
     let delta = &delta[..x.len()];
     let mut xs = x.chunks_exact_mut(W);
