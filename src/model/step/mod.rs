@@ -132,7 +132,7 @@ impl Stepper {
 
     /// The scale η = √tol of the scaled correction for `solver.tolerance` = `tol`: a correction
     /// δ = η has the estimated remainder K·δ² = tol at K = 1 (`docs/NUMERICS.md` §7.3). The
-    /// solve stops on that estimate ([`Stepper::remainder_factor`]); η scales the kinks the
+    /// solve stops on that estimate ([`remainder_factor`]); η scales the kinks the
     /// predictor learns from and the non-convergence's report.
     pub fn newton_tolerance(tol: f64) -> f64 {
         tol.sqrt()
@@ -148,7 +148,7 @@ impl Stepper {
         tow_vel: [f64; 3],
     ) -> Result<SubstepInfo, StepError> {
         let t_new = s.time + dt;
-        let planar = self.planar_fast_path && Stepper::is_planar(d, s, tow_vel);
+        let planar = self.planar_fast_path && self.is_planar(d, s, tow_vel);
         self.planar_substeps += planar as u64;
         self.old.prepare_on(self.simd, d, s, dt);
         let pred = self.predict(d, s, dt, tow_vel, planar);
@@ -157,44 +157,26 @@ impl Stepper {
         let body_scale = super::boundary::body::force_scale(d, s.tau[0], speed, dt);
         let eta = Stepper::newton_tolerance(d.tension_tol);
         let mut iterations = 0;
-        let courant = loop {
+        let it = loop {
             iterations += 1;
+            let last = iterations >= MAX_NEWTON;
             let it = if planar {
-                self.iterate::<4, true>(d, dt, tow_vel, body_scale, t_new)?
+                self.iterate::<4, true>(d, dt, tow_vel, body_scale, t_new, last)?
             } else {
-                self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new)?
+                self.iterate::<6, false>(d, dt, tow_vel, body_scale, t_new, last)?
             };
-            let k = self.remainder_factor(pred.linear && iterations == 1);
+            let k = remainder_factor(it.tau_range, pred.linear && iterations == 1);
             if k * it.correction * it.correction <= d.tension_tol {
-                break it.courant;
+                break it;
             }
             if iterations >= MAX_NEWTON {
                 return Err(self.diverged(d, s, dt, tow_vel, &it, eta, t_new));
             }
         };
-        self.check(d, s, dt, tow_vel, courant, t_new)?;
+        self.check(d, s, dt, tow_vel, &it, t_new)?;
         self.learn_kink(s, dt, &pred);
         self.commit(d, s, dt, tow_vel);
         Ok(SubstepInfo { iterations })
-    }
-
-    /// The factor K of the Newton remainder's estimate K·δ² after a correction δ
-    /// (`docs/NUMERICS.md` §7.3): K₀·τ_max/τ_min over the iterate (the square root in the wave
-    /// speed makes the remainder grow as τ falls toward slack), with K₀ = [`K_LINEAR`] for the
-    /// first iteration from the linear predictor and [`K_OTHER`] otherwise.
-    fn remainder_factor(&self, linear_first: bool) -> f64 {
-        let (lo, hi) = self.x[TAU]
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
-                (lo.min(t), hi.max(t))
-            });
-        let k0 = if linear_first { K_LINEAR } else { K_OTHER };
-        // (τ_min ≤ 0 only on a shortened step's way to slack: then no estimate holds.)
-        if lo > 0.0 {
-            k0 * hi / lo
-        } else {
-            f64::INFINITY
-        }
     }
 
     /// Whether the substep from `s` with the tow point moving at `tow_vel` stays exactly in
@@ -202,17 +184,12 @@ impl Stepper {
     /// and nothing pushes out of the plane (no lateral current, no fairing lift, whose force
     /// is normal to the cross-flow). The out-of-plane relations then have all-zero data and
     /// an exactly-zero solution, and the planar path skips them with the same values.
-    fn is_planar(d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
-        // Every element ±0: no bit set but the sign (a branch-free sweep that vectorises).
-        let zero = |a: &[f64]| a.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
+    fn is_planar(&self, d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
         d.current[2] == 0.0
             && d.cable.rl == 0.0
             && tow_vel[2] == 0.0
             && s.tow_velocity[2] == 0.0
-            && zero(&s.theta)
-            && zero(&s.w)
-            && zero(&s.prev[2])
-            && zero(&s.prev[4])
+            && all_zero(self.simd, [&s.theta, &s.w, &s.prev[2], &s.prev[4]])
     }
 
     /// The predictor (`docs/NUMERICS.md` §7.2): the level and τ extrapolated linearly from the
@@ -253,7 +230,6 @@ impl Stepper {
             return Prediction { linear, kink: None };
         }
         let m = s.nodes();
-        self.base(s, om);
         let significant = scaled >= KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
         // The learned response: to this substep's kink (learned at this substep length), or
         // after the last one (learned for a kink and a substep after it of this length). The
@@ -276,46 +252,29 @@ impl Stepper {
         } else {
             (0.0, &[], &[])
         };
+        let mut resp: [Option<&[f64]>; 6] = [None; 6];
         for (k, &f) in fields.iter().enumerate() {
             let j = if response.len() == 6 { f } else { k };
-            for (x, &r) in self.x[f][..m].iter_mut().zip(&response[j][..m]) {
-                *x += scale * r;
-            }
+            resp[f] = Some(&response[j][..m]);
         }
-        // τ extrapolated toward zero (a falling tension) is held at half its value.
-        for (x, &a) in self.x[TAU][..m].iter_mut().zip(&s.tau[..m]) {
-            if !(*x >= 0.5 * a) {
-                *x = 0.5 * a;
-            }
-        }
+        let e = Extrapolation {
+            om,
+            jump: if s.kink_last { om } else { 0.0 },
+            scale,
+            now: s.unknowns(),
+            before: s.previous(),
+            kink_tau: &s.kink[TAU][..m],
+            response: resp,
+        };
+        extrapolate_on(self.simd, &mut self.x, &e, m);
         Prediction {
             linear,
             kink: significant.then_some(kink),
         }
     }
 
-    /// The linear prediction from `s` with ω = `om` into the iterate, less, after a kink, the
-    /// jump of τ that it put into τ's history (its response of τ, extrapolated once more).
-    fn base(&mut self, s: &State, om: f64) {
-        let m = s.nodes();
-        let jump = if s.kink_last { om } else { 0.0 };
-        let (now, before) = (s.unknowns(), s.previous());
-        for f in 0..6 {
-            let x = &mut self.x[f][..m];
-            let (a, b) = (&now[f][..m], &before[f][..m]);
-            for i in 0..m {
-                x[i] = a[i] + om * (a[i] - b[i]);
-            }
-            if f == TAU {
-                for (x, &j) in x.iter_mut().zip(&s.kink[TAU][..m]) {
-                    *x -= jump * j;
-                }
-            }
-        }
-    }
-
     /// After a converged substep from `s` (`pred` its prediction): this substep's input kink
-    /// and the level's response to it (the converged values less [`Stepper::base`]) replace
+    /// and the level's response to it (the converged values less their linear prediction, [`extrapolate`] without the response) replace
     /// the last ones in the state; in a substep after a kink that is none itself, the response
     /// of U, V and τ in such a substep, likewise.
     fn learn_kink(&mut self, s: &mut State, dt: f64, pred: &Prediction) {
@@ -397,7 +356,207 @@ impl Stepper {
     }
 }
 
+/// The factor K of the Newton remainder's estimate K·δ² after a correction δ
+/// (`docs/NUMERICS.md` §7.3): K₀·τ_max/τ_min over the iterate (`tau_range`, from its update;
+/// the square root in the wave speed makes the remainder grow as τ falls toward slack), with
+/// K₀ = [`K_LINEAR`] for the first iteration from the linear predictor and [`K_OTHER`]
+/// otherwise.
+fn remainder_factor((lo, hi): (f64, f64), linear_first: bool) -> f64 {
+    let k0 = if linear_first { K_LINEAR } else { K_OTHER };
+    // (τ_min ≤ 0 only on a shortened step's way to slack: then no estimate holds.)
+    if lo > 0.0 {
+        k0 * hi / lo
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// The predictor's data (`docs/NUMERICS.md` §7.2): the linear extrapolation with ω = `om`
+/// from level n (`now`) and level n−1 (`before`), less, after a kink, the jump of τ that it
+/// put into τ's history (`jump` times τ's learned response, `kink_tau`), plus `scale` times
+/// the learned response of each field that has one.
+struct Extrapolation<'a> {
+    om: f64,
+    jump: f64,
+    scale: f64,
+    now: [&'a [f64]; 6],
+    before: [&'a [f64]; 6],
+    kink_tau: &'a [f64],
+    response: [Option<&'a [f64]>; 6],
+}
+
+/// The predictor in one pass per field over the first `m` nodes (a kernel, SIMD-dispatched):
+/// x = a + ω(a − b), for τ less the jump, plus the response where there is one, and τ
+/// extrapolated toward zero (a falling tension) held at half its value. (One loop for every
+/// field, the field's terms chosen by selects: the operations of each element are those of
+/// its field, in their order.)
+#[inline(always)]
+fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+    let (om, jump) = (e.om, e.jump);
+    for (f, x) in x.iter_mut().enumerate() {
+        let x = &mut x[..m];
+        let (a, b) = (&e.now[f][..m], &e.before[f][..m]);
+        let tau = f == TAU;
+        // (A field without a response reads τ's jump in its place, and does not use it.)
+        let (add, r) = match e.response[f] {
+            Some(r) => (true, &r[..m]),
+            None => (false, &e.kink_tau[..m]),
+        };
+        let (scale, j) = (e.scale, &e.kink_tau[..m]);
+        for i in 0..m {
+            let y = a[i] + om * (a[i] - b[i]);
+            let y = if tau { y - jump * j[i] } else { y };
+            let y = if add { y + scale * r[i] } else { y };
+            let h = 0.5 * a[i];
+            x[i] = if tau & !(y >= h) { h } else { y };
+        }
+    }
+}
+
+/// Whether every element of the four columns (of one length) is ±0: no bit set but the
+/// sign, in one branch-free sweep (a kernel, SIMD-dispatched).
+fn all_zero(simd: Simd, [a, b, c, d]: [&[f64]; 4]) -> bool {
+    let m = a.len();
+    let (b, c, d) = (&b[..m], &c[..m], &d[..m]);
+    simd.run(
+        #[inline(always)]
+        || {
+            let mut bits = 0u64;
+            for i in 0..m {
+                bits |= (a[i].to_bits() | b[i].to_bits() | c[i].to_bits() | d[i].to_bits()) << 1;
+            }
+            bits == 0
+        },
+    )
+}
+
+/// [`extrapolate`] on the SIMD path `simd`.
+fn extrapolate_on(simd: Simd, x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+    simd.run(
+        #[inline(always)]
+        || extrapolate(x, e, m),
+    );
+}
+
 /// The tow point's acceleration over the substep [m/s²] (what makes a line go slack).
 fn acceleration(s: &State, dt: f64, tow_vel: [f64; 3]) -> [f64; 3] {
     std::array::from_fn(|k| (tow_vel[k] - s.tow_velocity[k]) / dt)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::solver::stair::tests::lcg;
+
+    /// The predictor as separate passes before its kernel: the extrapolation of every field,
+    /// then τ's jump, then the responses, then τ's hold.
+    fn by_passes(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
+        for (f, x) in x.iter_mut().enumerate() {
+            let (a, b) = (e.now[f], e.before[f]);
+            for i in 0..m {
+                x[i] = a[i] + e.om * (a[i] - b[i]);
+            }
+            if f == TAU {
+                for i in 0..m {
+                    x[i] -= e.jump * e.kink_tau[i];
+                }
+            }
+        }
+        for (f, x) in x.iter_mut().enumerate() {
+            if let Some(r) = e.response[f] {
+                for i in 0..m {
+                    x[i] += e.scale * r[i];
+                }
+            }
+        }
+        for i in 0..m {
+            let a = e.now[TAU][i];
+            if !(x[TAU][i] >= 0.5 * a) {
+                x[TAU][i] = 0.5 * a;
+            }
+        }
+    }
+
+    #[test]
+    fn the_plane_sweep_sees_any_bit_but_the_sign() {
+        for m in [1, 5, 81] {
+            let zeros: Vec<f64> = (0..m)
+                .map(|i| if i % 3 == 0 { -0.0 } else { 0.0 })
+                .collect();
+            for simd in Simd::available() {
+                let z = &zeros[..];
+                assert!(all_zero(simd, [z, z, z, z]), "{m}");
+                for (c, i) in [(0, 0), (1, m - 1), (2, m / 2), (3, m - 1)] {
+                    for x in [f64::from_bits(1), -1e300, f64::NAN] {
+                        let mut one = zeros.clone();
+                        one[i] = x;
+                        let mut cols = [z; 4];
+                        cols[c] = &one;
+                        assert!(!all_zero(simd, cols), "{m} {c} {i} {x:e}");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn the_predictor_kernel_is_its_passes_bit_for_bit() {
+        let mut seed = 5u64;
+        let mut col = |m: usize, scale: f64, zeros: bool| -> Vec<f64> {
+            (0..m)
+                .map(|i| match (zeros, i % 5) {
+                    // Signed zeros, as the out-of-plane fields of a planar line hold.
+                    (true, 0) => -0.0,
+                    (true, 1) => 0.0,
+                    _ => scale * lcg(&mut seed),
+                })
+                .collect()
+        };
+        for m in [1, 5, 81] {
+            for case in 0..4 {
+                let zeros = case >= 2;
+                let now: Vec<Vec<f64>> = (0..6)
+                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
+                    .collect();
+                let before: Vec<Vec<f64>> = (0..6)
+                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
+                    .collect();
+                let kink: Vec<Vec<f64>> = (0..6).map(|_| col(m, 100.0, zeros)).collect();
+                // Responses for U, V, τ (after a kink) or every field but W (a planar kink).
+                let with: &[usize] = if case % 2 == 0 {
+                    &AFTER
+                } else {
+                    &[U, V, PHI, THETA, TAU]
+                };
+                let mut response = [None; 6];
+                for &f in with {
+                    response[f] = Some(&kink[f][..]);
+                }
+                let e = Extrapolation {
+                    om: 0.9,
+                    jump: [0.0, 0.9][case % 2],
+                    scale: [0.0, -1.3][(case + 1) % 2],
+                    now: std::array::from_fn(|f| &now[f][..]),
+                    before: std::array::from_fn(|f| &before[f][..]),
+                    kink_tau: &kink[TAU],
+                    response,
+                };
+                let mut want: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
+                by_passes(&mut want, &e, m);
+                for simd in Simd::available() {
+                    let mut got: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
+                    extrapolate_on(simd, &mut got, &e, m);
+                    for f in 0..6 {
+                        let bits = |a: &[f64]| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                        assert_eq!(
+                            bits(&got[f]),
+                            bits(&want[f]),
+                            "{:?} {m} {case} {f}",
+                            simd.path()
+                        );
+                    }
+                }
+            }
+        }
+    }
 }

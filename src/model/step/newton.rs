@@ -17,7 +17,7 @@ use crate::model::simd::Simd;
 use crate::model::solver::dense;
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
-use crate::model::Derived;
+use crate::model::{Derived, THETA_LIMIT};
 
 /// The dual variable of field `f`, or None for a field held constant (W and θ when planar).
 #[inline(always)]
@@ -545,41 +545,62 @@ fn share_of<const K: usize, const PLANAR: bool>(
     }
 }
 
-/// Adds `delta` (times λ when λ < 1) to `x`; returns the largest |δ|/scale(old). (Every
-/// such ratio is +0, positive or NaN, and `f64::max` ignores NaN: the largest is one value
-/// whatever the order of the comparisons, so four running maxima, which the compiler keeps
-/// in vectors, give the one maximum's bits.)
-#[inline(always)]
-fn update(x: &mut [f64], lambda: f64, delta: &[f64], scale: impl Fn(f64) -> f64) -> f64 {
-    if lambda < 1.0 {
-        update_by(x, delta, scale, |old, delta| old + lambda * delta)
-    } else {
-        update_by(x, delta, scale, |old, delta| old + delta)
-    }
+/// What one field's update reports: the largest |δ|/scale(old), whether every new value is
+/// within the field's bounds (`ok`), the least and largest new value, and the largest old
+/// value (`top`; from 0).
+#[derive(Clone, Copy)]
+struct Pass {
+    corr: f64,
+    ok: bool,
+    lo: f64,
+    hi: f64,
+    top: f64,
 }
 
-/// [`update`] with the step `step(old, δ)`.
+/// Adds λ·`delta` to `x` in one pass (inlined into the dispatched [`apply`]; at λ = 1,
+/// 1·δ is δ exactly). (Every ratio |δ|/scale(old) is +0, positive or NaN, and a NaN is
+/// ignored: the largest is one value whatever the order of the comparisons, so four
+/// running maxima, which the compiler keeps in vectors, give the one maximum's bits. The
+/// least and largest new value and the largest old one likewise, but for the sign of a
+/// zero, which their only readers, the remainder's estimate and τ's scale, do not see.)
 #[inline(always)]
-fn update_by(
+fn update(
     x: &mut [f64],
+    lambda: f64,
     delta: &[f64],
     scale: impl Fn(f64) -> f64,
-    step: impl Fn(f64, f64) -> f64,
-) -> f64 {
+    ok: impl Fn(f64) -> bool,
+) -> Pass {
     const W: usize = 4;
-    let mut corr = [0.0f64; W];
-    let one = |x: &mut f64, delta: f64, corr: &mut f64| {
+    // (The bounds as 64-bit masks, as wide as the f64s: with bools the compiler splits the
+    // lanes into pairs.)
+    let (mut corr, mut fine) = ([0.0f64; W], [1u64; W]);
+    let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
+    // (The running maximum of the ratios by a comparison, which a NaN fails, so that it
+    // leaves it: the value of `f64::max` from an accumulator that is never NaN, in one
+    // instruction instead of `max`'s test for NaN. For τ's extrema `f64::min` and `max`
+    // measured fewer instructions: the compiler packs the comparisons' masks otherwise.)
+    let up = |acc: f64, x: f64| if x > acc { x } else { acc };
+    let mut one = |x: &mut f64, delta: f64, k: usize| {
         let old = *x;
-        *x = step(old, delta);
-        *corr = corr.max(delta.abs() / scale(old));
+        let new = old + lambda * delta;
+        *x = new;
+        corr[k] = up(corr[k], delta.abs() / scale(old));
+        fine[k] &= ok(new) as u64;
+        (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
+        top[k] = top[k].max(old);
     };
     let delta = &delta[..x.len()];
     let mut xs = x.chunks_exact_mut(W);
     let mut ds = delta.chunks_exact(W);
     for (x, d) in (&mut xs).zip(&mut ds) {
+        // (A chunk into registers, updated there and stored at once: the compiler then keeps
+        // the four lanes in one vector.)
+        let mut c = [x[0], x[1], x[2], x[3]];
         for k in 0..W {
-            one(&mut x[k], d[k], &mut corr[k]);
+            one(&mut c[k], d[k], k);
         }
+        x.copy_from_slice(&c);
     }
     for (k, (x, &d)) in xs
         .into_remainder()
@@ -587,9 +608,92 @@ fn update_by(
         .zip(ds.remainder())
         .enumerate()
     {
-        one(x, d, &mut corr[k]);
+        one(x, d, k);
     }
-    corr.into_iter().fold(0.0, f64::max)
+    Pass {
+        corr: corr.into_iter().fold(0.0, f64::max),
+        ok: fine.into_iter().all(|f| f == 1),
+        lo: lo.into_iter().fold(f64::INFINITY, f64::min),
+        hi: hi.into_iter().fold(0.0, f64::max),
+        top: top.into_iter().fold(0.0, f64::max),
+    }
+}
+
+/// The update of the iterate `x` (its first `m` nodes) by the reduced solution (δV, δτ)
+/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first (its scale the
+/// largest old τ, at least the minimum tension and 1 N), then each of
+/// `fields`, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct) into `delta`
+/// and then the update, the checks' bounds and τ's range in one pass. A field's scale is
+/// 1 + |old| capped at 1 for the angles (min(1 + |old|, 1) is 1 for every old value, NaN
+/// included, as `f64::min` returns the other argument), its bound |x| ≤ the θ limit for θ
+/// and |x| ≤ `f64::MAX` (finite) for the others. Returns the scaled correction (§7.3), per
+/// field whether its new values are within the bounds that `Stepper::check` judges (None
+/// for a field not updated: W and θ in the plane), and τ's least and largest new value (the
+/// remainder's estimate).
+#[inline(always)]
+fn apply(
+    x: &mut [Vec<f64>; 6],
+    rec: &Records,
+    (dv, dt, delta): (&[f64], &[f64], &mut [f64]),
+    (lambda, min_tension): (f64, f64),
+    fields: &[usize],
+    m: usize,
+) -> (f64, [Option<bool>; 6], (f64, f64)) {
+    let (dv, dt, delta) = (&dv[..m], &dt[..m], &mut delta[..m]);
+    let t = update(
+        &mut x[TAU][..m],
+        lambda,
+        dt,
+        |_| 1.0,
+        |t: f64| (t >= min_tension) & (t < f64::INFINITY),
+    );
+    // τ's scale from its largest old value; the largest |δ|/scale is the largest |δ| over
+    // the scale (a correctly rounded division by one positive number keeps the order).
+    let tau_scale = t.top.max(min_tension).max(1.0);
+    let mut corr = t.corr / tau_scale;
+    let mut ok = [None; 6];
+    ok[TAU] = Some(t.ok);
+    for &f in fields {
+        let [b, cv, ct] = &rec[f];
+        for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
+            .iter_mut()
+            .zip(b)
+            .zip(cv.iter().zip(ct))
+            .zip(dv.iter().zip(dt))
+        {
+            *d = b + cv * dv + ct * dt;
+        }
+        let angle = f == PHI || f == THETA;
+        let cap = if angle { 1.0 } else { f64::INFINITY };
+        let bound = if f == THETA { THETA_LIMIT } else { f64::MAX };
+        let p = update(
+            &mut x[f][..m],
+            lambda,
+            delta,
+            |old| (1.0 + old.abs()).min(cap),
+            |x| x.abs() <= bound,
+        );
+        corr = corr.max(p.corr);
+        ok[f] = Some(p.ok);
+    }
+    (corr, ok, (t.lo, t.hi))
+}
+
+/// [`apply`] on the SIMD path `simd` (one function for both of `iterate`'s paths).
+#[inline(never)]
+fn apply_on(
+    simd: Simd,
+    x: &mut [Vec<f64>; 6],
+    rec: &Records,
+    cols: (&[f64], &[f64], &mut [f64]),
+    consts: (f64, f64),
+    fields: &[usize],
+    m: usize,
+) -> (f64, [Option<bool>; 6], (f64, f64)) {
+    simd.run(
+        #[inline(always)]
+        || apply(x, rec, cols, consts, fields, m),
+    )
 }
 
 /// What the nodes of an iteration assemble into, in node order.
@@ -600,12 +704,18 @@ struct Assembly<'a> {
     shares: [NodeShare; 2],
 }
 
-/// What one iteration reports: the scaled correction, the largest Courant number, and the
-/// lowest τ the full Newton step aimed at (with its node).
+/// What one iteration reports: the scaled correction, the largest Courant number, the
+/// lowest τ the full Newton step aimed at (with its node; on the last iteration allowed
+/// only), and what its update saw of the new values.
 pub struct Iteration {
     pub correction: f64,
     pub courant: (f64, usize),
     pub target: (f64, usize),
+    /// Per field whether the new values are within the bounds of `Stepper::check` (W and θ
+    /// in the plane, not updated: their zeros are).
+    pub in_bounds: [Option<bool>; 6],
+    /// The least and largest new τ.
+    pub tau_range: (f64, f64),
 }
 
 impl Stepper {
@@ -639,7 +749,8 @@ impl Stepper {
         }
     }
 
-    /// One Newton iteration from the iterate `self.x`; updates it.
+    /// One Newton iteration from the iterate `self.x`; updates it. `last`: the last iteration
+    /// allowed, which reports the lowest τ the full step aimed at (else left at +∞).
     pub(super) fn iterate<const K: usize, const PLANAR: bool>(
         &mut self,
         d: &Derived,
@@ -647,6 +758,7 @@ impl Stepper {
         tow: [f64; 3],
         body_scale: f64,
         t_new: f64,
+        last: bool,
     ) -> Result<Iteration, StepError> {
         let n = d.n;
         let ctx = Ctx {
@@ -807,40 +919,30 @@ impl Stepper {
                 }
             }
         }
+        // (Read only when the solve has not converged by the last iteration allowed.)
         let mut target = (f64::INFINITY, 0usize);
-        let mut tmax = 0.0f64;
-        for (i, (&tau, &delta)) in taus.iter().zip(dt).enumerate() {
-            tmax = tmax.max(tau);
-            if !(tau + delta >= target.0) {
-                target = (tau + delta, i);
+        if last {
+            for (i, (&tau, &delta)) in taus.iter().zip(dt).enumerate() {
+                if !(tau + delta >= target.0) {
+                    target = (tau + delta, i);
+                }
             }
         }
         // The update and the scaled correction (§7.3) in one pass per field.
-        let tau_scale = tmax.max(d.min_tension).max(1.0);
-        let mut corr = update(&mut self.x[TAU][..m], lambda, dt, |_| tau_scale);
         let fields: &[usize] = if PLANAR {
             &[U, V, PHI]
         } else {
             &[U, V, W, PHI, THETA]
         };
-        for &f in fields {
-            let [b, cv, ct] = &self.lin.rec[f];
-            let delta = &mut self.lin.delta[..m];
-            for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
-                .iter_mut()
-                .zip(b)
-                .zip(cv.iter().zip(ct))
-                .zip(dv.iter().zip(dt))
-            {
-                *d = b + cv * dv + ct * dt;
-            }
-            let x = &mut self.x[f][..m];
-            let c = if f == PHI || f == THETA {
-                update(x, lambda, delta, |_| 1.0)
-            } else {
-                update(x, lambda, delta, |old| 1.0 + old.abs())
-            };
-            corr = corr.max(c);
+        let (x, rec) = (&mut self.x, &self.lin.rec);
+        let cols = (dv, dt, &mut self.lin.delta[..]);
+        let consts = (lambda, d.min_tension);
+        let (corr, mut in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
+        if PLANAR {
+            // In the plane W and θ are the predictor's exact zeros (the line, level n−1 and
+            // every response it adds are zero out of the plane: `Stepper::is_planar`), within
+            // every bound.
+            (in_bounds[W], in_bounds[THETA]) = (Some(true), Some(true));
         }
         if !corr.is_finite() {
             return Err(StepError {
@@ -855,6 +957,8 @@ impl Stepper {
             correction: corr,
             courant,
             target,
+            in_bounds,
+            tau_range,
         })
     }
 }
@@ -882,6 +986,137 @@ mod tests {
     use super::*;
     use crate::model::solver::stair::tests::lcg;
     use nalgebra::{DMatrix, DVector};
+
+    /// The update as written out field by field before its kernel: the step old + δ at λ = 1,
+    /// else old + λδ, the scale 1 + |old| (1 for the angles; τ's the largest old τ, at least
+    /// the minimum tension and 1 N) of each ratio, the checks' sweeps of the new values, τ's
+    /// range by a fold in node order.
+    #[allow(clippy::type_complexity)]
+    fn update_by_fields(
+        x: &mut [Vec<f64>; 6],
+        rec: &Records,
+        (dv, dt): (&[f64], &[f64]),
+        (lambda, min_tension): (f64, f64),
+        fields: &[usize],
+    ) -> (f64, [Option<bool>; 6], (f64, f64)) {
+        let step = |old: f64, d: f64| {
+            if lambda < 1.0 {
+                old + lambda * d
+            } else {
+                old + d
+            }
+        };
+        let tmax = x[TAU].iter().fold(0.0f64, |t, &tau| t.max(tau));
+        let tau_scale = tmax.max(min_tension).max(1.0);
+        let mut corr = 0.0f64;
+        for (x, &d) in x[TAU].iter_mut().zip(dt) {
+            corr = corr.max(d.abs() / tau_scale);
+            *x = step(*x, d);
+        }
+        let mut ok = [None; 6];
+        let t = &x[TAU];
+        ok[TAU] = Some(t.iter().all(|&t| (t >= min_tension) & (t < f64::INFINITY)));
+        let range = t.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), &t| {
+            (lo.min(t), hi.max(t))
+        });
+        for &f in fields {
+            let [b, cv, ct] = &rec[f];
+            for i in 0..x[f].len() {
+                let d = b[i] + cv[i] * dv[i] + ct[i] * dt[i];
+                let old = x[f][i];
+                let scale = if f == PHI || f == THETA {
+                    1.0
+                } else {
+                    1.0 + old.abs()
+                };
+                corr = corr.max(d.abs() / scale);
+                x[f][i] = step(old, d);
+            }
+            ok[f] = Some(if f == THETA {
+                x[f].iter().all(|x| x.abs() <= THETA_LIMIT)
+            } else {
+                x[f].iter().all(|x| x.abs() < f64::INFINITY)
+            });
+        }
+        (corr, ok, range)
+    }
+
+    #[test]
+    fn the_update_kernel_is_the_update_field_by_field_bit_for_bit() {
+        let special = [
+            f64::NAN,
+            f64::INFINITY,
+            -f64::INFINITY,
+            0.0,
+            -0.0,
+            1.6,
+            -1.6,
+            1e300,
+        ];
+        let mut seed = 11u64;
+        let (mut checked, mut refused) = (0, 0);
+        for m in [1, 3, 4, 7, 81] {
+            for case in 0..6 {
+                // Cases 2 … 5: one value in about eight special (non-finite, signed zeros,
+                // θ beyond its limit, huge); odd cases a shortened step.
+                let mut val = |scale: f64, offset: f64| {
+                    let r = lcg(&mut seed);
+                    if case >= 2 && lcg(&mut seed).abs() < 0.125 {
+                        special[(lcg(&mut seed).abs() * 8.0) as usize % 8]
+                    } else {
+                        offset + scale * r
+                    }
+                };
+                let x: [Vec<f64>; 6] = std::array::from_fn(|f| {
+                    let (scale, offset) = if f == TAU { (4e3, 5e3) } else { (1.0, 0.0) };
+                    (0..m).map(|_| val(scale, offset)).collect()
+                });
+                let rec: Records = std::array::from_fn(|_| {
+                    std::array::from_fn(|_| (0..m).map(|_| val(0.1, 0.0)).collect())
+                });
+                let dv: Vec<f64> = (0..m).map(|_| val(0.1, 0.0)).collect();
+                let dt: Vec<f64> = (0..m).map(|_| val(300.0, 0.0)).collect();
+                let lambda = if case % 2 == 0 { 1.0 } else { 0.37 };
+                let consts = (lambda, 1.0);
+                for fields in [&[U, V, PHI][..], &[U, V, W, PHI, THETA][..]] {
+                    let mut want = x.clone();
+                    let (corr, ok, (lo, hi)) =
+                        update_by_fields(&mut want, &rec, (&dv, &dt), consts, fields);
+                    for simd in Simd::available() {
+                        let mut got = x.clone();
+                        let mut delta = vec![0.0; m];
+                        let cols = (&dv[..], &dt[..], &mut delta[..]);
+                        let r = apply_on(simd, &mut got, &rec, cols, consts, fields, m);
+                        let what = format!("{:?}, {m} nodes, case {case}", simd.path());
+                        // (Every NaN as one: which operand's NaN a sum of two passes on depends on the
+                        // order the compiler gives the operands; a NaN never reaches the state, the
+                        // checks refuse it.)
+                        let bits = |a: &[f64]| {
+                            let one = |x: &f64| if x.is_nan() { f64::NAN } else { *x }.to_bits();
+                            a.iter().map(one).collect::<Vec<_>>()
+                        };
+                        for f in 0..6 {
+                            assert_eq!(bits(&got[f]), bits(&want[f]), "{what}: field {f}");
+                        }
+                        assert_eq!(r.0.to_bits(), corr.to_bits(), "{what}: correction");
+                        assert_eq!(r.1, ok, "{what}: bounds");
+                        // The range up to the sign of a zero.
+                        let (glo, ghi) = r.2;
+                        let same =
+                            |a: f64, b: f64| a.to_bits() == b.to_bits() || a == 0.0 && b == 0.0;
+                        assert!(same(glo, lo) && same(ghi, hi), "{what}: range");
+                        checked += 1;
+                        refused += ok.contains(&Some(false)) as usize;
+                    }
+                }
+            }
+        }
+        // Both outcomes of the bounds were compared.
+        assert!(
+            checked >= 60 && refused > 0 && refused < checked,
+            "{refused} of {checked}"
+        );
+    }
 
     fn random<const K: usize>(seed: &mut u64) -> Dual<K> {
         Dual {
@@ -1104,11 +1339,11 @@ mod tests {
                 let tow = [10.0, 0.0, 0.0];
                 let r = if planar {
                     stepper
-                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0)
+                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0, false)
                         .map(|_| ())
                 } else {
                     stepper
-                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0)
+                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0, false)
                         .map(|_| ())
                 };
                 let e = r.expect_err("a non-finite node");
