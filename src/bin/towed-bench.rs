@@ -16,9 +16,12 @@
 //! prints the SIMD path this CPU takes and a digest of the outputs (to compare runs on other
 //! CPUs, e.g. an emulated one without AVX2, with this one).
 //!
-//! `towed-bench --profile SCHEME COMM SECONDS [3d] [baseline]` runs only the core on the default
-//! scenario (SCHEME `second-order` or `paper`, the Paper scheme at the paper's δK = 0.005 s;
-//! `3d` adds the lateral motion; `baseline` forces the baseline SIMD path) for a profiler, e.g.
+//! `towed-bench --profile SCHEME COMM SECONDS [3d] [baseline] [segments=N] [max-substep=S]`
+//! runs only the core on the default scenario (SCHEME `second-order` or `paper`, the Paper
+//! scheme at the paper's δK = 0.005 s; `3d` adds the lateral motion; `baseline` forces the
+//! baseline SIMD path; `segments=N` sets `cable.segments`, `max-substep=S` sets
+//! `solver.maxSubstep` [s], e.g. `segments=10 max-substep=1` for a short line of the
+//! work-precision table, whose substep the Courant number sets) for a profiler, e.g.
 //! `valgrind --tool=callgrind target/release/towed-bench --profile second-order 0.1 10`:
 //! instruction counts do not depend on the machine's load.
 //!
@@ -394,10 +397,10 @@ fn instance_bytes(p: &Params) -> usize {
     sim.heap_bytes()
 }
 
-/// `--profile SCHEME COMM SECONDS`: one run of the core, for a profiler.
+/// `--profile SCHEME COMM SECONDS [3d] [baseline] [segments=N] [max-substep=S]`: one run of
+/// the core, for a profiler.
 fn profile(args: &[String]) {
-    let usage =
-        "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d] [baseline]";
+    let usage = "usage: towed-bench --profile second-order|paper COMM_STEP_S SECONDS [3d] [baseline] [segments=N] [max-substep=S]";
     let (Some(scheme), Some(comm), Some(duration)) = (
         args.first(),
         args.get(1).and_then(|x| x.parse::<f64>().ok()),
@@ -424,15 +427,26 @@ fn profile(args: &[String]) {
             "3d" => lateral = true,
             "baseline" => simd = Simd::baseline(),
             _ => {
-                eprintln!("{usage}");
-                std::process::exit(2);
+                let (key, value) = a.split_once('=').unwrap_or((a, ""));
+                match (key, value.parse::<f64>()) {
+                    ("segments", Ok(n)) if n >= 2.0 && n.fract() == 0.0 => {
+                        p.cable.segments = n as usize
+                    }
+                    ("max-substep", Ok(s)) if s > 0.0 => p.solver.max_substep = s,
+                    _ => {
+                        eprintln!("{usage}");
+                        std::process::exit(2);
+                    }
+                }
             }
         }
     }
     let m = run_once(&p, duration, comm, lateral, simd);
     println!(
-        "{scheme} ({:?} SIMD path): {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
+        "{scheme} ({:?} SIMD path, {} segments, solver.maxSubstep {} s): {} substeps, {:.3} Newton iterations per substep, {:.1} ns per node per substep",
         simd.path(),
+        p.cable.segments,
+        p.solver.max_substep,
         m.substeps,
         m.passes as f64 / m.substeps as f64,
         m.wall * 1e9 / (m.substeps as f64 * m.nodes as f64)
