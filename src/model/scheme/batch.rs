@@ -17,12 +17,14 @@
 //! not the whole line: the Newton iteration consumes a block while it is in the cache, and
 //! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
 //! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
-//! else the loop runs on `sin_cos` (the same values, not vectorised). The ends (body, tow
+//! else the loop runs on `sin_cos` (the same values, not vectorised). A short line's one
+//! block (fewer than `LANES` interior nodes) runs as a full block on copies of its columns
+//! padded with zeros, whose extra lanes no one reads. The ends (body, tow
 //! point) and their neighbours, whose feet are one-sided or shifted inward, are
 //! `node::eval`'s alone.
 
 use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
-use super::old::col::{CF, DD, EY, GN, VEL};
+use super::old::col::{self, CF, DD, EY, GN, VEL};
 use super::old::row;
 use crate::model::fastmath;
 use crate::model::params::Scheme;
@@ -133,7 +135,17 @@ pub struct Batch {
     /// The last block: its first node and its length.
     first: usize,
     len: usize,
+    /// On a short line (fewer than [`LANES`] interior nodes: fewer than [`PAD`] nodes), the
+    /// old level's columns ([`col::LEN`] of them) and the iterate's six, [`PAD`] nodes long:
+    /// the line's values, then zeros. Its one block runs on them as a full block; empty on
+    /// a longer line.
+    pad_old: Vec<f64>,
+    pad_x: Vec<f64>,
 }
+
+/// The nodes of a padded column ([`Batch`]'s `pad_old`, `pad_x`): a full block's lanes and
+/// the four rows of its stencils' reach.
+const PAD: usize = LANES + 4;
 
 impl Batch {
     /// Room for a line of `nodes` nodes.
@@ -146,12 +158,23 @@ impl Batch {
             still: false,
             first: 0,
             len: 0,
+            pad_old: if nodes < PAD {
+                vec![0.0; col::LEN * PAD]
+            } else {
+                Vec::new()
+            },
+            pad_x: if nodes < PAD {
+                vec![0.0; 6 * PAD]
+            } else {
+                Vec::new()
+            },
         }
     }
 
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
-        self.buf.capacity() * LANES * std::mem::size_of::<f64>()
+        (self.buf.capacity() * LANES + self.pad_old.capacity() + self.pad_x.capacity())
+            * std::mem::size_of::<f64>()
     }
 
     /// Starts an iterate `x` (its fields U, V, W, φ, θ, τ as columns over the nodes; in the
@@ -188,10 +211,25 @@ impl Batch {
         assert_eq!(ctx.old.nodes(), nodes, "the batch's line");
         let old = ctx.old.columns();
         let buf: &mut Block = (&mut self.buf[..]).try_into().unwrap();
-        let a = (ctx, old, x, buf, nodes, j, l);
-        // (A block shorter than LANES, on a short line, takes the kernel with the range
-        // check: each shape of the loop is a copy of the whole kernel.)
-        let fast = self.fast && l == LANES;
+        let fast = self.fast;
+        // (A block shorter than LANES, on a short line, runs as a full block on the line's
+        // columns padded with zeros, whose lanes past the line no one reads: each other
+        // shape of the loop would be a copy of the whole kernel. With some angle beyond the
+        // fast kernel's range, node by node.)
+        let a = if l < LANES && fast {
+            let (po, px) = (&mut self.pad_old, &mut self.pad_x);
+            for (p, c) in po.chunks_exact_mut(PAD).zip(old.chunks_exact(nodes)) {
+                p[..nodes].copy_from_slice(c);
+            }
+            for (p, c) in px.chunks_exact_mut(PAD).zip(x) {
+                p[..nodes].copy_from_slice(c);
+            }
+            let (po, px) = (&self.pad_old[..], &self.pad_x[..]);
+            let x: [&[f64]; 6] = std::array::from_fn(|f| &px[f * PAD..(f + 1) * PAD]);
+            (ctx, po, x, buf, PAD, j, LANES)
+        } else {
+            (ctx, old, x, buf, nodes, j, l)
+        };
         match (self.second, fast, self.still) {
             (true, true, true) => simd.run(
                 #[inline(always)]
@@ -209,8 +247,8 @@ impl Batch {
                 #[inline(always)]
                 || kernel::<K, PLANAR, false, true, { water::MOVING }>(a),
             ),
-            // Some angle beyond the fast kernel's reduction (or not finite), or a short
-            // block: node by node with the range check.
+            // Some angle beyond the fast kernel's reduction (or not finite): node by node
+            // with the range check.
             (true, false, _) => kernel::<K, PLANAR, true, false, { water::ASK }>(a),
             (false, false, _) => kernel::<K, PLANAR, false, false, { water::ASK }>(a),
         }
@@ -562,8 +600,9 @@ mod tests {
             paths.iter().map(|s| s.path()).collect::<Vec<_>>()
         );
         // Besides the 40-segment lines (blocks of 16, the last shifted back), short lines with
-        // a current: one, two, four and nine interior nodes (node by node), twenty (blocks of
-        // 16, the last shifted back).
+        // a current: one, two, four and nine interior nodes (one block on the padded columns,
+        // node by node where an angle is beyond the fast range), twenty (blocks of 16, the
+        // last shifted back).
         let mut short = Vec::new();
         for segments in [2, 3, 5, 10, 21] {
             for (scheme, lateral) in [(Scheme::SecondOrder, false), (Scheme::Paper, true)] {
