@@ -19,7 +19,13 @@ pub fn force_scale(d: &Derived, tension: f64, speed: f64, dt: f64) -> f64 {
 /// The body's equations of motion at the iterate, divided by `scale` (X, Y, Z rows):
 /// SecondOrder by the midpoint rule, M (u^{n+1} − uⁿ)/Δt = τ₀ ē_y − W_B Ŷ + ½(Fⁿ + F^{n+1}),
 /// ē_y = ½(e_yⁿ + e_y^{n+1}); Paper by backward Euler with T^{n+1} e_y^{n+1} and F^{n+1}.
-pub fn rows<const K: usize>(ctx: &Ctx, tau: Dual<K>, e: &NodeEval<K>, scale: f64) -> [Dual<K>; 3] {
+/// `PLANAR`: the Z row, which the plane's elimination does not read, is left zero.
+pub fn rows<const K: usize, const PLANAR: bool>(
+    ctx: &Ctx,
+    tau: Dual<K>,
+    e: &NodeEval<K>,
+    scale: f64,
+) -> [Dual<K>; 3] {
     let d = ctx.d;
     let old = ctx.old;
     let rel = [
@@ -33,7 +39,7 @@ pub fn rows<const K: usize>(ctx: &Ctx, tau: Dual<K>, e: &NodeEval<K>, scale: f64
     let m_dt = d.m_body / ctx.dt;
     let second = d.scheme == Scheme::SecondOrder;
     let mut out = [Dual::cst(0.0); 3];
-    for k in 0..3 {
+    for k in 0..if PLANAR { 2 } else { 3 } {
         let mut f = -(speed * rel[k]) * d.body.kd;
         if k == 1 {
             f = f - speed2 * d.body.kl;

@@ -654,8 +654,17 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     i: usize,
     x: &Unknowns<K>,
 ) -> NodeEval<K> {
+    eval_at::<K, PLANAR>(ctx, i, &x.map(|a| a.v))
+}
+
+/// [`eval`] at the iterate's values `x` (U, V, W, φ, θ, τ), which are all it reads.
+#[inline(always)]
+pub fn eval_at<const K: usize, const PLANAR: bool>(
+    ctx: &Ctx,
+    i: usize,
+    xv: &[f64; 6],
+) -> NodeEval<K> {
     debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
-    let xv = x.map(|a| a.v);
     let (old, n) = (ctx.old, ctx.old.nodes() - 1);
     // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic, on
     // the rows gathered from the old level's columns, in the plane only the fields it reads.
@@ -663,10 +672,25 @@ pub fn eval<const K: usize, const PLANAR: bool>(
     // packed end rows.)
     if 2 <= i && i + 2 <= n {
         let rows = old.rows::<5, PLANAR>(i - 2);
-        by_scheme::<K, PLANAR>(ctx, &Near::inside(old, i, &rows), &xv)
+        by_scheme::<K, PLANAR>(ctx, &Near::inside(old, i, &rows), xv)
     } else {
-        by_scheme::<K, PLANAR>(ctx, &Near::of(old, i), &xv)
+        eval_edge::<K, PLANAR>(ctx, i, xv)
     }
+}
+
+/// [`eval_at`] of an end node or its neighbour `i` (i < 2 or i > N − 2) alone, for a caller
+/// that knows it is one: without the interior's code.
+#[inline(always)]
+pub fn eval_edge<const K: usize, const PLANAR: bool>(
+    ctx: &Ctx,
+    i: usize,
+    xv: &[f64; 6],
+) -> NodeEval<K> {
+    debug_assert!(
+        i < 2 || i + 2 > ctx.old.nodes() - 1,
+        "node {i} is an end or its neighbour"
+    );
+    by_scheme::<K, PLANAR>(ctx, &Near::of(ctx.old, i), xv)
 }
 
 /// [`eval_near`] for the parameters' scheme, with the range-checked sine-cosine.

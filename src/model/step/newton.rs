@@ -11,8 +11,8 @@ use crate::model::error::{FailureKind, StepError};
 use crate::model::scheme::batch::{self, Block, LANES};
 use crate::model::scheme::cell::{compatibility, tangential, Lin, NodeShare};
 use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
-use crate::model::scheme::node::{eval, Ctx};
-use crate::model::scheme::{NodeEval, Unknowns};
+use crate::model::scheme::node::{eval_edge, Ctx};
+use crate::model::scheme::NodeEval;
 use crate::model::simd::Simd;
 use crate::model::solver::dense;
 use crate::model::solver::stair::Staircase;
@@ -29,18 +29,10 @@ fn var<const PLANAR: bool>(f: usize) -> Option<usize> {
     }
 }
 
-/// The iterate at node `i` as duals.
+/// The iterate's values at node `i`.
 #[inline(always)]
-fn seed<const K: usize, const PLANAR: bool>(x: &[&[f64]; 6], i: usize) -> Unknowns<K> {
-    let mut out = [Dual::cst(0.0); 6];
-    for f in 0..6 {
-        let v = x[f][i];
-        out[f] = match var::<PLANAR>(f) {
-            Some(k) => Dual::var(v, k),
-            None => Dual::cst(v),
-        };
-    }
-    out
+fn values(x: &[&[f64]; 6], i: usize) -> [f64; 6] {
+    [x[U][i], x[V][i], x[W][i], x[PHI][i], x[THETA][i], x[TAU][i]]
 }
 
 /// The field of dual variable `k` (the inverse of [`var`]).
@@ -53,8 +45,8 @@ fn field<const PLANAR: bool>(k: usize) -> usize {
     }
 }
 
-/// A node quantity `q` linearised in the node's reduced unknowns through its local
-/// elimination `l` (an end node's: the generic form).
+/// A node quantity `q` linearised in an end node's one reduced unknown τ through its local
+/// elimination `l` (the second column zero).
 #[inline(always)]
 fn reduce<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Local) -> Lin {
     let mut out = Lin {
@@ -64,18 +56,17 @@ fn reduce<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Local) -> Lin {
     for k in 0..K {
         let f = field::<PLANAR>(k);
         out.b += q.d[k] * l.base[f];
-        out.c[0] += q.d[k] * l.cols[f][0];
-        out.c[1] += q.d[k] * l.cols[f][1];
+        out.c[0] += q.d[k] * l.col[f];
     }
     out
 }
 
-/// An end node's linearised dependence on its reduced unknown τ: δX = base + cols·δx over
-/// (U, V, W, φ, θ, τ) (the second column zero).
+/// An end node's linearised dependence on its reduced unknown τ: δX = base + col·δτ over
+/// (U, V, W, φ, θ, τ).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Local {
     pub base: [f64; 6],
-    pub cols: [[f64; 2]; 6],
+    pub col: [f64; 6],
 }
 
 /// An interior node's local elimination: δy = base + cv·δV + ct·δτ for y = (U, φ, W, θ) (the
@@ -231,7 +222,7 @@ impl Reduced {
 #[inline(always)]
 fn end_record(rec: &mut Records, i: usize, l: &Local) {
     for (f, [b, cv, ct]) in rec.iter_mut().enumerate() {
-        (b[i], cv[i], ct[i]) = (l.base[f], 0.0, l.cols[f][0]);
+        (b[i], cv[i], ct[i]) = (l.base[f], 0.0, l.col[f]);
     }
 }
 
@@ -275,9 +266,9 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize>(
     let mut out = Local::default();
     for (c, &f) in y.iter().enumerate() {
         out.base[f] = b[c][0];
-        out.cols[f][0] = b[c][1];
+        out.col[f] = b[c][1];
     }
-    out.cols[TAU][0] = 1.0;
+    out.col[TAU] = 1.0;
     Some(out)
 }
 
@@ -613,7 +604,7 @@ impl Stepper {
     fn local_end<const K: usize, const PLANAR: bool>(
         ctx: &Ctx,
         i: usize,
-        x: &Unknowns<K>,
+        tau: f64,
         e: &NodeEval<K>,
         tow: [f64; 3],
         body_scale: f64,
@@ -621,7 +612,9 @@ impl Stepper {
         let (a, b) = (e.alpha, e.beta);
         // (In the plane the leading rows and columns of the general case: the same bits.)
         if i == 0 {
-            let f = body::rows(ctx, x[TAU], e, body_scale);
+            // (τ as the dual variable of its column.)
+            let tau = Dual::var(tau, var::<PLANAR>(TAU).unwrap_or(0));
+            let f = body::rows::<K, PLANAR>(ctx, tau, e, body_scale);
             if PLANAR {
                 eliminate::<K, PLANAR, 3>([b[0], f[0], f[1]], [U, V, PHI])
             } else {
@@ -676,33 +669,28 @@ impl Stepper {
             courant: (0.0f64, 0usize),
             shares: [NodeShare::default(); 2],
         };
-        // A node's share of the system from its equations `e` (`end`: node 0 or N), node by
-        // node, inlined into both paths below, so that an interior node's [`NodeEval`] from
-        // the batch is no value in memory: its entries go from the block buffer to their
-        // uses. (Through `identity`: an attribute on a closure is stable as an argument only.)
+        // The share of the system of an end node or its neighbour (`end`: node 0 or N) from
+        // its equations `e` at the iterate's values `xi`, node by node, inlined into the loop
+        // (as a function of its own it costs more than it saves). (Through `identity`: an
+        // attribute on a closure is stable as an argument only.)
         let node = std::convert::identity(
             #[inline(always)]
             |asm: &mut Assembly,
              i: usize,
              end: bool,
-             xi: &Unknowns<K>,
+             xi: &[f64; 6],
              e: &NodeEval<K>|
              -> Result<(), StepError> {
                 if !(e.courant <= asm.courant.0) {
                     asm.courant = (e.courant, i);
                 }
                 let share = &mut asm.shares[i & 1];
-                let tau = xi[TAU].v;
+                let tau = xi[TAU];
                 if end {
-                    let l = Self::local_end::<K, PLANAR>(&ctx, i, xi, e, tow, body_scale)
+                    let l = Self::local_end::<K, PLANAR>(&ctx, i, tau, e, tow, body_scale)
                         .ok_or_else(|| singular(i, n, t_new))?;
                     end_record(asm.rec, i, &l);
-                    // (The second column of an end node's single unknown: exact zeros.)
-                    let red = |q: &Dual<K>| {
-                        let mut r = reduce::<K, PLANAR>(q, &l);
-                        r.c[1] = 0.0;
-                        r
-                    };
+                    let red = |q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
                     *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], red);
                 } else {
                     let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
@@ -723,13 +711,13 @@ impl Stepper {
         let mut i = 0;
         while i < m {
             if i < 2 || i + 2 > n {
-                let xi = seed::<K, PLANAR>(&xs, i);
+                let xi = values(&xs, i);
                 node(
                     &mut asm,
                     i,
                     i == 0 || i == n,
                     &xi,
-                    &eval::<K, PLANAR>(&ctx, i, &xi),
+                    &eval_edge::<K, PLANAR>(&ctx, i, &xi),
                 )?;
                 i += 1;
                 continue;
@@ -1023,7 +1011,11 @@ mod tests {
             let mut red = Reduced::new();
             // The share of the node before each block, as the iteration carries it.
             let mut before = {
-                let e = eval::<K, PLANAR>(&ctx, 1, &super::seed::<K, PLANAR>(&xs, 1));
+                let e = crate::model::scheme::node::eval_at::<K, PLANAR>(
+                    &ctx,
+                    1,
+                    &super::values(&xs, 1),
+                );
                 share(&e, &eliminate_inner::<K, PLANAR>(&e).unwrap(), 1)
             };
             let mut i = 2;
