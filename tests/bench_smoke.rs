@@ -78,13 +78,35 @@ fn profile_mode_runs_one_case_and_refuses_bad_arguments() {
         (&["baseline"], SimdPath::Baseline),
     ] {
         let text = bench(&[&["--profile", "second-order", "0.1", "1"][..], args].concat());
-        assert!(text.contains(&format!("({path:?} SIMD path)")), "{text}");
+        assert!(
+            text.contains(&format!(
+                "({path:?} SIMD path, 80 segments, solver.maxSubstep 0.02 s)"
+            )),
+            "{text}"
+        );
     }
+    // A short line of the work-precision table, its substep set by the Courant number.
+    let text = bench(&[
+        "--profile",
+        "second-order",
+        "0.1",
+        "1",
+        "segments=10",
+        "max-substep=1",
+    ]);
+    assert!(
+        text.contains("10 segments, solver.maxSubstep 1 s)"),
+        "{text}"
+    );
     for bad in [
         &["--profile"][..],
         &["--profile", "rk4", "0.1", "1"],
         &["--profile", "paper", "x", "1"],
         &["--profile", "paper", "0.1", "1", "4d"],
+        &["--profile", "paper", "0.1", "1", "segments=1"],
+        &["--profile", "paper", "0.1", "1", "segments=2.5"],
+        &["--profile", "paper", "0.1", "1", "max-substep=0"],
+        &["--profile", "paper", "0.1", "1", "segments"],
     ] {
         refuses(bad);
     }
