@@ -20,7 +20,8 @@
 //! interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
-//! `step/newton.rs`, in the plane and off it).
+//! `step/newton.rs`, in the plane and off it); the reduced system's partitioned solve, its
+//! four chunks in four lanes ([`Staircase::solve`](super::solver::Staircase::solve)).
 
 /// Which code a [`Simd`] runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

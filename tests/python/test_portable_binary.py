@@ -34,16 +34,17 @@ GLIBC_MAX = (2, 17)
 # glibc's own libraries, the loader, and GCC's runtime support library.
 ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
                   "libgcc_s.so.1"}
-# The stripped library is 1.03 MB (fat LTO, one codegen unit; 1.08 MB without): 15 kernels
+# The stripped library is 1.03 MB (fat LTO, one codegen unit; 1.08 MB without): 16 kernels
 # with an AVX2 and a baseline copy each. The release profile's line tables alone add about 5 MB
 # and the symbol table 0.14 MB, so 1 MiB fails on either coming back.
 SIZE_MAX = 1 << 20
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
 # AVX2: the frames (frame::frames), the old level's fields (scheme/old.rs: SecondOrder and
 # Paper), the interior nodes' equations (scheme/batch.rs: planar and 3-D, SecondOrder and
-# Paper, still water and a current) and their reduction to the cell rows (step/newton.rs:
-# planar and 3-D, SecondOrder and Paper).
-KERNELS = 15
+# Paper, still water and a current), their reduction to the cell rows (step/newton.rs:
+# planar and 3-D, SecondOrder and Paper) and the reduced system's partitioned solve
+# (solver/stair.rs).
+KERNELS = 16
 
 
 @pytest.fixture(scope="module")

@@ -706,7 +706,10 @@ impl Stepper {
             i = end;
         }
         let courant = asm.courant;
-        let dx = self.band.solve().map_err(|_| singular(1, n, t_new))?;
+        let dx = self
+            .band
+            .solve(simd)
+            .map_err(|e| singular(e.node(), n, t_new))?;
         // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
         // at the ends, whose one reduced unknown is τ.
         let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
@@ -807,6 +810,7 @@ fn singular(i: usize, n: usize, t_new: f64) -> StepError {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::simd::Simd;
     use crate::model::solver::stair::tests::lcg;
     use nalgebra::{DMatrix, DVector};
 
@@ -1073,7 +1077,8 @@ mod tests {
                 by_rows.set(c, r, [q[0][k], q[1][k]], [q[2][k], q[3][k]], q[4][k]);
             }
         }
-        let (a, b) = (by_lanes.solve().unwrap(), by_rows.solve().unwrap());
+        let simd = Simd::detect();
+        let (a, b) = (by_lanes.solve(simd).unwrap(), by_rows.solve(simd).unwrap());
         assert_eq!(a.len(), 2 * cells);
         for (x, y) in a.iter().zip(b) {
             assert_eq!(x.to_bits(), y.to_bits());
