@@ -3,8 +3,8 @@
 //! unknowns are grouped by node (one at the two ends, two inside), and cell c's two rows
 //! couple only node c's and node c+1's (`docs/NUMERICS.md` §7).
 //!
-//! Serially (lines of fewer than [`CHUNKS`] · [`MIN_CHUNK`] cells, and the small systems
-//! below): eliminating cell by cell, node c's unknowns are pivoted among cell c's two rows and
+//! Serially (lines of fewer than [`CHUNKS`] · [`MIN_CHUNK`] cells, and the partitioned
+//! solve's small system of its chunks' ends): eliminating cell by cell, node c's unknowns are pivoted among cell c's two rows and
 //! the one row left over from cell c−1 (which has nothing on node c+1); the row left over
 //! carries to cell c+1. These are the candidates a banded LU with partial pivoting (kl = ku =
 //! 2) has in the same columns, over the fixed structure instead of a general band.
@@ -14,9 +14,9 @@
 //! dispatched kernel ([`Simd::run`]). Chunk k runs from node s = kq to node e = s + q; its
 //! interior nodes s+1 … e−1 occur in its own rows only. Each lane eliminates its chunk's
 //! interior unknowns node by node, keeping node s's two columns as extra columns: node j's
-//! two unknowns are pivoted (partial pivoting, by bit selects, not branches) among the two
-//! rows carried from cell j−1 and cell j's two, and the two rows left over carry to cell
-//! j+1. What is left of chunk k is two rows on node s's and node e's unknowns: a cell of a
+//! two unknowns are pivoted (partial pivoting; rows exchanged by selects, not branches, and
+//! a step in which no chunk exchanges a row done without them) among the two rows carried
+//! from cell j−1 and cell j's two, and the two rows left over carry to cell j+1. What is left of chunk k is two rows on node s's and node e's unknowns: a cell of a
 //! staircase again. Those cells, and the cells past the chunks (fewer than [`CHUNKS`]), are
 //! solved serially, which gives the unknowns of the chunks' end nodes; then each lane
 //! substitutes back through its chunk's interior. (In exact arithmetic a regular system has
@@ -237,10 +237,9 @@ impl Staircase {
     }
 
     /// Solves (the rows are destroyed) and returns the solution in node order. The
-    /// partitioned solve runs its chunks in SIMD lanes on the AVX2 path and one after
-    /// another on the baseline path (where two-lane selects cost more than branches): one
-    /// source, generic over [`Lane`], the same operations on each chunk in the same order,
-    /// the same bits.
+    /// partitioned solve runs its four chunks in the four lanes of one kernel on the AVX2
+    /// path, two at a time (SSE2's two lanes) on the baseline path: one source, generic over
+    /// `Lane`, the same operations on each chunk in the same order, the same bits.
     pub fn solve(&mut self, simd: Simd) -> Result<&[f64], StairError> {
         if self.q == 0 {
             serial(&mut self.cells, &mut self.x)?;
@@ -255,7 +254,7 @@ impl Staircase {
         Ok(&self.x)
     }
 
-    /// The partitioned solve (a kernel: the chunks' lanes in loops of [`CHUNKS`]).
+    /// The partitioned solve, `X::WIDTH` chunks at a time.
     ///
     /// Slot t of chunk k (t ≥ 1) eliminates node j = kq + t; its pivot rows overwrite the
     /// cell's ([`P_AT`], [`Q_AT`]).
@@ -331,8 +330,8 @@ impl Staircase {
     }
 }
 
-/// What the partitioned solve computes with: one chunk's values (`f64`, chunk by chunk) or
-/// all chunks' at once (`V`, in SIMD lanes). The same operations either way.
+/// What the partitioned solve computes with: `W` chunks' values at once, all four (`V`, the
+/// AVX2 kernel's lanes) or two (the baseline path's). The same operations either way.
 trait Lane: Copy {
     /// A condition per chunk.
     type Mask: Copy;
@@ -408,8 +407,8 @@ fn mul<X: Lane>(a: X, b: X) -> X {
 /// [`Q_AT`]), the two rows left of it into `out` (node e's two columns, node s's two, the
 /// right-hand side). Zero where the chunk's pivots were all [`usable`], else NaN.
 ///
-/// Node by node without exchanges ([`plain_step`]) while no chunk needs one, then with
-/// them ([`pivoted_step`]): the same operations where no row is exchanged.
+/// Node by node: without exchanges ([`plain_step`]) where no chunk needs one, else with
+/// them ([`pivoted_step`]); the same operations where no row is exchanged.
 #[inline(always)]
 fn forward<X: Lane>(slots: &mut [[V; SLOT]], k: usize, out: &mut [[V; 5]; 2]) -> X {
     let mut ok = X::ZERO;
