@@ -161,8 +161,9 @@ impl Staircase {
 
     /// Sets row `r` (0 or 1) of cell `c`: coefficients `a` of node c's unknowns, `b` of node
     /// c+1's (the second of each ignored where the node has one: stored as zero), right-hand
-    /// side `rhs`.
-    #[inline(always)]
+    /// side `rhs`. (Out of line, as [`Staircase::set_lanes`]: one copy for every
+    /// instantiation of the Newton iteration, the packaged library's size.)
+    #[inline(never)]
     pub fn set(&mut self, c: usize, r: usize, a: [f64; 2], b: [f64; 2], rhs: f64) {
         let a1 = if c == 0 { 0.0 } else { a[1] };
         let b1 = if c + 1 == self.n { 0.0 } else { b[1] };
@@ -186,7 +187,7 @@ impl Staircase {
     /// Sets both rows of cells c, c+1, … from columns of lanes: `rows[r][e][k]` is entry e
     /// (a₀, a₁, b₀, b₁, rhs, as [`Staircase::set`] takes them) of row r of cell
     /// c + k − lanes.start, for each lane k in `lanes`.
-    #[inline(always)]
+    #[inline(never)]
     pub fn set_lanes<const L: usize>(
         &mut self,
         c: usize,
@@ -240,6 +241,8 @@ impl Staircase {
     /// partitioned solve runs its four chunks in the four lanes of one kernel on the AVX2
     /// path, two at a time (SSE2's two lanes) on the baseline path: one source, generic over
     /// `Lane`, the same operations on each chunk in the same order, the same bits.
+    /// (Out of line: one copy for every instantiation of the Newton iteration.)
+    #[inline(never)]
     pub fn solve(&mut self, simd: Simd) -> Result<&[f64], StairError> {
         if self.q == 0 {
             serial(&mut self.cells, &mut self.x)?;
@@ -260,17 +263,32 @@ impl Staircase {
     /// cell's ([`P_AT`], [`Q_AT`]).
     #[inline(always)]
     fn partitioned_solve<X: Lane>(&mut self) -> Result<(), StairError> {
-        let q = self.q;
         let (mut ok, mut carry) = ([0.0; CHUNKS], [[[0.0; CHUNKS]; 5]; 2]);
         for k in (0..CHUNKS).step_by(X::WIDTH) {
             forward::<X>(&mut self.slots, k, &mut carry).put(&mut ok, k);
         }
-        if ok.iter().any(|&z| z != 0.0) {
-            return Err(self.chunk_failure());
+        let ends = self.interface(&ok, &carry)?;
+        for k in (0..CHUNKS).step_by(X::WIDTH) {
+            backward::<X>(&mut self.slots, k, &ends[0], &ends[1]);
+        }
+        self.gather();
+        Ok(())
+    }
+
+    /// The partitioned solve between the chunks' forward elimination and their back
+    /// substitution (`ok`: the chunks' pivot verdicts, `carry`: their reduced rows): the
+    /// serial solve of the chunks' reduced cells and the cells past them, whose unknowns go
+    /// into the solution; returns the chunks' end nodes' unknowns (node s's, node e's).
+    /// (Out of line: one copy for both paths.)
+    #[inline(never)]
+    fn interface(&mut self, ok: &V, carry: &[[V; 5]; 2]) -> Result<[[V; 2]; 2], StairError> {
+        // (The first chunk with a failed pivot holds the first such unknown in node order.)
+        if let Some(k) = ok.iter().position(|&z| z != 0.0) {
+            return Err(self.chunk_failure(k));
         }
         let (reduced, past) = self.iface.split_at_mut(CHUNKS);
         for (k, cell) in reduced.iter_mut().enumerate() {
-            for (row, c) in cell.iter_mut().zip(&carry) {
+            for (row, c) in cell.iter_mut().zip(carry) {
                 *row = [c[2][k], c[3][k], c[0][k], c[1][k], c[4][k]];
             }
         }
@@ -300,33 +318,35 @@ impl Staircase {
                 }
             }
         }
+        Ok(ends)
+    }
+
+    /// The chunks' interior nodes' unknowns from their slots into the solution, chunk by
+    /// chunk in node order. (Out of line: one copy for both paths.)
+    #[inline(never)]
+    fn gather(&mut self) {
+        let q = self.q;
         let x = &mut self.x;
-        for k in (0..CHUNKS).step_by(X::WIDTH) {
-            backward::<X>(&mut self.slots, k, &ends[0], &ends[1]);
-        }
-        // The chunks' interior nodes, chunk by chunk in node order.
         for k in 0..CHUNKS {
             let inner = &mut x[first(k * q + 1)..first(k * q + q)];
             for (v, slot) in inner.chunks_exact_mut(2).zip(&self.slots[1..]) {
                 (v[0], v[1]) = (slot[0][k], slot[1][k]);
             }
         }
-        Ok(())
     }
 
-    /// The first unknown, in node order, whose pivot in a chunk failed.
+    /// The first unknown of chunk k whose pivot failed.
     #[cold]
-    fn chunk_failure(&self) -> StairError {
-        for k in 0..CHUNKS {
-            for (t, slot) in self.slots.iter().enumerate().skip(1) {
-                for (j, p) in [(0, slot[P_AT[0]][k]), (1, slot[Q_AT[1]][k])] {
-                    if usable(p, 1.0 / p) != 0.0 {
-                        return StairError::Singular(first(k * self.q + t) + j);
-                    }
-                }
-            }
-        }
-        unreachable!("a chunk reported a failed pivot")
+    #[inline(never)]
+    fn chunk_failure(&self, k: usize) -> StairError {
+        let pivots = self
+            .slots
+            .iter()
+            .skip(1)
+            .flat_map(|s| [s[P_AT[0]][k], s[Q_AT[1]][k]]);
+        let bad = pivots.take_while(|&p| usable(p, 1.0 / p) == 0.0).count();
+        // (The chunk reported one: `bad` < 2(q − 1).)
+        StairError::Singular(first(k * self.q + 1) + bad)
     }
 }
 
@@ -419,9 +439,26 @@ fn forward<X: Lane>(slots: &mut [[V; SLOT]], k: usize, out: &mut [[V; 5]; 2]) ->
         let e = 5 * r;
         [e + 2, e + 3, e, e + 1, e + 4].map(|i| X::get(&s0[i], k))
     });
-    for slot in slots[1..].iter_mut() {
-        if !plain_step(slot, k, &mut carry, &mut ok) {
-            pivoted_step(slot, k, &mut carry, &mut ok);
+    // A node's pivoted step (when some chunk needs an exchange) out of line, two chunks at
+    // a time: one copy of its code for both paths (the packaged library's size).
+    let pivoted = |slots: &mut [[V; SLOT]], carry: &mut [[X; 5]; 2], ok: &mut X| {
+        let mut cols = [[[0.0; CHUNKS]; 5]; 2];
+        let mut oks = [0.0; CHUNKS];
+        for (col, row) in cols.iter_mut().zip(&*carry) {
+            for (col, &c) in col.iter_mut().zip(row) {
+                c.put(col, k);
+            }
+        }
+        ok.put(&mut oks, k);
+        for pair in (k..k + X::WIDTH).step_by(2) {
+            pivoted_steps(slots, pair, &mut cols, &mut oks);
+        }
+        *carry = cols.map(|row| row.map(|col| X::get(&col, k)));
+        *ok = X::get(&oks, k);
+    };
+    for t in 1..slots.len() {
+        if !plain_step(&mut slots[t], k, &mut carry, &mut ok) {
+            pivoted(&mut slots[t..t + 1], &mut carry, &mut ok);
         }
     }
     for (o, c) in out.iter_mut().zip(&carry) {
@@ -502,6 +539,23 @@ fn plain_step<X: Lane>(
     b[0].put(&mut slot[Q_AT[1]], k);
     *carry = next;
     true
+}
+
+/// [`pivoted_step`] through `slots` on chunks `pair` and `pair + 1`, the rows carried and
+/// the pivots' verdicts in columns of chunks.
+#[inline(never)]
+fn pivoted_steps(slots: &mut [[V; SLOT]], pair: usize, cols: &mut [[V; 5]; 2], oks: &mut V) {
+    let mut carry = cols.map(|row| row.map(|col| <[f64; 2]>::get(&col, pair)));
+    let mut ok = <[f64; 2]>::get(oks, pair);
+    for slot in slots {
+        pivoted_step(slot, pair, &mut carry, &mut ok);
+    }
+    for (col, row) in cols.iter_mut().zip(&carry) {
+        for (col, &c) in col.iter_mut().zip(row) {
+            c.put(col, pair);
+        }
+    }
+    ok.put(oks, pair);
 }
 
 /// Node j's elimination: its two unknowns pivoted (partial pivoting, the first of equal
