@@ -24,7 +24,9 @@
 //! interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
-//! `step/newton.rs`, in the plane by `run`, off it by `dispatch`); the Newton update with
+//! `step/newton.rs`, in the plane by `run`, off it by `dispatch`); the reduced system's
+//! partitioned solve, its four chunks in four lanes
+//! ([`Staircase::solve`](super::solver::Staircase::solve)); the Newton update with
 //! the checks' bounds (`apply` in `step/newton.rs`, every iteration); the predictor
 //! (`extrapolate` in `step/mod.rs`, once per substep) and the planar path's sweep
 //! (`all_zero` there); the output tension's tangential loads
