@@ -12,7 +12,7 @@
 //! roundoff. The planar path (`PLANAR`) is the general one with the terms that are exact
 //! zeros (or factors that are exact ones) in the plane left out: the same values.
 
-use super::old::{row, OldLevel};
+use super::old::{row, EdgeStencil, OldLevel};
 use crate::model::fastmath::{self, sin_cos};
 use crate::model::params::Scheme;
 use crate::model::solver::Dual;
@@ -807,39 +807,25 @@ impl<'a> Near<'a> {
         }
     }
 
-    /// The stencil of family `sign` of end node or neighbour `i` on a line of `n` segments
-    /// ([`Near::of`]).
-    #[inline(always)]
-    fn end_stencil(old: &'a OldLevel, i: usize, n: usize, sign: f64) -> Stencil<'a> {
-        let (j0, cubic) = foot_nodes(i, n, sign);
-        let (a, b) = if sign > 0.0 { (i - 1, i) } else { (i, i + 1) };
-        let r = |j: usize| old.end_row(j);
-        Stencil {
-            rows: [
-                r(j0),
-                r(j0 + 1),
-                r(j0 + 2),
-                r(if cubic { j0 + 3 } else { j0 + 2 }),
-            ],
-            own: i - j0,
-            cubic,
-            cf: [old.cflat(a), old.cflat(b)],
-            dd: [old.drag_change(a), old.drag_change(b)],
-        }
-    }
-
     /// An end node or its neighbour `i` of `old` (i < 2 or i > N − 2), its feet's stencils
-    /// chosen by [`foot_nodes`] (on the rows 0 … 3 or N−3 … N, [`OldLevel::end_row`]).
+    /// chosen by [`foot_nodes`] on the rows 0 … 3 or N−3 … N ([`OldLevel::end_row`]), as the
+    /// old level gathered them for the substep ([`OldLevel::edge`]).
     #[inline(always)]
     fn of(old: &'a OldLevel, i: usize) -> Near<'a> {
-        let n = old.nodes() - 1;
-        let stencil = |sign: f64| Near::end_stencil(old, i, n, sign);
+        let (e, rows) = old.edge(i);
+        let stencil = |s: &EdgeStencil| Stencil {
+            rows: s.rows.map(|j| &rows[usize::from(j) & 7]),
+            own: usize::from(s.own),
+            cubic: s.cubic,
+            cf: s.cf,
+            dd: s.dd,
+        };
         Near {
-            alpha: (i > 0).then(|| stencil(1.0)),
-            beta: (i < n).then(|| stencil(-1.0)),
-            vel: old.vel(i),
-            ey: old.ey(i),
-            gn: old.gn(i),
+            alpha: e.alpha.as_ref().map(stencil),
+            beta: e.beta.as_ref().map(stencil),
+            vel: e.vel,
+            ey: e.ey,
+            gn: e.gn,
         }
     }
 }

@@ -102,7 +102,8 @@ impl Bdf {
 /// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
 /// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
 /// `docs/NUMERICS.md` §4.2). Paper writes only the rows, uⁿ and e_yⁿ. The rows the end nodes'
-/// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, gathered once per substep.
+/// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, and what else nodes 0, 1,
+/// N−1 and N read, gathered once per substep ([`OldLevel::edge`]).
 #[derive(Clone, Debug, Default)]
 pub struct OldLevel {
     /// Nodes of the line: the length of every column.
@@ -111,6 +112,8 @@ pub struct OldLevel {
     cols: Vec<f64>,
     /// Rows 0 … 3 and, on a line of four nodes or more, N−3 … N, packed ([`OldLevel::end_row`]).
     ends: [[f64; row::LEN]; 8],
+    /// Nodes 0, 1, N−1 and N: their stencils on `ends` and their other fields.
+    edges: [Edge; 4],
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9): X, Y, Z columns.
     pub hist: [Vec<f64>; 3],
     /// The body's hydrodynamic force at level n [N].
@@ -130,6 +133,7 @@ impl OldLevel {
             nodes,
             cols: vec![0.0; col::LEN * nodes],
             ends: [[0.0; row::LEN]; 8],
+            edges: Edge::all(nodes),
             hist: std::array::from_fn(|_| vec![0.0; nodes]),
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
@@ -162,7 +166,8 @@ impl OldLevel {
         &self.cols[c * self.nodes..(c + 1) * self.nodes]
     }
 
-    /// The c♭ column, to change (tests: a level no state prepares).
+    /// The c♭ column, to change (tests: a level no state prepares; the packed copies of
+    /// nodes 0 … 3 and N−3 … N, [`OldLevel::edge`], stay as prepared).
     pub fn cflat_mut(&mut self) -> &mut [f64] {
         let n = self.nodes;
         &mut self.cols[col::CF * n..(col::CF + 1) * n]
@@ -172,16 +177,22 @@ impl OldLevel {
     /// stencils read.
     #[inline(always)]
     pub fn end_row(&self, j: usize) -> &[f64; row::LEN] {
-        if j < 4 {
-            &self.ends[j]
-        } else {
-            let n = self.nodes;
-            assert!(
-                j < n && j + 4 >= n,
-                "row {j} is one of the first or last four"
-            );
-            &self.ends[j + 8 - n]
-        }
+        let n = self.nodes;
+        assert!(
+            j < 4 || (j < n && j + 4 >= n),
+            "row {j} is one of the first or last four"
+        );
+        &self.ends[usize::from(Edge::slot(j, n))]
+    }
+
+    /// End node or neighbour `i` (0, 1, N−1 or N; i < 2 or i > N − 2) as its equations read
+    /// the old level ([`Edge`]), and the packed rows its stencils' row places index.
+    #[inline(always)]
+    pub fn edge(&self, i: usize) -> (&Edge, &[[f64; row::LEN]; 8]) {
+        let n = self.nodes - 1;
+        debug_assert!(i < 2 || i + 2 > n, "node {i} is an end or its neighbour");
+        let k = if i < 2 && i != n { i } else { 3 - (n - i) };
+        (&self.edges[k & 3], &self.ends)
     }
 
     /// Node `i`'s field `c` ([`col`]).
@@ -324,15 +335,112 @@ impl OldLevel {
         );
         let f = d.body.force(&rel);
         self.body_force = [f.x, f.y, f.z];
+        let ends = &mut self.ends;
+        let rows = self.cols.chunks_exact(m).take(row::LEN);
         if m >= 4 {
-            let [a, b, c, d] = self.rows::<4, false>(0);
-            let [e, f, g, h] = self.rows::<4, false>(m - 4);
-            self.ends = [a, b, c, d, e, f, g, h];
+            for (f, c) in rows.enumerate() {
+                let (lo, hi): (&[f64; 4], &[f64; 4]) =
+                    (c[..4].try_into().unwrap(), c[m - 4..].try_into().unwrap());
+                for k in 0..4 {
+                    (ends[k][f], ends[k + 4][f]) = (lo[k], hi[k]);
+                }
+            }
         } else {
-            for j in 0..m {
-                self.ends[j] = self.row(j);
+            for (f, c) in rows.enumerate() {
+                for (e, &v) in ends.iter_mut().zip(c) {
+                    e[f] = v;
+                }
             }
         }
+        let column = |c: usize| &self.cols[c * m..(c + 1) * m];
+        let (cf, dx, dz) = (column(col::CF), column(col::DD), column(col::DD + 1));
+        let three = |c: usize, i: usize| {
+            let [x, y, z] = [c, c + 1, c + 2].map(column);
+            [x[i], y[i], z[i]]
+        };
+        let gn = column(col::GN);
+        for e in &mut self.edges {
+            for st in [&mut e.alpha, &mut e.beta].into_iter().flatten() {
+                let [a, b] = st.cell;
+                st.cf = [cf[a], cf[b]];
+                st.dd = [[dx[a], dz[a]], [dx[b], dz[b]]];
+            }
+            let i = e.node;
+            (e.vel, e.ey, e.gn) = (three(col::VEL, i), three(col::EY, i), gn[i]);
+        }
+    }
+}
+
+/// A family's stencil at an end node or its neighbour ([`Edge`]): its four rows' places
+/// among the packed rows ([`OldLevel::end_row`]), the node's place in the rows, whether the
+/// foot is the cubic, the lower and upper node of the foot's cell, and their c♭ and drag's
+/// change.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct EdgeStencil {
+    /// The rows' places among the packed rows (0 … 7).
+    pub rows: [u8; 4],
+    /// The node's place in the rows.
+    pub own: u8,
+    /// Whether the foot is the cubic (else the quadratic over the first three rows).
+    pub cubic: bool,
+    /// The foot cell's lower and upper node.
+    pub cell: [usize; 2],
+    /// Their c♭.
+    pub cf: [f64; 2],
+    /// Their drag's change (X, Z).
+    pub dd: [[f64; 2]; 2],
+}
+
+/// What an end node's or neighbour's equations read of the old level besides the rows
+/// ([`OldLevel::edge`]): each family's stencil (chosen by `scheme/node.rs`'s `foot_nodes`,
+/// fixed by the line's length; None for the family an end node lacks), and the node's uⁿ,
+/// e_yⁿ and ḡⁿ, gathered once per substep.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Edge {
+    /// The α family's stencil.
+    pub alpha: Option<EdgeStencil>,
+    /// The β family's stencil.
+    pub beta: Option<EdgeStencil>,
+    /// The node.
+    pub node: usize,
+    /// uⁿ
+    pub vel: [f64; 3],
+    /// e_yⁿ
+    pub ey: [f64; 3],
+    /// ḡⁿ
+    pub gn: f64,
+}
+
+impl Edge {
+    /// Node `j`'s place among the packed rows of a line of `nodes` nodes: 0 … 3 the first
+    /// four, 4 … 7 the last four (on a line of four nodes or fewer, the first hold them all).
+    fn slot(j: usize, nodes: usize) -> u8 {
+        (if j < 4 { j } else { j + 8 - nodes }) as u8
+    }
+
+    /// Nodes 0, 1, N−1 and N of a line of `nodes` nodes, in that order (on a line of one
+    /// or two segments a node fills two places: the same stencils), their fields zero.
+    fn all(nodes: usize) -> [Edge; 4] {
+        let n = nodes.max(2) - 1;
+        let slot = |j: usize| Edge::slot(j, n + 1);
+        [0, 1.min(n), n.saturating_sub(1), n].map(|i| {
+            let stencil = |sign: f64| {
+                let (j0, cubic) = super::node::foot_nodes(i, n, sign);
+                EdgeStencil {
+                    rows: [j0, j0 + 1, j0 + 2, if cubic { j0 + 3 } else { j0 + 2 }].map(slot),
+                    own: (i - j0) as u8,
+                    cubic,
+                    cell: if sign > 0.0 { [i - 1, i] } else { [i, i + 1] },
+                    ..EdgeStencil::default()
+                }
+            };
+            Edge {
+                alpha: (i > 0).then(|| stencil(1.0)),
+                beta: (i < n).then(|| stencil(-1.0)),
+                node: i,
+                ..Edge::default()
+            }
+        })
     }
 }
 
@@ -637,6 +745,75 @@ mod tests {
                     } else {
                         assert_eq!(dd, [0.0; 2]);
                     }
+                }
+            }
+        }
+    }
+
+    /// What nodes 0, 1, N−1 and N read of the old level, gathered once per substep
+    /// ([`OldLevel::edge`]), is the columns' values at the nodes `foot_nodes` chooses, bit for
+    /// bit, and its stencils' rows are those rows: on lines of 2 … 7 segments (the packed
+    /// rows overlapping or the first four holding the whole line) and a long one, 3-D with a
+    /// current and a previous substep (every field nonzero), after a second preparation from
+    /// another state (nothing kept from the first).
+    #[test]
+    fn the_end_nodes_data_are_the_columns_at_their_stencils() {
+        let long: Vec<_> = samples()
+            .into_iter()
+            .filter(|c| !c.planar && !c.d.still_water && c.d.scheme == Scheme::SecondOrder)
+            .take(1)
+            .collect();
+        assert_eq!(long.len(), 1);
+        let short = [2, 3, 4, 5, 6, 7].map(|segments| {
+            let mut p = Params::default();
+            p.cable.segments = segments;
+            p.water.current = [0.3, 0.1, 0.2];
+            sample(&format!("{segments} segments"), p, true, 10)
+        });
+        for c in long.iter().chain(&short) {
+            let (s, m) = (&c.s, c.s.nodes());
+            let n = m - 1;
+            let mut old = OldLevel::new(m);
+            let mut other = s.clone();
+            other.tau.iter_mut().for_each(|t| *t *= 1.5);
+            other.u.iter_mut().for_each(|u| *u += 0.25);
+            old.prepare(&c.d, &other, c.dt);
+            old.prepare(&c.d, s, c.dt);
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            for i in [0, 1, n - 1, n] {
+                let what = format!("{}, node {i}", c.what);
+                let (e, rows) = old.edge(i);
+                assert_eq!(e.node, i, "{what}");
+                assert_eq!(bits(&e.vel), bits(&old.vel(i)), "{what}");
+                assert_eq!(bits(&e.ey), bits(&old.ey(i)), "{what}");
+                assert_eq!(e.gn.to_bits(), old.gn(i).to_bits(), "{what}");
+                assert!(e.gn != 0.0 && e.vel[2] != 0.0, "{what}: a field zero");
+                for (st, sign) in [(e.alpha, 1.0), (e.beta, -1.0)] {
+                    assert_eq!(
+                        st.is_some(),
+                        if sign > 0.0 { i > 0 } else { i < n },
+                        "{what}"
+                    );
+                    let Some(st) = st else { continue };
+                    let (j0, cubic) = super::super::node::foot_nodes(i, n, sign);
+                    assert_eq!((usize::from(st.own), st.cubic), (i - j0, cubic), "{what}");
+                    let last = if cubic { j0 + 3 } else { j0 + 2 };
+                    for (k, j) in [j0, j0 + 1, j0 + 2, last].into_iter().enumerate() {
+                        let r = &rows[usize::from(st.rows[k])];
+                        assert_eq!(bits(r), bits(&old.row(j)), "{what}, row {j}");
+                        assert_eq!(bits(old.end_row(j)), bits(r), "{what}, row {j}");
+                    }
+                    let cell = if sign > 0.0 { [i - 1, i] } else { [i, i + 1] };
+                    assert_eq!(st.cell, cell, "{what}");
+                    let cf = cell.map(|j| old.cflat(j));
+                    assert_eq!(bits(&st.cf), bits(&cf), "{what}");
+                    let dd = cell.map(|j| old.drag_change(j));
+                    assert_eq!(
+                        bits(st.dd.as_flattened()),
+                        bits(dd.as_flattened()),
+                        "{what}"
+                    );
+                    assert!(dd[0][0] != 0.0 && cf[0] > 0.0, "{what}: a field zero");
                 }
             }
         }
