@@ -359,14 +359,19 @@ impl OldLevel {
             [x[i], y[i], z[i]]
         };
         let gn = column(col::GN);
+        // (Paper's equations read no c♭, drag's change or ḡⁿ: its columns stay zero, and so
+        // do these.)
         for e in &mut self.edges {
-            for st in [&mut e.alpha, &mut e.beta].into_iter().flatten() {
-                let [a, b] = st.cell;
-                st.cf = [cf[a], cf[b]];
-                st.dd = [[dx[a], dz[a]], [dx[b], dz[b]]];
-            }
             let i = e.node;
-            (e.vel, e.ey, e.gn) = (three(col::VEL, i), three(col::EY, i), gn[i]);
+            if second {
+                for st in [&mut e.alpha, &mut e.beta].into_iter().flatten() {
+                    let [a, b] = st.cell;
+                    st.cf = [cf[a], cf[b]];
+                    st.dd = [[dx[a], dz[a]], [dx[b], dz[b]]];
+                }
+                e.gn = gn[i];
+            }
+            (e.vel, e.ey) = (three(col::VEL, i), three(col::EY, i));
         }
     }
 }
@@ -394,7 +399,8 @@ pub struct EdgeStencil {
 /// What an end node's or neighbour's equations read of the old level besides the rows
 /// ([`OldLevel::edge`]): each family's stencil (chosen by `scheme/node.rs`'s `foot_nodes`,
 /// fixed by the line's length; None for the family an end node lacks), and the node's uⁿ,
-/// e_yⁿ and ḡⁿ, gathered once per substep.
+/// e_yⁿ and ḡⁿ, gathered once per substep (Paper: c♭, the drag's change and ḡⁿ, which it
+/// does not read, zero as its columns).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Edge {
     /// The α family's stencil.
