@@ -363,15 +363,17 @@ impl OldLevel {
         // do these.)
         for e in &mut self.edges {
             let i = e.node;
-            if second {
+            (e.vel, e.ey) = (three(col::VEL, i), three(col::EY, i));
+        }
+        if second {
+            for e in &mut self.edges {
                 for st in [&mut e.alpha, &mut e.beta].into_iter().flatten() {
                     let [a, b] = st.cell;
                     st.cf = [cf[a], cf[b]];
                     st.dd = [[dx[a], dz[a]], [dx[b], dz[b]]];
                 }
-                e.gn = gn[i];
+                e.gn = gn[e.node];
             }
-            (e.vel, e.ey) = (three(col::VEL, i), three(col::EY, i));
         }
     }
 }
