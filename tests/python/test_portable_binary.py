@@ -34,8 +34,7 @@ GLIBC_MAX = (2, 17)
 # glibc's own libraries, the loader, and GCC's runtime support library.
 ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
                   "libgcc_s.so.1"}
-# The stripped library is 1.03 MB (fat LTO, one codegen unit; 1.08 MB without it, measured
-# with 15 kernels): 20 kernels
+# The stripped library is 1.04 MB (the Cargo profile `fmu`: four codegen units): 20 kernels
 # with an AVX2 and a baseline copy each. The release profile's line tables alone add about 5 MB
 # and the symbol table 0.14 MB, so 1 MiB fails on either coming back.
 SIZE_MAX = 1 << 20
