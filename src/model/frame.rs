@@ -22,6 +22,17 @@ pub struct Trig {
 }
 
 impl Trig {
+    /// Entry `i` of the columns sin φ, cos φ, sin θ, cos θ.
+    #[inline(always)]
+    pub fn at([sp, cp, st, ct]: [&[f64]; 4], i: usize) -> Trig {
+        Trig {
+            sp: sp[i],
+            cp: cp[i],
+            st: st[i],
+            ct: ct[i],
+        }
+    }
+
     /// Evaluates the four functions.
     #[inline]
     pub fn new(phi: f64, theta: f64) -> Trig {
@@ -139,12 +150,7 @@ impl Frames {
     /// Node `i`'s frame.
     #[inline(always)]
     pub fn trig(&self, i: usize) -> Trig {
-        Trig {
-            sp: self.sp[i],
-            cp: self.cp[i],
-            st: self.st[i],
-            ct: self.ct[i],
-        }
+        Trig::at([&self.sp, &self.cp, &self.st, &self.ct], i)
     }
 
     /// Whether the first `phi.len()` frames belong to the angles `phi`, `theta` bit for bit

@@ -596,12 +596,7 @@ fn nodes<const SECOND: bool, const PREV: bool>(
         &mut o_ddz[..m],
     );
     for i in 0..m {
-        let tr = Trig {
-            sp: sp[i],
-            cp: cp[i],
-            st: st[i],
-            ct: ct[i],
-        };
+        let tr = Trig::at([sp, cp, st, ct], i);
         let (u, v, w) = (u[i], v[i], w[i]);
         let cur = if k.still {
             [0.0; 3]

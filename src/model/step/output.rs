@@ -162,12 +162,7 @@ impl Stepper {
             #[inline(always)]
             || tangential_loads(k, [sp, cp, st, ct], v, hist, tension, (vel, prev)),
         );
-        let tr0 = Trig {
-            sp: sp[0],
-            cp: cp[0],
-            st: st[0],
-            ct: ct[0],
-        };
+        let tr0 = Trig::at([sp, cp, st, ct], 0);
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
         let mut t = body::output_tension(d, tr0.ey_arr(), vel0, old.history(0), a0);
         let mut g_prev = tension[0];
@@ -212,12 +207,7 @@ fn tangential_loads(
     let (hx, hy, hz) = (&hx[..m], &hy[..m], &hz[..m]);
     let (a0, mu, wt, cable, current) = (k.a0, k.mu, k.wt, k.cable, k.current);
     for i in 0..m {
-        let tr = Trig {
-            sp: sp[i],
-            cp: cp[i],
-            st: st[i],
-            ct: ct[i],
-        };
+        let tr = Trig::at([sp, cp, st, ct], i);
         let ey = tr.ey_arr();
         let h = [hx[i], hy[i], hz[i]];
         let ay = a0 * v[i] + ey[0] * h[0] + ey[1] * h[1] + ey[2] * h[2];
