@@ -400,10 +400,11 @@ fn generate(vars: &[Var], guid: &str) -> String {
         };
         let _ = writeln!(
             s,
-            "    Variable {{ name: {:?}, vr: {}, ty: VarType::{}, causality: Causality::{causality}, variability: Variability::{variability}, start: {}, min: {}, max: {} }},",
+            "    Variable {{ name: {:?}, vr: {}, ty: VarType::{}, causality: Causality::{causality}, variability: Variability::{variability}, unit: {:?}, start: {}, min: {}, max: {} }},",
             v.name,
             v.vr,
             v.ty,
+            v.unit.as_deref().unwrap_or(""),
             opt(&v.start),
             opt(&v.min),
             opt(&v.max)

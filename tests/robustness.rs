@@ -1077,7 +1077,7 @@ fn bug_non_finite_parameter_refusal_lacked_the_allowed_range() {
         "{}",
         f.last()
     );
-    // inputs have no range: the message stays as it was
+    // an input names the range the model description declares for it
     unsafe { fmi2Reset(f.c) };
     assert_eq!(
         f.set(vars::TOW_POINT_VELOCITY_X, f64::INFINITY),
@@ -1085,8 +1085,54 @@ fn bug_non_finite_parameter_refusal_lacked_the_allowed_range() {
     );
     assert!(
         f.last()
-            .ends_with("towPoint.velocity.x = inf is not a finite number"),
+            .ends_with("towPoint.velocity.x = inf is not a finite number: allowed [-50, 50] m/s"),
         "{}",
         f.last()
     );
+}
+
+/// Regression (fixed in src/fmi2/instance.rs): the tow-point velocities declare min = −50 and
+/// max = 50 m/s in the model description, but fmi2SetReal accepted any finite value (60 m/s
+/// ran). Now a value outside is refused with the range (fmi2Error, before and in step mode),
+/// the bounds themselves are accepted, and the refused value is not stored: restored from the
+/// state saved before it, the instance steps on bit for bit as one never sent it.
+#[test]
+fn bug_inputs_outside_their_declared_range_were_accepted() {
+    let f = Fmu::new("range");
+    unsafe { fmi2EnterInitializationMode(f.c) };
+    assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Z, -50.5), Status::Error);
+    assert!(
+        f.last()
+            .ends_with("towPoint.velocity.z = -50.5 is out of range: allowed [-50, 50] m/s"),
+        "{}",
+        f.last()
+    );
+    let run = |bad: bool| -> Vec<u64> {
+        let f = Fmu::new("range");
+        unsafe { fmi2EnterInitializationMode(f.c) };
+        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, 50.0), Status::Ok);
+        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, -50.0), Status::Ok);
+        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, 0.0), Status::Ok);
+        unsafe { fmi2ExitInitializationMode(f.c) };
+        let mut bits = Vec::new();
+        for k in 0..10 {
+            f.set_velocity([V0, 0.3 * (k as f64 * 0.7).sin(), 0.0]);
+            if bad {
+                let saved = f.serialize();
+                assert_eq!(f.set(vars::TOW_POINT_VELOCITY_X, 60.0), Status::Error);
+                assert!(
+                    f.last().ends_with(
+                        "towPoint.velocity.x = 60 is out of range: allowed [-50, 50] m/s"
+                    ),
+                    "{}",
+                    f.last()
+                );
+                assert_eq!(f.restore(&saved), Status::Ok);
+            }
+            assert_eq!(f.step(k as f64 * 0.1, 0.1), Status::Ok);
+            bits.extend(f.get(&outputs()).iter().map(|v| v.to_bits()));
+        }
+        bits
+    };
+    assert_eq!(run(true), run(false));
 }

@@ -558,7 +558,7 @@ impl Instance {
                             .filter(|e| e.name == v.name)
                             .map(|e| format!(": allowed {}", e.allowed))
                     }
-                    _ => None,
+                    _ => input_range(v).map(|r| format!(": allowed {r}")),
                 };
                 Err(self.fail(
                     call,
@@ -568,6 +568,20 @@ impl Instance {
                         range.unwrap_or_default()
                     ),
                 ))
+            }
+            Value::Real(x) if v.causality == Causality::Input => {
+                // An input's declared range is "the region in which the FMU is designed to operate"
+                // (FMI 2.0, min and max): a value outside is refused here, not met in the next step.
+                let (lo, hi) = (v.min.unwrap_or(f64::MIN), v.max.unwrap_or(f64::MAX));
+                if (lo..=hi).contains(&x) {
+                    Ok(())
+                } else {
+                    let range = input_range(v).unwrap_or_default();
+                    Err(self.fail(
+                        call,
+                        &format!("{} = {x} is out of range: allowed {range}", v.name),
+                    ))
+                }
             }
             Value::Integer(k) => {
                 let (lo, hi) = (
@@ -904,6 +918,24 @@ pub(crate) fn param_value(p: &mut Params, vr: u32) -> Option<f64> {
         vars::SOLVER_SCHEME => Some(p.solver.scheme.code() as f64),
         _ => real_param(p, vr).map(|x| *x),
     }
+}
+
+/// An input's declared range as a message states it ("[-50, 50] m/s"), from the model
+/// description's min, max and unit; `None` for a variable that is no input or has no bound.
+fn input_range(v: &Variable) -> Option<String> {
+    if v.causality != Causality::Input || (v.min.is_none() && v.max.is_none()) {
+        return None;
+    }
+    let (lo, hi) = (
+        v.min.unwrap_or(f64::NEG_INFINITY),
+        v.max.unwrap_or(f64::INFINITY),
+    );
+    let unit = if v.unit.is_empty() {
+        String::new()
+    } else {
+        format!(" {}", v.unit)
+    };
+    Some(format!("[{lo}, {hi}]{unit}"))
 }
 
 /// Sets the parameter with value reference `vr` (Integer ones range-checked).

@@ -52,6 +52,8 @@ pub struct Variable {
     pub causality: Causality,
     /// Variability.
     pub variability: Variability,
+    /// Unit (the `unit` attribute; empty when none is declared).
+    pub unit: &'static str,
     /// Start value, if declared.
     pub start: Option<f64>,
     /// Minimum, if declared.
