@@ -256,6 +256,61 @@ def test_same_results_to_the_bit_as_the_natively_linked_code(binary, tmp_path):
     assert r.stdout.count(str(so)) == 2 and r.stdout.count("linked in") == 2, r.stdout
 
 
+def _self_instructions_by_object(callgrind_out: Path) -> dict[str, int]:
+    """Instructions executed in each ELF object (self cost, calls into other objects not
+    counted) from a callgrind output file: cost lines are summed under the object of the
+    function they belong to; the line after `calls=` is a call's inclusive cost and skipped."""
+    names: dict[str, str] = {}
+    totals: dict[str, int] = {}
+    current, after_call = "", False
+    for line in callgrind_out.read_text().splitlines():
+        obj = re.match(r"(c?ob)=(?:\((\d+)\))?\s*(.*)", line)
+        if obj:
+            kind, ident, name = obj.groups()
+            if ident and name:
+                names[ident] = name
+            if kind == "ob":
+                current = names.get(ident, name) if ident else name
+        elif line.startswith("calls="):
+            after_call = True
+        elif line[:1].isdigit() or line[:1] in "+-*":
+            if after_call:
+                after_call = False
+                continue
+            parts = line.split()
+            if len(parts) >= 2:
+                totals[current] = totals.get(current, 0) + int(parts[1])
+    return totals
+
+
+def test_the_packaged_library_runs_the_instructions_of_the_benchmarked_code(binary, tmp_path):
+    """The packaged library does the work of the code the benchmarks link in, not more: the
+    node kernel and the reduction are loops over SIMD lanes that the compiler vectorises, and
+    a build that does not (one codegen unit: 4× the node kernel's instructions, the library
+    1.6× slower) would pass every bitwise test. Under callgrind (instruction counts, not
+    time), towed-bench --libraries runs the same steps through its linked-in FMI functions and
+    through the packaged binary; the binary's instructions must stay within 15 % of towed-bench's
+    own (which include the benchmark's small driver)."""
+    valgrind = shutil.which("valgrind")
+    if valgrind is None:
+        pytest.fail("valgrind is missing: scripts/test.sh installs it (scripts/valgrind.sh)")
+    so = tmp_path / "TowedSystem.so"
+    so.write_bytes(binary)
+    out = tmp_path / "callgrind.out"
+    bench = _towed_bench()
+    r = subprocess.run([valgrind, "--tool=callgrind", f"--callgrind-out-file={out}", bench, "--libraries",
+                        "--repeats", "1", "--duration", "3", str(so)], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "Outputs bit-identical across the libraries at every step." in r.stdout, r.stdout
+    totals = _self_instructions_by_object(out)
+    packaged = sum(v for k, v in totals.items() if k.endswith("/TowedSystem.so"))
+    linked = sum(v for k, v in totals.items() if k == bench or k.endswith("/towed-bench"))
+    print(f"\ninstructions: packaged library {packaged:,}, towed-bench (linked-in code and driver) {linked:,}, "
+          f"ratio {packaged / linked:.3f}")
+    assert linked > 10_000_000 and packaged > 10_000_000, totals
+    assert packaged <= 1.15 * linked, f"the packaged library ran {packaged / linked:.2f}× the linked-in code's instructions"
+
+
 # qemu's generic x86-64 CPU without SSE3: baseline x86-64 (SSE2) and nothing later, so no AVX.
 BASELINE_CPU = "qemu64,-sse3"
 
