@@ -5,7 +5,8 @@ kernels, no FMA), its size and debug sections; the external checker fmutool
 (fmu-manipulation-toolbox) and fmpy's validate_fmu find the archive compliant; and it computes
 the same numbers to the bit as the natively built code (here through towed-bench's C-ABI
 benchmark, on this CPU and on an emulated one without AVX, and in test_fmu.py's
-test_simulate_fmu_equals_the_core_library through fmpy)."""
+test_simulate_fmu_equals_the_core_library through fmpy), executing no more instructions than
+the natively built code does (its vectorised kernels, counted under callgrind)."""
 
 from __future__ import annotations
 
