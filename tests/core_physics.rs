@@ -824,6 +824,39 @@ fn one_newton_step_serves_the_coarse_meshes_too() {
     }
 }
 
+/// The coarsest meshes of the work-precision table (6 and 8 segments, the substep set by the
+/// Courant number alone: one substep per 0.1-s step, so a kink of the input in every
+/// substep): the predictor's chain of kinks (a quadratic extrapolation) leaves a second
+/// iteration to fewer than one substep in ten (with the kinks' scaled response alone in one
+/// in two, 1.48 iterations per substep), and the level is the converged one to below 1e-3 of
+/// the grid error (against 80 segments) over three periods of the paper's motion.
+#[test]
+fn one_newton_step_serves_one_substep_per_step() {
+    let t_end = 24.0;
+    let fine = kinked_outputs_at(80, 1e-12, t_end, 1.0);
+    for n in [6, 8] {
+        let run = kinked_outputs_at(n, 1e-7, t_end, 1.0);
+        let converged = kinked_outputs_at(n, 1e-12, t_end, 1.0);
+        let (its, subs) = (run.2, run.3);
+        assert_eq!(subs, 240, "N = {n}: one substep per step");
+        let [newton_t, grid_t, newton_x, grid_x] = newton_and_grid_errors(&run, &converged, &fine);
+        let per = its as f64 / subs as f64;
+        println!(
+            "N = {n}: Newton against converged {newton_t:.2e} N, {newton_x:.2e} m; grid error \
+             {grid_t:.2e} N, {grid_x:.2e} m; {per:.4} iterations per substep"
+        );
+        assert!(
+            newton_t < 1e-3 * grid_t,
+            "N = {n}: {newton_t} N against {grid_t} N"
+        );
+        assert!(
+            newton_x < 1e-3 * grid_x,
+            "N = {n}: {newton_x} m against {grid_x} m"
+        );
+        assert!(per < 1.1, "N = {n}: {its} iterations, {subs} substeps");
+    }
+}
+
 /// Tensions at s = k·L/8, the body position, Newton iterations and substeps after 60 s of an
 /// irregular tow-point motion (40 sines of random frequency 0.3–1.5 rad/s, phase and
 /// amplitude in X, Y and, when `lateral`, Z; built up over 10 s) at 0.1-s steps.

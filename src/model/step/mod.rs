@@ -21,7 +21,7 @@ use super::scheme::OldLevel;
 use super::simd::Simd;
 use super::solver::Staircase;
 use super::state::State;
-use super::Derived;
+use super::{Derived, Scheme};
 
 /// Newton iterations at most per substep.
 pub const MAX_NEWTON: u32 = 12;
@@ -52,6 +52,11 @@ pub struct Stepper {
 /// correction, is at least this fraction of η (smaller ones need no second iteration; the
 /// rounding of the ramps within a step is far below it).
 const KINK_MIN: f64 = 0.1;
+
+/// A substep's input continues a chain of kinks (`Stepper::predict`) when its kink, scaled
+/// as [`KINK_MIN`]'s, is larger than this: above the rounding of the input ramps (≈ 1e-15
+/// inside a ramp), below any kink that matters.
+const CHAIN_MIN: f64 = 1e-12;
 
 /// The learned kink response is scaled by at most this factor (a kink much larger than the
 /// learned one, or opposed to it, is left to Newton).
@@ -92,6 +97,9 @@ fn same_dt(dt: f64, learned: f64) -> bool {
 struct Prediction {
     /// Extrapolated from the last two levels (else held at the old level).
     linear: bool,
+    /// A kink right after a kink of the same substep length (a chain of them: one substep
+    /// per communication step): the last deviation added whole, no jump taken out of τ.
+    chain: bool,
     /// This substep's input kink, if one to learn from.
     kink: Option<[f64; 3]>,
 }
@@ -201,7 +209,9 @@ impl Stepper {
     /// kink, the jump of τ that it put into τ's history is taken out of the extrapolation; a
     /// kink of this substep's input adds the level's response to the last kink seen, scaled
     /// by this kink's projection on that one; a substep after a kink that is none itself adds
-    /// the learned response of U, V and τ in such a substep, scaled likewise.
+    /// the learned response of U, V and τ in such a substep, scaled likewise. In a chain of
+    /// kinks (SecondOrder, one substep per step) the last substep's deviation from its linear
+    /// extrapolation is added whole and no jump is taken out: a quadratic extrapolation.
     fn predict(
         &mut self,
         d: &Derived,
@@ -227,15 +237,30 @@ impl Stepper {
             for (x, a) in self.x.iter_mut().zip(s.unknowns()) {
                 x.copy_from_slice(a);
             }
-            return Prediction { linear, kink: None };
+            return Prediction {
+                linear,
+                chain: false,
+                kink: None,
+            };
         }
         let m = s.nodes();
         let significant = scaled >= KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
+        // A chain of kinks (one substep per communication step, SecondOrder): this substep's
+        // input has a kink, however small, and so had the last one's, at this length. The
+        // level's deviation from its linear extrapolation, learned without τ's jump, is then
+        // added whole (a quadratic extrapolation), in place of the response scaled by the
+        // kinks: τ = T^{n+½} follows the steps' accelerations, one per substep, smoothly.
+        let chain = d.scheme == Scheme::SecondOrder
+            && s.kink_last
+            && same_dt(dt, s.kink_dt)
+            && scaled > CHAIN_MIN;
         // The learned response: to this substep's kink (learned at this substep length), or
         // after the last one (learned for a kink and a substep after it of this length). The
         // out-of-plane fields only off the plane, where they are held.
-        let (scale, fields, response): (f64, &[usize], &[Vec<f64>]) = if significant {
-            let r = if same_dt(dt, s.kink_dt) {
+        let (scale, fields, response): (f64, &[usize], &[Vec<f64>]) = if significant || chain {
+            let r = if chain {
+                1.0
+            } else if same_dt(dt, s.kink_dt) {
                 ratio(&kink, &s.kink_input)
             } else {
                 0.0
@@ -259,7 +284,7 @@ impl Stepper {
         }
         let e = Extrapolation {
             om,
-            jump: if s.kink_last { om } else { 0.0 },
+            jump: if s.kink_last && !chain { om } else { 0.0 },
             scale,
             now: s.unknowns(),
             before: s.previous(),
@@ -269,12 +294,13 @@ impl Stepper {
         extrapolate_on(self.simd, &mut self.x, &e, m);
         Prediction {
             linear,
-            kink: significant.then_some(kink),
+            chain,
+            kink: (significant || chain).then_some(kink),
         }
     }
 
     /// After a converged substep from `s` (`pred` its prediction): this substep's input kink
-    /// and the level's response to it (the converged values less their linear prediction, [`extrapolate`] without the response) replace
+    /// and the level's response to it (the converged values less their linear prediction, [`extrapolate`] without the response; in a chain of kinks without τ's jump) replace
     /// the last ones in the state; in a substep after a kink that is none itself, the response
     /// of U, V and τ in such a substep, likewise.
     fn learn_kink(&mut self, s: &mut State, dt: f64, pred: &Prediction) {
@@ -285,7 +311,7 @@ impl Stepper {
         }
         let m = s.nodes();
         let om = dt / s.prev_dt;
-        let jump = if last { om } else { 0.0 };
+        let jump = if last && !pred.chain { om } else { 0.0 };
         let fields: &[usize] = if pred.kink.is_some() {
             &[U, V, W, PHI, THETA, TAU]
         } else {
