@@ -791,18 +791,20 @@ fn one_newton_step_is_the_converged_level_to_far_below_the_grid_error() {
     );
 }
 
-/// The same at the coarse meshes of the work-precision table (10 and 20 segments, the substep
+/// The same at the coarse meshes of the work-precision table (6, 8, 10 and 20 segments, the substep
 /// set by the Courant number alone, so one or two substeps per 0.1-s step and a kink of the
 /// input in nearly every one): one Newton iteration from the predictor, corrected for the
 /// kinks, is the converged level to below 1e-3 of the grid error (against 80 segments) over
 /// three periods of the paper's motion, and a second iteration runs in fewer than one substep
 /// in five at 10 segments and one in twenty at 20 (with the linear predictor alone and the
-/// stop at δ ≤ √tolerance, in 8 of 10 and 6 of 10).
+/// stop at δ ≤ √tolerance, in 8 of 10 and 6 of 10). At 6 and 8 segments (one substep per
+/// step, so a kink in every substep: the predictor's chain of kinks, a quadratic
+/// extrapolation) in fewer than one in ten (with the kinks' scaled response alone one in two).
 #[test]
 fn one_newton_step_serves_the_coarse_meshes_too() {
     let t_end = 24.0;
     let fine = kinked_outputs_at(80, 1e-12, t_end, 1.0);
-    for (n, most) in [(10, 1.2), (20, 1.05)] {
+    for (n, most) in [(6, 1.1), (8, 1.1), (10, 1.2), (20, 1.05)] {
         let run = kinked_outputs_at(n, 1e-7, t_end, 1.0);
         let converged = kinked_outputs_at(n, 1e-12, t_end, 1.0);
         let (its, subs) = (run.2, run.3);
@@ -821,39 +823,6 @@ fn one_newton_step_serves_the_coarse_meshes_too() {
             "N = {n}: {newton_x} m against {grid_x} m"
         );
         assert!(per < most, "N = {n}: {its} iterations, {subs} substeps");
-    }
-}
-
-/// The coarsest meshes of the work-precision table (6 and 8 segments, the substep set by the
-/// Courant number alone: one substep per 0.1-s step, so a kink of the input in every
-/// substep): the predictor's chain of kinks (a quadratic extrapolation) leaves a second
-/// iteration to fewer than one substep in ten (with the kinks' scaled response alone in one
-/// in two, 1.48 iterations per substep), and the level is the converged one to below 1e-3 of
-/// the grid error (against 80 segments) over three periods of the paper's motion.
-#[test]
-fn one_newton_step_serves_one_substep_per_step() {
-    let t_end = 24.0;
-    let fine = kinked_outputs_at(80, 1e-12, t_end, 1.0);
-    for n in [6, 8] {
-        let run = kinked_outputs_at(n, 1e-7, t_end, 1.0);
-        let converged = kinked_outputs_at(n, 1e-12, t_end, 1.0);
-        let (its, subs) = (run.2, run.3);
-        assert_eq!(subs, 240, "N = {n}: one substep per step");
-        let [newton_t, grid_t, newton_x, grid_x] = newton_and_grid_errors(&run, &converged, &fine);
-        let per = its as f64 / subs as f64;
-        println!(
-            "N = {n}: Newton against converged {newton_t:.2e} N, {newton_x:.2e} m; grid error \
-             {grid_t:.2e} N, {grid_x:.2e} m; {per:.4} iterations per substep"
-        );
-        assert!(
-            newton_t < 1e-3 * grid_t,
-            "N = {n}: {newton_t} N against {grid_t} N"
-        );
-        assert!(
-            newton_x < 1e-3 * grid_x,
-            "N = {n}: {newton_x} m against {grid_x} m"
-        );
-        assert!(per < 1.1, "N = {n}: {its} iterations, {subs} substeps");
     }
 }
 
