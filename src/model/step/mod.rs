@@ -244,16 +244,23 @@ impl Stepper {
             };
         }
         let m = s.nodes();
-        let significant = scaled >= KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
+        let min = KINK_MIN * Stepper::newton_tolerance(d.tension_tol);
+        let significant = scaled >= min;
         // A chain of kinks (one substep per communication step, SecondOrder): this substep's
-        // input has a kink, however small, and so had the last one's, at this length. The
+        // input has a kink, however small, and so had the last one's, at this length, and
+        // one of the two is significant (a kink passing through zero keeps the chain). The
         // level's deviation from its linear extrapolation, learned without τ's jump, is then
         // added whole (a quadratic extrapolation), in place of the response scaled by the
         // kinks: τ = T^{n+½} follows the steps' accelerations, one per substep, smoothly.
+        // (The last kink scaled as this one: its tow-point velocity is the state's.)
+        let last_scaled = (0..3).fold(0.0f64, |m, k| {
+            m.max(s.kink_input[k].abs() / (1.0 + s.tow_velocity[k].abs()))
+        });
         let chain = d.scheme == Scheme::SecondOrder
             && s.kink_last
             && same_dt(dt, s.kink_dt)
-            && scaled > CHAIN_MIN;
+            && scaled > CHAIN_MIN
+            && (significant || last_scaled >= min);
         // The learned response: to this substep's kink (learned at this substep length), or
         // after the last one (learned for a kink and a substep after it of this length). The
         // out-of-plane fields only off the plane, where they are held.
