@@ -18,8 +18,9 @@
 //! the scratch stays small.) The sine-cosine is the branch-free [`fastmath::kernel`] when
 //! every angle of the iterate is in its range (the same bits as `fastmath::sin_cos` there),
 //! else the loop runs on `sin_cos` (the same values, not vectorised). A short line's one
-//! block (fewer than `LANES` interior nodes) runs as a full block on copies of its columns
-//! padded with zeros, whose extra lanes no one reads. The ends (body, tow
+//! block (fewer than `LANES` interior nodes) runs as a full block on a copy of the old
+//! level's columns followed by zeros (a lane past the line reads the next column's rows) and
+//! copies of the iterate's columns padded with zeros, whose extra lanes no one reads. The ends (body, tow
 //! point) and their neighbours, whose feet are one-sided or shifted inward, are
 //! `node::eval`'s alone.
 
@@ -136,9 +137,10 @@ pub struct Batch {
     first: usize,
     len: usize,
     /// On a short line (fewer than [`LANES`] interior nodes: fewer than [`PAD`] nodes), the
-    /// old level's columns ([`col::LEN`] of them) and the iterate's six, [`PAD`] nodes long:
-    /// the line's values, then zeros. Its one block runs on them as a full block; empty on
-    /// a longer line.
+    /// old level's columns ([`col::LEN`] of them, in one copy, their stride the line's) and
+    /// [`PAD`] − N − 1 zeros after them, so that the last column's window of a full block
+    /// stays inside; the iterate's six columns [`PAD`] nodes long, the line's values, then
+    /// zeros. Its one block runs on them as a full block; empty on a longer line.
     pad_old: Vec<f64>,
     pad_x: Vec<f64>,
 }
@@ -159,7 +161,7 @@ impl Batch {
             first: 0,
             len: 0,
             pad_old: if nodes < PAD {
-                vec![0.0; col::LEN * PAD]
+                vec![0.0; col::LEN * nodes + PAD - nodes]
             } else {
                 Vec::new()
             },
@@ -217,16 +219,16 @@ impl Batch {
         // shape of the loop would be a copy of the whole kernel. With some angle beyond the
         // fast kernel's range, node by node.)
         let a = if l < LANES && fast {
+            // (The old level's columns in one copy, their stride kept: the window of a lane
+            // past the line runs into the next column, or the zeros after the last.)
             let (po, px) = (&mut self.pad_old, &mut self.pad_x);
-            for (p, c) in po.chunks_exact_mut(PAD).zip(old.chunks_exact(nodes)) {
-                p[..nodes].copy_from_slice(c);
-            }
+            po[..old.len()].copy_from_slice(old);
             for (p, c) in px.chunks_exact_mut(PAD).zip(x) {
                 p[..nodes].copy_from_slice(c);
             }
             let (po, px) = (&self.pad_old[..], &self.pad_x[..]);
             let x: [&[f64]; 6] = std::array::from_fn(|f| &px[f * PAD..(f + 1) * PAD]);
-            (ctx, po, x, buf, PAD, j, LANES)
+            (ctx, po, x, buf, nodes, j, LANES)
         } else {
             (ctx, old, x, buf, nodes, j, l)
         };
