@@ -131,8 +131,16 @@ pub struct Locals {
 impl Locals {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> Locals {
+        // (At least a block past node 2: the block kernel writes its every lane's record, on
+        // a short line some past the line's interior, whose records the node-by-node code
+        // after it overwrites (nodes N−1 and N) or no one reads.)
+        let len = nodes.max(2 + LANES);
+        let mut rec: Records = std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; len]));
+        // An interior node's V record is (0, 1, 0) at every iterate (V is its reduced unknown
+        // itself): set once here; only the end nodes' are rewritten ([`end_record`]).
+        rec[V][1].fill(1.0);
         Locals {
-            rec: std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; nodes])),
+            rec,
             dv: vec![0.0; nodes],
             dt: vec![0.0; nodes],
             delta: vec![0.0; nodes],
@@ -201,6 +209,15 @@ impl Reduced {
         }
     }
 
+    /// Copies share column `j` into column 0 (for the next block: the share of the node
+    /// before its first).
+    #[inline(always)]
+    fn carry(&mut self, j: usize) {
+        for q in &mut self.share {
+            q[0] = q[j];
+        }
+    }
+
     /// The share in column `j`.
     #[inline(always)]
     fn share(&self, j: usize) -> NodeShare {
@@ -239,8 +256,27 @@ fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
         put(W, Y_W);
         put(THETA, Y_THETA);
     }
-    let [b, cv, ct] = &mut rec[V];
-    (b[i], cv[i], ct[i]) = (0.0, 1.0, 0.0);
+    // (V's record is the constant that `Locals::new` set.)
+}
+
+/// Copies a block's records `lanes` (indexed by `Y_*`: U, φ and off the plane W, θ) into
+/// the line's columns `rec` from node `j`, every lane: a fixed-size copy, inline. (In a
+/// block shifted back over nodes the block before held, those lanes' records are the same
+/// bits again; on a short line the lanes past its interior go to nodes N−1 and N, whose
+/// records the node-by-node code after the block writes, and beyond, which no one reads.)
+#[inline(always)]
+fn put_records<const PLANAR: bool>(rec: &mut Records, j: usize, lanes: &[[[f64; LANES]; 3]; 4]) {
+    let fields: &[(usize, usize)] = if PLANAR {
+        &[(Y_U, U), (Y_PHI, PHI)]
+    } else {
+        &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
+    };
+    for &(y, f) in fields {
+        for (col, lane) in rec[f].iter_mut().zip(&lanes[y]) {
+            let col: &mut [f64; LANES] = (&mut col[j..j + LANES]).try_into().unwrap();
+            *col = *lane;
+        }
+    }
 }
 
 /// Solves an end node's `M` local rows (over the fields `y`) for δy given its reduced field
@@ -331,9 +367,10 @@ fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
 
 /// The interior nodes of a block whose equations are `buf` (and τ `tau`), every lane at
 /// once, dispatched on the SIMD path `simd`: each node's local elimination
-/// ([`eliminate_inner`]'s bits), its record, its share of the cell equations and the cell
-/// rows between it and the node before (whose share is `red`'s share column 0 for the first
-/// lane), into `red`'s columns. The same operations as the node-by-node path, so the same
+/// ([`eliminate_inner`]'s bits), its record (into `red`'s columns, then every lane into the
+/// line's columns `rec` from node `j`: [`put_records`]), its share of the cell equations and
+/// the cell rows between it and the node before (whose share is `red`'s share column 0 for
+/// the first lane), into `red`'s columns. The same operations as the node-by-node path, so the same
 /// bits; a singular lane is flagged, not left early. In the plane a loop over [`LANES`] that
 /// the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
 #[inline(always)]
@@ -343,6 +380,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     tau: &[f64; LANES],
     h: f64,
     red: &mut Reduced,
+    (rec, j): (&mut Records, usize),
 ) {
     if PLANAR {
         simd.run(
@@ -364,10 +402,17 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                     red.put_share(lane + 1, &share);
                 }
                 cell_rows::<true>(h, red);
+                put_records::<true>(rec, j, &red.rec);
             },
         );
     } else {
-        simd.dispatch(Reduce3d::<SECOND> { buf, tau, h, red });
+        simd.dispatch(Reduce3d::<SECOND> {
+            buf,
+            tau,
+            h,
+            red,
+            rec: (rec, j),
+        });
     }
 }
 
@@ -383,6 +428,7 @@ struct Reduce3d<'a, const SECOND: bool> {
     tau: &'a [f64; LANES],
     h: f64,
     red: &'a mut Reduced,
+    rec: (&'a mut Records, usize),
 }
 
 impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
@@ -390,7 +436,13 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, s: S) {
-        let Reduce3d { buf, tau, h, red } = self;
+        let Reduce3d {
+            buf,
+            tau,
+            h,
+            red,
+            rec: (rec, j),
+        } = self;
         // (Whole vectors of lanes: none left over.)
         const { assert!(LANES % S::F64_LANES == 0) };
         let v = |x: S::f64s| Lanes(s, x);
@@ -445,6 +497,7 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
             );
         }
         cell_rows::<false>(h, red);
+        put_records::<false>(rec, j, &red.rec);
     }
 }
 
@@ -821,6 +874,8 @@ impl Stepper {
             },
         );
         let mut i = 0;
+        // Whether share column 0 holds the share of the node before node i.
+        let mut carried = false;
         while i < m {
             if i < 2 || i + 2 > n {
                 let xi = values(&xs, i);
@@ -840,42 +895,35 @@ impl Stepper {
             // a straight loop per quantity.
             let end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
             let (j, len) = batch.span();
-            // The node before node i: node 1, or the previous block's last.
-            red.put_share(0, &asm.shares[(i + 1) & 1]);
+            // The node before node i: node 1, or the previous block's last (which the
+            // previous block left in share column 0).
+            if !carried {
+                red.put_share(0, &asm.shares[(i + 1) & 1]);
+            }
             let mut tau = [0.0; LANES];
             tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
             let (b, h) = (batch.results(), d.h);
+            let rec = (&mut *asm.rec, j);
             if batch.second() {
-                reduce_block::<K, PLANAR, true>(simd, b, &tau, h, red);
+                reduce_block::<K, PLANAR, true>(simd, b, &tau, h, red, rec);
             } else {
-                reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red);
+                reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red, rec);
             }
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error).
             if let Some(k) = red.ok[lanes.clone()].iter().position(|&ok| ok == 0) {
                 return Err(singular(i + k, n, t_new));
             }
-            for (k, &c) in red.courant[lanes.clone()].iter().enumerate() {
-                if !(c <= asm.courant.0) {
-                    asm.courant = (c, i + k);
-                }
-            }
-            let fields: &[(usize, usize)] = if PLANAR {
-                &[(Y_U, U), (Y_PHI, PHI)]
-            } else {
-                &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
-            };
-            for &(y, f) in fields {
-                for (col, lane) in asm.rec[f].iter_mut().zip(&red.rec[y]) {
-                    col[i..end].copy_from_slice(&lane[lanes.clone()]);
-                }
-            }
-            for (col, v) in asm.rec[V].iter_mut().zip([0.0, 1.0, 0.0]) {
-                col[i..end].fill(v);
-            }
+            asm.courant = largest(asm.courant, &red.courant[lanes.clone()], i);
             asm.band.set_lanes(i - 1, &red.rows, lanes);
-            // The block's last node: its share for the cell above it.
-            asm.shares[(end - 1) & 1] = red.share(end - j);
+            // The block's last node: its share for the cell above it, in column 0 for a
+            // block that follows, else for the node-by-node code.
+            carried = end + 2 <= n;
+            if carried {
+                red.carry(end - j);
+            } else {
+                asm.shares[(end - 1) & 1] = red.share(end - j);
+            }
             i = end;
         }
         let courant = asm.courant;
@@ -951,6 +999,30 @@ impl Stepper {
             in_bounds,
             tau_range,
         })
+    }
+}
+
+/// The running largest Courant number `acc` (with its node) after the nodes from `first`
+/// whose numbers are `c`, as the node-by-node rule leaves it (a number replaces the running
+/// one unless it is at most that, so a NaN does): without a NaN, the largest and its first
+/// node when it exceeds `acc`, else `acc`; with one, node by node.
+#[inline(always)]
+fn largest(acc: (f64, usize), c: &[f64], first: usize) -> (f64, usize) {
+    let top = c.iter().fold(acc.0, |m, &x| if x > m { x } else { m });
+    let nan = c.iter().fold(acc.0.is_nan(), |s, &x| s | x.is_nan());
+    if nan {
+        let mut acc = acc;
+        for (k, &x) in c.iter().enumerate() {
+            if !(x <= acc.0) {
+                acc = (x, first + k);
+            }
+        }
+        acc
+    } else if top > acc.0 {
+        let k = c.iter().position(|&x| x == top).unwrap_or(0);
+        (top, first + k)
+    } else {
+        acc
     }
 }
 
@@ -1248,6 +1320,7 @@ mod tests {
             let mut batch = Batch::new(n + 1);
             batch.start::<PLANAR>(&ctx, &xs);
             let mut red = Reduced::new();
+            let mut rec = Locals::new(n + 1).rec;
             // The share of the node before each block, as the iteration carries it.
             let mut before = {
                 let e = crate::model::scheme::node::eval_at::<K, PLANAR>(
@@ -1266,9 +1339,9 @@ mod tests {
                 tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
                 let (b, h) = (batch.results(), d.h);
                 if batch.second() {
-                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red);
+                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red, (&mut rec, j));
                 } else {
-                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red);
+                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red, (&mut rec, j));
                 }
                 for node in i..end {
                     let lane = node - j;
@@ -1279,7 +1352,12 @@ mod tests {
                     for &y in ys {
                         let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
                         assert_eq!(red.rec[y].map(|c| c[lane].to_bits()), want);
+                        // In the line's columns too.
+                        let f = [U, PHI, W, THETA][y];
+                        assert_eq!(rec[f].each_ref().map(|c| c[node].to_bits()), want);
                     }
+                    // V's record: the constant of `Locals::new`.
+                    assert_eq!(rec[V].each_ref().map(|c| c[node]), [0.0, 1.0, 0.0]);
                     let sh = share(&e, &l, node);
                     let got = red.share(lane + 1);
                     for (g, w) in [got.vel, got.ey]
@@ -1382,6 +1460,47 @@ mod tests {
         for (x, y) in a.iter().zip(b) {
             assert_eq!(x.to_bits(), y.to_bits());
         }
+    }
+
+    /// The block's largest Courant number is the node-by-node rule's (value and node) on
+    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane.
+    #[test]
+    fn the_largest_courant_number_is_the_node_by_node_rule() {
+        let by_nodes = |acc: (f64, usize), c: &[f64], first: usize| {
+            let mut acc = acc;
+            for (k, &x) in c.iter().enumerate() {
+                if !(x <= acc.0) {
+                    acc = (x, first + k);
+                }
+            }
+            acc
+        };
+        let mut seed = 3u64;
+        let (mut raised, mut nans) = (0, 0);
+        for case in 0..400 {
+            let len = 1 + case % LANES;
+            // Few distinct values: ties are common.
+            let mut c: Vec<f64> = (0..len)
+                .map(|_| (4.0 * (lcg(&mut seed) + 1.0)).floor() * 0.25)
+                .collect();
+            if case % 7 == 0 {
+                c[case % len] = f64::NAN;
+            }
+            let acc = match case % 5 {
+                0 => (f64::NAN, 1),
+                1 => (10.0, 2),
+                _ => (lcg(&mut seed) + 1.0, 3),
+            };
+            let (got, want) = (largest(acc, &c, 40), by_nodes(acc, &c, 40));
+            assert_eq!(
+                (got.0.to_bits(), got.1),
+                (want.0.to_bits(), want.1),
+                "{c:?} {acc:?}"
+            );
+            raised += (want.1 >= 40) as usize;
+            nans += want.0.is_nan() as usize;
+        }
+        assert!(raised > 50 && nans > 10, "{raised} {nans}");
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
