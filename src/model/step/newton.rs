@@ -910,11 +910,11 @@ impl Stepper {
                 reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red, rec);
             }
             let lanes = i - j..end - j;
-            // The first singular node (the node-by-node order's error).
-            if let Some(k) = red.ok[lanes.clone()].iter().position(|&ok| ok == 0) {
-                return Err(singular(i + k, n, t_new));
-            }
-            asm.courant = largest(asm.courant, &red.courant[lanes.clone()], i);
+            // The first singular node (the node-by-node order's error), and the largest
+            // Courant number.
+            let (ok, courant) = (&red.ok[lanes.clone()], &red.courant[lanes.clone()]);
+            asm.courant =
+                largest(asm.courant, courant, ok, i).map_err(|k| singular(k, n, t_new))?;
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
@@ -1005,12 +1005,20 @@ impl Stepper {
 /// The running largest Courant number `acc` (with its node) after the nodes from `first`
 /// whose numbers are `c`, as the node-by-node rule leaves it (a number replaces the running
 /// one unless it is at most that, so a NaN does): without a NaN, the largest and its first
-/// node when it exceeds `acc`, else `acc`; with one, node by node.
+/// node when it exceeds `acc`, else `acc`; with one, node by node. Err(the first node whose
+/// verdict in `ok` is 0) if there is one. (One pass over the lanes for the common case.)
 #[inline(always)]
-fn largest(acc: (f64, usize), c: &[f64], first: usize) -> (f64, usize) {
-    let top = c.iter().fold(acc.0, |m, &x| if x > m { x } else { m });
-    let nan = c.iter().fold(acc.0.is_nan(), |s, &x| s | x.is_nan());
-    if nan {
+fn largest(acc: (f64, usize), c: &[f64], ok: &[u64], first: usize) -> Result<(f64, usize), usize> {
+    let (mut top, mut nan, mut bad) = (acc.0, acc.0.is_nan(), false);
+    for (&x, &ok) in c.iter().zip(ok) {
+        top = if x > top { x } else { top };
+        nan |= x.is_nan();
+        bad |= ok == 0;
+    }
+    if bad {
+        return Err(first + ok.iter().position(|&ok| ok == 0).unwrap_or(0));
+    }
+    Ok(if nan {
         let mut acc = acc;
         for (k, &x) in c.iter().enumerate() {
             if !(x <= acc.0) {
@@ -1023,7 +1031,7 @@ fn largest(acc: (f64, usize), c: &[f64], first: usize) -> (f64, usize) {
         (top, first + k)
     } else {
         acc
-    }
+    })
 }
 
 fn singular(i: usize, n: usize, t_new: f64) -> StepError {
@@ -1463,7 +1471,8 @@ mod tests {
     }
 
     /// The block's largest Courant number is the node-by-node rule's (value and node) on
-    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane.
+    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane; a
+    /// singular lane is named (the first).
     #[test]
     fn the_largest_courant_number_is_the_node_by_node_rule() {
         let by_nodes = |acc: (f64, usize), c: &[f64], first: usize| {
@@ -1491,13 +1500,22 @@ mod tests {
                 1 => (10.0, 2),
                 _ => (lcg(&mut seed) + 1.0, 3),
             };
-            let (got, want) = (largest(acc, &c, 40), by_nodes(acc, &c, 40));
+            let mut ok = vec![1u64; len];
+            let got = largest(acc, &c, &ok, 40).expect("every lane regular");
+            let want = by_nodes(acc, &c, 40);
             assert_eq!(
                 (got.0.to_bits(), got.1),
                 (want.0.to_bits(), want.1),
                 "{c:?} {acc:?}"
             );
             raised += (want.1 >= 40) as usize;
+            // A singular lane: the first is named, whatever the Courant numbers.
+            let bad = case % len;
+            ok[bad] = 0;
+            if bad + 1 < len {
+                ok[len - 1] = 0;
+            }
+            assert_eq!(largest(acc, &c, &ok, 40), Err(40 + bad));
             nans += want.0.is_nan() as usize;
         }
         assert!(raised > 50 && nans > 10, "{raised} {nans}");
