@@ -68,8 +68,13 @@ pub struct Staircase {
     /// the chunks (overwritten by its pivot rows), and its solution in its node order.
     iface: Vec<[Row; 2]>,
     xs: Vec<f64>,
-    /// The solution, in node order (τ₀; V₁, τ₁; …; τ_N).
+    /// The solution, in node order (τ₀; V₁, τ₁; …; τ_N) ([`Staircase::solve`]; the serial
+    /// solve's own).
     x: Vec<f64>,
+    /// The solution per node ([`Staircase::solve_split`]): each node's δV (0 at the ends)
+    /// and δτ.
+    dv: Vec<f64>,
+    dt: Vec<f64>,
 }
 
 /// Zero where the pivots `p` (and their reciprocals) are finite, else NaN: sums of p − p
@@ -125,6 +130,8 @@ impl Staircase {
             iface: vec![[[0.0; 5]; 2]; iface],
             xs: vec![0.0; 2 * iface],
             x: vec![0.0; 2 * n],
+            dv: vec![0.0; n + 1],
+            dt: vec![0.0; n + 1],
         }
     }
 
@@ -143,7 +150,9 @@ impl Staircase {
         let f = self.slots.capacity() * SLOT * CHUNKS
             + (self.cells.capacity() + self.iface.capacity()) * 10
             + self.xs.capacity()
-            + self.x.capacity();
+            + self.x.capacity()
+            + self.dv.capacity()
+            + self.dt.capacity();
         f * std::mem::size_of::<f64>()
     }
 
@@ -237,15 +246,38 @@ impl Staircase {
         }
     }
 
-    /// Solves (the rows are destroyed) and returns the solution in node order. The
-    /// partitioned solve runs its four chunks in the four lanes of one kernel on the AVX2
-    /// path, two at a time (SSE2's two lanes) on the baseline path: one source, generic over
-    /// `Lane`, the same operations on each chunk in the same order, the same bits.
-    /// (Out of line: one copy for every instantiation of the Newton iteration.)
-    #[inline(never)]
+    /// Solves (the rows are destroyed) and returns the solution in node order
+    /// ([`Staircase::solve_split`]'s, interleaved).
     pub fn solve(&mut self, simd: Simd) -> Result<&[f64], StairError> {
+        self.solve_split(simd)?;
+        if self.q > 0 {
+            let (n, x) = (self.n, &mut self.x);
+            x[0] = self.dt[0];
+            for i in 1..n {
+                (x[2 * i - 1], x[2 * i]) = (self.dv[i], self.dt[i]);
+            }
+            x[2 * n - 1] = self.dt[n];
+        }
+        Ok(&self.x)
+    }
+
+    /// Solves (the rows are destroyed) and returns the solution per node: (δV, δτ) of each
+    /// node, δV = 0 at the ends. The partitioned solve runs its four chunks in the four lanes
+    /// of one kernel on the AVX2 path, two at a time (SSE2's two lanes) on the baseline path:
+    /// one source, generic over `Lane`, the same operations on each chunk in the same order,
+    /// the same bits; its serial part and its gather put each node's unknowns in place. (Out
+    /// of line: one copy for every instantiation of the Newton iteration.)
+    #[inline(never)]
+    pub fn solve_split(&mut self, simd: Simd) -> Result<(&[f64], &[f64]), StairError> {
         if self.q == 0 {
             serial(&mut self.cells, &mut self.x)?;
+            let (n, x) = (self.n, &self.x);
+            let (dv, dt) = (&mut self.dv, &mut self.dt);
+            (dv[0], dt[0]) = (0.0, x[0]);
+            for i in 1..n {
+                (dv[i], dt[i]) = (x[2 * i - 1], x[2 * i]);
+            }
+            (dv[n], dt[n]) = (0.0, x[2 * n - 1]);
         } else if simd.path() == SimdPath::Baseline {
             self.partitioned_solve::<[f64; 2]>()?;
         } else {
@@ -254,7 +286,7 @@ impl Staircase {
                 || self.partitioned_solve::<V>(),
             )?;
         }
-        Ok(&self.x)
+        Ok((&self.dv, &self.dt))
     }
 
     /// The partitioned solve, `X::WIDTH` chunks at a time.
@@ -310,8 +342,11 @@ impl Staircase {
             } else {
                 [self.xs[first(u)], self.xs[first(u) + 1]]
             };
-            let width = if u == 0 || u == last { 1 } else { 2 };
-            self.x[first(node)..first(node) + width].copy_from_slice(&pair[..width]);
+            (self.dv[node], self.dt[node]) = if u == 0 || u == last {
+                (0.0, pair[0])
+            } else {
+                (pair[0], pair[1])
+            };
             for (side, k) in [(0, u), (1, u.wrapping_sub(1))] {
                 if k < CHUNKS {
                     (ends[side][0][k], ends[side][1][k]) = (pair[0], pair[1]);
@@ -321,16 +356,17 @@ impl Staircase {
         Ok(ends)
     }
 
-    /// The chunks' interior nodes' unknowns from their slots into the solution, chunk by
-    /// chunk in node order. (Out of line: one copy for both paths.)
+    /// The chunks' interior nodes' unknowns from their slots into the solution per node,
+    /// chunk by chunk in node order. (Out of line: one copy for both paths.)
     #[inline(never)]
     fn gather(&mut self) {
         let q = self.q;
-        let x = &mut self.x;
+        let (dv, dt) = (&mut self.dv, &mut self.dt);
         for k in 0..CHUNKS {
-            let inner = &mut x[first(k * q + 1)..first(k * q + q)];
-            for (v, slot) in inner.chunks_exact_mut(2).zip(&self.slots[1..]) {
-                (v[0], v[1]) = (slot[0][k], slot[1][k]);
+            let nodes = k * q + 1..k * q + q;
+            let inner = dv[nodes.clone()].iter_mut().zip(&mut dt[nodes]);
+            for ((v, t), slot) in inner.zip(&self.slots[1..]) {
+                (*v, *t) = (slot[0][k], slot[1][k]);
             }
         }
     }
@@ -865,6 +901,39 @@ pub(crate) mod tests {
             }
         }
         (dense, rhs)
+    }
+
+    /// The solution per node is the solution in node order split at each node (δV = 0 at
+    /// the ends), bit for bit, serial and partitioned, on every SIMD path. (The serial
+    /// solve's is split from its own; the partitioned one's node order is interleaved from
+    /// the per-node solution, which the comparisons with the dense LU check.)
+    #[test]
+    fn the_solution_per_node_is_the_node_order_split() {
+        let mut seed = 11u64;
+        for n in [1, 2, 5, 4 * MIN_CHUNK - 1, 4 * MIN_CHUNK, 80, 163] {
+            for simd in Simd::available() {
+                let start = seed;
+                let mut a = Staircase::new(n);
+                random_system(n, 0, &mut seed, &mut a);
+                let want = a.solve(simd).expect("regular").to_vec();
+                seed = start;
+                let mut b = Staircase::new(n);
+                random_system(n, 0, &mut seed, &mut b);
+                let (dv, dt) = b.solve_split(simd).expect("regular");
+                assert_eq!((dv.len(), dt.len()), (n + 1, n + 1));
+                for i in 0..=n {
+                    let (v, t) = if i == 0 || i == n {
+                        (0.0, want[first(i)])
+                    } else {
+                        (want[first(i)], want[first(i) + 1])
+                    };
+                    assert_eq!(
+                        (dv[i].to_bits(), dt[i].to_bits()),
+                        (v.to_bits(), t.to_bits())
+                    );
+                }
+            }
+        }
     }
 
     /// Random systems of `n` cells on every SIMD path against nalgebra's dense LU: the

@@ -119,9 +119,6 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
 #[derive(Clone, Debug)]
 pub struct Locals {
     rec: Records,
-    /// Each node's δV and δτ of the reduced solution (δV = 0 at the ends).
-    dv: Vec<f64>,
-    dt: Vec<f64>,
     /// One field's change at every node.
     delta: Vec<f64>,
     /// The last block's reduction ([`reduce_block`]).
@@ -141,8 +138,6 @@ impl Locals {
         rec[V][1].fill(1.0);
         Locals {
             rec,
-            dv: vec![0.0; nodes],
-            dt: vec![0.0; nodes],
             delta: vec![0.0; nodes],
             red: Box::new(Reduced::new()),
         }
@@ -152,8 +147,7 @@ impl Locals {
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let rec: usize = self.rec.iter().flatten().map(Vec::capacity).sum();
-        (rec + self.dv.capacity() + self.dt.capacity() + self.delta.capacity()) * f
-            + std::mem::size_of::<Reduced>()
+        (rec + self.delta.capacity()) * f + std::mem::size_of::<Reduced>()
     }
 }
 
@@ -900,14 +894,22 @@ impl Stepper {
             if !carried {
                 red.put_share(0, &asm.shares[(i + 1) & 1]);
             }
-            let mut tau = [0.0; LANES];
-            tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+            // (A whole block's τ straight from the iterate; on a short line a copy, zero
+            // past it.)
+            let mut short = [0.0; LANES];
+            let tau: &[f64; LANES] = match xs[TAU][j..].first_chunk() {
+                Some(t) if len == LANES => t,
+                _ => {
+                    short[..len].copy_from_slice(&xs[TAU][j..j + len]);
+                    &short
+                }
+            };
             let (b, h) = (batch.results(), d.h);
             let rec = (&mut *asm.rec, j);
             if batch.second() {
-                reduce_block::<K, PLANAR, true>(simd, b, &tau, h, red, rec);
+                reduce_block::<K, PLANAR, true>(simd, b, tau, h, red, rec);
             } else {
-                reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red, rec);
+                reduce_block::<K, PLANAR, false>(simd, b, tau, h, red, rec);
             }
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error), and the largest
@@ -927,20 +929,13 @@ impl Stepper {
             i = end;
         }
         let courant = asm.courant;
-        let dx = self
+        // Each node's (δV, δτ) from the reduced solution; δV = 0 at the ends, whose one
+        // reduced unknown is τ.
+        let (dv, dt) = self
             .band
-            .solve(simd)
+            .solve_split(simd)
             .map_err(|e| singular(e.node(), n, t_new))?;
-        // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
-        // at the ends, whose one reduced unknown is τ.
-        let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
-        (dv[0], dt[0]) = (0.0, dx[0]);
-        let inner = dv[1..n].iter_mut().zip(&mut dt[1..n]);
-        for ((v, t), x) in inner.zip(dx[1..2 * n - 1].chunks_exact(2)) {
-            (*v, *t) = (x[0], x[1]);
-        }
-        (dv[n], dt[n]) = (0.0, dx[2 * n - 1]);
-        let (dv, dt) = (&dv[..], &dt[..]);
+        let (dv, dt) = (&dv[..m], &dt[..m]);
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
         // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
         // (With λ = 1 throughout unless some node shortens it: the loop over λ's changes
