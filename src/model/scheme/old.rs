@@ -282,8 +282,9 @@ impl OldLevel {
         self.prepare_on(Simd::baseline(), d, s, dt);
     }
 
-    /// Fills everything from the state `s` for a substep of `dt`: the frames (the kept ones
-    /// when they belong to the state's angles bit for bit, else evaluated afresh, [`Frames::eval`]),
+    /// Fills everything from the state `s` for a substep of `dt`: the frames (SecondOrder:
+    /// the kept ones when they belong to the state's angles bit for bit, else evaluated
+    /// afresh, [`Frames::eval`]; Paper: afresh),
     /// then the nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
@@ -296,7 +297,10 @@ impl OldLevel {
         let m = self.nodes;
         assert_eq!(s.nodes(), m, "the old level's line");
         let (phi, theta) = (&s.phi[..m], &s.theta[..m]);
-        if !self.frames.kept(phi, theta) {
+        // (SecondOrder's output tension evaluates the new level's frames, which the next
+        // substep keeps; Paper's does not, so for Paper they are evaluated without the
+        // check, which they would fail but for a line at rest: the same values either way.)
+        if !second || !self.frames.kept(phi, theta) {
             self.frames.eval(simd, phi, theta);
         }
         let k = Consts {
