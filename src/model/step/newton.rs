@@ -914,9 +914,8 @@ impl Stepper {
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error), and the largest
             // Courant number.
-            let (ok, courant) = (&red.ok[lanes.clone()], &red.courant[lanes.clone()]);
-            asm.courant =
-                largest(asm.courant, courant, ok, i).map_err(|k| singular(k, n, t_new))?;
+            asm.courant = largest(asm.courant, &red.courant, &red.ok, lanes.clone(), i)
+                .map_err(|k| singular(k, n, t_new))?;
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
@@ -997,19 +996,50 @@ impl Stepper {
     }
 }
 
-/// The running largest Courant number `acc` (with its node) after the nodes from `first`
-/// whose numbers are `c`, as the node-by-node rule leaves it (a number replaces the running
-/// one unless it is at most that, so a NaN does): without a NaN, the largest and its first
-/// node when it exceeds `acc`, else `acc`; with one, node by node. Err(the first node whose
-/// verdict in `ok` is 0) if there is one. (One pass over the lanes for the common case.)
+/// The running largest Courant number `acc` (with its node) after a block's `lanes` of
+/// Courant numbers `c` (lane `lanes.start` node `first`), as the node-by-node rule leaves it
+/// (a number replaces the running one unless it is at most that, so a NaN does): without a
+/// NaN, the largest and its first node when it exceeds `acc`, else `acc`; with one, node by
+/// node. Err(the first node whose verdict in `ok` is 0) if there is one. The lanes before
+/// `lanes` must be nodes that the running number has seen (regular, at most `acc`: a block
+/// shifted back over the block before): a block that ends at the last lane is scanned whole,
+/// a fixed-size loop over four running maxima (the largest of numbers that are not NaN is
+/// one value whatever the order), else lane by lane over `lanes` alone.
 #[inline(always)]
-fn largest(acc: (f64, usize), c: &[f64], ok: &[u64], first: usize) -> Result<(f64, usize), usize> {
-    let (mut top, mut nan, mut bad) = (acc.0, acc.0.is_nan(), false);
-    for (&x, &ok) in c.iter().zip(ok) {
-        top = if x > top { x } else { top };
-        nan |= x.is_nan();
-        bad |= ok == 0;
-    }
+fn largest(
+    acc: (f64, usize),
+    c: &[f64; LANES],
+    ok: &[u64; LANES],
+    lanes: std::ops::Range<usize>,
+    first: usize,
+) -> Result<(f64, usize), usize> {
+    let up = |m: f64, x: f64| if x > m { x } else { m };
+    let (top, nan, bad) = if lanes.end == LANES {
+        const W: usize = 4;
+        let (mut top, mut nan, mut bad) = ([acc.0; W], [0u64; W], [0u64; W]);
+        for (cs, oks) in c.chunks_exact(W).zip(ok.chunks_exact(W)) {
+            for k in 0..W {
+                top[k] = up(top[k], cs[k]);
+                nan[k] |= cs[k].is_nan() as u64;
+                bad[k] |= (oks[k] == 0) as u64;
+            }
+        }
+        let any = |f: [u64; W]| f.into_iter().fold(0, |a, b| a | b) != 0;
+        (
+            top.into_iter().fold(acc.0, up),
+            acc.0.is_nan() | any(nan),
+            any(bad),
+        )
+    } else {
+        let (mut top, mut nan, mut bad) = (acc.0, acc.0.is_nan(), false);
+        for (&x, &ok) in c[lanes.clone()].iter().zip(&ok[lanes.clone()]) {
+            top = up(top, x);
+            nan |= x.is_nan();
+            bad |= ok == 0;
+        }
+        (top, nan, bad)
+    };
+    let (c, ok) = (&c[lanes.clone()], &ok[lanes]);
     if bad {
         return Err(first + ok.iter().position(|&ok| ok == 0).unwrap_or(0));
     }
@@ -1466,8 +1496,10 @@ mod tests {
     }
 
     /// The block's largest Courant number is the node-by-node rule's (value and node) on
-    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane; a
-    /// singular lane is named (the first).
+    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane,
+    /// whole blocks (their lanes before the range ones the rule has seen) and short ones
+    /// (anything past the range, NaN and singular included, ignored); a singular lane is
+    /// named (the first).
     #[test]
     fn the_largest_courant_number_is_the_node_by_node_rule() {
         let by_nodes = |acc: (f64, usize), c: &[f64], first: usize| {
@@ -1480,40 +1512,66 @@ mod tests {
             acc
         };
         let mut seed = 3u64;
-        let (mut raised, mut nans) = (0, 0);
-        for case in 0..400 {
-            let len = 1 + case % LANES;
+        let (mut raised, mut nans, mut whole) = (0, 0, 0);
+        for case in 0..800 {
             // Few distinct values: ties are common.
-            let mut c: Vec<f64> = (0..len)
-                .map(|_| (4.0 * (lcg(&mut seed) + 1.0)).floor() * 0.25)
-                .collect();
-            if case % 7 == 0 {
-                c[case % len] = f64::NAN;
-            }
+            let mut draw = || (4.0 * (lcg(&mut seed) + 1.0)).floor() * 0.25;
             let acc = match case % 5 {
                 0 => (f64::NAN, 1),
                 1 => (10.0, 2),
-                _ => (lcg(&mut seed) + 1.0, 3),
+                _ => (draw(), 3),
             };
-            let mut ok = vec![1u64; len];
-            let got = largest(acc, &c, &ok, 40).expect("every lane regular");
-            let want = by_nodes(acc, &c, 40);
+            let start = case % 5;
+            let end = if case % 2 == 0 {
+                LANES
+            } else {
+                start + 1 + case % (LANES - start)
+            };
+            whole += (end == LANES) as usize;
+            let mut c = [0.0; LANES];
+            let mut ok = [1u64; LANES];
+            for (k, x) in c.iter_mut().enumerate() {
+                *x = if k < start {
+                    // Seen: at most the running number (anything when that is NaN).
+                    if acc.0.is_nan() {
+                        draw()
+                    } else {
+                        draw().min(acc.0)
+                    }
+                } else if k < end {
+                    draw()
+                } else {
+                    [f64::NAN, 1e9, draw()][k % 3]
+                };
+                if k >= end && k % 2 == 0 {
+                    ok[k] = 0;
+                }
+            }
+            if case % 7 == 0 {
+                c[start + case % (end - start)] = f64::NAN;
+            }
+            let lanes = start..end;
+            let got = largest(acc, &c, &ok, lanes.clone(), 40).expect("every lane regular");
+            let want = by_nodes(acc, &c[lanes.clone()], 40);
             assert_eq!(
                 (got.0.to_bits(), got.1),
                 (want.0.to_bits(), want.1),
                 "{c:?} {acc:?}"
             );
             raised += (want.1 >= 40) as usize;
-            // A singular lane: the first is named, whatever the Courant numbers.
-            let bad = case % len;
-            ok[bad] = 0;
-            if bad + 1 < len {
-                ok[len - 1] = 0;
-            }
-            assert_eq!(largest(acc, &c, &ok, 40), Err(40 + bad));
             nans += want.0.is_nan() as usize;
+            // A singular lane in the range: the first is named, whatever the Courant numbers.
+            let bad = start + case % (end - start);
+            ok[bad] = 0;
+            if bad + 1 < end {
+                ok[end - 1] = 0;
+            }
+            assert_eq!(largest(acc, &c, &ok, lanes, 40), Err(40 + bad - start));
         }
-        assert!(raised > 50 && nans > 10, "{raised} {nans}");
+        assert!(
+            raised > 100 && nans > 20 && (400..800).contains(&whole),
+            "{raised} {nans} {whole}"
+        );
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
