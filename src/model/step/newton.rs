@@ -176,8 +176,6 @@ struct Reduced {
     rows: [[[f64; LANES]; 5]; 2],
     /// The lanes' Courant numbers.
     courant: [f64; LANES],
-    /// Over every lane ([`scan`]).
-    scan: Scan,
 }
 
 impl Reduced {
@@ -188,7 +186,6 @@ impl Reduced {
             share: [[0.0; LANES + 1]; SHARE],
             rows: [[[0.0; LANES]; 5]; 2],
             courant: [0.0; LANES],
-            scan: (f64::NEG_INFINITY, false, 0, LANES),
         }
     }
 
@@ -399,7 +396,6 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                     red.put_share(lane + 1, &share);
                 }
                 cell_rows::<true>(h, red);
-                scan(red);
                 put_records::<true>(rec, j, &red.rec);
             },
         );
@@ -495,7 +491,6 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
             );
         }
         cell_rows::<false>(h, red);
-        scan(red);
         put_records::<false>(rec, j, &red.rec);
     }
 }
@@ -536,38 +531,6 @@ fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>>(
         d[U] * cv[Y_U] + d[V] + d[W] * cv[Y_W] + d[PHI] * cv[Y_PHI] + d[THETA] * cv[Y_THETA],
         d[U] * ct[Y_U] + d[W] * ct[Y_W] + d[PHI] * ct[Y_PHI] + d[THETA] * ct[Y_THETA] + d[TAU],
     ]
-}
-
-/// A block's lanes scanned ([`scan`]): the largest Courant number that is not NaN (−∞ if
-/// none), whether one is NaN, the first lane with the largest, the first singular lane (or
-/// [`LANES`]).
-type Scan = (f64, bool, usize, usize);
-
-/// `red`'s scan of its lanes' Courant numbers and verdicts ([`Reduced::scan`]), inlined into
-/// both forms of [`reduce_block`]: four running maxima (the largest of numbers that are not
-/// NaN is one value whatever the order), then the first lanes from masks of the lanes.
-#[inline(always)]
-fn scan(red: &mut Reduced) {
-    const W: usize = 4;
-    let up = |m: f64, x: f64| if x > m { x } else { m };
-    let (c, ok) = (&red.courant, &red.ok);
-    let (mut top, mut nan) = ([f64::NEG_INFINITY; W], [0u64; W]);
-    for cs in c.chunks_exact(W) {
-        for k in 0..W {
-            top[k] = up(top[k], cs[k]);
-            nan[k] |= cs[k].is_nan() as u64;
-        }
-    }
-    let top = top.into_iter().fold(f64::NEG_INFINITY, up);
-    let nan = nan.into_iter().fold(0, |a, b| a | b) != 0;
-    // (The lanes as bits of two masks, whose lowest set bit is the first lane.)
-    let (mut at, mut bad) = (0u64, 0u64);
-    for k in 0..LANES {
-        at |= ((c[k] == top) as u64) << k;
-        bad |= ((ok[k] == 0) as u64) << k;
-    }
-    let first = |m: u64| (m.trailing_zeros() as usize).min(LANES);
-    red.scan = (top, nan, first(at), first(bad));
 }
 
 /// The cell rows between each lane's node and the node before, from `red`'s shares, into
@@ -951,9 +914,8 @@ impl Stepper {
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error), and the largest
             // Courant number.
-            let scan = (&red.courant, &red.ok, red.scan);
-            asm.courant =
-                largest(asm.courant, scan, lanes.clone(), i).map_err(|k| singular(k, n, t_new))?;
+            asm.courant = largest(asm.courant, &red.courant, &red.ok, lanes.clone(), i)
+                .map_err(|k| singular(k, n, t_new))?;
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
@@ -1040,31 +1002,35 @@ impl Stepper {
 /// NaN, the largest and its first node when it exceeds `acc`, else `acc`; with one, node by
 /// node. Err(the first node whose verdict in `ok` is 0) if there is one. The lanes before
 /// `lanes` must be nodes that the running number has seen (regular, at most `acc`: a block
-/// shifted back over the block before): for a block that ends at the last lane the kernel's
-/// scan of every lane `whole` ([`Reduced::scan`]) decides (its first lanes lie in `lanes`
-/// where they matter), else a pass lane by lane over `lanes` alone.
+/// shifted back over the block before): a block that ends at the last lane is scanned whole,
+/// a fixed-size loop over four running maxima (the largest of numbers that are not NaN is
+/// one value whatever the order), else lane by lane over `lanes` alone.
 #[inline(always)]
 fn largest(
     acc: (f64, usize),
-    (c, ok, whole): (&[f64; LANES], &[u64; LANES], Scan),
+    c: &[f64; LANES],
+    ok: &[u64; LANES],
     lanes: std::ops::Range<usize>,
     first: usize,
 ) -> Result<(f64, usize), usize> {
     let up = |m: f64, x: f64| if x > m { x } else { m };
-    if lanes.end == LANES {
-        let (top, nan, at, bad) = whole;
-        if bad < LANES {
-            return Err(first + bad - lanes.start);
+    let (top, nan, bad) = if lanes.end == LANES {
+        const W: usize = 4;
+        let (mut top, mut nan, mut bad) = ([acc.0; W], [0u64; W], [0u64; W]);
+        for (cs, oks) in c.chunks_exact(W).zip(ok.chunks_exact(W)) {
+            for k in 0..W {
+                top[k] = up(top[k], cs[k]);
+                nan[k] |= cs[k].is_nan() as u64;
+                bad[k] |= (oks[k] == 0) as u64;
+            }
         }
-        if !(nan | acc.0.is_nan()) {
-            return Ok(if top > acc.0 {
-                (top, first + at - lanes.start)
-            } else {
-                acc
-            });
-        }
-    }
-    let (top, nan, bad) = {
+        let any = |f: [u64; W]| f.into_iter().fold(0, |a, b| a | b) != 0;
+        (
+            top.into_iter().fold(acc.0, up),
+            acc.0.is_nan() | any(nan),
+            any(bad),
+        )
+    } else {
         let (mut top, mut nan, mut bad) = (acc.0, acc.0.is_nan(), false);
         for (&x, &ok) in c[lanes.clone()].iter().zip(&ok[lanes.clone()]) {
             top = up(top, x);
@@ -1585,15 +1551,7 @@ mod tests {
                 c[start + case % (end - start)] = f64::NAN;
             }
             let lanes = start..end;
-            // The kernel's scan of every lane, as the block kernel leaves it.
-            let scanned = |ok: &[u64; LANES]| {
-                let mut red = Reduced::new();
-                (red.courant, red.ok) = (c, *ok);
-                scan(&mut red);
-                red.scan
-            };
-            let got = largest(acc, (&c, &ok, scanned(&ok)), lanes.clone(), 40)
-                .expect("every lane regular");
+            let got = largest(acc, &c, &ok, lanes.clone(), 40).expect("every lane regular");
             let want = by_nodes(acc, &c[lanes.clone()], 40);
             assert_eq!(
                 (got.0.to_bits(), got.1),
@@ -1608,8 +1566,7 @@ mod tests {
             if bad + 1 < end {
                 ok[end - 1] = 0;
             }
-            let got = largest(acc, (&c, &ok, scanned(&ok)), lanes, 40);
-            assert_eq!(got, Err(40 + bad - start));
+            assert_eq!(largest(acc, &c, &ok, lanes, 40), Err(40 + bad - start));
         }
         assert!(
             raised > 100 && nans > 20 && (400..800).contains(&whole),
