@@ -253,18 +253,19 @@ fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
     // (V's record is the constant that `Locals::new` set.)
 }
 
-/// Copies a block's records `lanes` (indexed by `Y_*`: U, φ and off the plane W, θ) into
-/// the line's columns `rec` from node `j`, every lane: a fixed-size copy, inline. (In a
+/// Copies a block's records `lanes` (indexed by `Y_*`) of the `fields` (pairs of a `Y_*`
+/// index and its field: U, φ and off the plane W, θ) into the line's columns `rec` from
+/// node `j`, every lane: fixed-size copies. (In a
 /// block shifted back over nodes the block before held, those lanes' records are the same
 /// bits again; on a short line the lanes past its interior go to nodes N−1 and N, whose
 /// records the node-by-node code after the block writes, and beyond, which no one reads.)
 #[inline(always)]
-fn put_records<const PLANAR: bool>(rec: &mut Records, j: usize, lanes: &[[[f64; LANES]; 3]; 4]) {
-    let fields: &[(usize, usize)] = if PLANAR {
-        &[(Y_U, U), (Y_PHI, PHI)]
-    } else {
-        &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
-    };
+fn put_records(
+    rec: &mut Records,
+    j: usize,
+    lanes: &[[[f64; LANES]; 3]; 4],
+    fields: &[(usize, usize)],
+) {
     for &(y, f) in fields {
         for (col, lane) in rec[f].iter_mut().zip(&lanes[y]) {
             let col: &mut [f64; LANES] = (&mut col[j..j + LANES]).try_into().unwrap();
@@ -361,12 +362,12 @@ fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
 
 /// The interior nodes of a block whose equations are `buf` (and τ `tau`), every lane at
 /// once, dispatched on the SIMD path `simd`: each node's local elimination
-/// ([`eliminate_inner`]'s bits), its record (into `red`'s columns, then every lane into the
-/// line's columns `rec` from node `j`: [`put_records`]), its share of the cell equations and
-/// the cell rows between it and the node before (whose share is `red`'s share column 0 for
-/// the first lane), into `red`'s columns. The same operations as the node-by-node path, so the same
-/// bits; a singular lane is flagged, not left early. In the plane a loop over [`LANES`] that
-/// the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
+/// ([`eliminate_inner`]'s bits), its record, its share of the cell equations and the cell
+/// rows between it and the node before (whose share is `red`'s share column 0 for the first
+/// lane), into `red`'s columns; then, after the kernel, every lane's record into the line's
+/// columns `rec` from node `j` ([`put_records`]). The same operations as the node-by-node
+/// path, so the same bits; a singular lane is flagged, not left early. In the plane a loop
+/// over [`LANES`] that the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
 #[inline(always)]
 fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     simd: Simd,
@@ -376,6 +377,16 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     red: &mut Reduced,
     (rec, j): (&mut Records, usize),
 ) {
+    // The records into the line's columns after the kernel (outside it: the kernel's copies
+    // for each path and scheme would cost more code than the dispatched copy saves).
+    let put = |red: &Reduced, rec: &mut Records| {
+        let fields: &[(usize, usize)] = if PLANAR {
+            &[(Y_U, U), (Y_PHI, PHI)]
+        } else {
+            &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
+        };
+        put_records(rec, j, &red.rec, fields);
+    };
     if PLANAR {
         simd.run(
             #[inline(always)]
@@ -396,18 +407,12 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                     red.put_share(lane + 1, &share);
                 }
                 cell_rows::<true>(h, red);
-                put_records::<true>(rec, j, &red.rec);
             },
         );
     } else {
-        simd.dispatch(Reduce3d::<SECOND> {
-            buf,
-            tau,
-            h,
-            red,
-            rec: (rec, j),
-        });
+        simd.dispatch(Reduce3d::<SECOND> { buf, tau, h, red });
     }
+    put(red, rec);
 }
 
 /// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
@@ -422,7 +427,6 @@ struct Reduce3d<'a, const SECOND: bool> {
     tau: &'a [f64; LANES],
     h: f64,
     red: &'a mut Reduced,
-    rec: (&'a mut Records, usize),
 }
 
 impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
@@ -430,13 +434,7 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
 
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, s: S) {
-        let Reduce3d {
-            buf,
-            tau,
-            h,
-            red,
-            rec: (rec, j),
-        } = self;
+        let Reduce3d { buf, tau, h, red } = self;
         // (Whole vectors of lanes: none left over.)
         const { assert!(LANES % S::F64_LANES == 0) };
         let v = |x: S::f64s| Lanes(s, x);
@@ -491,7 +489,6 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
             );
         }
         cell_rows::<false>(h, red);
-        put_records::<false>(rec, j, &red.rec);
     }
 }
 
@@ -1004,8 +1001,10 @@ impl Stepper {
 /// `lanes` must be nodes that the running number has seen (regular, at most `acc`: a block
 /// shifted back over the block before): a block that ends at the last lane is scanned whole,
 /// a fixed-size loop over four running maxima (the largest of numbers that are not NaN is
-/// one value whatever the order), else lane by lane over `lanes` alone.
-#[inline(always)]
+/// one value whatever the order), else lane by lane over `lanes` alone. (Out of line: one
+/// copy for both forms of the iteration; inlined into them, the packaged library grew by
+/// some 20 kB.)
+#[inline(never)]
 fn largest(
     acc: (f64, usize),
     c: &[f64; LANES],
