@@ -119,9 +119,6 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
 #[derive(Clone, Debug)]
 pub struct Locals {
     rec: Records,
-    /// Each node's δV and δτ of the reduced solution (δV = 0 at the ends).
-    dv: Vec<f64>,
-    dt: Vec<f64>,
     /// One field's change at every node.
     delta: Vec<f64>,
     /// The last block's reduction ([`reduce_block`]).
@@ -131,10 +128,16 @@ pub struct Locals {
 impl Locals {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> Locals {
+        // (At least a block past node 2: the block kernel writes its every lane's record, on
+        // a short line some past the line's interior, whose records the node-by-node code
+        // after it overwrites (nodes N−1 and N) or no one reads.)
+        let len = nodes.max(2 + LANES);
+        let mut rec: Records = std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; len]));
+        // An interior node's V record is (0, 1, 0) at every iterate (V is its reduced unknown
+        // itself): set once here; only the end nodes' are rewritten ([`end_record`]).
+        rec[V][1].fill(1.0);
         Locals {
-            rec: std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; nodes])),
-            dv: vec![0.0; nodes],
-            dt: vec![0.0; nodes],
+            rec,
             delta: vec![0.0; nodes],
             red: Box::new(Reduced::new()),
         }
@@ -144,8 +147,7 @@ impl Locals {
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let rec: usize = self.rec.iter().flatten().map(Vec::capacity).sum();
-        (rec + self.dv.capacity() + self.dt.capacity() + self.delta.capacity()) * f
-            + std::mem::size_of::<Reduced>()
+        (rec + self.delta.capacity()) * f + std::mem::size_of::<Reduced>()
     }
 }
 
@@ -201,6 +203,15 @@ impl Reduced {
         }
     }
 
+    /// Copies share column `j` into column 0 (for the next block: the share of the node
+    /// before its first).
+    #[inline(always)]
+    fn carry(&mut self, j: usize) {
+        for q in &mut self.share {
+            q[0] = q[j];
+        }
+    }
+
     /// The share in column `j`.
     #[inline(always)]
     fn share(&self, j: usize) -> NodeShare {
@@ -239,8 +250,28 @@ fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
         put(W, Y_W);
         put(THETA, Y_THETA);
     }
-    let [b, cv, ct] = &mut rec[V];
-    (b[i], cv[i], ct[i]) = (0.0, 1.0, 0.0);
+    // (V's record is the constant that `Locals::new` set.)
+}
+
+/// Copies a block's records `lanes` (indexed by `Y_*`) of the `fields` (pairs of a `Y_*`
+/// index and its field: U, φ and off the plane W, θ) into the line's columns `rec` from
+/// node `j`, every lane: fixed-size copies. (In a
+/// block shifted back over nodes the block before held, those lanes' records are the same
+/// bits again; on a short line the lanes past its interior go to nodes N−1 and N, whose
+/// records the node-by-node code after the block writes, and beyond, which no one reads.)
+#[inline(always)]
+fn put_records(
+    rec: &mut Records,
+    j: usize,
+    lanes: &[[[f64; LANES]; 3]; 4],
+    fields: &[(usize, usize)],
+) {
+    for &(y, f) in fields {
+        for (col, lane) in rec[f].iter_mut().zip(&lanes[y]) {
+            let col: &mut [f64; LANES] = (&mut col[j..j + LANES]).try_into().unwrap();
+            *col = *lane;
+        }
+    }
 }
 
 /// Solves an end node's `M` local rows (over the fields `y`) for δy given its reduced field
@@ -333,9 +364,10 @@ fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
 /// once, dispatched on the SIMD path `simd`: each node's local elimination
 /// ([`eliminate_inner`]'s bits), its record, its share of the cell equations and the cell
 /// rows between it and the node before (whose share is `red`'s share column 0 for the first
-/// lane), into `red`'s columns. The same operations as the node-by-node path, so the same
-/// bits; a singular lane is flagged, not left early. In the plane a loop over [`LANES`] that
-/// the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
+/// lane), into `red`'s columns; then, after the kernel, every lane's record into the line's
+/// columns `rec` from node `j` ([`put_records`]). The same operations as the node-by-node
+/// path, so the same bits; a singular lane is flagged, not left early. In the plane a loop
+/// over [`LANES`] that the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
 #[inline(always)]
 fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     simd: Simd,
@@ -343,7 +375,18 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     tau: &[f64; LANES],
     h: f64,
     red: &mut Reduced,
+    (rec, j): (&mut Records, usize),
 ) {
+    // The records into the line's columns after the kernel (outside it: the kernel's copies
+    // for each path and scheme would cost more code than the dispatched copy saves).
+    let put = |red: &Reduced, rec: &mut Records| {
+        let fields: &[(usize, usize)] = if PLANAR {
+            &[(Y_U, U), (Y_PHI, PHI)]
+        } else {
+            &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
+        };
+        put_records(rec, j, &red.rec, fields);
+    };
     if PLANAR {
         simd.run(
             #[inline(always)]
@@ -369,6 +412,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     } else {
         simd.dispatch(Reduce3d::<SECOND> { buf, tau, h, red });
     }
+    put(red, rec);
 }
 
 /// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
@@ -821,6 +865,8 @@ impl Stepper {
             },
         );
         let mut i = 0;
+        // Whether share column 0 holds the share of the node before node i.
+        let mut carried = false;
         while i < m {
             if i < 2 || i + 2 > n {
                 let xi = values(&xs, i);
@@ -840,59 +886,52 @@ impl Stepper {
             // a straight loop per quantity.
             let end = batch.block::<K, PLANAR>(simd, &ctx, &xs, i);
             let (j, len) = batch.span();
-            // The node before node i: node 1, or the previous block's last.
-            red.put_share(0, &asm.shares[(i + 1) & 1]);
-            let mut tau = [0.0; LANES];
-            tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
+            // The node before node i: node 1, or the previous block's last (which the
+            // previous block left in share column 0).
+            if !carried {
+                red.put_share(0, &asm.shares[(i + 1) & 1]);
+            }
+            // (A whole block's τ straight from the iterate; on a short line a copy, zero
+            // past it.)
+            let mut short = [0.0; LANES];
+            let tau: &[f64; LANES] = match xs[TAU][j..].first_chunk() {
+                Some(t) if len == LANES => t,
+                _ => {
+                    short[..len].copy_from_slice(&xs[TAU][j..j + len]);
+                    &short
+                }
+            };
             let (b, h) = (batch.results(), d.h);
+            let rec = (&mut *asm.rec, j);
             if batch.second() {
-                reduce_block::<K, PLANAR, true>(simd, b, &tau, h, red);
+                reduce_block::<K, PLANAR, true>(simd, b, tau, h, red, rec);
             } else {
-                reduce_block::<K, PLANAR, false>(simd, b, &tau, h, red);
+                reduce_block::<K, PLANAR, false>(simd, b, tau, h, red, rec);
             }
             let lanes = i - j..end - j;
-            // The first singular node (the node-by-node order's error).
-            if let Some(k) = red.ok[lanes.clone()].iter().position(|&ok| ok == 0) {
-                return Err(singular(i + k, n, t_new));
-            }
-            for (k, &c) in red.courant[lanes.clone()].iter().enumerate() {
-                if !(c <= asm.courant.0) {
-                    asm.courant = (c, i + k);
-                }
-            }
-            let fields: &[(usize, usize)] = if PLANAR {
-                &[(Y_U, U), (Y_PHI, PHI)]
-            } else {
-                &[(Y_U, U), (Y_PHI, PHI), (Y_W, W), (Y_THETA, THETA)]
-            };
-            for &(y, f) in fields {
-                for (col, lane) in asm.rec[f].iter_mut().zip(&red.rec[y]) {
-                    col[i..end].copy_from_slice(&lane[lanes.clone()]);
-                }
-            }
-            for (col, v) in asm.rec[V].iter_mut().zip([0.0, 1.0, 0.0]) {
-                col[i..end].fill(v);
-            }
+            // The first singular node (the node-by-node order's error), and the largest
+            // Courant number.
+            asm.courant = largest(asm.courant, &red.courant, &red.ok, lanes.clone(), i)
+                .map_err(|k| singular(k, n, t_new))?;
             asm.band.set_lanes(i - 1, &red.rows, lanes);
-            // The block's last node: its share for the cell above it.
-            asm.shares[(end - 1) & 1] = red.share(end - j);
+            // The block's last node: its share for the cell above it, in column 0 for a
+            // block that follows, else for the node-by-node code.
+            carried = end + 2 <= n;
+            if carried {
+                red.carry(end - j);
+            } else {
+                asm.shares[(end - 1) & 1] = red.share(end - j);
+            }
             i = end;
         }
         let courant = asm.courant;
-        let dx = self
+        // Each node's (δV, δτ) from the reduced solution; δV = 0 at the ends, whose one
+        // reduced unknown is τ.
+        let (dv, dt) = self
             .band
-            .solve(simd)
+            .solve_split(simd)
             .map_err(|e| singular(e.node(), n, t_new))?;
-        // Each node's (δV, δτ) from the solution in node order (τ₀; V₁, τ₁; …; τ_N); δV = 0
-        // at the ends, whose one reduced unknown is τ.
-        let (dv, dt) = (&mut self.lin.dv[..m], &mut self.lin.dt[..m]);
-        (dv[0], dt[0]) = (0.0, dx[0]);
-        let inner = dv[1..n].iter_mut().zip(&mut dt[1..n]);
-        for ((v, t), x) in inner.zip(dx[1..2 * n - 1].chunks_exact(2)) {
-            (*v, *t) = (x[0], x[1]);
-        }
-        (dv[n], dt[n]) = (0.0, dx[2 * n - 1]);
-        let (dv, dt) = (&dv[..], &dt[..]);
+        let (dv, dt) = (&dv[..m], &dt[..m]);
         // The full step, unless it would take some τ below a tenth of its value (τ → 0 is
         // the slack singularity, c = √(τ/μ) → 0): then the step is shortened to that.
         // (With λ = 1 throughout unless some node shortens it: the loop over λ's changes
@@ -952,6 +991,71 @@ impl Stepper {
             tau_range,
         })
     }
+}
+
+/// The running largest Courant number `acc` (with its node) after a block's `lanes` of
+/// Courant numbers `c` (lane `lanes.start` node `first`), as the node-by-node rule leaves it
+/// (a number replaces the running one unless it is at most that, so a NaN does): without a
+/// NaN, the largest and its first node when it exceeds `acc`, else `acc`; with one, node by
+/// node. Err(the first node whose verdict in `ok` is 0) if there is one. The lanes before
+/// `lanes` must be nodes that the running number has seen (regular, at most `acc`: a block
+/// shifted back over the block before): a block that ends at the last lane is scanned whole,
+/// a fixed-size loop over four running maxima (the largest of numbers that are not NaN is
+/// one value whatever the order), else lane by lane over `lanes` alone. (Out of line: one
+/// copy for both forms of the iteration; inlined into them, the packaged library grew by
+/// some 20 kB.)
+#[inline(never)]
+fn largest(
+    acc: (f64, usize),
+    c: &[f64; LANES],
+    ok: &[u64; LANES],
+    lanes: std::ops::Range<usize>,
+    first: usize,
+) -> Result<(f64, usize), usize> {
+    let up = |m: f64, x: f64| if x > m { x } else { m };
+    let (top, nan, bad) = if lanes.end == LANES {
+        const W: usize = 4;
+        let (mut top, mut nan, mut bad) = ([acc.0; W], [0u64; W], [0u64; W]);
+        for (cs, oks) in c.chunks_exact(W).zip(ok.chunks_exact(W)) {
+            for k in 0..W {
+                top[k] = up(top[k], cs[k]);
+                nan[k] |= cs[k].is_nan() as u64;
+                bad[k] |= (oks[k] == 0) as u64;
+            }
+        }
+        let any = |f: [u64; W]| f.into_iter().fold(0, |a, b| a | b) != 0;
+        (
+            top.into_iter().fold(acc.0, up),
+            acc.0.is_nan() | any(nan),
+            any(bad),
+        )
+    } else {
+        let (mut top, mut nan, mut bad) = (acc.0, acc.0.is_nan(), false);
+        for (&x, &ok) in c[lanes.clone()].iter().zip(&ok[lanes.clone()]) {
+            top = up(top, x);
+            nan |= x.is_nan();
+            bad |= ok == 0;
+        }
+        (top, nan, bad)
+    };
+    let (c, ok) = (&c[lanes.clone()], &ok[lanes]);
+    if bad {
+        return Err(first + ok.iter().position(|&ok| ok == 0).unwrap_or(0));
+    }
+    Ok(if nan {
+        let mut acc = acc;
+        for (k, &x) in c.iter().enumerate() {
+            if !(x <= acc.0) {
+                acc = (x, first + k);
+            }
+        }
+        acc
+    } else if top > acc.0 {
+        let k = c.iter().position(|&x| x == top).unwrap_or(0);
+        (top, first + k)
+    } else {
+        acc
+    })
 }
 
 fn singular(i: usize, n: usize, t_new: f64) -> StepError {
@@ -1248,6 +1352,7 @@ mod tests {
             let mut batch = Batch::new(n + 1);
             batch.start::<PLANAR>(&ctx, &xs);
             let mut red = Reduced::new();
+            let mut rec = Locals::new(n + 1).rec;
             // The share of the node before each block, as the iteration carries it.
             let mut before = {
                 let e = crate::model::scheme::node::eval_at::<K, PLANAR>(
@@ -1266,9 +1371,9 @@ mod tests {
                 tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
                 let (b, h) = (batch.results(), d.h);
                 if batch.second() {
-                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red);
+                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red, (&mut rec, j));
                 } else {
-                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red);
+                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red, (&mut rec, j));
                 }
                 for node in i..end {
                     let lane = node - j;
@@ -1279,7 +1384,12 @@ mod tests {
                     for &y in ys {
                         let want = [l.base[y], l.cv[y], l.ct[y]].map(f64::to_bits);
                         assert_eq!(red.rec[y].map(|c| c[lane].to_bits()), want);
+                        // In the line's columns too.
+                        let f = [U, PHI, W, THETA][y];
+                        assert_eq!(rec[f].each_ref().map(|c| c[node].to_bits()), want);
                     }
+                    // V's record: the constant of `Locals::new`.
+                    assert_eq!(rec[V].each_ref().map(|c| c[node]), [0.0, 1.0, 0.0]);
                     let sh = share(&e, &l, node);
                     let got = red.share(lane + 1);
                     for (g, w) in [got.vel, got.ey]
@@ -1382,6 +1492,85 @@ mod tests {
         for (x, y) in a.iter().zip(b) {
             assert_eq!(x.to_bits(), y.to_bits());
         }
+    }
+
+    /// The block's largest Courant number is the node-by-node rule's (value and node) on
+    /// random blocks with ties, NaNs and an accumulator that is NaN or beyond every lane,
+    /// whole blocks (their lanes before the range ones the rule has seen) and short ones
+    /// (anything past the range, NaN and singular included, ignored); a singular lane is
+    /// named (the first).
+    #[test]
+    fn the_largest_courant_number_is_the_node_by_node_rule() {
+        let by_nodes = |acc: (f64, usize), c: &[f64], first: usize| {
+            let mut acc = acc;
+            for (k, &x) in c.iter().enumerate() {
+                if !(x <= acc.0) {
+                    acc = (x, first + k);
+                }
+            }
+            acc
+        };
+        let mut seed = 3u64;
+        let (mut raised, mut nans, mut whole) = (0, 0, 0);
+        for case in 0..800 {
+            // Few distinct values: ties are common.
+            let mut draw = || (4.0 * (lcg(&mut seed) + 1.0)).floor() * 0.25;
+            let acc = match case % 5 {
+                0 => (f64::NAN, 1),
+                1 => (10.0, 2),
+                _ => (draw(), 3),
+            };
+            let start = case % 5;
+            let end = if case % 2 == 0 {
+                LANES
+            } else {
+                start + 1 + case % (LANES - start)
+            };
+            whole += (end == LANES) as usize;
+            let mut c = [0.0; LANES];
+            let mut ok = [1u64; LANES];
+            for (k, x) in c.iter_mut().enumerate() {
+                *x = if k < start {
+                    // Seen: at most the running number (anything when that is NaN).
+                    if acc.0.is_nan() {
+                        draw()
+                    } else {
+                        draw().min(acc.0)
+                    }
+                } else if k < end {
+                    draw()
+                } else {
+                    [f64::NAN, 1e9, draw()][k % 3]
+                };
+                if k >= end && k % 2 == 0 {
+                    ok[k] = 0;
+                }
+            }
+            if case % 7 == 0 {
+                c[start + case % (end - start)] = f64::NAN;
+            }
+            let lanes = start..end;
+            let got = largest(acc, &c, &ok, lanes.clone(), 40).expect("every lane regular");
+            let want = by_nodes(acc, &c[lanes.clone()], 40);
+            assert_eq!(
+                (got.0.to_bits(), got.1),
+                (want.0.to_bits(), want.1),
+                "{c:?} {acc:?}"
+            );
+            raised += (want.1 >= 40) as usize;
+            nans += want.0.is_nan() as usize;
+            // A singular lane in the range: the first is named, whatever the Courant numbers.
+            let bad = start + case % (end - start);
+            ok[bad] = 0;
+            if bad + 1 < end {
+                ok[end - 1] = 0;
+            }
+            assert_eq!(largest(acc, &c, &ok, lanes, 40), Err(40 + bad - start));
+        }
+        assert!(
+            raised > 100 && nans > 20 && (400..800).contains(&whole),
+            "{raised} {nans} {whole}"
+        );
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
