@@ -56,7 +56,13 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
 /// sweep, so that a loop over `kernel` needs no range check inside.
 #[inline]
 pub fn in_range(x: &[f64]) -> bool {
-    x.iter().fold(true, |ok, v| ok & (v.abs() <= LIMIT))
+    x.iter().fold(true, |ok, &v| ok & takes(v))
+}
+
+/// Whether [`kernel`] takes `x` (|x| ≤ [`LIMIT`], not NaN): [`in_range`] of one value.
+#[inline(always)]
+pub fn takes(x: f64) -> bool {
+    x.abs() <= LIMIT
 }
 
 /// The reduction and the kernels for |x| ≤ [`LIMIT`], without branches: the quadrant is

@@ -220,16 +220,27 @@ fn frames_kernel<const FLAT: bool>(phi: &[f64], theta: &[f64], out: [&mut [f64];
     let (ap, at, theta) = (&mut ap[..n], &mut at[..n], &theta[..n]);
     for i in 0..n {
         let (p, t) = (phi[i], theta[i]);
-        let (s_p, c_p) = fastmath::kernel(p);
-        let (s_t, c_t) = if FLAT { (t, 1.0) } else { fastmath::kernel(t) };
-        let flat = FLAT || t == 0.0;
-        sp[i] = s_p;
-        cp[i] = c_p;
-        st[i] = if flat { t } else { s_t };
-        ct[i] = if flat { 1.0 } else { c_t };
+        [sp[i], cp[i], st[i], ct[i]] = kernel_frame::<FLAT>(p, t);
         ap[i] = p;
         at[i] = t;
     }
+}
+
+/// One point's frame (sin φ, cos φ, sin θ, cos θ) for angles that [`fastmath::in_range`]
+/// accepts: [`Trig::new`]'s values, with its θ = 0 case a select, not a branch (the
+/// arithmetic of a kernel loop: [`frames`], and the output reconstruction's Gauss points in
+/// `sim.rs`). `FLAT`: θ is ±0 (θ's kernel left out).
+#[inline(always)]
+pub fn kernel_frame<const FLAT: bool>(p: f64, t: f64) -> [f64; 4] {
+    let (s_p, c_p) = fastmath::kernel(p);
+    let (s_t, c_t) = if FLAT { (t, 1.0) } else { fastmath::kernel(t) };
+    let flat = FLAT || t == 0.0;
+    [
+        s_p,
+        c_p,
+        if flat { t } else { s_t },
+        if flat { 1.0 } else { c_t },
+    ]
 }
 
 #[cfg(test)]

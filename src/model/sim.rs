@@ -1,7 +1,8 @@
 //! [`Simulation`]: parameters, state and stepper together, the API the FMI layer adapts.
 
 use super::error::{FailureKind, InitError, StepError};
-use super::frame::{frames, Trig};
+use super::fastmath;
+use super::frame::{frames, kernel_frame, Trig};
 use super::params::Params;
 use super::simd::Simd;
 use super::state::State;
@@ -28,44 +29,202 @@ fn cell_at(d: &Derived, s: f64) -> (usize, f64) {
     (i, x - i as f64)
 }
 
-/// Where an output station lies: its cell i and the fraction of the cell below it
-/// ([`cell_at`]), and the Lagrange weights of [`Simulation::cell_chord`]`(i, frac)` at its two
-/// Gauss points (a function of the mesh only, evaluated once).
+/// A part of a cell whose chord the output reconstruction takes outside its loop over the
+/// interior cells: the two end cells (one-sided stencils) and the output stations inside a
+/// cell. The chord is [`Simulation::cell_chord`]`(cell, frac)`; the rest is a function of the
+/// mesh only, evaluated once: the stencil's first node, its Lagrange weights at the two Gauss
+/// points and half the length, 0.5·(frac·δh).
 #[derive(Clone, Copy, Debug)]
-struct Station {
+struct Piece {
     cell: usize,
     frac: f64,
+    start: usize,
     weights: [[f64; 4]; 2],
+    half: f64,
 }
 
-/// The output stations s = k·L/10, k = 0 … 9, on the mesh of `d` for a line of length `length`.
-fn stations(d: &Derived, length: f64) -> [Station; STATIONS - 1] {
-    std::array::from_fn(|k| {
-        let (cell, frac) = cell_at(d, k as f64 * length / (STATIONS - 1) as f64);
-        let c = (cell - stencil_start(d.n, cell)) as f64;
-        Station {
+impl Piece {
+    fn new(d: &Derived, cell: usize, frac: f64) -> Piece {
+        let start = stencil_start(d.n, cell);
+        let c = (cell - start) as f64;
+        Piece {
             cell,
             frac,
+            start,
             weights: gauss_points().map(|x| lagrange_weights(d.n, x * frac + c)),
+            half: 0.5 * (frac * d.h),
         }
-    })
+    }
 }
 
-/// ∫ e_y ds over a cell's part of length `len` by two-point Gauss, from the frames
-/// (sin φ, cos φ, sin θ, cos θ) at its two points (the sums of [`Simulation::cell_chord`]).
-fn chord(len: f64, trig: &[[f64; 4]]) -> [f64; 3] {
+/// Pieces of one reconstruction: the two end cells and at most every station but the tow
+/// point's.
+const PIECES: usize = 2 + STATIONS - 1;
+
+/// What the output reconstruction needs of the mesh (evaluated once, not state): the interior
+/// cells' Lagrange weights at the two Gauss points (a cell i of 1 … n−2 interpolates over
+/// nodes i−1 … i+2, one cell above the stencil's first node), the pieces (the top cell n−1,
+/// the bottom cell 0, then the stations inside a cell, from the body up) and, for each
+/// output station s = k·L/10, k = 0 … 9, the cell it lies in and its piece (none when it lies
+/// on the cell's lower node).
+#[derive(Clone, Copy, Debug)]
+struct Mesh {
+    interior: [[f64; 4]; 2],
+    pieces: [Piece; PIECES],
+    count: usize,
+    stations: [(usize, Option<usize>); STATIONS - 1],
+}
+
+impl Mesh {
+    /// The mesh of `d` for a line of length `length`.
+    fn new(d: &Derived, length: f64) -> Mesh {
+        let n = d.n;
+        let end = Piece::new(d, n - 1, 1.0);
+        let mut pieces = [end; PIECES];
+        pieces[1] = Piece::new(d, 0, 1.0);
+        let mut count = 2;
+        let stations = std::array::from_fn(|k| {
+            let (cell, frac) = cell_at(d, k as f64 * length / (STATIONS - 1) as f64);
+            if frac <= 0.0 {
+                return (cell, None);
+            }
+            pieces[count] = Piece::new(d, cell, frac);
+            count += 1;
+            (cell, Some(count - 1))
+        });
+        Mesh {
+            // x·frac + (i − j0) with frac = 1 is x + 1 exactly.
+            interior: gauss_points().map(|x| lagrange_weights(n, x + 1.0)),
+            pieces,
+            count,
+            stations,
+        }
+    }
+}
+
+/// ∫ e_y ds over a cell's part by two-point Gauss, from the frames (sin φ, cos φ, sin θ,
+/// cos θ) at its two points and half the part's length (the sums of
+/// [`Simulation::cell_chord`]).
+#[inline(always)]
+fn chord(half: f64, trig: [[f64; 4]; 2]) -> [f64; 3] {
     let mut out = [0.0; 3];
-    for &[sp, cp, st, ct] in trig {
+    for [sp, cp, st, ct] in trig {
         let e = [ct * cp, ct * sp, st];
         for k in 0..3 {
-            out[k] += 0.5 * len * e[k];
+            out[k] += half * e[k];
         }
     }
     out
 }
 
-/// Gauss points per block of [`Simulation::chords`] (the frames of 16 cells at a time).
-const CHORD_BLOCK: usize = 32;
+/// The angle interpolated over a four-node stencil with the weights `w`, summed as in
+/// [`Simulation::cell_chord`].
+#[inline(always)]
+fn interpolate(w: [f64; 4], x: [f64; 4]) -> f64 {
+    let mut p = 0.0;
+    for k in 0..4 {
+        p += w[k] * x[k];
+    }
+    p
+}
+
+/// The chord of a cell's part on a flat line (every θ ±0) from its stencil's φ (four
+/// nodes), the weights at its two Gauss points and half its length:
+/// [`Simulation::cell_chord`]'s arithmetic (θ = +0, the value of its sums there), the frames
+/// by [`kernel_frame`]; and whether both angles are ones that the frame's kernel takes (else
+/// the chord is not `cell_chord`'s and must be recomputed).
+#[inline(always)]
+fn flat_chord(ph: [f64; 4], w: &[[f64; 4]; 2], half: f64) -> ([f64; 3], bool) {
+    let (p0, p1) = (interpolate(w[0], ph), interpolate(w[1], ph));
+    let ok = fastmath::takes(p0) & fastmath::takes(p1);
+    let trig = [kernel_frame::<true>(p0, 0.0), kernel_frame::<true>(p1, 0.0)];
+    (chord(half, trig), ok)
+}
+
+/// Cells per call of the output reconstruction's kernel ([`Lanes::chords`]).
+const CHORD_BLOCK: usize = 64;
+
+/// The input of one call of the output reconstruction's kernel, a cell (or a piece of one)
+/// per lane: the four nodes of each lane's stencil for φ (`x`) and θ (`y`), the weights at
+/// the two Gauss points (the same for every lane) and each lane's half length.
+struct Lanes<'a> {
+    x: [&'a [f64]; 4],
+    y: [&'a [f64]; 4],
+    weights: &'a [[f64; 4]; 2],
+    half: &'a [f64],
+}
+
+impl Lanes<'_> {
+    /// The chords of the lanes into the columns `out` (of the lanes' number), each
+    /// [`Simulation::cell_chord`]'s bits when this returns true: on a `flat` line (every θ
+    /// ±0) by [`flat_chord`] a lane per SIMD lane on the path `simd`, false when some Gauss
+    /// point's angle is beyond the frame kernel's range; else by [`Lanes::by_frames`].
+    fn chords(&self, simd: Simd, flat: bool, out: [&mut [f64]; 3]) -> bool {
+        if flat {
+            simd.run(|| self.flat_kernel(out))
+        } else {
+            self.by_frames(simd, out);
+            true
+        }
+    }
+
+    /// [`Lanes::chords`]' loop on a flat line, inlined into the dispatched function of each
+    /// path.
+    #[inline(always)]
+    fn flat_kernel(&self, out: [&mut [f64]; 3]) -> bool {
+        let [dx, dy, dz] = out;
+        let cnt = dx.len();
+        let (dy, dz, half) = (&mut dy[..cnt], &mut dz[..cnt], &self.half[..cnt]);
+        let [x0, x1, x2, x3] = self.x.map(|c| &c[..cnt]);
+        let w = self.weights;
+        let mut ok = true;
+        for q in 0..cnt {
+            let (d, good) = flat_chord([x0[q], x1[q], x2[q], x3[q]], w, half[q]);
+            [dx[q], dy[q], dz[q]] = d;
+            ok &= good;
+        }
+        ok
+    }
+
+    /// The chords of the lanes on any line, [`FRAMES_BLOCK`] lanes at a time: the angles at
+    /// their Gauss points interpolated as in [`Simulation::cell_chord`], their frames by
+    /// [`frames`] on the path `simd` (`Trig::new`'s bits, its library path for an angle
+    /// beyond the kernel's range), the same sums.
+    fn by_frames(&self, simd: Simd, out: [&mut [f64]; 3]) {
+        let [dx, dy, dz] = out;
+        let w = self.weights;
+        let mut ang = [[0.0; 2 * FRAMES_BLOCK]; 2];
+        let mut trig = [[0.0; 2 * FRAMES_BLOCK]; 6];
+        for lo in (0..dx.len()).step_by(FRAMES_BLOCK) {
+            let cnt = FRAMES_BLOCK.min(dx.len() - lo);
+            for q in 0..cnt {
+                let ph = self.x.map(|c| c[lo + q]);
+                let th = self.y.map(|c| c[lo + q]);
+                for g in 0..2 {
+                    ang[0][g * cnt + q] = interpolate(w[g], ph);
+                    ang[1][g * cnt + q] = interpolate(w[g], th);
+                }
+            }
+            let m = 2 * cnt;
+            let [sp, cp, st, ct, ap, at] = &mut trig;
+            let cols = [sp, cp, st, ct, ap, at].map(|c| &mut c[..m]);
+            frames(simd, &ang[0][..m], &ang[1][..m], cols);
+            let at = |k: usize| [trig[0][k], trig[1][k], trig[2][k], trig[3][k]];
+            for q in 0..cnt {
+                let d = chord(self.half[lo + q], [at(q), at(cnt + q)]);
+                [dx[lo + q], dy[lo + q], dz[lo + q]] = d;
+            }
+        }
+    }
+}
+
+/// Lanes per call of [`frames`] in [`Lanes::by_frames`] (its scratch on the stack, 1.5 kB).
+const FRAMES_BLOCK: usize = 12;
+
+/// The weights that pass two angles through [`interpolate`] unchanged, one per Gauss point:
+/// a lane of [`Lanes`] whose stencil is (a₀, a₁, 0, 0) takes a₀ at the first point and a₁ at
+/// the second, exactly (a sum [`interpolate`] returns is never −0, so 0 + a = a, a + 0·b = a).
+const PASS_THROUGH: [[f64; 4]; 2] = [[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]];
 
 /// The two Gauss points of a cell, as fractions of it.
 fn gauss_points() -> [f64; 2] {
@@ -182,8 +341,8 @@ pub struct Simulation {
     state: State,
     work: State,
     stepper: Stepper,
-    /// The output stations on the mesh (not state: a function of the parameters).
-    stations: [Station; STATIONS - 1],
+    /// The output reconstruction's view of the mesh (not state: a function of the parameters).
+    mesh: Mesh,
 }
 
 impl Simulation {
@@ -237,7 +396,7 @@ impl Simulation {
         Ok(Simulation {
             work: state.clone(),
             stepper: Stepper::new(nodes),
-            stations: stations(&derived, params.cable.length),
+            mesh: Mesh::new(&derived, params.cable.length),
             params,
             derived,
             state,
@@ -460,17 +619,10 @@ impl Simulation {
     }
 
     /// Calls `f(i, chord)` for the cells i = n−1 … 0 in that order, the chord of a whole cell
-    /// being [`Simulation::cell_chord`]`(i, 1.0)` bit for bit: the same interpolated angles
-    /// (with the Lagrange weights, which depend only on the cell's place in its stencil,
-    /// evaluated once), their frames a block of cells at a time through the SIMD dispatch
-    /// ([`frames`]: `Trig::new`'s bits), and the same sums in the same order. Allocates
-    /// nothing.
+    /// being [`Simulation::cell_chord`]`(i, 1.0)` bit for bit ([`Simulation::chords_with`]).
+    /// Allocates nothing.
     fn chords(&self, f: impl FnMut(usize, [f64; 3])) {
-        let flat = self.is_flat();
-        match stencil_len(self.derived.n) {
-            3 => self.chords_of::<3>(flat, f),
-            _ => self.chords_of::<4>(flat, f),
-        }
+        self.chords_with(&self.mesh.pieces[..2], self.is_flat(), f);
     }
 
     /// Whether every θ of the line is a zero (of either sign): a line in the towing plane.
@@ -481,112 +633,94 @@ impl Simulation {
             .fold(true, |flat, &t| flat & (t == 0.0))
     }
 
-    /// [`Simulation::chords`] with the stencil's length `M` ([`stencil_len`]) a constant.
-    fn chords_of<const M: usize>(&self, flat: bool, mut f: impl FnMut(usize, [f64; 3])) {
+    /// Calls `f(i, chord)` for the cells i = n−1 … 0 in that order and returns the chords of
+    /// `pieces` (the mesh's pieces: the two end cells first, [`Mesh`]) in their order, each
+    /// chord [`Simulation::cell_chord`]`(cell, frac)` bit for bit: the same interpolated
+    /// angles and sums, the frames `Trig::new`'s values, by [`Lanes::chords`] on the
+    /// simulation's SIMD path: first the pieces (their angles interpolated here and passed
+    /// through the lanes' interpolation unchanged), then the interior cells 1 … n−2 (stencil
+    /// i−1 … i+2, the same weights for all), [`CHORD_BLOCK`] cells per call, from the top. A
+    /// call in which some angle is beyond the frame kernel's range (or not finite) is
+    /// recomputed by `cell_chord` (`Trig::new`'s library path), as is a line of two segments
+    /// (its quadratic stencils). `flat`: [`Simulation::is_flat`]. Allocates nothing.
+    fn chords_with<'a>(
+        &'a self,
+        pieces: &[Piece],
+        flat: bool,
+        mut f: impl FnMut(usize, [f64; 3]),
+    ) -> [[f64; 3]; PIECES] {
         let n = self.derived.n;
-        // x·frac + (i − j0) with frac = 1 is x + (i − j0) exactly.
-        let table: [[[f64; 4]; 2]; 3] =
-            std::array::from_fn(|c| gauss_points().map(|x| lagrange_weights(n, x + c as f64)));
-        let len = self.derived.h;
-        let mut trig = [[0.0; 4]; CHORD_BLOCK];
-        let mut hi = n;
-        while hi > 0 {
-            let lo = hi.saturating_sub(CHORD_BLOCK / 2);
-            let cells = (lo..hi).map(|i| (i, &table[i - stencil_start(n, i)]));
-            self.gauss_frames::<M>(cells, flat, &mut trig);
-            for i in (lo..hi).rev() {
-                f(i, chord(len, &trig[2 * (i - lo)..2 * (i - lo) + 2]));
+        let s = &self.state;
+        let simd = self.stepper.simd;
+        // The pieces first: their angles at the Gauss points interpolated here, passed
+        // through the kernel's interpolation unchanged (PASS_THROUGH).
+        let mut piece_out = [[0.0; 3]; PIECES];
+        let m = pieces.len().min(PIECES);
+        let mut ok = n >= 3;
+        if ok {
+            let mut angles = [[0.0; PIECES]; 4]; // φ and θ at the first and second points
+            let mut half = [0.0; PIECES];
+            for (j, pc) in pieces[..m].iter().enumerate() {
+                let ph: [f64; 4] = std::array::from_fn(|k| s.phi[pc.start + k]);
+                let th: [f64; 4] = std::array::from_fn(|k| s.theta[pc.start + k]);
+                for g in 0..2 {
+                    angles[g][j] = interpolate(pc.weights[g], ph);
+                    if !flat {
+                        angles[2 + g][j] = interpolate(pc.weights[g], th);
+                    }
+                }
+                half[j] = pc.half;
+            }
+            // (A piece whose angles the kernel does not take goes to `cell_chord` here: the
+            // pass-through would turn a neighbour's infinity into a NaN.)
+            ok = angles.iter().flatten().all(|&a| fastmath::takes(a));
+            let zero = [0.0; PIECES];
+            let lanes = Lanes {
+                x: [&angles[0], &angles[1], &zero, &zero],
+                y: [&angles[2], &angles[3], &zero, &zero],
+                weights: &PASS_THROUGH,
+                half: &half,
+            };
+            let mut d = [[0.0; PIECES]; 3];
+            let [dx, dy, dz] = &mut d;
+            ok = ok && lanes.chords(simd, flat, [&mut dx[..m], &mut dy[..m], &mut dz[..m]]);
+            for j in 0..m {
+                piece_out[j] = [d[0][j], d[1][j], d[2][j]];
+            }
+        }
+        if !ok {
+            for (j, pc) in pieces[..m].iter().enumerate() {
+                piece_out[j] = self.cell_chord(pc.cell, pc.frac);
+            }
+        }
+        f(n - 1, piece_out[0]);
+        // The interior cells 1 … n−2, a block at a time from the top.
+        let half = [0.5 * self.derived.h; CHORD_BLOCK];
+        let mut d = [[0.0; CHORD_BLOCK]; 3];
+        let mut hi = n - 1; // interior cells below this one are still to do
+        while hi > 1 {
+            let lo = hi.saturating_sub(CHORD_BLOCK).max(1);
+            let cnt = hi - lo;
+            let col = |x: &'a [f64], k: usize| &x[lo - 1 + k..lo - 1 + k + cnt];
+            let lanes = Lanes {
+                x: std::array::from_fn(|k| col(&s.phi, k)),
+                y: std::array::from_fn(|k| col(&s.theta, k)),
+                weights: &self.mesh.interior,
+                half: &half,
+            };
+            let [dx, dy, dz] = &mut d;
+            if !lanes.chords(simd, flat, [&mut dx[..cnt], &mut dy[..cnt], &mut dz[..cnt]]) {
+                for q in 0..cnt {
+                    [d[0][q], d[1][q], d[2][q]] = self.cell_chord(lo + q, 1.0);
+                }
+            }
+            for q in (0..cnt).rev() {
+                f(lo + q, [d[0][q], d[1][q], d[2][q]]);
             }
             hi = lo;
         }
-    }
-
-    /// The frames at the two Gauss points of each of `cells` (a cell's index and its
-    /// stencil's weights at the two points; at most `CHORD_BLOCK / 2` cells) into `trig`, two
-    /// per cell: the angles interpolated as in [`Simulation::cell_chord`] (θ = +0 without
-    /// the sums when the line is `flat`, [`Simulation::is_flat`]: the sums' value there), the
-    /// frames by [`frames`] on the simulation's SIMD path.
-    fn gauss_frames<'a, const M: usize>(
-        &self,
-        cells: impl Iterator<Item = (usize, &'a [[f64; 4]; 2])>,
-        flat: bool,
-        trig: &mut [[f64; 4]; CHORD_BLOCK],
-    ) {
-        let s = &self.state;
-        let n = self.derived.n;
-        let mut phi = [0.0; CHORD_BLOCK];
-        let mut theta = [0.0; CHORD_BLOCK];
-        let mut used = 0;
-        for (i, weights) in cells {
-            let j0 = stencil_start(n, i);
-            let ph: [f64; M] = std::array::from_fn(|k| s.phi[j0 + k]);
-            let th: [f64; M] = std::array::from_fn(|k| s.theta[j0 + k]);
-            for w in weights {
-                let mut p = 0.0;
-                for k in 0..M {
-                    p += w[k] * ph[k];
-                }
-                // On a flat line every product is a zero and 0 + ±0 = +0: θ stays +0.
-                if !flat {
-                    let mut t = 0.0;
-                    for k in 0..M {
-                        t += w[k] * th[k];
-                    }
-                    theta[used] = t;
-                }
-                phi[used] = p;
-                used += 1;
-            }
-        }
-        let (mut sp, mut cp, mut st, mut ct) = (
-            [0.0; CHORD_BLOCK],
-            [0.0; CHORD_BLOCK],
-            [0.0; CHORD_BLOCK],
-            [0.0; CHORD_BLOCK],
-        );
-        let (mut ap, mut at) = ([0.0; CHORD_BLOCK], [0.0; CHORD_BLOCK]);
-        frames(
-            self.stepper.simd,
-            &phi[..used],
-            &theta[..used],
-            [
-                &mut sp[..used],
-                &mut cp[..used],
-                &mut st[..used],
-                &mut ct[..used],
-                &mut ap[..used],
-                &mut at[..used],
-            ],
-        );
-        for (k, t) in trig[..used].iter_mut().enumerate() {
-            *t = [sp[k], cp[k], st[k], ct[k]];
-        }
-    }
-
-    /// The chords [`Simulation::cell_chord`]`(i, frac)` of the stations inside a cell (frac >
-    /// 0; the others' entries are zeros), by the blocked frames of [`Simulation::chords`].
-    fn station_chords<const M: usize>(&self, flat: bool) -> [[f64; 3]; STATIONS - 1] {
-        let mut out = [[0.0; 3]; STATIONS - 1];
-        let (mut inside, mut count) = ([0; STATIONS - 1], 0);
-        for (k, st) in self.stations.iter().enumerate() {
-            if st.frac > 0.0 {
-                inside[count] = k;
-                count += 1;
-            }
-        }
-        let mut trig = [[0.0; 4]; CHORD_BLOCK];
-        for block in inside[..count].chunks(CHORD_BLOCK / 2) {
-            let st = &self.stations;
-            self.gauss_frames::<M>(
-                block.iter().map(|&k| (st[k].cell, &st[k].weights)),
-                flat,
-                &mut trig,
-            );
-            for (q, &k) in block.iter().enumerate() {
-                out[k] = chord(st[k].frac * self.derived.h, &trig[2 * q..2 * q + 2]);
-            }
-        }
-        out
+        f(0, piece_out[1]);
+        piece_out
     }
 
     /// ∫ e_y ds from node i to s_i + frac·δh: two-point Gauss with the angles interpolated
@@ -659,7 +793,8 @@ impl Simulation {
 
     /// All outputs at the current time. Called after every step by the FMU: the positions
     /// are reconstructed downward from the tow point as in [`Simulation::node_positions`]
-    /// (the same operations, so the same bits), filling the stations on the way, without
+    /// (the same operations, so the same bits), the stations inside a cell from the node
+    /// below them by their pieces' chords ([`Simulation::position_at`]'s bits), without
     /// allocating.
     pub fn outputs(&self) -> Outputs {
         let s = &self.state;
@@ -667,26 +802,36 @@ impl Simulation {
         let top = Trig::new(s.phi[n], s.theta[n]).ey();
         let tl = s.tension[n];
         let tp = s.tow_position;
-        let mut stations = [[0.0; 3]; STATIONS];
-        stations[STATIONS - 1] = tp;
-        let inside = match stencil_len(n) {
-            3 => self.station_chords::<3>(self.is_flat()),
-            _ => self.station_chords::<4>(self.is_flat()),
-        };
+        let mesh = &self.mesh;
+        // The position of each station's cell's lower node, filled on the way down.
+        let mut below = [[0.0; 3]; STATIONS - 1];
         let mut next = STATIONS - 1; // stations below this one are still to fill
+        let cell_of = |k: usize| mesh.stations[k].0;
+        let mut want = cell_of(next - 1);
         let mut r = tp;
-        self.chords(|i, d| {
+        let chords = self.chords_with(&mesh.pieces[..mesh.count], self.is_flat(), |i, d| {
             r = [r[0] - d[0], r[1] - d[1], r[2] - d[2]];
-            while next > 0 && self.stations[next - 1].cell == i {
-                stations[next - 1] = if self.stations[next - 1].frac <= 0.0 {
-                    r
-                } else {
-                    let c = inside[next - 1];
-                    [r[0] + c[0], r[1] + c[1], r[2] + c[2]]
-                };
+            while i == want {
+                below[next - 1] = r;
                 next -= 1;
+                want = if next > 0 {
+                    cell_of(next - 1)
+                } else {
+                    usize::MAX
+                };
             }
         });
+        let mut stations = [tp; STATIONS];
+        for (k, &(_, piece)) in mesh.stations.iter().enumerate() {
+            let b = below[k];
+            stations[k] = match piece {
+                None => b,
+                Some(j) => {
+                    let c = chords[j];
+                    [b[0] + c[0], b[1] + c[1], b[2] + c[2]]
+                }
+            };
+        }
         let body = r;
         Outputs {
             time: s.time,
@@ -720,7 +865,7 @@ impl Simulation {
         let nodes = snap.state.nodes();
         let derived = Derived::new(&snap.params);
         Ok(Simulation {
-            stations: stations(&derived, snap.params.cable.length),
+            mesh: Mesh::new(&derived, snap.params.cable.length),
             derived,
             params: snap.params.clone(),
             state: snap.state.clone(),
@@ -850,32 +995,37 @@ mod tests {
         }
     }
 
-    /// The whole-cell chords of the blocked reconstruction (`chords`: the frames through the
-    /// SIMD dispatch) are `cell_chord(i, 1.0)`'s bits on every SIMD path this CPU runs, cell
-    /// by cell from the top down: on lines of 2, 3, 7, 15, 16, 17 and 80 segments (one-sided
-    /// stencils, the quadratic of short lines, blocks of 16 cells with and without a
-    /// remainder), planar (θ = +0, and ±0: the flat line's skipped sums) and 3-D, and with an
-    /// angle beyond the fast sine's range (the element-by-element frames).
+    /// The whole-cell chords of the blocked reconstruction (`chords`: the end cells as pieces,
+    /// the interior cells in blocks through the SIMD dispatch) are `cell_chord(i, 1.0)`'s
+    /// bits on every SIMD path this CPU runs, cell by cell from the top down: on lines of 2,
+    /// 3, 7, 17, 65, 66, 67 and 140 segments (one-sided stencils, the quadratic of short
+    /// lines, blocks of 64 interior cells with and without a remainder), planar (θ = +0, and
+    /// ±0: the flat line's skipped sums) and 3-D, and with an angle beyond the fast sine's
+    /// range, inside the line and in an end cell, on both (the library's frames).
     #[test]
     fn blocked_chords_are_the_cell_chords_bit_for_bit() {
         let paths: Vec<Simd> = Simd::available();
         let mut checked = 0;
-        for segments in [2, 3, 7, 15, 16, 17, 80] {
+        for segments in [2, 3, 7, 17, 65, 66, 67, 140] {
             // 0: planar, 1: 3-D, 2: 3-D with an angle out of range, 3: planar with θ = −0
-            // at every other node (a flat line: θ's sums skipped, their +0 kept)
-            for case in 0..4 {
+            // at every other node (a flat line: θ's sums skipped, their +0 kept), 4: planar
+            // with an angle out of range, 5: planar and 6: 3-D with one out of range at the
+            // body
+            for case in 0..7 {
                 let mut p = Params::default();
                 p.cable.segments = segments;
                 let mut sim = Simulation::new(p, [10.0, 0.0, 0.0]).unwrap();
-                let planar = case == 0 || case == 3;
+                let planar = [0, 3, 4, 5].contains(&case);
                 for k in 0..5 {
                     let t = k as f64 * 0.1;
                     let z = |t: f64| if planar { 0.0 } else { 0.5 * libm::sin(t) };
                     let v = |t: f64| [10.0, 0.3 * libm::sin(t), z(t)];
                     sim.step(0.1, v(t), v(t + 0.1)).unwrap();
                 }
-                if case == 2 {
-                    sim.state.phi[segments / 2] += 2e5;
+                match case {
+                    2 | 4 => sim.state.phi[segments / 2] += 2e5,
+                    5 | 6 => sim.state.phi[0] -= 2e5,
+                    _ => {}
                 }
                 if case == 3 {
                     for t in sim.state.theta.iter_mut().step_by(2) {
@@ -901,20 +1051,23 @@ mod tests {
                 }
             }
         }
-        assert!(checked >= 4 * 140, "{checked} chords");
+        assert!(checked >= 7 * 417, "{checked} chords");
     }
 
-    /// The allocation-free reconstruction in `outputs` (blocked frames for the whole cells
-    /// and for the stations inside cells) gives exactly the positions of `node_positions` and
-    /// `position_at` (`cell_chord`, scalar, for the stations), on a 3-D and a planar line in
-    /// motion, on meshes whose stations fall inside cells (7 and 6 segments, ≤ 9 stations in
-    /// one block), on the quadratic stencil of short lines (2 segments) and on 3, 10 and 80.
+    /// The allocation-free reconstruction in `outputs` (the blocked chords for the whole
+    /// cells, the stations inside cells as pieces) gives exactly the positions of
+    /// `node_positions` and `position_at` (`cell_chord`, scalar, for the stations), on every
+    /// SIMD path this CPU runs, on a 3-D and a planar line in motion, on meshes whose
+    /// stations fall inside cells (7 and 6 segments: nine of ten stations), on the quadratic
+    /// stencil of short lines (2 segments) and on 3, 10 and 80, and with an angle beyond the
+    /// fast sine's range in a station's stencil.
     #[test]
     fn outputs_positions_equal_the_node_reconstruction() {
-        for (segments, lateral) in [80, 7, 6, 10, 3, 2]
+        let cases = [80, 7, 6, 10, 3, 2]
             .into_iter()
             .flat_map(|n| [(n, 0.5), (n, 0.0)])
-        {
+            .flat_map(|(n, lateral)| [(n, lateral, false), (n, lateral, true)]);
+        for (segments, lateral, wild) in cases {
             let mut p = Params::default();
             p.cable.segments = segments;
             let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
@@ -923,21 +1076,31 @@ mod tests {
                 let t = k as f64 * 0.1;
                 sim.step(0.1, v(t), v(t + 0.1)).unwrap();
             }
-            assert_eq!(sim.is_flat(), lateral == 0.0);
-            let o = sim.outputs();
-            let nodes = sim.node_positions();
-            assert_eq!(o.body_position, nodes[0]);
-            for (k, st) in o.stations.iter().enumerate() {
-                let want = if k == STATIONS - 1 {
-                    sim.state().tow_position
-                } else {
-                    sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes)
-                };
+            if wild {
+                sim.state.phi[segments * 3 / 10 + 1] += 2e5;
+            }
+            for simd in Simd::available() {
+                sim.set_simd(simd);
+                assert_eq!(sim.is_flat(), lateral == 0.0);
+                let o = sim.outputs();
+                let nodes = sim.node_positions();
                 assert_eq!(
-                    st.map(f64::to_bits),
-                    want.map(f64::to_bits),
-                    "station {k} of {segments} segments, lateral {lateral}"
+                    o.body_position.map(f64::to_bits),
+                    nodes[0].map(f64::to_bits)
                 );
+                for (k, st) in o.stations.iter().enumerate() {
+                    let want = if k == STATIONS - 1 {
+                        sim.state().tow_position
+                    } else {
+                        sim.position_at(k as f64 * p.cable.length / (STATIONS - 1) as f64, &nodes)
+                    };
+                    assert_eq!(
+                        st.map(f64::to_bits),
+                        want.map(f64::to_bits),
+                        "station {k} of {segments} segments, lateral {lateral}, wild {wild}, {:?}",
+                        simd.path()
+                    );
+                }
             }
         }
     }
