@@ -197,29 +197,44 @@ impl Lanes<'_> {
         let mut trig = [[0.0; 2 * FRAMES_BLOCK]; 6];
         for lo in (0..dx.len()).step_by(FRAMES_BLOCK) {
             let cnt = FRAMES_BLOCK.min(dx.len() - lo);
-            for q in 0..cnt {
-                let ph = self.x.map(|c| c[lo + q]);
-                let th = self.y.map(|c| c[lo + q]);
-                for g in 0..2 {
-                    ang[0][g * cnt + q] = interpolate(w[g], ph);
-                    ang[1][g * cnt + q] = interpolate(w[g], th);
-                }
-            }
             let m = 2 * cnt;
+            for (a, c) in ang.iter_mut().zip([&self.x, &self.y]) {
+                let (first, second) = a[..m].split_at_mut(cnt);
+                gauss_angles(c.map(|c| &c[lo..lo + cnt]), w, first, second);
+            }
             let [sp, cp, st, ct, ap, at] = &mut trig;
             let cols = [sp, cp, st, ct, ap, at].map(|c| &mut c[..m]);
             frames(simd, &ang[0][..m], &ang[1][..m], cols);
-            let at = |k: usize| [trig[0][k], trig[1][k], trig[2][k], trig[3][k]];
+            let [sp, cp, st, ct, _, _] = trig.each_ref().map(|c| &c[..m]);
+            let at = |k: usize| [sp[k], cp[k], st[k], ct[k]];
+            let (dx, dy, dz) = (
+                &mut dx[lo..lo + cnt],
+                &mut dy[lo..lo + cnt],
+                &mut dz[lo..lo + cnt],
+            );
+            let half = &self.half[lo..lo + cnt];
             for q in 0..cnt {
-                let d = chord(self.half[lo + q], [at(q), at(cnt + q)]);
-                [dx[lo + q], dy[lo + q], dz[lo + q]] = d;
+                [dx[q], dy[q], dz[q]] = chord(half[q], [at(q), at(cnt + q)]);
             }
         }
     }
 }
 
+/// The angle interpolated at the two Gauss points of each lane (stencil columns `x`, weights
+/// `w`: [`interpolate`]'s sums) into `first` and `second`.
+fn gauss_angles(x: [&[f64]; 4], w: &[[f64; 4]; 2], first: &mut [f64], second: &mut [f64]) {
+    let cnt = first.len();
+    let second = &mut second[..cnt];
+    let [x0, x1, x2, x3] = x.map(|c| &c[..cnt]);
+    for q in 0..cnt {
+        let v = [x0[q], x1[q], x2[q], x3[q]];
+        first[q] = interpolate(w[0], v);
+        second[q] = interpolate(w[1], v);
+    }
+}
+
 /// Lanes per call of [`frames`] in [`Lanes::by_frames`] (its scratch on the stack, 1.5 kB).
-const FRAMES_BLOCK: usize = 12;
+const FRAMES_BLOCK: usize = 16;
 
 /// The weights that pass two angles through [`interpolate`] unchanged, one per Gauss point:
 /// a lane of [`Lanes`] whose stencil is (a₀, a₁, 0, 0) takes a₀ at the first point and a₁ at
