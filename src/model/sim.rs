@@ -281,6 +281,45 @@ fn lagrange_weights(n: usize, xi: f64) -> [f64; 4] {
     }
 }
 
+/// `x.iter().fold(0.0, f64::max)` bit for bit, in four lanes: the same largest value, for
+/// it is unique unless it is a zero (no NaN taken: `>` is false for one); a zero is
+/// recomputed by the fold itself, whose choice between +0 and −0 depends on the order.
+fn largest(x: &[f64]) -> f64 {
+    let pick = |m: f64, v: f64| if v > m { v } else { m };
+    let m = lanes_fold(x, 0.0, pick);
+    if m == 0.0 {
+        return x.iter().cloned().fold(0.0, f64::max);
+    }
+    m
+}
+
+/// `x.iter().fold(f64::INFINITY, f64::min)` bit for bit, as [`largest`].
+fn smallest(x: &[f64]) -> f64 {
+    let pick = |m: f64, v: f64| if v < m { v } else { m };
+    let m = lanes_fold(x, f64::INFINITY, pick);
+    if m == 0.0 {
+        return x.iter().cloned().fold(f64::INFINITY, f64::min);
+    }
+    m
+}
+
+/// `pick` folded over `x` from `init` in four independent lanes, then over the lanes.
+#[inline(always)]
+fn lanes_fold(x: &[f64], init: f64, pick: impl Fn(f64, f64) -> f64) -> f64 {
+    let mut m = [init; 4];
+    let chunks = x.chunks_exact(4);
+    let rest = chunks.remainder();
+    for c in chunks {
+        for k in 0..4 {
+            m[k] = pick(m[k], c[k]);
+        }
+    }
+    for (k, &v) in rest.iter().enumerate() {
+        m[k] = pick(m[k], v);
+    }
+    pick(pick(m[0], m[1]), pick(m[2], m[3]))
+}
+
 /// Times a step is retried with twice as many substeps when a tension peak breaks the
 /// Courant condition inside it, or a substep's Newton solve fails to converge.
 const COURANT_RETRIES: u32 = 4;
@@ -458,7 +497,7 @@ impl Simulation {
 
     /// Largest wave speed √(T/μ) on the line now [m/s].
     pub fn max_wave_speed(&self) -> f64 {
-        let tmax = self.state.tension.iter().cloned().fold(0.0, f64::max);
+        let tmax = largest(&self.state.tension);
         (tmax * self.derived.inv_mu).sqrt()
     }
 
@@ -602,7 +641,7 @@ impl Simulation {
             }
         }
         s.time = t0 + h;
-        let min_t = s.tension.iter().cloned().fold(f64::INFINITY, f64::min);
+        let min_t = smallest(&s.tension);
         s.min_tension = min_t;
         s.last_substeps = n as u32;
         s.last_newton_iterations = iterations;
@@ -934,6 +973,47 @@ mod tests {
             substeps += sim.step(h, vel(t), vel(t + h)).unwrap().substeps as u64;
         }
         (sim, substeps)
+    }
+
+    /// `largest` and `smallest` are the folds of `f64::max` and `f64::min` they replace, bit
+    /// for bit: on every length up to 13 (the lanes' remainders), with positive and negative
+    /// values, ties, zeros of both signs (the folds' own choice), infinities and NaN.
+    #[test]
+    fn lane_folds_are_the_sequential_folds_bit_for_bit() {
+        let values = [
+            3.5,
+            -2.0,
+            0.0,
+            -0.0,
+            3.5,
+            f64::NAN,
+            1e300,
+            -f64::INFINITY,
+            f64::INFINITY,
+            7.25,
+            -0.0,
+            1e-310,
+        ];
+        let mut checked = 0;
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        for len in 0..=13 {
+            for _ in 0..400 {
+                let x: Vec<f64> = (0..len)
+                    .map(|_| {
+                        seed ^= seed << 13;
+                        seed ^= seed >> 7;
+                        seed ^= seed << 17;
+                        values[(seed % values.len() as u64) as usize]
+                    })
+                    .collect();
+                let max = x.iter().cloned().fold(0.0, f64::max);
+                let min = x.iter().cloned().fold(f64::INFINITY, f64::min);
+                assert_eq!(largest(&x).to_bits(), max.to_bits(), "{x:?}");
+                assert_eq!(smallest(&x).to_bits(), min.to_bits(), "{x:?}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 14 * 400);
     }
 
     /// A step that is a whole number of largest substeps up to the rounding of importers' time
