@@ -34,19 +34,20 @@ GLIBC_MAX = (2, 17)
 # glibc's own libraries, the loader, and GCC's runtime support library.
 ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
                   "libgcc_s.so.1"}
-# The stripped library is 1.04 MB (the Cargo profile `fmu`: four codegen units): 20 kernels
+# The stripped library is 1.04 MB (the Cargo profile `fmu`: four codegen units): 21 kernels
 # with an AVX2 and a baseline copy each. The release profile's line tables alone add about 5 MB
 # and the symbol table 0.14 MB, so 1 MiB fails on either coming back.
 SIZE_MAX = 1 << 20
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
-# AVX2: the frames (frame::frames), the old level's fields (scheme/old.rs: SecondOrder and
+# AVX2: the frames (frame::frames), a planar line's chords for the outputs (sim.rs's
+# Lanes::chords), the old level's fields (scheme/old.rs: SecondOrder and
 # Paper), the interior nodes' equations (scheme/batch.rs: planar and 3-D, SecondOrder and
 # Paper, still water and a current), their reduction to the cell rows (step/newton.rs:
 # planar and 3-D, SecondOrder and Paper), the reduced system's partitioned solve
 # (solver/stair.rs), the Newton update with the checks' bounds (step/newton.rs), the
 # predictor and the planar path's sweep (step/mod.rs) and the output tension's tangential
 # loads (step/output.rs).
-KERNELS = 20
+KERNELS = 21
 
 
 @pytest.fixture(scope="module")
