@@ -65,15 +65,15 @@
   <ModelVariables>
     <ScalarVariable name="towPoint.velocity.x" valueReference="1" causality="input" variability="continuous"
       description="Tow-point (ship) velocity, earth frame, X (towing direction) component">
-      <Real unit="m/s" start="10.2889" min="-50" max="50"/>
+      <Real unit="m/s" start="10.2889" min="-100" max="100"/>
     </ScalarVariable>
     <ScalarVariable name="towPoint.velocity.y" valueReference="2" causality="input" variability="continuous"
       description="Tow-point (ship) velocity, earth frame, Y (up) component">
-      <Real unit="m/s" start="0" min="-50" max="50"/>
+      <Real unit="m/s" start="0" min="-100" max="100"/>
     </ScalarVariable>
     <ScalarVariable name="towPoint.velocity.z" valueReference="3" causality="input" variability="continuous"
       description="Tow-point (ship) velocity, earth frame, Z (lateral) component">
-      <Real unit="m/s" start="0" min="-50" max="50"/>
+      <Real unit="m/s" start="0" min="-100" max="100"/>
     </ScalarVariable>
     <ScalarVariable name="towPoint.tension" valueReference="100" causality="output" variability="continuous" initial="calculated"
       description="Tension at the tow point T(L)">

@@ -423,8 +423,8 @@ fn discarded_step_leaves_the_state_and_reports_the_last_successful_time() {
     f.init();
     run(&f, 0.0, 10);
     let before = f.get(&outputs());
-    // The ship's velocity ramps to 50 m/s astern (the input's bound) within the step: the line goes slack.
-    f.set(vars::TOW_POINT_VELOCITY_X, -50.0);
+    // The ship's velocity ramps to 100 m/s astern (the input's bound) within the step: the line goes slack.
+    f.set(vars::TOW_POINT_VELOCITY_X, -100.0);
     let n = f.count();
     f.refused(n, f.step(1.0, 1.0), &["discarded", "slack", "unchanged"]);
     let mut t = 0.0;

@@ -1085,33 +1085,33 @@ fn bug_non_finite_parameter_refusal_lacked_the_allowed_range() {
     );
     assert!(
         f.last()
-            .ends_with("towPoint.velocity.x = inf is not a finite number: allowed [-50, 50] m/s"),
+            .ends_with("towPoint.velocity.x = inf is not a finite number: allowed [-100, 100] m/s"),
         "{}",
         f.last()
     );
 }
 
-/// Regression (fixed in src/fmi2/instance.rs): the tow-point velocities declare min = −50 and
-/// max = 50 m/s in the model description, but fmi2SetReal accepted any finite value (60 m/s
-/// ran). Now a value outside is refused with the range (fmi2Error, before and in step mode),
+/// Regression (fixed in src/fmi2/instance.rs): the tow-point velocities declare min = −100 and
+/// max = 100 m/s in the model description (the whip tests run 100-m/s plunges against MoorDyn),
+/// but fmi2SetReal accepted any finite value (120 m/s ran). Now a value outside is refused with the range (fmi2Error, before and in step mode),
 /// the bounds themselves are accepted, and the refused value is not stored: restored from the
 /// state saved before it, the instance steps on bit for bit as one never sent it.
 #[test]
 fn bug_inputs_outside_their_declared_range_were_accepted() {
     let f = Fmu::new("range");
     unsafe { fmi2EnterInitializationMode(f.c) };
-    assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Z, -50.5), Status::Error);
+    assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Z, -100.5), Status::Error);
     assert!(
         f.last()
-            .ends_with("towPoint.velocity.z = -50.5 is out of range: allowed [-50, 50] m/s"),
+            .ends_with("towPoint.velocity.z = -100.5 is out of range: allowed [-100, 100] m/s"),
         "{}",
         f.last()
     );
     let run = |bad: bool| -> Vec<u64> {
         let f = Fmu::new("range");
         unsafe { fmi2EnterInitializationMode(f.c) };
-        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, 50.0), Status::Ok);
-        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, -50.0), Status::Ok);
+        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, 100.0), Status::Ok);
+        assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, -100.0), Status::Ok);
         assert_eq!(f.set(vars::TOW_POINT_VELOCITY_Y, 0.0), Status::Ok);
         unsafe { fmi2ExitInitializationMode(f.c) };
         let mut bits = Vec::new();
@@ -1119,10 +1119,10 @@ fn bug_inputs_outside_their_declared_range_were_accepted() {
             f.set_velocity([V0, 0.3 * (k as f64 * 0.7).sin(), 0.0]);
             if bad {
                 let saved = f.serialize();
-                assert_eq!(f.set(vars::TOW_POINT_VELOCITY_X, 60.0), Status::Error);
+                assert_eq!(f.set(vars::TOW_POINT_VELOCITY_X, 120.0), Status::Error);
                 assert!(
                     f.last().ends_with(
-                        "towPoint.velocity.x = 60 is out of range: allowed [-50, 50] m/s"
+                        "towPoint.velocity.x = 120 is out of range: allowed [-100, 100] m/s"
                     ),
                     "{}",
                     f.last()

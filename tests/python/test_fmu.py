@@ -354,8 +354,8 @@ def test_each_wrong_call_is_refused_with_a_message(md, unzipped, vr):
     f.freeInstance()
     f = fresh()
     f.doStep(0.0, 0.1)
-    expect_error(log, lambda: f.setReal([vr["towPoint.velocity.z"]], [50.25]),
-                 "towPoint.velocity.z = 50.25 is out of range: allowed [-50, 50] m/s")
+    expect_error(log, lambda: f.setReal([vr["towPoint.velocity.z"]], [100.25]),
+                 "towPoint.velocity.z = 100.25 is out of range: allowed [-100, 100] m/s")
     f.freeInstance()
     f = fresh()
     expect_error(log, lambda: f.setReal([vr["cable.length"]], [50.0]), "fixed parameter")
@@ -421,9 +421,9 @@ def test_refused_step_is_discarded_with_the_state_unchanged(md, unzipped, vr, ou
     run_steps(f, vr, out_vrs, 0.0, [DT] * 10, velocity)
     before = f.getReal(out_vrs)
     state = f.getFMUstate()
-    # the ship's velocity ramps to 50 m/s astern (the input's bound) within the step: the
+    # the ship's velocity ramps to 100 m/s astern (the input's bound) within the step: the
     # cable goes slack
-    f.setReal([vr["towPoint.velocity.x"]], [-50.0])
+    f.setReal([vr["towPoint.velocity.x"]], [-100.0])
     with pytest.raises(FMICallException) as e:
         f.doStep(1.0, 1.0)
     assert e.value.status == 2  # fmi2Discard
