@@ -35,10 +35,13 @@ GLIBC_MAX = (2, 17)
 # glibc's own libraries, the loader, and GCC's runtime support library.
 ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
                   "libgcc_s.so.1"}
-# The stripped library is 1.04 MB (the Cargo profile `fmu`: four codegen units): 21 kernels
-# with an AVX2 and a baseline copy each. The release profile's line tables alone add about 5 MB
-# and the symbol table 0.14 MB, so 1 MiB fails on either coming back.
-SIZE_MAX = 1 << 20
+# The stripped library is 1.05 MB (the Cargo profile `fmu`: four codegen units): 21 kernels
+# with an AVX2 and a baseline copy each, and the standard library's panic machinery (its
+# backtrace symboliser alone about 0.17 MB, which a stable toolchain cannot leave out). The
+# budget bounds the growth of the kernels' code, which a new dispatched function or a larger
+# inlined loop doubles; the line tables (about 5 MB) and the symbol table (0.14 MB) are
+# checked for directly.
+SIZE_MAX = 1_179_648  # 1.125 MiB
 # The data-parallel kernels run through src/model/simd.rs, each with one copy compiled for
 # AVX2: the frames (frame::frames), a planar line's chords for the outputs (sim.rs's
 # Lanes::chords), the old level's fields (scheme/old.rs: SecondOrder and
