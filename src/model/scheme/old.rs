@@ -283,9 +283,9 @@ impl OldLevel {
     }
 
     /// Fills everything from the state `s` for a substep of `dt`: the frames (SecondOrder:
-    /// the kept ones when they belong to the state's angles bit for bit, else evaluated
-    /// afresh, [`Frames::eval`]; Paper: afresh),
-    /// then the nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
+    /// the kept ones when they belong to the state's angles bit for bit, checked in the
+    /// nodes' kernel, else evaluated afresh, [`Frames::eval`]; Paper: afresh), then the
+    /// nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
@@ -300,7 +300,7 @@ impl OldLevel {
         // (SecondOrder's output tension evaluates the new level's frames, which the next
         // substep keeps; Paper's does not, so for Paper they are evaluated without the
         // check, which they would fail but for a line at rest: the same values either way.)
-        if !second || !self.frames.kept(phi, theta) {
+        if !second {
             self.frames.eval(simd, phi, theta);
         }
         let k = Consts {
@@ -314,22 +314,33 @@ impl OldLevel {
             current: d.current,
             still: d.still_water,
         };
-        let mut cols = self.cols.chunks_exact_mut(m);
-        let out = Out {
-            cols: std::array::from_fn(|_| cols.next().unwrap()),
-            hist: self.hist.each_mut().map(|h| &mut h[..m]),
-        };
-        let a = (&k, s, &self.frames, out);
-        if second {
-            simd.run(
-                #[inline(always)]
-                || sweep::<true>(a),
-            );
-        } else {
-            simd.run(
-                #[inline(always)]
-                || sweep::<false>(a),
-            );
+        // SecondOrder checks the kept frames inside its kernel (on the path's vectors); when
+        // they do not belong to the state's angles, the kernel returns before its sweep, and
+        // runs again on the frames evaluated afresh (one call site: one dispatched function).
+        let mut check = second;
+        loop {
+            let mut cols = self.cols.chunks_exact_mut(m);
+            let out = Out {
+                cols: std::array::from_fn(|_| cols.next().unwrap()),
+                hist: self.hist.each_mut().map(|h| &mut h[..m]),
+            };
+            let a = (&k, s, &self.frames, out);
+            let swept = if second {
+                simd.run(
+                    #[inline(always)]
+                    || check_and_sweep::<true>(check, a),
+                )
+            } else {
+                simd.run(
+                    #[inline(always)]
+                    || check_and_sweep::<false>(false, a),
+                )
+            };
+            if swept {
+                break;
+            }
+            self.frames.eval(simd, phi, theta);
+            check = false;
         }
         let vb = self.vel(0);
         let rel = nalgebra::Vector3::new(
@@ -480,6 +491,18 @@ struct Out<'a> {
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
 type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
+
+/// [`sweep`] if `check` is false or the frames belong to the state's angles bit for bit
+/// ([`Frames::kept`]), with whether it swept.
+#[inline(always)]
+fn check_and_sweep<const SECOND: bool>(check: bool, a: Args<'_>) -> bool {
+    let (s, fr, m) = (a.1, a.2, a.3.hist[0].len());
+    if check && !fr.kept(&s.phi[..m], &s.theta[..m]) {
+        return false;
+    }
+    sweep::<SECOND>(a);
+    true
+}
 
 /// The old level's fields per node, inlined into the dispatched function of each path: one
 /// loop over the nodes that vectorises ([`nodes`]), and the output's history in a loop of
