@@ -593,7 +593,17 @@ fn nodes<const SECOND: bool, const PREV: bool>(
     // again at every node (a store to an output might change them) and leave the loop scalar.
     let k = *k;
     let m = o_u.len();
-    let [u, v, w, tau, phi, theta, u_prev, w_prev, sp, cp, st, ct] = cols.map(|c| &c[..m]);
+    // (Each sliced by name: `cols.map` is a call to an out-of-line `try_map`.)
+    let [u, v, w, tau, phi, theta, u_prev, w_prev, sp, cp, st, ct] = cols;
+    let (u, v, w, tau, phi, theta) = (&u[..m], &v[..m], &w[..m], &tau[..m], &phi[..m], &theta[..m]);
+    let (u_prev, w_prev, sp, cp, st, ct) = (
+        &u_prev[..m],
+        &w_prev[..m],
+        &sp[..m],
+        &cp[..m],
+        &st[..m],
+        &ct[..m],
+    );
     let (o_u, o_w, o_phi, o_theta, o_ct) = (
         &mut o_u[..m],
         &mut o_w[..m],
