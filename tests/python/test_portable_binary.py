@@ -35,7 +35,7 @@ GLIBC_MAX = (2, 17)
 # glibc's own libraries, the loader, and GCC's runtime support library.
 ALLOWED_NEEDED = {"libc.so.6", "libm.so.6", "libpthread.so.0", "libdl.so.2", "ld-linux-x86-64.so.2",
                   "libgcc_s.so.1"}
-# The stripped library is 1.05 MB (the Cargo profile `fmu`: four codegen units): 21 kernels
+# The stripped library is 1.06 MB (the Cargo profile `fmu`: four codegen units): 21 kernels
 # with an AVX2 and a baseline copy each, and the standard library's panic machinery (its
 # backtrace symboliser alone about 0.17 MB, which a stable toolchain cannot leave out). The
 # budget bounds the growth of the kernels' code, which a new dispatched function or a larger
