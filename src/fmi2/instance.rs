@@ -920,7 +920,7 @@ pub(crate) fn param_value(p: &mut Params, vr: u32) -> Option<f64> {
     }
 }
 
-/// An input's declared range as a message states it ("[-50, 50] m/s"), from the model
+/// An input's declared range as a message states it ("[-100, 100] m/s"), from the model
 /// description's min, max and unit; `None` for a variable that is no input or has no bound.
 fn input_range(v: &Variable) -> Option<String> {
     if v.causality != Causality::Input || (v.min.is_none() && v.max.is_none()) {
