@@ -229,7 +229,7 @@ fn frames_kernel<const FLAT: bool>(phi: &[f64], theta: &[f64], out: [&mut [f64];
 /// One point's frame (sin φ, cos φ, sin θ, cos θ) for angles that [`fastmath::in_range`]
 /// accepts: [`Trig::new`]'s values, with its θ = 0 case a select, not a branch (the
 /// arithmetic of a kernel loop: [`frames`], and the output reconstruction's Gauss points in
-/// `sim.rs`). `FLAT`: θ is ±0 (θ's kernel left out).
+/// `sim/chords.rs`). `FLAT`: θ is ±0 (θ's kernel left out).
 #[inline(always)]
 pub fn kernel_frame<const FLAT: bool>(p: f64, t: f64) -> [f64; 4] {
     let (s_p, c_p) = fastmath::kernel(p);

@@ -19,8 +19,8 @@
 //! operations only, none fused).
 //!
 //! Kernels today: the new level's frames ([`frames`](super::frame::frames), called from
-//! `step/output.rs` and, for a 3-D line, the output reconstruction in `sim.rs`); the chords
-//! of a line in the towing plane for the outputs (`Lanes::chords` in `sim.rs`, once per
+//! `step/output.rs` and, for a 3-D line, the output reconstruction in `sim/chords.rs`); the chords
+//! of a line in the towing plane for the outputs (`Lanes::chords` in `sim/chords.rs`, once per
 //! output evaluation); the old level's fields
 //! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the
 //! interior nodes' equations, a block of 16 nodes at a time
