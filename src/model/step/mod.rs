@@ -76,6 +76,12 @@ const K_OTHER: f64 = 1.0;
 /// first correction of that substep is largest).
 const AFTER: [usize; 3] = [U, V, TAU];
 
+/// A kink of the tow-point input scaled as the Newton correction is: max_k |e_k|/(1 + |u_k|)
+/// with `vel` the input velocity at the kink.
+fn scaled_kink(kink: &[f64; 3], vel: &[f64; 3]) -> f64 {
+    (0..3).fold(0.0f64, |m, k| m.max(kink[k].abs() / (1.0 + vel[k].abs())))
+}
+
 /// The projection of kink `a` on kink `b`, a·b/|b|², clamped to ±[`KINK_RATIO`]; 0 when b is
 /// zero (none learned).
 fn ratio(a: &[f64; 3], b: &[f64; 3]) -> f64 {
@@ -222,14 +228,14 @@ impl Stepper {
     ) -> Prediction {
         let om = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
         let mut kink = [0.0; 3];
-        let (mut e_lin, mut e_hold, mut scaled) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut e_lin, mut e_hold) = (0.0f64, 0.0f64);
         for k in 0..3 {
             let v = s.tow_velocity[k];
             kink[k] = tow_vel[k] - (v + om * (v - s.prev_tow_velocity[k]));
             e_lin = e_lin.max(kink[k].abs());
             e_hold = e_hold.max((tow_vel[k] - v).abs());
-            scaled = scaled.max(kink[k].abs() / (1.0 + tow_vel[k].abs()));
         }
+        let scaled = scaled_kink(&kink, &tow_vel);
         // (A kink no larger than the learned one, scaled, is predicted by its response.)
         let learned = s.kink_input.iter().fold(0.0f64, |m, x| m.max(x.abs()));
         let linear = s.prev_dt > 0.0 && (e_lin <= e_hold || e_lin <= KINK_RATIO * learned);
@@ -253,9 +259,7 @@ impl Stepper {
         // added whole (a quadratic extrapolation), in place of the response scaled by the
         // kinks: τ = T^{n+½} follows the steps' accelerations, one per substep, smoothly.
         // (The last kink scaled as this one: its tow-point velocity is the state's.)
-        let last_scaled = (0..3).fold(0.0f64, |m, k| {
-            m.max(s.kink_input[k].abs() / (1.0 + s.tow_velocity[k].abs()))
-        });
+        let last_scaled = scaled_kink(&s.kink_input, &s.tow_velocity);
         let chain = d.scheme == Scheme::SecondOrder
             && s.kink_last
             && same_dt(dt, s.kink_dt)
