@@ -1,6 +1,7 @@
 //! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
 
-use crate::model::frame::{Frames, Trig};
+use crate::model::fastmath;
+use crate::model::frame::{kernel_frame, Frames, Trig};
 use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
 use crate::model::simd::Simd;
@@ -57,6 +58,17 @@ pub mod col {
     pub const LEN: usize = DD + 2;
 }
 
+/// Where the nodes' kernel takes the old level's frames from.
+mod trig {
+    /// The frames' columns ([`Frames`](super::Frames)).
+    pub const COLUMNS: u8 = 0;
+    /// Its own sine-cosine ([`kernel_frame`](super::kernel_frame)), every angle in the
+    /// fast kernel's range.
+    pub const FAST: u8 = 1;
+    /// Likewise on a line in the towing plane (every θ ±0: θ's sine-cosine left out).
+    pub const FLAT: u8 = 2;
+}
+
 /// BDF2 (or backward Euler) weights: D y = a0 y^{n+1} + a1 y^n + a2 y^{n−1}.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Bdf {
@@ -101,7 +113,7 @@ impl Bdf {
 /// change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and 𝓛)
 /// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
 /// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
-/// `docs/NUMERICS.md` §4.2). Paper writes only the rows, uⁿ and e_yⁿ. The rows the end nodes'
+/// `docs/NUMERICS.md` §4.2). Paper writes only the rows and uⁿ. The rows the end nodes'
 /// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, and what else nodes 0, 1,
 /// N−1 and N read, gathered once per substep ([`OldLevel::edge`]).
 #[derive(Clone, Debug, Default)]
@@ -284,7 +296,8 @@ impl OldLevel {
 
     /// Fills everything from the state `s` for a substep of `dt`: the frames (SecondOrder:
     /// the kept ones when they belong to the state's angles bit for bit, checked in the
-    /// nodes' kernel, else evaluated afresh, [`Frames::eval`]; Paper: afresh), then the
+    /// nodes' kernel, else evaluated afresh, [`Frames::eval`]; Paper: in the nodes' kernel,
+    /// or afresh into the columns for an angle beyond the fast sine-cosine's range), then the
     /// nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
         let second = d.scheme == Scheme::SecondOrder;
@@ -298,11 +311,23 @@ impl OldLevel {
         assert_eq!(s.nodes(), m, "the old level's line");
         let (phi, theta) = (&s.phi[..m], &s.theta[..m]);
         // (SecondOrder's output tension evaluates the new level's frames, which the next
-        // substep keeps; Paper's does not, so for Paper they are evaluated without the
-        // check, which they would fail but for a line at rest: the same values either way.)
-        if !second {
+        // substep keeps. Paper's does not, and Paper reads the frames nowhere but here: its
+        // nodes' kernel evaluates them itself, [`frame::kernel_frame`] as `Frames::eval`
+        // does (the same values, without their columns), when the fast sine-cosine takes
+        // every angle; else they are evaluated afresh into the columns first.)
+        let trig = if second {
+            trig::COLUMNS
+        } else if fastmath::in_range(phi) && fastmath::in_range(theta) {
+            // (`frame::frames`' test for a line in the towing plane.)
+            if theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0 {
+                trig::FLAT
+            } else {
+                trig::FAST
+            }
+        } else {
             self.frames.eval(simd, phi, theta);
-        }
+            trig::COLUMNS
+        };
         let k = Consts {
             half_mu_dt: 0.5 * d.mu / dt,
             ratio: if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 },
@@ -328,12 +353,16 @@ impl OldLevel {
             let swept = if second {
                 simd.run(
                     #[inline(always)]
-                    || check_and_sweep::<true>(check, a),
+                    || check_and_sweep::<true, { trig::COLUMNS }>(check, a),
                 )
             } else {
                 simd.run(
                     #[inline(always)]
-                    || check_and_sweep::<false>(false, a),
+                    || match trig {
+                        trig::FLAT => check_and_sweep::<false, { trig::FLAT }>(false, a),
+                        trig::FAST => check_and_sweep::<false, { trig::FAST }>(false, a),
+                        _ => check_and_sweep::<false, { trig::COLUMNS }>(false, a),
+                    },
                 )
             };
             if swept {
@@ -416,8 +445,8 @@ pub struct EdgeStencil {
 /// What an end node's or neighbour's equations read of the old level besides the rows
 /// ([`OldLevel::edge`]): each family's stencil (chosen by `scheme/node.rs`'s `foot_nodes`,
 /// fixed by the line's length; None for the family an end node lacks), and the node's uⁿ,
-/// e_yⁿ and ḡⁿ, gathered once per substep (Paper: c♭, the drag's change and ḡⁿ, which it
-/// does not read, zero as its columns).
+/// e_yⁿ and ḡⁿ, gathered once per substep (Paper: c♭, the drag's change, e_yⁿ and ḡⁿ, which
+/// it does not read, zero as its columns).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Edge {
     /// The α family's stencil.
@@ -495,21 +524,21 @@ type Args<'a> = (&'a Consts, &'a State, &'a Frames, Out<'a>);
 /// [`sweep`] if `check` is false or the frames belong to the state's angles bit for bit
 /// ([`Frames::kept`]), with whether it swept.
 #[inline(always)]
-fn check_and_sweep<const SECOND: bool>(check: bool, a: Args<'_>) -> bool {
+fn check_and_sweep<const SECOND: bool, const TRIG: u8>(check: bool, a: Args<'_>) -> bool {
     let (s, fr, m) = (a.1, a.2, a.3.hist[0].len());
     if check && !fr.kept(&s.phi[..m], &s.theta[..m]) {
         return false;
     }
-    sweep::<SECOND>(a);
+    sweep::<SECOND, TRIG>(a);
     true
 }
 
 /// The old level's fields per node, inlined into the dispatched function of each path: one
 /// loop over the nodes that vectorises ([`nodes`]), and the output's history in a loop of
 /// its own ([`history`]: level n−1's velocities are rows of three). `SECOND`: SecondOrder
-/// (Paper reads only the rows, uⁿ and e_yⁿ).
+/// (Paper reads only the rows and uⁿ). `TRIG`: where the frames come from ([`trig`]).
 #[inline(always)]
-fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
+fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
     let m = out.hist[0].len();
     let col = |a: &'a Vec<f64>| &a[..m];
     let cols = [
@@ -539,7 +568,7 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
         // and vectorises the loop; in one array it does not.)
         macro_rules! call {
             ($prev:expr) => {
-                nodes::<SECOND, $prev>(
+                nodes::<SECOND, $prev, TRIG>(
                     k, cols, o.0, o.1, o.2, o.3, o.4, o.5, o.6, o.7, o.8, o.9, o.10, o.11, o.12,
                     o.13, o.14, o.15, o.16, o.17, o.18, o.19,
                 )
@@ -565,7 +594,7 @@ fn sweep<'a, const SECOND: bool>((k, s, fr, out): Args<'a>) {
 /// water is a select: the current's local components are computed and not used.)
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn nodes<const SECOND: bool, const PREV: bool>(
+fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
     k: &Consts,
     cols: [&[f64]; 12],
     o_u: &mut [f64],
@@ -633,7 +662,16 @@ fn nodes<const SECOND: bool, const PREV: bool>(
         &mut o_ddz[..m],
     );
     for i in 0..m {
-        let tr = Trig::at([sp, cp, st, ct], i);
+        let tr = if TRIG == trig::COLUMNS {
+            Trig::at([sp, cp, st, ct], i)
+        } else {
+            let [sp, cp, st, ct] = if TRIG == trig::FLAT {
+                kernel_frame::<true>(phi[i], theta[i])
+            } else {
+                kernel_frame::<false>(phi[i], theta[i])
+            };
+            Trig { sp, cp, st, ct }
+        };
         let (u, v, w) = (u[i], v[i], w[i]);
         let cur = if k.still {
             [0.0; 3]
@@ -653,12 +691,12 @@ fn nodes<const SECOND: bool, const PREV: bool>(
         o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
         let g = tr.to_global([u, v, w]);
         (o_vx[i], o_vy[i], o_vz[i]) = (g[0], g[1], g[2]);
-        let e = tr.ey_arr();
-        (o_ex[i], o_ey[i], o_ez[i]) = (e[0], e[1], e[2]);
         if !SECOND {
-            // (The wave speeds, ḡ and the output's history are SecondOrder's alone.)
+            // (e_yⁿ, the wave speeds, ḡ and the output's history are SecondOrder's alone.)
             continue;
         }
+        let e = tr.ey_arr();
+        (o_ex[i], o_ey[i], o_ez[i]) = (e[0], e[1], e[2]);
         let fy = k.cable.tangential(v - cur[1]);
         o_cf[i] = (tau[i].max(0.0) * k.inv_mu).sqrt();
         o_gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
@@ -745,8 +783,10 @@ mod tests {
                     let mut fresh = OldLevel::new(s.nodes());
                     fresh.prepare_on(simd, &c.d, s, dt);
                     assert_eq!(bits(&fresh), bits(&want), "{}, {:?}", c.what, simd.path());
-                    // Again, on the frames kept from the first preparation.
-                    assert!(fresh.frames.kept(&s.phi, &s.theta));
+                    // Again, on the frames kept from the first preparation (SecondOrder's:
+                    // Paper's kernel evaluates its own, its frames' columns untouched).
+                    let second = c.d.scheme == Scheme::SecondOrder;
+                    assert_eq!(fresh.frames.kept(&s.phi, &s.theta), second, "{}", c.what);
                     fresh.prepare_on(simd, &c.d, s, dt);
                     assert_eq!(bits(&fresh), bits(&want), "{}, kept frames", c.what);
                 }
@@ -785,6 +825,68 @@ mod tests {
                     } else {
                         assert_eq!(dd, [0.0; 2]);
                     }
+                }
+            }
+        }
+    }
+
+    /// Paper's nodes' kernel with its own sine-cosine (every θ ±0 or not) writes the bits
+    /// that it writes from the frames' columns (`Frames::eval`, which a line with an angle
+    /// beyond the fast kernel's range takes): every column, planar and 3-D states, still
+    /// water and currents, with and without a previous substep.
+    #[test]
+    fn papers_own_frames_are_the_frames_columns_bit_for_bit() {
+        let cases: Vec<_> = samples()
+            .into_iter()
+            .filter(|c| c.d.scheme == Scheme::Paper)
+            .collect();
+        assert!(cases.iter().any(|c| c.planar) && cases.iter().any(|c| !c.planar));
+        for c in &cases {
+            let mut first = c.s.clone();
+            first.prev_dt = 0.0;
+            for s in [&c.s, &first] {
+                let m = s.nodes();
+                let k = Consts {
+                    half_mu_dt: 0.5 * c.d.mu / c.dt,
+                    ratio: if s.prev_dt > 0.0 {
+                        c.dt / s.prev_dt
+                    } else {
+                        0.0
+                    },
+                    prev: s.prev_dt > 0.0,
+                    bdf: Bdf::new(c.dt, 0.0),
+                    wt: c.d.wt,
+                    inv_mu: c.d.inv_mu,
+                    cable: c.d.cable,
+                    current: c.d.current,
+                    still: c.d.still_water,
+                };
+                let run = |frames: &Frames, trig: u8| -> Vec<u64> {
+                    let mut cols = vec![7.0; col::LEN * m];
+                    let mut hist: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; m]);
+                    let mut it = cols.chunks_exact_mut(m);
+                    let out = Out {
+                        cols: std::array::from_fn(|_| it.next().unwrap()),
+                        hist: hist.each_mut().map(|h| &mut h[..m]),
+                    };
+                    let a = (&k, s, frames, out);
+                    match trig {
+                        trig::FLAT => sweep::<false, { trig::FLAT }>(a),
+                        trig::FAST => sweep::<false, { trig::FAST }>(a),
+                        _ => sweep::<false, { trig::COLUMNS }>(a),
+                    }
+                    cols.iter()
+                        .chain(hist.iter().flatten())
+                        .map(|x| x.to_bits())
+                        .collect()
+                };
+                let mut frames = Frames::new(m);
+                frames.eval(Simd::baseline(), &s.phi, &s.theta);
+                let want = run(&frames, trig::COLUMNS);
+                let unset = Frames::new(m);
+                assert_eq!(run(&unset, trig::FAST), want, "{}", c.what);
+                if c.planar {
+                    assert_eq!(run(&unset, trig::FLAT), want, "{}, flat", c.what);
                 }
             }
         }
