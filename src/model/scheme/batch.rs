@@ -1,9 +1,10 @@
 //! The node kernel over the interior nodes, a block of them at once, as a SIMD kernel
-//! (`model/simd.rs`): the equations of nodes 2 … N−2 at the Newton iterate, the values of
-//! [`node::eval`](super::node::eval) bit for bit, into a structure of arrays.
+//! (`model/simd.rs`): the equations of nodes 2 … N−2 (SecondOrder; Paper's 1 … N−1,
+//! [`Batch::range`]) at the Newton iterate, the values of [`node::eval`](super::node::eval)
+//! bit for bit, into a structure of arrays.
 //!
-//! Every interior node runs the same straight-line arithmetic on its own data (the old
-//! level's rows i−2 … i+2 and the iterate at i), so the loop over nodes vectorises: on the
+//! Every such node runs the same straight-line arithmetic on its own data (the old level's
+//! rows i−2 … i+2, Paper's i−1 … i+1, and the iterate at i), so the loop over nodes vectorises: on the
 //! AVX2 path four nodes per instruction. The arithmetic is `node::eval_near`, the function
 //! `eval` itself runs (one source, the same operations in the same order, no FMA); this file
 //! only lays the data out. The old level's fields are columns (one array per field,
@@ -21,8 +22,8 @@
 //! block (fewer than `LANES` interior nodes) runs as a full block on a copy of the old
 //! level's columns followed by zeros (a lane past the line reads the next column's rows) and
 //! copies of the iterate's columns padded with zeros, whose extra lanes no one reads. The ends (body, tow
-//! point) and their neighbours, whose feet are one-sided or shifted inward, are
-//! `node::eval`'s alone.
+//! point) and, for SecondOrder, their neighbours, whose feet are one-sided or shifted inward,
+//! are `node::eval`'s alone (Paper's linear feet make only the ends' equations differ).
 
 use super::node::{build, eval_near, field, water, Ctx, Near, NodeEval};
 use super::old::col::{self, CF, DD, EY, GN, VEL};
@@ -185,17 +186,35 @@ impl Batch {
     pub fn start<const PLANAR: bool>(&mut self, ctx: &Ctx, x: &[&[f64]; 6]) {
         let nodes = self.nodes;
         assert_eq!(ctx.old.nodes(), nodes, "the batch's line");
-        // (The batch's nodes: 2 … N−2.)
-        let inner = |f: usize| &x[f][2..(nodes - 2).max(2)];
-        self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
         self.second = ctx.d.scheme == Scheme::SecondOrder;
+        let (first, last) = self.range();
+        let inner = |f: usize| &x[f][first..(last + 1).max(first)];
+        self.fast = fastmath::in_range(inner(PHI)) && (PLANAR || fastmath::in_range(inner(THETA)));
         self.still = ctx.d.still_water;
         self.len = 0;
     }
 
-    /// Evaluates the nodes from node `i` (2 ≤ i ≤ N − 2) on, a block of them (the last
-    /// block of the line shifted back to end at node N − 1) on the SIMD path `simd`, at the
-    /// iterate `x` of [`Batch::start`]; returns the node after the block.
+    /// The first and the last node the batch evaluates, for the scheme of the last
+    /// [`Batch::start`]: SecondOrder 2 … N−2 (its feet's cubics reach two nodes past the
+    /// node, one-sided or shifted next to the ends), Paper 1 … N−1 (its linear feet read the
+    /// node and its neighbour: only the ends' equations differ). (On a short line the last
+    /// may be before the first: no node.)
+    #[inline(always)]
+    pub fn range(&self) -> (usize, usize) {
+        let reach = if self.second { 2 } else { 1 };
+        (reach, (self.nodes - 1).saturating_sub(reach))
+    }
+
+    /// Whether node `i` is one the batch evaluates ([`Batch::range`]).
+    #[inline(always)]
+    pub fn holds(&self, i: usize) -> bool {
+        let (first, last) = self.range();
+        first <= i && i <= last
+    }
+
+    /// Evaluates the nodes from node `i` ([`Batch::holds`] it) on, a block of them (the last
+    /// block of the line shifted back to end at the last node the batch holds) on the SIMD
+    /// path `simd`, at the iterate `x` of [`Batch::start`]; returns the node after the block.
     pub fn block<const K: usize, const PLANAR: bool>(
         &mut self,
         simd: Simd,
@@ -205,9 +224,9 @@ impl Batch {
     ) -> usize {
         debug_assert_eq!(K, if PLANAR { 4 } else { 6 });
         let nodes = self.nodes;
-        let last = nodes - 3;
-        assert!(2 <= i && i <= last, "a node away from the ends");
-        let l = LANES.min(last - 1);
+        let (first, last) = self.range();
+        assert!(first <= i && i <= last, "a node the batch holds");
+        let l = LANES.min(last + 1 - first);
         let j = i.min(last + 1 - l);
         let x: [&[f64]; 6] = std::array::from_fn(|f| &x[f][..nodes]);
         assert_eq!(ctx.old.nodes(), nodes, "the batch's line");
@@ -427,21 +446,33 @@ fn kernel<
 >(
     (ctx, old, x, buf, nodes, j, l): Args,
 ) {
+    // (The windows reach two rows past the node for SecondOrder, one for Paper.)
     if FAST {
         debug_assert_eq!(l, LANES);
-        block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 4 }>(
-            ctx, old, x, buf, nodes, j, 0,
-        );
+        if SECOND {
+            block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 4 }>(
+                ctx, old, x, buf, nodes, j, 0,
+            );
+        } else {
+            block::<K, PLANAR, SECOND, FAST, WATER, LANES, { LANES + 2 }>(
+                ctx, old, x, buf, nodes, j, 0,
+            );
+        }
     } else {
         for k in 0..l {
-            block::<K, PLANAR, SECOND, FAST, WATER, 1, 5>(ctx, old, x, buf, nodes, j + k, k);
+            if SECOND {
+                block::<K, PLANAR, SECOND, FAST, WATER, 1, 5>(ctx, old, x, buf, nodes, j + k, k);
+            } else {
+                block::<K, PLANAR, SECOND, FAST, WATER, 1, 3>(ctx, old, x, buf, nodes, j + k, k);
+            }
         }
     }
 }
 
 /// Nodes i0 … i0 + L − 1: a loop of `L` lanes over fixed-size windows of the columns (`W`
-/// = L + 4 rows, so that no bounds check is left inside it), so that it vectorises, into
-/// the block buffer's lanes from `lane0` on.
+/// = L + 4 rows from row i0 − 2 for SecondOrder, L + 2 from i0 − 1 for Paper, so that no
+/// bounds check is left inside it), so that it vectorises, into the block buffer's lanes
+/// from `lane0` on.
 #[inline(always)]
 fn block<
     const K: usize,
@@ -460,9 +491,16 @@ fn block<
     i0: usize,
     lane0: usize,
 ) {
-    const { assert!(W == L + 4 && L <= LANES) };
+    // The rows a node's feet reach on either side.
+    let reach = if SECOND { 2 } else { 1 };
+    // (A constant test, folded: `kernel` instantiates the other scheme's shape too, in a
+    // branch it never takes.)
+    assert!(
+        W == L + 2 * reach && L <= LANES,
+        "a window of the scheme's reach"
+    );
     let win = |c: usize| -> &[f64; W] {
-        let start = c * nodes + i0 - 2;
+        let start = c * nodes + i0 - reach;
         old[start..start + W].try_into().unwrap()
     };
     let no = &[0.0; W];
@@ -475,19 +513,25 @@ fn block<
     let m = const { stored(PLANAR, SECOND) };
     for l in 0..L {
         let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
-        let r = [row(l), row(l + 1), row(l + 2), row(l + 3), row(l + 4)];
-        let near = Near::interior(
-            [&r[0], &r[1], &r[2], &r[3], &r[4]],
-            [cf[l + 1], cf[l + 2], cf[l + 3]],
-            [
-                [ddx[l + 1], ddz[l + 1]],
-                [ddx[l + 2], ddz[l + 2]],
-                [ddx[l + 3], ddz[l + 3]],
-            ],
-            build(0.0, |m| vel[m][l + 2]),
-            build(0.0, |m| ey[m][l + 2]),
-            gn[l + 2],
-        );
+        let r;
+        let near = if SECOND {
+            r = [row(l), row(l + 1), row(l + 2), row(l + 3), row(l + 4)];
+            Near::interior(
+                [&r[0], &r[1], &r[2], &r[3], &r[4]],
+                [cf[l + 1], cf[l + 2], cf[l + 3]],
+                [
+                    [ddx[l + 1], ddz[l + 1]],
+                    [ddx[l + 2], ddz[l + 2]],
+                    [ddx[l + 3], ddz[l + 3]],
+                ],
+                build(0.0, |m| vel[m][l + 2]),
+                build(0.0, |m| ey[m][l + 2]),
+                gn[l + 2],
+            )
+        } else {
+            r = [row(l), row(l + 1), row(l + 2), row(l + 2), row(l + 2)];
+            Near::paper([&r[0], &r[1], &r[2]], build(0.0, |m| vel[m][l + 1]))
+        };
         let xi: [f64; 6] = build(0.0, |f| x[f][l]);
         let e = eval_near::<K, PLANAR, SECOND, FAST, WATER>(ctx, &near, &xi);
         let rs = rows_of(&e);
@@ -559,8 +603,12 @@ mod tests {
         let mut b = Batch::new(n + 1);
         let x: [&[f64]; 6] = xv.each_ref().map(|v| &v[..]);
         b.start::<PLANAR>(ctx, &x);
-        let mut end = 2;
-        for i in 2..n - 1 {
+        // Every node the batch holds: 2 … N−2 for SecondOrder, 1 … N−1 for Paper.
+        let (first, last) = b.range();
+        let second = ctx.d.scheme == Scheme::SecondOrder;
+        assert_eq!((first, last), if second { (2, n - 2) } else { (1, n - 1) });
+        let mut end = first;
+        for i in first..=last {
             if i >= end {
                 end = b.block::<K, PLANAR>(simd, ctx, &x, i);
             }

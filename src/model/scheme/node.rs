@@ -668,8 +668,8 @@ pub fn eval_at<const K: usize, const PLANAR: bool>(
     let (old, n) = (ctx.old, ctx.old.nodes() - 1);
     // (Away from the ends, the stencils' shape is known: its own copy of the arithmetic, on
     // the rows gathered from the old level's columns, in the plane only the fields it reads.
-    // The stepper evaluates only the ends and their neighbours here, on the old level's
-    // packed end rows.)
+    // The stepper evaluates only the ends and (SecondOrder) their neighbours here, on the
+    // old level's packed end rows.)
     if 2 <= i && i + 2 <= n {
         let rows = old.rows::<5, PLANAR>(i - 2);
         by_scheme::<K, PLANAR>(ctx, &Near::inside(old, i, &rows), xv)
@@ -772,6 +772,28 @@ impl<'a> Near<'a> {
             old.ey(i),
             old.gn(i),
         )
+    }
+
+    /// A node other than an end, as Paper reads it (§4.3: its linear feet read the node's own
+    /// row and its neighbour's, and nothing of level n besides the rows but uⁿ): its rows
+    /// i−1 … i+1 and its uⁿ (c♭, the drag's change, e_yⁿ and ḡⁿ zero: Paper reads none).
+    #[inline(always)]
+    pub(super) fn paper(rows: [&'a [f64; row::LEN]; 3], vel: [f64; 3]) -> Near<'a> {
+        let [r0, r1, r2] = rows;
+        let stencil = Stencil {
+            rows: [r0, r1, r2, r2],
+            own: 1,
+            cubic: false,
+            cf: [0.0; 2],
+            dd: [[0.0; 2]; 2],
+        };
+        Near {
+            alpha: Some(stencil),
+            beta: Some(stencil),
+            vel,
+            ey: [0.0; 3],
+            gn: 0.0,
+        }
     }
 
     /// A node away from the ends: its rows i−2 … i+2, c♭ and the drag's change at i−1, i,

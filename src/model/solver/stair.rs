@@ -203,15 +203,23 @@ impl Staircase {
         rows: &[[[f64; L]; 5]; 2],
         lanes: std::ops::Range<usize>,
     ) {
-        let ends = c == 0 || c + lanes.len() >= self.n;
-        if ends {
-            for (cc, k) in (c..).zip(lanes) {
-                for (r, cols) in rows.iter().enumerate() {
-                    let [a0, a1, b0, b1, y] = std::array::from_fn(|e| cols[e][k]);
-                    self.set(cc, r, [a0, a1], [b0, b1], y);
-                }
+        let (mut c, mut lanes) = (c, lanes);
+        // The end cells (Paper's blocks reach them) by `set`, which stores their outer
+        // coefficients as zero; the cells between below.
+        let end_cell = |s: &mut Staircase, cc: usize, k: usize| {
+            for (r, cols) in rows.iter().enumerate() {
+                let [a0, a1, b0, b1, y] = std::array::from_fn(|e| cols[e][k]);
+                s.set(cc, r, [a0, a1], [b0, b1], y);
             }
-            return;
+        };
+        if c == 0 && !lanes.is_empty() {
+            end_cell(self, 0, lanes.start);
+            (c, lanes.start) = (1, lanes.start + 1);
+        }
+        if !lanes.is_empty() && c + lanes.len() >= self.n {
+            debug_assert_eq!(c + lanes.len(), self.n, "cells of the line");
+            end_cell(self, self.n - 1, lanes.end - 1);
+            lanes.end -= 1;
         }
         let q = self.q;
         if q == 0 {
@@ -1000,7 +1008,8 @@ pub(crate) mod tests {
 
     /// Cells set from columns of lanes ([`Staircase::set_lanes`]) are the rows set one by
     /// one: serial, and partitioned across a chunk's end, into the cells past the chunks and
-    /// at the line's ends.
+    /// at the line's ends (from its first cell, as Paper's first block sets them, to its
+    /// last, and both on a short line).
     #[test]
     fn cells_set_from_lanes_are_the_rows() {
         const L: usize = 16;
@@ -1010,6 +1019,10 @@ pub(crate) mod tests {
             (31, 5, 0..16),
             (31, 26, 2..5),
             (31, 20, 5..16),
+            (31, 0, 0..16),
+            (31, 0, 3..16),
+            (10, 0, 2..12),
+            (1, 0, 0..1),
         ] {
             let mut rows = [[[0.0; L]; 5]; 2];
             for x in rows.iter_mut().flatten().flatten() {

@@ -129,8 +129,8 @@ impl Locals {
     /// Room for `nodes` nodes.
     pub fn new(nodes: usize) -> Locals {
         // (At least a block past node 2: the block kernel writes its every lane's record, on
-        // a short line some past the line's interior, whose records the node-by-node code
-        // after it overwrites (nodes N−1 and N) or no one reads.)
+        // a short line some past the nodes the batch holds, whose records the node-by-node
+        // code after it overwrites (nodes N−1 and N, Paper's N) or no one reads.)
         let len = nodes.max(2 + LANES);
         let mut rec: Records = std::array::from_fn(|_| std::array::from_fn(|_| vec![0.0; len]));
         // An interior node's V record is (0, 1, 0) at every iterate (V is its reduced unknown
@@ -257,8 +257,9 @@ fn set_inner<const PLANAR: bool>(rec: &mut Records, i: usize, l: &Inner) {
 /// index and its field: U, φ and off the plane W, θ) into the line's columns `rec` from
 /// node `j`, every lane: fixed-size copies. (In a
 /// block shifted back over nodes the block before held, those lanes' records are the same
-/// bits again; on a short line the lanes past its interior go to nodes N−1 and N, whose
-/// records the node-by-node code after the block writes, and beyond, which no one reads.)
+/// bits again; on a short line the lanes past the nodes the batch holds go to nodes N−1 and
+/// N (Paper's N), whose records the node-by-node code after the block writes, and beyond,
+/// which no one reads.)
 #[inline(always)]
 fn put_records(
     rec: &mut Records,
@@ -808,10 +809,11 @@ impl Stepper {
         let xs: [&[f64]; 6] = self.x.each_ref().map(|v| &v[..m]);
         let Locals { rec, red, .. } = &mut self.lin;
         let red = &mut **red;
-        // The equations of nodes 2 … N−2 a block at a time by the SIMD kernel (the same bits
-        // as `eval`) and their reduction by the second (the same bits as the node-by-node
-        // code below); the ends' and their neighbours' (one-sided and shifted feet) by `eval`
-        // and the code below, node by node.
+        // The equations of the nodes the batch holds (2 … N−2; Paper's 1 … N−1, its feet
+        // linear) a block at a time by the SIMD kernel (the same bits as `eval`) and their
+        // reduction by the second (the same bits as the node-by-node code below); the ends'
+        // and SecondOrder's neighbours' (one-sided and shifted feet) by `eval` and the code
+        // below, node by node.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
         let band = &mut self.band;
@@ -868,7 +870,7 @@ impl Stepper {
         // Whether share column 0 holds the share of the node before node i.
         let mut carried = false;
         while i < m {
-            if i < 2 || i + 2 > n {
+            if !batch.holds(i) {
                 let xi = values(&xs, i);
                 node(
                     &mut asm,
@@ -916,7 +918,7 @@ impl Stepper {
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
-            carried = end + 2 <= n;
+            carried = batch.holds(end);
             if carried {
                 red.carry(end - j);
             } else {
@@ -1426,44 +1428,14 @@ mod tests {
     /// by row.
     #[test]
     fn a_failing_node_is_named_and_the_cells_set_from_lanes_are_the_rows() {
-        use crate::model::{Params, Simulation};
-        let p = Params::default();
-        let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
-        sim.step(0.1, [10.0, 0.0, 0.0], [10.0, 0.0, 0.0]).unwrap();
-        let st = sim.state().clone();
-        let d = Derived::new(&p);
-        let n = d.n;
-        let dt = 0.01;
-        for bad in [1, 2, 17, 18, 40, n - 2, n - 1] {
-            for planar in [true, false] {
-                let mut stepper = Stepper::new(st.nodes());
-                stepper.old.prepare(&d, &st, dt);
-                for (x, v) in stepper.x.iter_mut().zip(st.unknowns()) {
-                    x.copy_from_slice(v);
-                }
-                stepper.x[U][bad] = f64::NAN;
-                let tow = [10.0, 0.0, 0.0];
-                let r = if planar {
-                    stepper
-                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0, false)
-                        .map(|_| ())
-                } else {
-                    stepper
-                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0, false)
-                        .map(|_| ())
-                };
-                let e = r.expect_err("a non-finite node");
-                assert_eq!(e.node, Some(bad), "planar {planar}");
-                assert!(
-                    matches!(
-                        e.kind,
-                        FailureKind::NewtonDiverged {
-                            boundary: "line",
-                            ..
-                        }
-                    ),
-                    "{e}"
-                );
+        use crate::model::params::Scheme;
+        use crate::model::Params;
+        // (Paper's blocks hold nodes 1 and N−1 too, SecondOrder's start at node 2.)
+        for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+            for bad in [1, 2, 17, 18, 40, 78, 79] {
+                let mut p = Params::default();
+                p.solver.scheme = scheme;
+                failing_node(&p, bad);
             }
         }
         // The cells from columns of lanes against the same rows one by one.
@@ -1491,6 +1463,50 @@ mod tests {
         assert_eq!(a.len(), 2 * cells);
         for (x, y) in a.iter().zip(b) {
             assert_eq!(x.to_bits(), y.to_bits());
+        }
+    }
+
+    /// [`a_failing_node_is_named_and_the_cells_set_from_lanes_are_the_rows`] for node `bad`
+    /// of the default line with `p`.
+    fn failing_node(p: &crate::model::Params, bad: usize) {
+        use crate::model::Simulation;
+        let mut sim = Simulation::new(p.clone(), [10.0, 0.0, 0.0]).unwrap();
+        sim.step(0.1, [10.0, 0.0, 0.0], [10.0, 0.0, 0.0]).unwrap();
+        let st = sim.state().clone();
+        let d = Derived::new(p);
+        assert_eq!(d.n, 80);
+        let dt = 0.01;
+        {
+            for planar in [true, false] {
+                let mut stepper = Stepper::new(st.nodes());
+                stepper.old.prepare(&d, &st, dt);
+                for (x, v) in stepper.x.iter_mut().zip(st.unknowns()) {
+                    x.copy_from_slice(v);
+                }
+                stepper.x[U][bad] = f64::NAN;
+                let tow = [10.0, 0.0, 0.0];
+                let r = if planar {
+                    stepper
+                        .iterate::<4, true>(&d, dt, tow, 1.0, 1.0, false)
+                        .map(|_| ())
+                } else {
+                    stepper
+                        .iterate::<6, false>(&d, dt, tow, 1.0, 1.0, false)
+                        .map(|_| ())
+                };
+                let e = r.expect_err("a non-finite node");
+                assert_eq!(e.node, Some(bad), "{:?}, planar {planar}", p.solver.scheme);
+                assert!(
+                    matches!(
+                        e.kind,
+                        FailureKind::NewtonDiverged {
+                            boundary: "line",
+                            ..
+                        }
+                    ),
+                    "{e}"
+                );
+            }
         }
     }
 
