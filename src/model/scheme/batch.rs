@@ -503,12 +503,25 @@ fn block<
         let start = c * nodes + i0 - reach;
         old[start..start + W].try_into().unwrap()
     };
+    // (Only the windows the scheme reads, each a bounds check: in the plane the rows' fields
+    // of `row::PLANAR`, the others zero as `OldLevel::rows` gathers them for `node::eval`;
+    // for Paper none of c♭, ḡⁿ, the drag's change and e_yⁿ.)
     let no = &[0.0; W];
-    let rows: [&[f64; W]; row::LEN] = build(no, win);
-    let (cf, gn) = (win(CF), win(GN));
-    let (ddx, ddz) = (win(DD), win(DD + 1));
+    let rows: [&[f64; W]; row::LEN] = build(no, |f| {
+        if !PLANAR || row::PLANAR.contains(&f) {
+            win(f)
+        } else {
+            no
+        }
+    });
+    let (cf, gn) = if SECOND { (win(CF), win(GN)) } else { (no, no) };
+    let (ddx, ddz) = if SECOND {
+        (win(DD), win(DD + 1))
+    } else {
+        (no, no)
+    };
     let vel: [&[f64; W]; 3] = build(no, |m| win(VEL + m));
-    let ey: [&[f64; W]; 3] = build(no, |m| win(EY + m));
+    let ey: [&[f64; W]; 3] = build(no, |m| if SECOND { win(EY + m) } else { no });
     let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
     let m = const { stored(PLANAR, SECOND) };
     for l in 0..L {
