@@ -205,14 +205,7 @@ impl Batch {
         (reach, (self.nodes - 1).saturating_sub(reach))
     }
 
-    /// Whether node `i` is one the batch evaluates ([`Batch::range`]).
-    #[inline(always)]
-    pub fn holds(&self, i: usize) -> bool {
-        let (first, last) = self.range();
-        first <= i && i <= last
-    }
-
-    /// Evaluates the nodes from node `i` ([`Batch::holds`] it) on, a block of them (the last
+    /// Evaluates the nodes from node `i` (in [`Batch::range`]) on, a block of them (the last
     /// block of the line shifted back to end at the last node the batch holds) on the SIMD
     /// path `simd`, at the iterate `x` of [`Batch::start`]; returns the node after the block.
     pub fn block<const K: usize, const PLANAR: bool>(

@@ -869,8 +869,10 @@ impl Stepper {
         let mut i = 0;
         // Whether share column 0 holds the share of the node before node i.
         let mut carried = false;
+        let (lo, hi) = batch.range();
+        let held = |i: usize| lo <= i && i <= hi;
         while i < m {
-            if !batch.holds(i) {
+            if !held(i) {
                 let xi = values(&xs, i);
                 node(
                     &mut asm,
@@ -918,7 +920,7 @@ impl Stepper {
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
-            carried = batch.holds(end);
+            carried = held(end);
             if carried {
                 red.carry(end - j);
             } else {
