@@ -119,8 +119,6 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
 #[derive(Clone, Debug)]
 pub struct Locals {
     rec: Records,
-    /// One field's change at every node.
-    delta: Vec<f64>,
     /// The last block's reduction ([`reduce_block`]).
     red: Box<Reduced>,
 }
@@ -138,7 +136,6 @@ impl Locals {
         rec[V][1].fill(1.0);
         Locals {
             rec,
-            delta: vec![0.0; nodes],
             red: Box::new(Reduced::new()),
         }
     }
@@ -147,7 +144,7 @@ impl Locals {
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
         let rec: usize = self.rec.iter().flatten().map(Vec::capacity).sum();
-        (rec + self.delta.capacity()) * f + std::mem::size_of::<Reduced>()
+        rec * f + std::mem::size_of::<Reduced>()
     }
 }
 
@@ -580,154 +577,215 @@ fn share_of<const K: usize, const PLANAR: bool>(
     }
 }
 
-/// What one field's update reports: the largest |δ|/scale(old), whether every new value is
-/// within the field's bounds (`ok`), the least and largest new value, and the largest old
-/// value (`top`; from 0).
-#[derive(Clone, Copy)]
-struct Pass {
-    corr: f64,
-    ok: bool,
-    lo: f64,
-    hi: f64,
-    top: f64,
-}
-
-/// Adds λ·`delta` to `x` in one pass (inlined into the dispatched [`apply`]; at λ = 1,
-/// 1·δ is δ exactly). (Every ratio |δ|/scale(old) is +0, positive or NaN, and a NaN is
-/// ignored: the largest is one value whatever the order of the comparisons, so four
-/// running maxima, which the compiler keeps in vectors, give the one maximum's bits. The
-/// least and largest new value and the largest old one likewise, but for the sign of a
-/// zero, which their only readers, the remainder's estimate and τ's scale, do not see.)
-#[inline(always)]
-fn update(
-    x: &mut [f64],
-    lambda: f64,
-    delta: &[f64],
-    scale: impl Fn(f64) -> f64,
-    ok: impl Fn(f64) -> bool,
-) -> Pass {
-    const W: usize = 4;
-    // (The bounds as 64-bit masks, as wide as the f64s: with bools the compiler splits the
-    // lanes into pairs.)
-    let (mut corr, mut fine) = ([0.0f64; W], [1u64; W]);
-    let (mut lo, mut hi, mut top) = ([f64::INFINITY; W], [0.0f64; W], [0.0f64; W]);
-    // (The running maximum of the ratios by a comparison, which a NaN fails, so that it
-    // leaves it: the value of `f64::max` from an accumulator that is never NaN, in one
-    // instruction instead of `max`'s test for NaN. For τ's extrema `f64::min` and `max`
-    // measured fewer instructions: the compiler packs the comparisons' masks otherwise.)
-    let up = |acc: f64, x: f64| if x > acc { x } else { acc };
-    let mut one = |x: &mut f64, delta: f64, k: usize| {
-        let old = *x;
-        let new = old + lambda * delta;
-        *x = new;
-        corr[k] = up(corr[k], delta.abs() / scale(old));
-        fine[k] &= ok(new) as u64;
-        (lo[k], hi[k]) = (lo[k].min(new), hi[k].max(new));
-        top[k] = top[k].max(old);
-    };
-    let delta = &delta[..x.len()];
-    let mut xs = x.chunks_exact_mut(W);
-    let mut ds = delta.chunks_exact(W);
-    for (x, d) in (&mut xs).zip(&mut ds) {
-        // (A chunk into registers, updated there and stored at once: the compiler then keeps
-        // the four lanes in one vector.)
-        let mut c = [x[0], x[1], x[2], x[3]];
-        for k in 0..W {
-            one(&mut c[k], d[k], k);
-        }
-        x.copy_from_slice(&c);
-    }
-    for (k, (x, &d)) in xs
-        .into_remainder()
-        .iter_mut()
-        .zip(ds.remainder())
-        .enumerate()
-    {
-        one(x, d, k);
-    }
-    Pass {
-        corr: corr.into_iter().fold(0.0, f64::max),
-        ok: fine.into_iter().all(|f| f == 1),
-        lo: lo.into_iter().fold(f64::INFINITY, f64::min),
-        hi: hi.into_iter().fold(0.0, f64::max),
-        top: top.into_iter().fold(0.0, f64::max),
-    }
-}
-
 /// The update of the iterate `x` (its first `m` nodes) by the reduced solution (δV, δτ)
-/// = (`dv`, `dt`), times λ = `lambda` (a kernel, SIMD-dispatched): τ first (its scale the
-/// largest old τ, at least the minimum tension and 1 N), then each of
-/// `fields`, its change δ = b + cv·δV + ct·δτ by its node's record (b, cv, ct) into `delta`
-/// and then the update, the checks' bounds and τ's range in one pass. A field's scale is
-/// 1 + |old| capped at 1 for the angles (min(1 + |old|, 1) is 1 for every old value, NaN
-/// included, as `f64::min` returns the other argument), its bound |x| ≤ the θ limit for θ
-/// and |x| ≤ `f64::MAX` (finite) for the others. Returns the scaled correction (§7.3), per
-/// field whether its new values are within the bounds that `Stepper::check` judges (None
-/// for a field not updated: W and θ in the plane), and τ's least and largest new value (the
-/// remainder's estimate).
+/// = (`dv`, `dt`), times λ = `lambda`, in one pass over the nodes (a kernel,
+/// SIMD-dispatched, inlined into [`apply_on`]; at λ = 1, 1·δ is δ exactly): τ, and each
+/// field of U, V, φ (and off the plane W, θ) whose change δ = (b + cv·δV) + ct·δτ comes from
+/// its node's record (b, cv, ct), updated in registers, four nodes at a time. A field's
+/// scale is 1 + |old| capped at 1 for the angles (min(1 + |old|, 1) is 1 for every old
+/// value, NaN included, as `f64::min` returns the other argument); τ's the largest old τ,
+/// at least the minimum tension and 1 N. Its bound: |x| ≤ the θ limit for θ, |x| ≤
+/// `f64::MAX` (finite) for the others, and for τ the minimum tension ≤ τ < ∞. Returns the
+/// scaled correction (§7.3), per field whether its new values are within the bounds that
+/// `Stepper::check` judges (None for a field not updated: W and θ in the plane), and τ's
+/// least and largest new value (the remainder's estimate).
+///
+/// (Every ratio |δ|/scale(old) is +0, positive or NaN, and a NaN is ignored: the largest
+/// is one value whatever the order of the comparisons, so one running maximum per lane over
+/// the fields, and one for τ's |δτ| divided by τ's scale at the end (a correctly rounded
+/// division by one positive number keeps the order), give the one maximum's bits. The least
+/// and largest new τ and the largest old one likewise, but for the sign of a zero, which
+/// their only readers, the remainder's estimate and τ's scale, do not see. The fields'
+/// bounds as one verdict; where it fails, each field's from its new values.)
 #[inline(always)]
-fn apply(
+fn apply<const PLANAR: bool>(
     x: &mut [Vec<f64>; 6],
     rec: &Records,
-    (dv, dt, delta): (&[f64], &[f64], &mut [f64]),
+    (dv, dt): (&[f64], &[f64]),
     (lambda, min_tension): (f64, f64),
-    fields: &[usize],
     m: usize,
 ) -> (f64, [Option<bool>; 6], (f64, f64)) {
-    let (dv, dt, delta) = (&dv[..m], &dt[..m], &mut delta[..m]);
-    let t = update(
-        &mut x[TAU][..m],
-        lambda,
-        dt,
-        |_| 1.0,
-        |t: f64| (t >= min_tension) & (t < f64::INFINITY),
-    );
-    // τ's scale from its largest old value; the largest |δ|/scale is the largest |δ| over
-    // the scale (a correctly rounded division by one positive number keeps the order).
-    let tau_scale = t.top.max(min_tension).max(1.0);
-    let mut corr = t.corr / tau_scale;
-    let mut ok = [None; 6];
-    ok[TAU] = Some(t.ok);
-    for &f in fields {
-        let [b, cv, ct] = &rec[f];
-        for (((d, &b), (&cv, &ct)), (&dv, &dt)) in delta
-            .iter_mut()
-            .zip(b)
-            .zip(cv.iter().zip(ct))
-            .zip(dv.iter().zip(dt))
-        {
-            *d = b + cv * dv + ct * dt;
-        }
-        let angle = f == PHI || f == THETA;
-        let cap = if angle { 1.0 } else { f64::INFINITY };
-        let bound = if f == THETA { THETA_LIMIT } else { f64::MAX };
-        let p = update(
-            &mut x[f][..m],
-            lambda,
-            delta,
-            |old| (1.0 + old.abs()).min(cap),
-            |x| x.abs() <= bound,
-        );
-        corr = corr.max(p.corr);
-        ok[f] = Some(p.ok);
+    // Every column cut to the m nodes once, as slices of the one length m (one bounds test
+    // of a chunk for all; with the vectors' own lengths they were loaded and tested in the
+    // loop, column by column).
+    let [x0, x1, x2, x3, x4, x5] = x;
+    let mut x = [
+        &mut x0[..m],
+        &mut x1[..m],
+        &mut x2[..m],
+        &mut x3[..m],
+        &mut x4[..m],
+        &mut x5[..m],
+    ];
+    let rec: [[&[f64]; 3]; 5] = std::array::from_fn(|f| std::array::from_fn(|c| &rec[f][c][..m]));
+    let (dv, dt) = (&dv[..m], &dt[..m]);
+    let mut acc = Acc::new();
+    let whole = m - m % ACC;
+    // (The accumulators by value, so that they stay in registers.)
+    for i in (0..whole).step_by(ACC) {
+        acc = acc.nodes::<ACC, PLANAR>(&mut x, &rec, (dv, dt), (lambda, min_tension), (i, 0));
     }
-    (corr, ok, (t.lo, t.hi))
+    for (k, i) in (whole..m).enumerate() {
+        acc = acc.nodes::<1, PLANAR>(&mut x, &rec, (dv, dt), (lambda, min_tension), (i, k));
+    }
+    let Acc {
+        corr_t,
+        corr,
+        fine_t,
+        fine,
+        lo,
+        hi,
+        top,
+    } = acc;
+    // τ's scale from its largest old value; the largest |δ|/scale is the largest |δ| over
+    // the scale.
+    let top = top.into_iter().fold(0.0, f64::max);
+    let tau_scale = top.max(min_tension).max(1.0);
+    let corr_t = corr_t.into_iter().fold(0.0, f64::max) / tau_scale;
+    let corr = corr.into_iter().fold(corr_t, f64::max);
+    let mut ok = [None; 6];
+    ok[TAU] = Some(fine_t.into_iter().all(|f| f == 1));
+    let fine = fine.into_iter().all(|f| f == 1);
+    for &f in fields::<PLANAR>() {
+        ok[f] = Some(
+            fine || {
+                let bound = bound(f);
+                x[f].iter().fold(true, |all, x| all & (x.abs() <= bound))
+            },
+        );
+    }
+    let lo = lo.into_iter().fold(f64::INFINITY, f64::min);
+    let hi = hi.into_iter().fold(0.0, f64::max);
+    (corr, ok, (lo, hi))
 }
 
-/// [`apply`] on the SIMD path `simd` (one function for both of `iterate`'s paths).
+/// The fields [`apply`] updates besides τ.
+#[inline(always)]
+fn fields<const PLANAR: bool>() -> &'static [usize] {
+    if PLANAR {
+        &[U, V, PHI]
+    } else {
+        &[U, V, W, PHI, THETA]
+    }
+}
+
+/// A field's bound on |x| in [`apply`] (τ's aside).
+#[inline(always)]
+fn bound(f: usize) -> f64 {
+    if f == THETA {
+        THETA_LIMIT
+    } else {
+        f64::MAX
+    }
+}
+
+/// [`apply`]'s lanes: nodes at a time.
+const ACC: usize = 4;
+
+/// [`apply`]'s running values, one per lane: the largest |δτ| and the fields' largest
+/// |δ|/scale, τ's bounds and the fields' (as 64-bit masks, as wide as the f64s: with bools
+/// the compiler splits the lanes into pairs), τ's least and largest new value and its
+/// largest old one.
+struct Acc {
+    corr_t: [f64; ACC],
+    corr: [f64; ACC],
+    fine_t: [u64; ACC],
+    fine: [u64; ACC],
+    lo: [f64; ACC],
+    hi: [f64; ACC],
+    top: [f64; ACC],
+}
+
+impl Acc {
+    #[inline(always)]
+    fn new() -> Acc {
+        Acc {
+            corr_t: [0.0; ACC],
+            corr: [0.0; ACC],
+            fine_t: [1; ACC],
+            fine: [1; ACC],
+            lo: [f64::INFINITY; ACC],
+            hi: [0.0; ACC],
+            top: [0.0; ACC],
+        }
+    }
+
+    /// `N` nodes from node `i` into lanes `base` … `base` + N − 1: each column's nodes into
+    /// registers, updated there and stored at once (the compiler then keeps the four lanes
+    /// in one vector).
+    #[inline(always)]
+    fn nodes<const N: usize, const PLANAR: bool>(
+        mut self,
+        x: &mut [&mut [f64]; 6],
+        rec: &[[&[f64]; 3]; 5],
+        (dv, dt): (&[f64], &[f64]),
+        (lambda, min_tension): (f64, f64),
+        (i, base): (usize, usize),
+    ) -> Acc {
+        let get = |c: &[f64]| -> [f64; N] { c[i..i + N].try_into().unwrap() };
+        let put = |c: &mut [f64], v: [f64; N]| c[i..i + N].copy_from_slice(&v);
+        // (The running maximum of the ratios by a comparison, which a NaN fails, so that
+        // it leaves it: the value of `f64::max` from an accumulator that is never NaN, in
+        // one instruction instead of `max`'s test for NaN. For τ's extrema `f64::min` and
+        // `max` measured fewer instructions: the compiler packs the comparisons' masks
+        // otherwise.)
+        let up = |acc: f64, x: f64| if x > acc { x } else { acc };
+        let (dv, dt) = (get(dv), get(dt));
+        let old = get(x[TAU]);
+        let mut new = old;
+        for k in 0..N {
+            let a = base + k;
+            new[k] = old[k] + lambda * dt[k];
+            self.corr_t[a] = up(self.corr_t[a], dt[k].abs());
+            self.fine_t[a] &= ((new[k] >= min_tension) & (new[k] < f64::INFINITY)) as u64;
+            (self.lo[a], self.hi[a]) = (self.lo[a].min(new[k]), self.hi[a].max(new[k]));
+            self.top[a] = self.top[a].max(old[k]);
+        }
+        put(x[TAU], new);
+        for &f in fields::<PLANAR>() {
+            let [b, cv, ct] = &rec[f];
+            let (b, cv, ct) = (get(b), get(cv), get(ct));
+            let cap = if f == PHI || f == THETA {
+                1.0
+            } else {
+                f64::INFINITY
+            };
+            let old = get(x[f]);
+            let mut new = old;
+            for k in 0..N {
+                let a = base + k;
+                let d = b[k] + cv[k] * dv[k] + ct[k] * dt[k];
+                new[k] = old[k] + lambda * d;
+                self.corr[a] = up(self.corr[a], d.abs() / (1.0 + old[k].abs()).min(cap));
+                self.fine[a] &= (new[k].abs() <= bound(f)) as u64;
+            }
+            put(x[f], new);
+        }
+        self
+    }
+}
+
+/// [`apply`] on the SIMD path `simd`, in the plane (U, V, φ) or off it (one function for
+/// both of `iterate`'s paths).
 #[inline(never)]
 fn apply_on(
     simd: Simd,
+    planar: bool,
     x: &mut [Vec<f64>; 6],
     rec: &Records,
-    cols: (&[f64], &[f64], &mut [f64]),
+    cols: (&[f64], &[f64]),
     consts: (f64, f64),
-    fields: &[usize],
     m: usize,
 ) -> (f64, [Option<bool>; 6], (f64, f64)) {
     simd.run(
         #[inline(always)]
-        || apply(x, rec, cols, consts, fields, m),
+        || {
+            if planar {
+                apply::<true>(x, rec, cols, consts, m)
+            } else {
+                apply::<false>(x, rec, cols, consts, m)
+            }
+        },
     )
 }
 
@@ -958,16 +1016,11 @@ impl Stepper {
                 }
             }
         }
-        // The update and the scaled correction (§7.3) in one pass per field.
-        let fields: &[usize] = if PLANAR {
-            &[U, V, PHI]
-        } else {
-            &[U, V, W, PHI, THETA]
-        };
+        // The update and the scaled correction (§7.3) in one pass over the nodes.
         let (x, rec) = (&mut self.x, &self.lin.rec);
-        let cols = (dv, dt, &mut self.lin.delta[..]);
         let consts = (lambda, d.min_tension);
-        let (corr, mut in_bounds, tau_range) = apply_on(self.simd, x, rec, cols, consts, fields, m);
+        let (corr, mut in_bounds, tau_range) =
+            apply_on(self.simd, PLANAR, x, rec, (dv, dt), consts, m);
         if PLANAR {
             // In the plane W and θ are the predictor's exact zeros (the line, level n−1 and
             // every response it adds are zero out of the plane: `Stepper::is_planar`), within
@@ -1174,15 +1227,15 @@ mod tests {
                 let dt: Vec<f64> = (0..m).map(|_| val(300.0, 0.0)).collect();
                 let lambda = if case % 2 == 0 { 1.0 } else { 0.37 };
                 let consts = (lambda, 1.0);
-                for fields in [&[U, V, PHI][..], &[U, V, W, PHI, THETA][..]] {
+                for (planar, fields) in [(true, &[U, V, PHI][..]), (false, &[U, V, W, PHI, THETA])]
+                {
                     let mut want = x.clone();
                     let (corr, ok, (lo, hi)) =
                         update_by_fields(&mut want, &rec, (&dv, &dt), consts, fields);
                     for simd in Simd::available() {
                         let mut got = x.clone();
-                        let mut delta = vec![0.0; m];
-                        let cols = (&dv[..], &dt[..], &mut delta[..]);
-                        let r = apply_on(simd, &mut got, &rec, cols, consts, fields, m);
+                        let cols = (&dv[..], &dt[..]);
+                        let r = apply_on(simd, planar, &mut got, &rec, cols, consts, m);
                         let what = format!("{:?}, {m} nodes, case {case}", simd.path());
                         // (Every NaN as one: which operand's NaN a sum of two passes on depends on the
                         // order the compiler gives the operands; a NaN never reaches the state, the
