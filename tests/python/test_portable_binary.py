@@ -47,11 +47,11 @@ SIZE_MAX = 1_179_648  # 1.125 MiB
 # Lanes::chords), the old level's fields (scheme/old.rs: SecondOrder and
 # Paper), the interior nodes' equations (scheme/batch.rs: planar and 3-D, SecondOrder and
 # Paper, still water and a current), their reduction to the cell rows (step/newton.rs:
-# planar and 3-D, SecondOrder and Paper), the reduced system's partitioned solve
-# (solver/stair.rs), the Newton update with the checks' bounds (step/newton.rs), the
+# planar and 3-D, SecondOrder and Paper), the reduced system's partitioned solve and its
+# solution's gather into node order (solver/stair.rs), the Newton update with the checks' bounds (step/newton.rs), the
 # predictor and the planar path's sweep (step/mod.rs) and the output tension's tangential
 # loads (step/output.rs).
-KERNELS = 21
+KERNELS = 22
 
 
 @pytest.fixture(scope="module")

@@ -265,8 +265,9 @@ impl Staircase {
     /// node, δV = 0 at the ends. The partitioned solve runs its four chunks in the four lanes
     /// of one kernel on the AVX2 path, two at a time (SSE2's two lanes) on the baseline path:
     /// one source, generic over `Lane`, the same operations on each chunk in the same order,
-    /// the same bits; its serial part and its gather put each node's unknowns in place. (Out
-    /// of line: one copy for every instantiation of the Newton iteration.)
+    /// the same bits; its serial part and its gather (a kernel of its own, [`Gather`]) put
+    /// each node's unknowns in place. (Out of line: one copy for every instantiation of the
+    /// Newton iteration.)
     #[inline(never)]
     pub fn solve_split(&mut self, simd: Simd) -> Result<(&[f64], &[f64]), StairError> {
         if self.q == 0 {
@@ -280,11 +281,13 @@ impl Staircase {
             (dv[n], dt[n]) = (0.0, x[2 * n - 1]);
         } else if simd.path() == SimdPath::Baseline {
             self.partitioned_solve::<[f64; 2]>()?;
+            simd.dispatch(Gather(self));
         } else {
             simd.run(
                 #[inline(always)]
                 || self.partitioned_solve::<V>(),
             )?;
+            simd.dispatch(Gather(self));
         }
         Ok((&self.dv, &self.dt))
     }
@@ -303,7 +306,6 @@ impl Staircase {
         for k in (0..CHUNKS).step_by(X::WIDTH) {
             backward::<X>(&mut self.slots, k, &ends[0], &ends[1]);
         }
-        self.gather();
         Ok(())
     }
 
@@ -356,21 +358,6 @@ impl Staircase {
         Ok(ends)
     }
 
-    /// The chunks' interior nodes' unknowns from their slots into the solution per node,
-    /// chunk by chunk in node order. (Out of line: one copy for both paths.)
-    #[inline(never)]
-    fn gather(&mut self) {
-        let q = self.q;
-        let (dv, dt) = (&mut self.dv, &mut self.dt);
-        for k in 0..CHUNKS {
-            let nodes = k * q + 1..k * q + q;
-            let inner = dv[nodes.clone()].iter_mut().zip(&mut dt[nodes]);
-            for ((v, t), slot) in inner.zip(&self.slots[1..]) {
-                (*v, *t) = (slot[0][k], slot[1][k]);
-            }
-        }
-    }
-
     /// The first unknown of chunk k whose pivot failed.
     #[cold]
     #[inline(never)]
@@ -383,6 +370,58 @@ impl Staircase {
         let bad = pivots.take_while(|&p| usable(p, 1.0 / p) == 0.0).count();
         // (The chunk reported one: `bad` < 2(q − 1).)
         StairError::Singular(first(k * self.q + 1) + bad)
+    }
+}
+
+/// The chunks' interior nodes' unknowns from their slots (node kq + t's two in slot t,
+/// lane k, entries 0 and 1) into the solution per node, a SIMD kernel: on four-lane vectors
+/// (AVX2) four slots at a time, a tile of four nodes of each chunk transposed by shuffles,
+/// the slots past the last whole tile value by value; else chunk by chunk, value by value.
+/// (Data moved: the same bits on every path.)
+struct Gather<'a>(&'a mut Staircase);
+
+impl pulp::WithSimd for Gather<'_> {
+    type Output = ();
+
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, s: S) {
+        const T: usize = CHUNKS;
+        let st = self.0;
+        let q = st.q;
+        // Slots 1 … q − 1: the chunks' interior nodes.
+        let slots = &st.slots[1..q];
+        if S::F64_LANES != T {
+            // Chunk by chunk in node order.
+            let (dv, dt) = (&mut st.dv, &mut st.dt);
+            for k in 0..CHUNKS {
+                let nodes = k * q + 1..k * q + q;
+                let inner = dv[nodes.clone()].iter_mut().zip(&mut dt[nodes]);
+                for ((v, t), slot) in inner.zip(slots) {
+                    (*v, *t) = (slot[0][k], slot[1][k]);
+                }
+            }
+            return;
+        }
+        let whole = slots.len() - slots.len() % T;
+        for (at, out) in [(0, &mut st.dv), (1, &mut st.dt)] {
+            let mut parts = out[..CHUNKS * q].chunks_exact_mut(q);
+            let [p0, p1, p2, p3]: [&mut [f64]; CHUNKS] =
+                std::array::from_fn(|_| &mut parts.next().unwrap()[1..]);
+            // (Tiles by iterators over the slots and the chunks' nodes together: no bounds
+            // test in the loop.)
+            let tiles = slots[..whole].chunks_exact(T).zip(p0.chunks_exact_mut(T));
+            let tiles = tiles.zip(p1.chunks_exact_mut(T).zip(p2.chunks_exact_mut(T)));
+            for (((tile, a), (b, c)), d) in tiles.zip(p3.chunks_exact_mut(T)) {
+                let v: [S::f64s; T] = std::array::from_fn(|i| S::as_simd_f64s(&tile[i][at]).0[0]);
+                for (x, v) in [a, b, c, d].into_iter().zip(s.deinterleave_shfl_f64s(v)) {
+                    S::as_mut_simd_f64s(x).0[0] = v;
+                }
+            }
+            for (t, slot) in slots.iter().enumerate().skip(whole) {
+                let x = slot[at];
+                (p0[t], p1[t], p2[t], p3[t]) = (x[0], x[1], x[2], x[3]);
+            }
+        }
     }
 }
 
