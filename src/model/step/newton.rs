@@ -361,10 +361,13 @@ fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
 /// once, dispatched on the SIMD path `simd`: each node's local elimination
 /// ([`eliminate_inner`]'s bits), its record, its share of the cell equations and the cell
 /// rows between it and the node before (whose share is `red`'s share column 0 for the first
-/// lane), into `red`'s columns; then, after the kernel, every lane's record into the line's
-/// columns `rec` from node `j` ([`put_records`]). The same operations as the node-by-node
-/// path, so the same bits; a singular lane is flagged, not left early. In the plane a loop
-/// over [`LANES`] that the compiler vectorises; off it explicit vectors ([`Reduce3d`]).
+/// lane), into `red`'s columns; the running largest Courant number `courant` after the
+/// block's `lanes` (lane `lanes.start` node `first`, [`largest`]: in the planar kernel, off
+/// the plane after it), Err(the first singular node) if there is one; then every lane's
+/// record into the line's columns `rec` from node `j` ([`put_records`]). The same
+/// operations as the node-by-node path, so the same bits; a singular lane is flagged, not
+/// left early. In the plane a loop over [`LANES`] that the compiler vectorises; off it
+/// explicit vectors ([`Reduce3d`]).
 #[inline(always)]
 fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     simd: Simd,
@@ -373,7 +376,8 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     h: f64,
     red: &mut Reduced,
     (rec, j): (&mut Records, usize),
-) {
+    (courant, lanes, first): (&mut (f64, usize), std::ops::Range<usize>, usize),
+) -> Result<(), usize> {
     // The records into the line's columns after the kernel (outside it: the kernel's copies
     // for each path and scheme would cost more code than the dispatched copy saves).
     let put = |red: &Reduced, rec: &mut Records| {
@@ -384,6 +388,8 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
         };
         put_records(rec, j, &red.rec, fields);
     };
+    // The lanes' largest Courant number and first singular node: in the planar kernel
+    // (whose vectors scan them), off the plane after the kernel, out of line.
     if PLANAR {
         simd.run(
             #[inline(always)]
@@ -404,12 +410,16 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                     red.put_share(lane + 1, &share);
                 }
                 cell_rows::<true>(h, red);
+                *courant = largest_in(*courant, &red.courant, &red.ok, lanes, first)?;
+                Ok::<(), usize>(())
             },
-        );
+        )?;
     } else {
         simd.dispatch(Reduce3d::<SECOND> { buf, tau, h, red });
+        *courant = largest(*courant, &red.courant, &red.ok, lanes, first)?;
     }
     put(red, rec);
+    Ok(())
 }
 
 /// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
@@ -961,16 +971,16 @@ impl Stepper {
             };
             let (b, h) = (batch.results(), d.h);
             let rec = (&mut *asm.rec, j);
-            if batch.second() {
-                reduce_block::<K, PLANAR, true>(simd, b, tau, h, red, rec);
-            } else {
-                reduce_block::<K, PLANAR, false>(simd, b, tau, h, red, rec);
-            }
             let lanes = i - j..end - j;
             // The first singular node (the node-by-node order's error), and the largest
             // Courant number.
-            asm.courant = largest(asm.courant, &red.courant, &red.ok, lanes.clone(), i)
-                .map_err(|k| singular(k, n, t_new))?;
+            let courant = (&mut asm.courant, lanes.clone(), i);
+            if batch.second() {
+                reduce_block::<K, PLANAR, true>(simd, b, tau, h, red, rec, courant)
+            } else {
+                reduce_block::<K, PLANAR, false>(simd, b, tau, h, red, rec, courant)
+            }
+            .map_err(|k| singular(k, n, t_new))?;
             asm.band.set_lanes(i - 1, &red.rows, lanes);
             // The block's last node: its share for the cell above it, in column 0 for a
             // block that follows, else for the node-by-node code.
@@ -1054,11 +1064,23 @@ impl Stepper {
 /// `lanes` must be nodes that the running number has seen (regular, at most `acc`: a block
 /// shifted back over the block before): a block that ends at the last lane is scanned whole,
 /// a fixed-size loop over four running maxima (the largest of numbers that are not NaN is
-/// one value whatever the order), else lane by lane over `lanes` alone. (Out of line: one
-/// copy for both forms of the iteration; inlined into them, the packaged library grew by
-/// some 20 kB.)
+/// one value whatever the order), else lane by lane over `lanes` alone. (Out of line for
+/// the block kernel off the plane; [`largest_in`], the same inlined, in the planar kernel,
+/// where its vectors scan the lanes.)
 #[inline(never)]
 fn largest(
+    acc: (f64, usize),
+    c: &[f64; LANES],
+    ok: &[u64; LANES],
+    lanes: std::ops::Range<usize>,
+    first: usize,
+) -> Result<(f64, usize), usize> {
+    largest_in(acc, c, ok, lanes, first)
+}
+
+/// [`largest`] inlined (into the planar block kernel, whose vectors then scan the lanes).
+#[inline(always)]
+fn largest_in(
     acc: (f64, usize),
     c: &[f64; LANES],
     ok: &[u64; LANES],
@@ -1423,11 +1445,14 @@ mod tests {
                 let mut tau = [0.0; LANES];
                 tau[..len].copy_from_slice(&xs[TAU][j..j + len]);
                 let (b, h) = (batch.results(), d.h);
+                let mut acc = (0.0, 0);
+                let (recs, courant) = ((&mut rec, j), (&mut acc, i - j..end - j, i));
                 if batch.second() {
-                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red, (&mut rec, j));
+                    reduce_block::<K, PLANAR, true>(simd, b, &tau, h, &mut red, recs, courant)
                 } else {
-                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red, (&mut rec, j));
+                    reduce_block::<K, PLANAR, false>(simd, b, &tau, h, &mut red, recs, courant)
                 }
+                .expect("regular");
                 for node in i..end {
                     let lane = node - j;
                     let e = batch.get::<K, PLANAR>(node);
