@@ -239,6 +239,200 @@ fn back_substitute<const M: usize, const R: usize>(a: &[[f64; M]; M], b: &mut [[
     }
 }
 
+/// The largest |multiplier| [`solve_ordered`] accepts. Without row exchanges and with every
+/// multiplier at most L in magnitude, an elimination step grows the largest entry by at most
+/// the factor 1 + L: the growth factor of an M×M system is at most (1 + L)^(M−1), 27 at
+/// M = 4 (partial pivoting's bound, L = 1, is 8), so the solve is backward stable as partial
+/// pivoting is, with a constant at most 3.4× larger.
+pub const ORDERED_MULTIPLIER: f64 = 2.0;
+
+/// The arithmetic of [`solve_ordered`]: one system's `f64`s, or a SIMD vector of systems
+/// ([`Lanes`]), each operation correctly rounded; `Mask` a verdict per system.
+pub trait Arith:
+    Copy
+    + std::ops::Add<Output = Self>
+    + std::ops::Sub<Output = Self>
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+{
+    /// A verdict per lane.
+    type Mask: Copy;
+    /// 1 in every lane (`self` only carries the vector's token).
+    fn one(self) -> Self;
+    /// Whether |self| ≤ `bound` in each lane (false for NaN).
+    fn within(self, bound: f64) -> Self::Mask;
+    /// Both masks.
+    fn both(self, m: Self::Mask, n: Self::Mask) -> Self::Mask;
+}
+
+impl Arith for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn one(self) -> f64 {
+        1.0
+    }
+    #[inline(always)]
+    fn within(self, bound: f64) -> bool {
+        self.abs() <= bound
+    }
+    #[inline(always)]
+    fn both(self, m: bool, n: bool) -> bool {
+        m & n
+    }
+}
+
+/// One `pulp` vector of lanes with its token, for arithmetic written once for `f64` and
+/// vectors ([`solve_ordered`], the Newton step's sums): each operator the vector's correctly
+/// rounded operation.
+#[derive(Clone, Copy)]
+pub struct Lanes<S: Simd>(pub S, pub S::f64s);
+
+macro_rules! lanes_op {
+    ($tr:ident, $f:ident, $op:ident) => {
+        impl<S: Simd> std::ops::$tr for Lanes<S> {
+            type Output = Self;
+            #[inline(always)]
+            fn $f(self, o: Self) -> Self {
+                Lanes(self.0, self.0.$op(self.1, o.1))
+            }
+        }
+    };
+}
+lanes_op!(Add, add, add_f64s);
+lanes_op!(Sub, sub, sub_f64s);
+lanes_op!(Mul, mul, mul_f64s);
+lanes_op!(Div, div, div_f64s);
+
+impl<S: Simd> Arith for Lanes<S> {
+    type Mask = S::m64s;
+    #[inline(always)]
+    fn one(self) -> Self {
+        Lanes(self.0, self.0.splat_f64s(1.0))
+    }
+    #[inline(always)]
+    fn within(self, bound: f64) -> S::m64s {
+        let s = self.0;
+        s.less_than_or_equal_f64s(s.abs_f64s(self.1), s.splat_f64s(bound))
+    }
+    #[inline(always)]
+    fn both(self, m: S::m64s, n: S::m64s) -> S::m64s {
+        self.0.and_m64s(m, n)
+    }
+}
+
+/// Solves A X = B in place (X overwrites B) by Gaussian elimination in the given row order,
+/// without exchanges, for systems whose order needs none: true (per lane) where every
+/// pivot p is finite with a finite reciprocal (p·(1/p) within 2: false for 0, a subnormal, ∞
+/// and NaN), every multiplier within [`ORDERED_MULTIPLIER`] (so the growth is bounded, see
+/// there) and the solution finite (their sum, which a NaN or ∞ makes non-finite; a sum that
+/// overflows refuses finite values, conservatively). Where it returns false the caller
+/// solves with partial pivoting. The operations are [`solve`]'s with `p` = k at every step
+/// (the reciprocal of the pivot for the multipliers, the back substitution by division),
+/// but every multiplier's row updated, zero or not. One source for one system (`f64`) and
+/// for a vector of systems ([`Lanes`]): the same operations on each lane, the same bits.
+#[inline(always)]
+pub fn solve_ordered<T: Arith, const M: usize, const R: usize>(
+    a: &mut [[T; M]; M],
+    b: &mut [[T; R]; M],
+) -> T::Mask {
+    let t = a[0][0];
+    // (Starts true but for a NaN pivot, which its check below refuses anyway.)
+    let mut ok = t.within(f64::INFINITY);
+    let mut and = |m: T::Mask| ok = t.both(ok, m);
+    for k in 0..M {
+        let p = a[k][k];
+        let inv = p.one() / p;
+        and((p * inv).within(2.0));
+        for i in k + 1..M {
+            let l = a[i][k] * inv;
+            and(l.within(ORDERED_MULTIPLIER));
+            for c in k + 1..M {
+                a[i][c] = a[i][c] - l * a[k][c];
+            }
+            for c in 0..R {
+                b[i][c] = b[i][c] - l * b[k][c];
+            }
+        }
+    }
+    for k in (0..M).rev() {
+        for c in 0..R {
+            let mut x = b[k][c];
+            for j in k + 1..M {
+                x = x - a[k][j] * b[j][c];
+            }
+            b[k][c] = x / a[k][k];
+        }
+    }
+    let mut sum = b[0][0];
+    for (k, row) in b.iter().enumerate() {
+        for (c, &x) in row.iter().enumerate() {
+            if k + c > 0 {
+                sum = sum + x;
+            }
+        }
+    }
+    and(sum.within(f64::MAX));
+    ok
+}
+
+/// Solves A X = B in place in the given row order ([`solve_ordered`]), and where that does
+/// not pass, again from the system as given with partial pivoting ([`solve`]); false for a
+/// system that [`solve`] refuses.
+#[inline(always)]
+pub fn solve_in_order<const M: usize, const R: usize>(
+    a: &mut [[f64; M]; M],
+    b: &mut [[f64; R]; M],
+) -> bool {
+    let (a0, b0) = (*a, *b);
+    if solve_ordered(a, b) {
+        return true;
+    }
+    (*a, *b) = (a0, b0);
+    solve(a, b)
+}
+
+/// [`solve_in_order`] on a SIMD vector of systems, `system` giving them (it is called again
+/// for the lanes that need pivoting, if any): the solutions and the mask of the regular lanes.
+/// Each lane's result is its own system's, whatever the lanes beside it ([`solve_ordered`]'s
+/// where that passes, else [`solve_vectors`]'s), so the same bits as [`solve_in_order`] on
+/// every width of vectors.
+#[inline(always)]
+pub fn solve_vectors_in_order<S: Simd, const M: usize, const R: usize>(
+    s: S,
+    system: impl Fn() -> ([[S::f64s; M]; M], [[S::f64s; R]; M]),
+) -> ([[S::f64s; R]; M], S::m64s) {
+    let (a, b) = system();
+    let zero = Lanes(s, s.splat_f64s(0.0));
+    let mut la = [[zero; M]; M];
+    let mut lb = [[zero; R]; M];
+    for r in 0..M {
+        for c in 0..M {
+            la[r][c].1 = a[r][c];
+        }
+        for c in 0..R {
+            lb[r][c].1 = b[r][c];
+        }
+    }
+    let fine = solve_ordered(&mut la, &mut lb);
+    let mut x = b;
+    for r in 0..M {
+        for c in 0..R {
+            x[r][c] = lb[r][c].1;
+        }
+    }
+    if s.first_true_m64s(s.not_m64s(fine)) == S::F64_LANES {
+        return (x, fine);
+    }
+    let (mut pa, mut pb) = system();
+    let pivoted = solve_vectors(s, &mut pa, &mut pb);
+    for r in 0..M {
+        for c in 0..R {
+            x[r][c] = s.select_f64s(fine, x[r][c], pb[r][c]);
+        }
+    }
+    (x, s.or_m64s(fine, pivoted))
+}
+
 /// All ones when `s`, else zeros.
 #[inline(always)]
 fn mask(s: bool) -> u64 {
@@ -306,6 +500,14 @@ pub fn solve_rows<const M: usize, const W: usize>(r: &mut [[f64; W]; M]) -> bool
 mod tests {
     use super::*;
     use nalgebra::{DMatrix, DVector};
+
+    /// Uniform numbers in [−1, 1) from `seed` (a linear congruential generator).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
+            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
+            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+    }
 
     fn check<const M: usize>(rnd: &mut dyn FnMut() -> f64) {
         let mut a = [[0.0; M]; M];
@@ -503,11 +705,7 @@ mod tests {
 
     #[test]
     fn the_unrolled_solve_has_the_reference_bits_and_verdicts() {
-        let mut seed = 11u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        };
+        let mut rnd = uniform(11);
         let counts = [
             bitwise::<2, 3, 5>(&mut rnd),
             bitwise::<3, 2, 5>(&mut rnd),
@@ -532,11 +730,7 @@ mod tests {
 
     #[test]
     fn matches_nalgebra_and_decoupled_blocks_solve_alone() {
-        let mut seed = 3u64;
-        let mut rnd = || {
-            seed = seed.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1);
-            (seed >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-        };
+        let mut rnd = uniform(3);
         check::<1>(&mut rnd);
         check::<2>(&mut rnd);
         check::<3>(&mut rnd);
@@ -565,5 +759,182 @@ mod tests {
         }
         let mut sing = [[1.0, 2.0], [2.0, 4.0]];
         assert!(!solve(&mut sing, &mut [[1.0], [1.0]]));
+    }
+
+    /// [`solve_vectors_in_order`] on `s`'s vectors, lane j's system `sys[j % sys.len()]`:
+    /// each lane's verdict and solution.
+    #[allow(clippy::type_complexity)]
+    fn in_order_lanes<S: Simd, const M: usize, const R: usize>(
+        s: S,
+        sys: &[([[f64; M]; M], [[f64; R]; M])],
+    ) -> Vec<(bool, [[f64; R]; M])> {
+        let w = S::F64_LANES;
+        let put = |f: &dyn Fn(usize) -> f64| {
+            let l: Vec<f64> = (0..w).map(f).collect();
+            s.partial_load_f64s(&l)
+        };
+        let n = sys.len();
+        let system = || {
+            let a: [[S::f64s; M]; M] = std::array::from_fn(|i| {
+                std::array::from_fn(|j| put(&|lane| sys[lane % n].0[i][j]))
+            });
+            let b: [[S::f64s; R]; M] = std::array::from_fn(|i| {
+                std::array::from_fn(|c| put(&|lane| sys[lane % n].1[i][c]))
+            });
+            (a, b)
+        };
+        let (x, ok) = solve_vectors_in_order(s, system);
+        let mut okl = vec![0u64; w];
+        s.partial_store_u64s(
+            &mut okl,
+            s.select_u64s(ok, s.splat_u64s(1), s.splat_u64s(0)),
+        );
+        (0..w)
+            .map(|lane| {
+                let get = |v: S::f64s| {
+                    let mut l = vec![0.0; w];
+                    s.partial_store_f64s(&mut l, v);
+                    l[lane]
+                };
+                (okl[lane] == 1, x.map(|row| row.map(get)))
+            })
+            .collect()
+    }
+
+    /// Systems drawn as the substep's off-plane local systems are (NUMERICS §7.1): rows
+    /// (α U, β U, α W, β W) over (U, φ, W, θ), the U rows' ∂/∂U and the W rows' ∂/∂W equal
+    /// (1 + the new point's drag term), the U rows' φ column ±c cos θ + q, the W rows' θ
+    /// column V ∓ c, the couplings small; c from 0.05 to 300 m/s, |θ| ≤ 85°.
+    fn scheme_system(rnd: &mut dyn FnMut() -> f64) -> ([[f64; 4]; 4], [[f64; 3]; 4]) {
+        let c = 0.05 * libm::pow(6000.0, 0.5 * (rnd() + 1.0));
+        let theta = 85f64.to_radians() * rnd();
+        let cos = libm::cos(theta);
+        let (q, vel) = (c * 0.05 * rnd(), 2.0 * rnd());
+        let (du, dw) = (1.0 + 0.5 * (rnd() + 1.0), 1.0 + 0.5 * (rnd() + 1.0));
+        let mut small = || 1e-2 * rnd();
+        let a = [
+            [du, c * cos * (1.0 + 0.1 * small()) + q, small(), small()],
+            [du, -c * cos * (1.0 + 0.1 * small()) + q, small(), small()],
+            [small(), small() * c, dw, vel - c * (1.0 + 0.1 * small())],
+            [small(), small() * c, dw, vel + c * (1.0 + 0.1 * small())],
+        ];
+        let b = std::array::from_fn(|_| std::array::from_fn(|_| rnd()));
+        (a, b)
+    }
+
+    fn close_to_lu<const M: usize, const R: usize>(
+        a: &[[f64; M]; M],
+        b: &[[f64; R]; M],
+        x: &[[f64; R]; M],
+        tol: f64,
+    ) {
+        let lu = DMatrix::from_fn(M, M, |i, j| a[i][j]).lu();
+        for c in 0..R {
+            let want = lu.solve(&DVector::from_fn(M, |i, _| b[i][c])).unwrap();
+            for i in 0..M {
+                assert!(
+                    (x[i][c] - want[i]).abs() <= tol * (1.0 + want[i].abs()),
+                    "{} {}",
+                    x[i][c],
+                    want[i]
+                );
+            }
+        }
+    }
+
+    /// The elimination in the given order: on the substep's systems it always passes and
+    /// agrees with nalgebra's LU to 1e-12; where an order does not pass (a zero or small
+    /// pivot, a multiplier beyond [`ORDERED_MULTIPLIER`], a non-finite entry) the solve in
+    /// order falls back to partial pivoting, with [`solve`]'s bits and verdict; the vector
+    /// form gives each lane its own system's bits whatever the lanes beside it.
+    #[test]
+    fn the_solve_in_order_passes_on_the_substeps_systems_and_falls_back_to_pivoting() {
+        let mut rnd = uniform(17);
+        let mut passed = 0;
+        let mut drawn = Vec::new();
+        for _ in 0..2000 {
+            let (a, b) = scheme_system(&mut rnd);
+            let (mut a1, mut b1) = (a, b);
+            assert!(solve_ordered(&mut a1, &mut b1), "{a:?}");
+            close_to_lu(&a, &b, &b1, 1e-12);
+            let (mut a2, mut b2) = (a, b);
+            assert!(solve_in_order(&mut a2, &mut b2));
+            assert_eq!(
+                b1.map(|r| r.map(f64::to_bits)),
+                b2.map(|r| r.map(f64::to_bits))
+            );
+            passed += 1;
+            if drawn.len() < 3 {
+                drawn.push((a, b));
+            }
+        }
+        // Orders that do not pass: a zero pivot, a multiplier of 3, one just past the bound,
+        // a subnormal pivot; each solved by partial pivoting with its bits.
+        let mut fallbacks = Vec::new();
+        for k in 0..4 {
+            let (mut a, b) = scheme_system(&mut rnd);
+            match k {
+                0 => a[0][0] = 0.0,
+                1 => a[1][0] = 3.0 * a[0][0],
+                2 => a[2][0] = a[0][0] * (ORDERED_MULTIPLIER + 1e-9),
+                _ => a[0][0] = 1e-310,
+            }
+            let (mut a1, mut b1) = (a, b);
+            assert!(!solve_ordered(&mut a1, &mut b1), "case {k}");
+            let (mut a2, mut b2) = (a, b);
+            let (mut a3, mut b3) = (a, b);
+            assert!(solve_in_order(&mut a2, &mut b2) && solve(&mut a3, &mut b3));
+            assert_eq!(
+                b2.map(|r| r.map(f64::to_bits)),
+                b3.map(|r| r.map(f64::to_bits))
+            );
+            close_to_lu(&a, &b, &b2, 1e-9);
+            fallbacks.push((a, b));
+        }
+        // Refused as partial pivoting refuses: a zero column, a NaN, an infinite entry.
+        for k in 0..3 {
+            let (mut a, b) = scheme_system(&mut rnd);
+            match k {
+                0 => (0..4).for_each(|i| a[i][3] = 0.0),
+                1 => a[2][1] = f64::NAN,
+                _ => a[3][3] = f64::INFINITY,
+            }
+            let (mut a2, mut b2) = (a, b);
+            let (mut a3, mut b3) = (a, b);
+            assert!(
+                !solve_in_order(&mut a2, &mut b2) && !solve(&mut a3, &mut b3),
+                "case {k}"
+            );
+            fallbacks.push((a, b));
+        }
+        // Lanes of passing and falling-back systems side by side on every form of vectors.
+        let mut sys = drawn.clone();
+        sys.extend(fallbacks.iter().copied());
+        for offset in 0..sys.len() {
+            let mixed: Vec<_> = (0..sys.len())
+                .map(|j| sys[(j + offset) % sys.len()])
+                .collect();
+            let mut forms = vec![
+                in_order_lanes(pulp::Scalar, &mixed[..1]),
+                in_order_lanes(pulp::Scalar128b, &mixed[..2]),
+            ];
+            #[cfg(target_arch = "x86_64")]
+            if let Some(v3) = pulp::x86::V3::try_new() {
+                forms.push(in_order_lanes(v3, &mixed[..4]));
+            }
+            for form in forms {
+                for (lane, (ok, x)) in form.into_iter().enumerate() {
+                    let (mut a, mut b) = mixed[lane];
+                    assert_eq!(ok, solve_in_order(&mut a, &mut b));
+                    if ok {
+                        assert_eq!(
+                            x.map(|r| r.map(f64::to_bits)),
+                            b.map(|r| r.map(f64::to_bits))
+                        );
+                    }
+                }
+            }
+        }
+        assert_eq!(passed, 2000);
     }
 }

@@ -14,7 +14,7 @@ use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval_edge, Ctx};
 use crate::model::scheme::NodeEval;
 use crate::model::simd::Simd;
-use crate::model::solver::dense;
+use crate::model::solver::dense::{self, Lanes};
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
 use crate::model::{Derived, THETA_LIMIT};
@@ -305,8 +305,10 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize>(
 
 /// Solves an interior node's characteristic relations for δ(U, φ[, W, θ]) given δ(V, τ):
 /// rows (α U, β U[, α W, β W]) over the columns (U, φ[, W, θ]), right-hand sides the residual
-/// and the V and τ columns; None when singular. (In the plane the leading block of the
-/// general system, decoupled by exact zeros: the same bits.)
+/// and the V and τ columns; None when singular. In the plane by partial pivoting (the
+/// leading block of the general system, decoupled by exact zeros); off it in the relations'
+/// order where every multiplier is bounded, else by partial pivoting
+/// ([`dense::solve_in_order`], NUMERICS §7.1).
 #[inline(always)]
 fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Option<Inner> {
     let (a, b) = (e.alpha, e.beta);
@@ -326,16 +328,19 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
         }
     } else {
         let row = |r: &Dual<K>| {
-            [
-                r.d[U], r.d[PHI], r.d[W], r.d[THETA], -r.v, -r.d[V], -r.d[TAU],
-            ]
+            (
+                [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
+                [-r.v, -r.d[V], -r.d[TAU]],
+            )
         };
-        let mut m = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
-        if !dense::solve_rows(&mut m) {
+        let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
+        let mut ma = rows.map(|r| r.0);
+        let mut mb = rows.map(|r| r.1);
+        if !dense::solve_in_order(&mut ma, &mut mb) {
             return None;
         }
-        for (y, x) in m.into_iter().enumerate() {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[4], x[5], x[6]);
+        for (y, x) in mb.into_iter().enumerate() {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
         }
     }
     Some(out)
@@ -415,11 +420,33 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     put(red, rec);
 }
 
+/// An interior node's local system off the plane from its relations `rel` (α U, β U, α W,
+/// β W), in vectors of lanes: the matrix over (U, φ, W, θ) and the right-hand sides (the
+/// residual, the V and τ columns), negated.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn system<S: pulp::Simd>(
+    s: S,
+    rel: [&batch::Entry<Lanes<S>, 6>; 4],
+) -> ([[S::f64s; 4]; 4], [[S::f64s; 3]; 4]) {
+    let mut a = [[s.splat_f64s(0.0); 4]; 4];
+    let mut b = [[s.splat_f64s(0.0); 3]; 4];
+    for (r, q) in rel.into_iter().enumerate() {
+        for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
+            a[r][c] = q.d[f].1;
+        }
+        for (c, x) in [q.v, q.d[V], q.d[TAU]].into_iter().enumerate() {
+            b[r][c] = s.neg_f64s(x.1);
+        }
+    }
+    (a, b)
+}
+
 /// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
 /// baseline): for each vector of lanes the entries straight from the block's columns, the
 /// 4×4 elimination of the relations' rows (α U, β U, α W, β W) over (U, φ, W, θ) with the
-/// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors`], the bits
-/// of [`eliminate_inner`]'s solve where it is regular), and the shares reduced through it
+/// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors_in_order`],
+/// the bits of [`eliminate_inner`]'s solve where it is regular), and the shares reduced through it
 /// ([`reduce_inner`]'s sums, [`share_of`]'s layout) while the solution is in registers; then
 /// the cell rows lane by lane.
 struct Reduce3d<'a, const SECOND: bool> {
@@ -444,17 +471,14 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
                 |x| v(s.splat_f64s(x)),
             );
             let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, gl] = rows;
-            let mut a = [[s.splat_f64s(0.0); 4]; 4];
-            let mut b = [[s.splat_f64s(0.0); 3]; 4];
-            for (r, q) in [a0, b0, a1, b1].iter().enumerate() {
-                for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
-                    a[r][c] = q.d[f].1;
-                }
-                for (c, x) in [q.v, q.d[V], q.d[TAU]].into_iter().enumerate() {
-                    b[r][c] = s.neg_f64s(x.1);
-                }
-            }
-            let ok = dense::solve_vectors(s, &mut a, &mut b);
+            // In the relations' order, each lane that does not pass with partial pivoting
+            // ([`eliminate_inner`]'s bits).
+            let rel = [&a0, &b0, &a1, &b1];
+            let (b, ok) = dense::solve_vectors_in_order(
+                s,
+                #[inline(always)]
+                || system(s, rel),
+            );
             let ok = s.select_u64s(ok, s.splat_u64s(1), s.splat_u64s(0));
             S::as_mut_simd_u64s(&mut red.ok).0[g] = ok;
             S::as_mut_simd_f64s(&mut red.courant).0[g] = courant.1;
@@ -489,27 +513,6 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
             );
         }
         cell_rows::<false>(h, red);
-    }
-}
-
-/// One `pulp` vector of lanes with its token, for arithmetic written once for `f64` and
-/// vectors ([`inner_sums`]): each operator the vector's correctly rounded operation.
-#[derive(Clone, Copy)]
-struct Lanes<S: pulp::Simd>(S, S::f64s);
-
-impl<S: pulp::Simd> std::ops::Add for Lanes<S> {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        Lanes(self.0, self.0.add_f64s(self.1, o.1))
-    }
-}
-
-impl<S: pulp::Simd> std::ops::Mul for Lanes<S> {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        Lanes(self.0, self.0.mul_f64s(self.1, o.1))
     }
 }
 
@@ -1574,12 +1577,13 @@ mod tests {
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
-    /// plane) as nalgebra's LU does, gives in the plane the bits of the general elimination
-    /// of the same (decoupled) relations, and reports a singular system as None (which
+    /// plane) as nalgebra's LU does, gives in the plane the general elimination's solution
+    /// of the same (decoupled) relations (its bits where the 2×2 exchanges no rows), and reports a singular system as None (which
     /// `iterate` turns into the typed error naming the node).
     #[test]
     fn interior_elimination_matches_a_dense_lu_and_reports_a_singular_system() {
         let mut seed = 5u64;
+        let mut cases = [0; 2];
         for _ in 0..50 {
             // General: variables (U, V, W, φ, θ, τ), rows (α U, β U, α W, β W).
             let (a, b) = (
@@ -1608,9 +1612,18 @@ mod tests {
             let (wa, wb) = (wrow(W), wrow(THETA));
             let lg = eliminate_inner::<6, false>(&node([lift(pa), wa], [lift(pb), wb]))
                 .expect("regular");
+            // The planar 2×2 pivots; the general elimination keeps the relations' order
+            // where that passes (NUMERICS §7.1): the same bits where the 2×2 exchanges no
+            // rows (its pivot the first of equals), the same solution to roundoff otherwise.
+            let exchanged = pb.d[0].abs() > pa.d[0].abs();
+            cases[exchanged as usize] += 1;
             for y in [Y_U, Y_PHI] {
                 for (p, g) in [(lp.base, lg.base), (lp.cv, lg.cv), (lp.ct, lg.ct)] {
-                    assert_eq!(p[y].to_bits(), g[y].to_bits());
+                    if exchanged {
+                        assert!((p[y] - g[y]).abs() <= 1e-12 * (1.0 + p[y].abs()));
+                    } else {
+                        assert_eq!(p[y].to_bits(), g[y].to_bits());
+                    }
                 }
             }
             for y in [Y_W, Y_THETA] {
@@ -1626,5 +1639,7 @@ mod tests {
             }
             assert!(eliminate_inner::<6, false>(&node(sa, sg)).is_none());
         }
+        // (Both cases occur.)
+        assert!(cases[0] > 10 && cases[1] > 10, "{cases:?}");
     }
 }
