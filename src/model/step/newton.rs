@@ -466,11 +466,16 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
         const { assert!(LANES % S::F64_LANES == 0) };
         let v = |x: S::f64s| Lanes(s, x);
         for g in 0..LANES / S::F64_LANES {
-            let (rows, courant) = batch::entries::<6, false, SECOND, Lanes<S>>(
-                |c| v(S::as_simd_f64s(&buf[c]).0[g]),
-                |x| v(s.splat_f64s(x)),
-            );
-            let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, gl] = rows;
+            // The entries of the block's columns, read where they are used (the relations
+            // for the solve, the rest after it: read once, the compiler kept all of them on
+            // the stack across the solve, a copy of each).
+            let entries = || {
+                batch::entries::<6, false, SECOND, Lanes<S>>(
+                    |c| v(S::as_simd_f64s(&buf[c]).0[g]),
+                    |x| v(s.splat_f64s(x)),
+                )
+            };
+            let ([a0, a1, b0, b1, ..], courant) = entries();
             // In the relations' order, each lane that does not pass with partial pivoting
             // ([`eliminate_inner`]'s bits).
             let rel = [&a0, &b0, &a1, &b1];
@@ -498,6 +503,7 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
                 let [b, c0, c1] = inner_sums(&e.d, &base, &cv, &ct);
                 put(q, [e.v.1, b.1, c0.1, c1.1]);
             };
+            let ([_, _, _, _, v0, v1, v2, e0, e1, e2, gl], _) = entries();
             // (Written out: as a loop over the quantities the compiler kept them in memory.)
             reduced(0, &v0);
             reduced(1, &v1);
