@@ -86,9 +86,11 @@ const Y_THETA: usize = 3;
 
 /// A node quantity `q` linearised in an interior node's (δV, δτ) through its elimination
 /// `l`: the sums of [`reduce`] with the known zeros and ones of V's and τ's own columns left
-/// out, in the same order (so the same values up to the sign of a zero).
+/// out, in the same order (so the same values up to the sign of a zero); off the plane also
+/// the terms of the derivatives that are zero in every scheme (outside `fields`, a
+/// [`Fields`] set).
 #[inline(always)]
-fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> Lin {
+fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner, fields: Fields) -> Lin {
     let d = &q.d;
     if PLANAR {
         // Variables (U, V, φ, τ).
@@ -102,7 +104,15 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
         }
     } else {
         // Variables (U, V, W, φ, θ, τ).
-        let [b, c0, c1] = inner_sums(&[d[0], d[1], d[2], d[3], d[4], d[5]], &l.base, &l.cv, &l.ct);
+        let d = [d[0], d[1], d[2], d[3], d[4], d[5]];
+        let (b, v, t) = (&l.base, &l.cv, &l.ct);
+        let [b, c0, c1] = match fields {
+            VEL_Z => inner_sums::<f64, VEL_Z>(&d, b, v, t),
+            EY => inner_sums::<f64, EY>(&d, b, v, t),
+            EY_Z => inner_sums::<f64, EY_Z>(&d, b, v, t),
+            MOTION => inner_sums::<f64, MOTION>(&d, b, v, t),
+            _ => inner_sums::<f64, ALL>(&d, b, v, t),
+        };
         Lin {
             v: q.v,
             b,
@@ -407,7 +417,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                         red.rec[y][1][lane] = l.cv[y];
                         red.rec[y][2][lane] = l.ct[y];
                     }
-                    let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
+                    let reduce = |f: Fields, q: &Dual<4>| reduce_inner::<4, true>(q, &l, f);
                     let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
                     red.put_share(lane + 1, &share);
                 }
@@ -499,19 +509,22 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
                     S::as_mut_simd_f64s(&mut red.share[4 * q + k][1..]).0[g] = x;
                 }
             };
-            let mut reduced = |q: usize, e: &batch::Entry<Lanes<S>, 6>| {
-                let [b, c0, c1] = inner_sums(&e.d, &base, &cv, &ct);
-                put(q, [e.v.1, b.1, c0.1, c1.1]);
-            };
+            macro_rules! reduced {
+                ($q:expr, $f:expr, $e:expr) => {{
+                    let e: &batch::Entry<Lanes<S>, 6> = $e;
+                    let [b, c0, c1] = inner_sums::<_, { $f }>(&e.d, &base, &cv, &ct);
+                    put($q, [e.v.1, b.1, c0.1, c1.1]);
+                }};
+            }
             let ([_, _, _, _, v0, v1, v2, e0, e1, e2, gl], _) = entries();
             // (Written out: as a loop over the quantities the compiler kept them in memory.)
-            reduced(0, &v0);
-            reduced(1, &v1);
-            reduced(2, &v2);
-            reduced(3, &e0);
-            reduced(4, &e1);
-            reduced(5, &e2);
-            reduced(6, &gl);
+            reduced!(0, MOTION, &v0);
+            reduced!(1, MOTION, &v1);
+            reduced!(2, VEL_Z, &v2);
+            reduced!(3, EY, &e0);
+            reduced!(4, EY, &e1);
+            reduced!(5, EY_Z, &e2);
+            reduced!(6, MOTION, &gl);
             let t = S::as_simd_f64s(tau).0[g];
             put(
                 7,
@@ -522,20 +535,71 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
     }
 }
 
+/// A set of the fields (U, V, W, φ, θ, τ), a bit `1 << f` for field f: the derivatives of a
+/// share's quantity that may be nonzero.
+type Fields = u8;
+
+/// The fields of `fs`.
+const fn fields(fs: &[usize]) -> Fields {
+    let mut m = 0;
+    let mut k = 0;
+    while k < fs.len() {
+        m |= 1 << fs[k];
+        k += 1;
+    }
+    m
+}
+
+/// Every field.
+const ALL: Fields = fields(&[U, V, W, PHI, THETA, TAU]);
+/// Every field but τ: u_X, u_Y (U e_x + V e_y + W e_z, the frame of φ and θ) and g (E_y's
+/// load: the new point's motion, frame and loads; τ enters E_y itself, not g).
+const MOTION: Fields = fields(&[U, V, W, PHI, THETA]);
+/// u_Z = V sin θ + W e_z,Z(θ): e_x,Z = 0.
+const VEL_Z: Fields = fields(&[V, W, THETA]);
+/// e_y,X and e_y,Y: cos θ cos φ, cos θ sin φ.
+const EY: Fields = fields(&[PHI, THETA]);
+/// e_y,Z = sin θ.
+const EY_Z: Fields = fields(&[THETA]);
+/// The share's quantities u (X, Y, Z), e_y (X, Y, Z), g in [`share_of`]'s order: the fields
+/// of their possibly nonzero derivatives, in every scheme (`scheme/batch.rs` stores no other).
+const SHARE_FIELDS: [Fields; 7] = [MOTION, MOTION, VEL_Z, EY, EY, EY_Z, MOTION];
+
 /// The sums of [`reduce_inner`] off the plane (b, c₀, c₁) from a quantity's derivatives `d`
 /// over (U, V, W, φ, θ, τ) and an elimination's columns indexed by `Y_*`, in `f64` or in
-/// vectors of lanes: one source for both, the same order.
+/// vectors of lanes: one source for both, the same order, the terms of the derivatives outside
+/// `fields` (zeros) left out.
 #[inline(always)]
-fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>>(
+fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>, const F: Fields>(
     d: &[T; 6],
     base: &[T; 4],
     cv: &[T; 4],
     ct: &[T; 4],
 ) -> [T; 3] {
+    let fields = F;
+    // The terms in order, each where its field is in `fields` (a constant after inlining).
+    macro_rules! sum {
+        ($($f:expr => $x:expr),*) => {{
+            let mut acc: Option<T> = None;
+            $(
+                if fields & (1 << $f) != 0 {
+                    let x = $x;
+                    acc = Some(match acc {
+                        Some(a) => a + x,
+                        None => x,
+                    });
+                }
+            )*
+            acc.expect("a quantity with a derivative in some field")
+        }};
+    }
     [
-        d[U] * base[Y_U] + d[W] * base[Y_W] + d[PHI] * base[Y_PHI] + d[THETA] * base[Y_THETA],
-        d[U] * cv[Y_U] + d[V] + d[W] * cv[Y_W] + d[PHI] * cv[Y_PHI] + d[THETA] * cv[Y_THETA],
-        d[U] * ct[Y_U] + d[W] * ct[Y_W] + d[PHI] * ct[Y_PHI] + d[THETA] * ct[Y_THETA] + d[TAU],
+        sum!(U => d[U] * base[Y_U], W => d[W] * base[Y_W], PHI => d[PHI] * base[Y_PHI],
+            THETA => d[THETA] * base[Y_THETA]),
+        sum!(U => d[U] * cv[Y_U], V => d[V], W => d[W] * cv[Y_W], PHI => d[PHI] * cv[Y_PHI],
+            THETA => d[THETA] * cv[Y_THETA]),
+        sum!(U => d[U] * ct[Y_U], W => d[W] * ct[Y_W], PHI => d[PHI] * ct[Y_PHI],
+            THETA => d[THETA] * ct[Y_THETA], TAU => d[TAU]),
     ]
 }
 
@@ -562,10 +626,10 @@ fn share_of<const K: usize, const PLANAR: bool>(
     e: &NodeEval<K>,
     tau: f64,
     tau_col: [f64; 2],
-    red: impl Fn(&Dual<K>) -> Lin,
+    red: impl Fn(Fields, &Dual<K>) -> Lin,
 ) -> NodeShare {
     // (In the plane the Z components are constants: their reduction is the value.)
-    let xyz = |q: &[Dual<K>; 3]| {
+    let xyz = |q: &[Dual<K>; 3], f: [Fields; 3]| {
         let z = if PLANAR {
             Lin {
                 v: q[2].v,
@@ -573,14 +637,15 @@ fn share_of<const K: usize, const PLANAR: bool>(
                 c: [0.0, 0.0],
             }
         } else {
-            red(&q[2])
+            red(f[2], &q[2])
         };
-        [red(&q[0]), red(&q[1]), z]
+        [red(f[0], &q[0]), red(f[1], &q[1]), z]
     };
+    let [v0, v1, v2, e0, e1, e2, g] = SHARE_FIELDS;
     NodeShare {
-        vel: xyz(&e.vel),
-        ey: xyz(&e.ey),
-        g: red(&e.g),
+        vel: xyz(&e.vel, [v0, v1, v2]),
+        ey: xyz(&e.ey, [e0, e1, e2]),
+        g: red(g, &e.g),
         tau: Lin {
             v: tau,
             b: 0.0,
@@ -855,12 +920,12 @@ impl Stepper {
                     let l = Self::local_end::<K, PLANAR>(&ctx, i, tau, e, tow, body_scale)
                         .ok_or_else(|| singular(i, n, t_new))?;
                     end_record(asm.rec, i, &l);
-                    let red = |q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
+                    let red = |_: Fields, q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
                     *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], red);
                 } else {
                     let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
                     set_inner::<PLANAR>(asm.rec, i, &l);
-                    let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+                    let red = |f: Fields, q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l, f);
                     *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], red);
                 }
                 if i > 0 {
@@ -1353,8 +1418,8 @@ mod tests {
             &[Y_U, Y_PHI, Y_W, Y_THETA]
         };
         let share = |e: &NodeEval<K>, l: &Inner, node: usize| {
-            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |q| {
-                reduce_inner::<K, PLANAR>(q, l)
+            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |f, q| {
+                reduce_inner::<K, PLANAR>(q, l, f)
             })
         };
         for &simd in &paths {
