@@ -14,7 +14,7 @@ use crate::model::scheme::node::field::{PHI, TAU, THETA, U, V, W};
 use crate::model::scheme::node::{eval_edge, Ctx};
 use crate::model::scheme::NodeEval;
 use crate::model::simd::Simd;
-use crate::model::solver::dense;
+use crate::model::solver::dense::{self, Lanes};
 use crate::model::solver::stair::Staircase;
 use crate::model::solver::Dual;
 use crate::model::{Derived, THETA_LIMIT};
@@ -86,9 +86,11 @@ const Y_THETA: usize = 3;
 
 /// A node quantity `q` linearised in an interior node's (δV, δτ) through its elimination
 /// `l`: the sums of [`reduce`] with the known zeros and ones of V's and τ's own columns left
-/// out, in the same order (so the same values up to the sign of a zero).
+/// out, in the same order (so the same values up to the sign of a zero); off the plane also
+/// the terms of the derivatives that are zero in every scheme (outside `fields`, a
+/// [`Fields`] set).
 #[inline(always)]
-fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> Lin {
+fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner, fields: Fields) -> Lin {
     let d = &q.d;
     if PLANAR {
         // Variables (U, V, φ, τ).
@@ -102,7 +104,15 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner) -> L
         }
     } else {
         // Variables (U, V, W, φ, θ, τ).
-        let [b, c0, c1] = inner_sums(&[d[0], d[1], d[2], d[3], d[4], d[5]], &l.base, &l.cv, &l.ct);
+        let d = [d[0], d[1], d[2], d[3], d[4], d[5]];
+        let (b, v, t) = (&l.base, &l.cv, &l.ct);
+        let [b, c0, c1] = match fields {
+            VEL_Z => inner_sums::<f64, VEL_Z>(&d, b, v, t),
+            EY => inner_sums::<f64, EY>(&d, b, v, t),
+            EY_Z => inner_sums::<f64, EY_Z>(&d, b, v, t),
+            MOTION => inner_sums::<f64, MOTION>(&d, b, v, t),
+            _ => inner_sums::<f64, ALL>(&d, b, v, t),
+        };
         Lin {
             v: q.v,
             b,
@@ -303,8 +313,10 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize>(
 
 /// Solves an interior node's characteristic relations for δ(U, φ[, W, θ]) given δ(V, τ):
 /// rows (α U, β U[, α W, β W]) over the columns (U, φ[, W, θ]), right-hand sides the residual
-/// and the V and τ columns; None when singular. (In the plane the leading block of the
-/// general system, decoupled by exact zeros: the same bits.)
+/// and the V and τ columns; None when singular. In the plane by partial pivoting (the
+/// leading block of the general system, decoupled by exact zeros); off it in the relations'
+/// order where every multiplier is bounded, else by partial pivoting
+/// ([`dense::solve_in_order`], NUMERICS §7.1).
 #[inline(always)]
 fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Option<Inner> {
     let (a, b) = (e.alpha, e.beta);
@@ -324,16 +336,19 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
         }
     } else {
         let row = |r: &Dual<K>| {
-            [
-                r.d[U], r.d[PHI], r.d[W], r.d[THETA], -r.v, -r.d[V], -r.d[TAU],
-            ]
+            (
+                [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
+                [-r.v, -r.d[V], -r.d[TAU]],
+            )
         };
-        let mut m = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
-        if !dense::solve_rows(&mut m) {
+        let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
+        let mut ma = rows.map(|r| r.0);
+        let mut mb = rows.map(|r| r.1);
+        if !dense::solve_in_order(&mut ma, &mut mb) {
             return None;
         }
-        for (y, x) in m.into_iter().enumerate() {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[4], x[5], x[6]);
+        for (y, x) in mb.into_iter().enumerate() {
+            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
         }
     }
     Some(out)
@@ -406,7 +421,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                         red.rec[y][1][lane] = l.cv[y];
                         red.rec[y][2][lane] = l.ct[y];
                     }
-                    let reduce = |q: &Dual<4>| reduce_inner::<4, true>(q, &l);
+                    let reduce = |f: Fields, q: &Dual<4>| reduce_inner::<4, true>(q, &l, f);
                     let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
                     red.put_share(lane + 1, &share);
                 }
@@ -423,11 +438,33 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
     Ok(())
 }
 
+/// An interior node's local system off the plane from its relations `rel` (α U, β U, α W,
+/// β W), in vectors of lanes: the matrix over (U, φ, W, θ) and the right-hand sides (the
+/// residual, the V and τ columns), negated.
+#[inline(always)]
+#[allow(clippy::type_complexity)]
+fn system<S: pulp::Simd>(
+    s: S,
+    rel: [&batch::Entry<Lanes<S>, 6>; 4],
+) -> ([[S::f64s; 4]; 4], [[S::f64s; 3]; 4]) {
+    let mut a = [[s.splat_f64s(0.0); 4]; 4];
+    let mut b = [[s.splat_f64s(0.0); 3]; 4];
+    for (r, q) in rel.into_iter().enumerate() {
+        for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
+            a[r][c] = q.d[f].1;
+        }
+        for (c, x) in [q.v, q.d[V], q.d[TAU]].into_iter().enumerate() {
+            b[r][c] = s.neg_f64s(x.1);
+        }
+    }
+    (a, b)
+}
+
 /// [`reduce_block`] off the plane, on `pulp`'s vectors of lanes (four on AVX2, one on the
 /// baseline): for each vector of lanes the entries straight from the block's columns, the
 /// 4×4 elimination of the relations' rows (α U, β U, α W, β W) over (U, φ, W, θ) with the
-/// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors`], the bits
-/// of [`eliminate_inner`]'s solve where it is regular), and the shares reduced through it
+/// residual and the V and τ columns as right-hand sides ([`dense::solve_vectors_in_order`],
+/// the bits of [`eliminate_inner`]'s solve where it is regular), and the shares reduced through it
 /// ([`reduce_inner`]'s sums, [`share_of`]'s layout) while the solution is in registers; then
 /// the cell rows lane by lane.
 struct Reduce3d<'a, const SECOND: bool> {
@@ -447,22 +484,24 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
         const { assert!(LANES % S::F64_LANES == 0) };
         let v = |x: S::f64s| Lanes(s, x);
         for g in 0..LANES / S::F64_LANES {
-            let (rows, courant) = batch::entries::<6, false, SECOND, Lanes<S>>(
-                |c| v(S::as_simd_f64s(&buf[c]).0[g]),
-                |x| v(s.splat_f64s(x)),
+            // The entries of the block's columns, read where they are used (the relations
+            // for the solve, the rest after it: read once, the compiler kept all of them on
+            // the stack across the solve, a copy of each).
+            let entries = || {
+                batch::entries::<6, false, SECOND, Lanes<S>>(
+                    |c| v(S::as_simd_f64s(&buf[c]).0[g]),
+                    |x| v(s.splat_f64s(x)),
+                )
+            };
+            let ([a0, a1, b0, b1, ..], courant) = entries();
+            // In the relations' order, each lane that does not pass with partial pivoting
+            // ([`eliminate_inner`]'s bits).
+            let rel = [&a0, &b0, &a1, &b1];
+            let (b, ok) = dense::solve_vectors_in_order(
+                s,
+                #[inline(always)]
+                || system(s, rel),
             );
-            let [a0, a1, b0, b1, v0, v1, v2, e0, e1, e2, gl] = rows;
-            let mut a = [[s.splat_f64s(0.0); 4]; 4];
-            let mut b = [[s.splat_f64s(0.0); 3]; 4];
-            for (r, q) in [a0, b0, a1, b1].iter().enumerate() {
-                for (c, f) in [U, PHI, W, THETA].into_iter().enumerate() {
-                    a[r][c] = q.d[f].1;
-                }
-                for (c, x) in [q.v, q.d[V], q.d[TAU]].into_iter().enumerate() {
-                    b[r][c] = s.neg_f64s(x.1);
-                }
-            }
-            let ok = dense::solve_vectors(s, &mut a, &mut b);
             let ok = s.select_u64s(ok, s.splat_u64s(1), s.splat_u64s(0));
             S::as_mut_simd_u64s(&mut red.ok).0[g] = ok;
             S::as_mut_simd_f64s(&mut red.courant).0[g] = courant.1;
@@ -478,18 +517,22 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
                     S::as_mut_simd_f64s(&mut red.share[4 * q + k][1..]).0[g] = x;
                 }
             };
-            let mut reduced = |q: usize, e: &batch::Entry<Lanes<S>, 6>| {
-                let [b, c0, c1] = inner_sums(&e.d, &base, &cv, &ct);
-                put(q, [e.v.1, b.1, c0.1, c1.1]);
-            };
+            macro_rules! reduced {
+                ($q:expr, $f:expr, $e:expr) => {{
+                    let e: &batch::Entry<Lanes<S>, 6> = $e;
+                    let [b, c0, c1] = inner_sums::<_, { $f }>(&e.d, &base, &cv, &ct);
+                    put($q, [e.v.1, b.1, c0.1, c1.1]);
+                }};
+            }
+            let ([_, _, _, _, v0, v1, v2, e0, e1, e2, gl], _) = entries();
             // (Written out: as a loop over the quantities the compiler kept them in memory.)
-            reduced(0, &v0);
-            reduced(1, &v1);
-            reduced(2, &v2);
-            reduced(3, &e0);
-            reduced(4, &e1);
-            reduced(5, &e2);
-            reduced(6, &gl);
+            reduced!(0, MOTION, &v0);
+            reduced!(1, MOTION, &v1);
+            reduced!(2, VEL_Z, &v2);
+            reduced!(3, EY, &e0);
+            reduced!(4, EY, &e1);
+            reduced!(5, EY_Z, &e2);
+            reduced!(6, MOTION, &gl);
             let t = S::as_simd_f64s(tau).0[g];
             put(
                 7,
@@ -500,41 +543,71 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
     }
 }
 
-/// One `pulp` vector of lanes with its token, for arithmetic written once for `f64` and
-/// vectors ([`inner_sums`]): each operator the vector's correctly rounded operation.
-#[derive(Clone, Copy)]
-struct Lanes<S: pulp::Simd>(S, S::f64s);
+/// A set of the fields (U, V, W, φ, θ, τ), a bit `1 << f` for field f: the derivatives of a
+/// share's quantity that may be nonzero.
+type Fields = u8;
 
-impl<S: pulp::Simd> std::ops::Add for Lanes<S> {
-    type Output = Self;
-    #[inline(always)]
-    fn add(self, o: Self) -> Self {
-        Lanes(self.0, self.0.add_f64s(self.1, o.1))
+/// The fields of `fs`.
+const fn fields(fs: &[usize]) -> Fields {
+    let mut m = 0;
+    let mut k = 0;
+    while k < fs.len() {
+        m |= 1 << fs[k];
+        k += 1;
     }
+    m
 }
 
-impl<S: pulp::Simd> std::ops::Mul for Lanes<S> {
-    type Output = Self;
-    #[inline(always)]
-    fn mul(self, o: Self) -> Self {
-        Lanes(self.0, self.0.mul_f64s(self.1, o.1))
-    }
-}
+/// Every field.
+const ALL: Fields = fields(&[U, V, W, PHI, THETA, TAU]);
+/// Every field but τ: u_X, u_Y (U e_x + V e_y + W e_z, the frame of φ and θ) and g (E_y's
+/// load: the new point's motion, frame and loads; τ enters E_y itself, not g).
+const MOTION: Fields = fields(&[U, V, W, PHI, THETA]);
+/// u_Z = V sin θ + W e_z,Z(θ): e_x,Z = 0.
+const VEL_Z: Fields = fields(&[V, W, THETA]);
+/// e_y,X and e_y,Y: cos θ cos φ, cos θ sin φ.
+const EY: Fields = fields(&[PHI, THETA]);
+/// e_y,Z = sin θ.
+const EY_Z: Fields = fields(&[THETA]);
+/// The share's quantities u (X, Y, Z), e_y (X, Y, Z), g in [`share_of`]'s order: the fields
+/// of their possibly nonzero derivatives, in every scheme (`scheme/batch.rs` stores no other).
+const SHARE_FIELDS: [Fields; 7] = [MOTION, MOTION, VEL_Z, EY, EY, EY_Z, MOTION];
 
 /// The sums of [`reduce_inner`] off the plane (b, c₀, c₁) from a quantity's derivatives `d`
 /// over (U, V, W, φ, θ, τ) and an elimination's columns indexed by `Y_*`, in `f64` or in
-/// vectors of lanes: one source for both, the same order.
+/// vectors of lanes: one source for both, the same order, the terms of the derivatives outside
+/// `fields` (zeros) left out.
 #[inline(always)]
-fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>>(
+fn inner_sums<T: Copy + std::ops::Add<Output = T> + std::ops::Mul<Output = T>, const F: Fields>(
     d: &[T; 6],
     base: &[T; 4],
     cv: &[T; 4],
     ct: &[T; 4],
 ) -> [T; 3] {
+    let fields = F;
+    // The terms in order, each where its field is in `fields` (a constant after inlining).
+    macro_rules! sum {
+        ($($f:expr => $x:expr),*) => {{
+            let mut acc: Option<T> = None;
+            $(
+                if fields & (1 << $f) != 0 {
+                    let x = $x;
+                    acc = Some(match acc {
+                        Some(a) => a + x,
+                        None => x,
+                    });
+                }
+            )*
+            acc.expect("a quantity with a derivative in some field")
+        }};
+    }
     [
-        d[U] * base[Y_U] + d[W] * base[Y_W] + d[PHI] * base[Y_PHI] + d[THETA] * base[Y_THETA],
-        d[U] * cv[Y_U] + d[V] + d[W] * cv[Y_W] + d[PHI] * cv[Y_PHI] + d[THETA] * cv[Y_THETA],
-        d[U] * ct[Y_U] + d[W] * ct[Y_W] + d[PHI] * ct[Y_PHI] + d[THETA] * ct[Y_THETA] + d[TAU],
+        sum!(U => d[U] * base[Y_U], W => d[W] * base[Y_W], PHI => d[PHI] * base[Y_PHI],
+            THETA => d[THETA] * base[Y_THETA]),
+        sum!(U => d[U] * cv[Y_U], V => d[V], W => d[W] * cv[Y_W], PHI => d[PHI] * cv[Y_PHI],
+            THETA => d[THETA] * cv[Y_THETA]),
+        sum!(U => d[U] * ct[Y_U], W => d[W] * ct[Y_W], PHI => d[PHI] * ct[Y_PHI],
+            THETA => d[THETA] * ct[Y_THETA], TAU => d[TAU]),
     ]
 }
 
@@ -561,10 +634,10 @@ fn share_of<const K: usize, const PLANAR: bool>(
     e: &NodeEval<K>,
     tau: f64,
     tau_col: [f64; 2],
-    red: impl Fn(&Dual<K>) -> Lin,
+    red: impl Fn(Fields, &Dual<K>) -> Lin,
 ) -> NodeShare {
     // (In the plane the Z components are constants: their reduction is the value.)
-    let xyz = |q: &[Dual<K>; 3]| {
+    let xyz = |q: &[Dual<K>; 3], f: [Fields; 3]| {
         let z = if PLANAR {
             Lin {
                 v: q[2].v,
@@ -572,14 +645,15 @@ fn share_of<const K: usize, const PLANAR: bool>(
                 c: [0.0, 0.0],
             }
         } else {
-            red(&q[2])
+            red(f[2], &q[2])
         };
-        [red(&q[0]), red(&q[1]), z]
+        [red(f[0], &q[0]), red(f[1], &q[1]), z]
     };
+    let [v0, v1, v2, e0, e1, e2, g] = SHARE_FIELDS;
     NodeShare {
-        vel: xyz(&e.vel),
-        ey: xyz(&e.ey),
-        g: red(&e.g),
+        vel: xyz(&e.vel, [v0, v1, v2]),
+        ey: xyz(&e.ey, [e0, e1, e2]),
+        g: red(g, &e.g),
         tau: Lin {
             v: tau,
             b: 0.0,
@@ -916,12 +990,12 @@ impl Stepper {
                     let l = Self::local_end::<K, PLANAR>(&ctx, i, tau, e, tow, body_scale)
                         .ok_or_else(|| singular(i, n, t_new))?;
                     end_record(asm.rec, i, &l);
-                    let red = |q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
+                    let red = |_: Fields, q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
                     *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], red);
                 } else {
                     let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
                     set_inner::<PLANAR>(asm.rec, i, &l);
-                    let red = |q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l);
+                    let red = |f: Fields, q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l, f);
                     *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], red);
                 }
                 if i > 0 {
@@ -1423,8 +1497,8 @@ mod tests {
             &[Y_U, Y_PHI, Y_W, Y_THETA]
         };
         let share = |e: &NodeEval<K>, l: &Inner, node: usize| {
-            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |q| {
-                reduce_inner::<K, PLANAR>(q, l)
+            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |f, q| {
+                reduce_inner::<K, PLANAR>(q, l, f)
             })
         };
         for &simd in &paths {
@@ -1670,12 +1744,13 @@ mod tests {
     }
 
     /// The interior elimination solves the node's relations (4×4 generally, 2×2 in the
-    /// plane) as nalgebra's LU does, gives in the plane the bits of the general elimination
-    /// of the same (decoupled) relations, and reports a singular system as None (which
+    /// plane) as nalgebra's LU does, gives in the plane the general elimination's solution
+    /// of the same (decoupled) relations (its bits where the 2×2 exchanges no rows), and reports a singular system as None (which
     /// `iterate` turns into the typed error naming the node).
     #[test]
     fn interior_elimination_matches_a_dense_lu_and_reports_a_singular_system() {
         let mut seed = 5u64;
+        let mut cases = [0; 2];
         for _ in 0..50 {
             // General: variables (U, V, W, φ, θ, τ), rows (α U, β U, α W, β W).
             let (a, b) = (
@@ -1704,9 +1779,18 @@ mod tests {
             let (wa, wb) = (wrow(W), wrow(THETA));
             let lg = eliminate_inner::<6, false>(&node([lift(pa), wa], [lift(pb), wb]))
                 .expect("regular");
+            // The planar 2×2 pivots; the general elimination keeps the relations' order
+            // where that passes (NUMERICS §7.1): the same bits where the 2×2 exchanges no
+            // rows (its pivot the first of equals), the same solution to roundoff otherwise.
+            let exchanged = pb.d[0].abs() > pa.d[0].abs();
+            cases[exchanged as usize] += 1;
             for y in [Y_U, Y_PHI] {
                 for (p, g) in [(lp.base, lg.base), (lp.cv, lg.cv), (lp.ct, lg.ct)] {
-                    assert_eq!(p[y].to_bits(), g[y].to_bits());
+                    if exchanged {
+                        assert!((p[y] - g[y]).abs() <= 1e-12 * (1.0 + p[y].abs()));
+                    } else {
+                        assert_eq!(p[y].to_bits(), g[y].to_bits());
+                    }
                 }
             }
             for y in [Y_W, Y_THETA] {
@@ -1722,5 +1806,7 @@ mod tests {
             }
             assert!(eliminate_inner::<6, false>(&node(sa, sg)).is_none());
         }
+        // (Both cases occur.)
+        assert!(cases[0] > 10 && cases[1] > 10, "{cases:?}");
     }
 }
