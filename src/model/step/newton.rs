@@ -548,7 +548,7 @@ impl<const SECOND: bool> pulp::WithSimd for Reduce3d<'_, SECOND> {
 type Fields = u8;
 
 /// The fields of `fs`.
-const fn fields(fs: &[usize]) -> Fields {
+const fn field_set(fs: &[usize]) -> Fields {
     let mut m = 0;
     let mut k = 0;
     while k < fs.len() {
@@ -559,16 +559,16 @@ const fn fields(fs: &[usize]) -> Fields {
 }
 
 /// Every field.
-const ALL: Fields = fields(&[U, V, W, PHI, THETA, TAU]);
+const ALL: Fields = field_set(&[U, V, W, PHI, THETA, TAU]);
 /// Every field but τ: u_X, u_Y (U e_x + V e_y + W e_z, the frame of φ and θ) and g (E_y's
 /// load: the new point's motion, frame and loads; τ enters E_y itself, not g).
-const MOTION: Fields = fields(&[U, V, W, PHI, THETA]);
+const MOTION: Fields = field_set(&[U, V, W, PHI, THETA]);
 /// u_Z = V sin θ + W e_z,Z(θ): e_x,Z = 0.
-const VEL_Z: Fields = fields(&[V, W, THETA]);
+const VEL_Z: Fields = field_set(&[V, W, THETA]);
 /// e_y,X and e_y,Y: cos θ cos φ, cos θ sin φ.
-const EY: Fields = fields(&[PHI, THETA]);
+const EY: Fields = field_set(&[PHI, THETA]);
 /// e_y,Z = sin θ.
-const EY_Z: Fields = fields(&[THETA]);
+const EY_Z: Fields = field_set(&[THETA]);
 /// The share's quantities u (X, Y, Z), e_y (X, Y, Z), g in [`share_of`]'s order: the fields
 /// of their possibly nonzero derivatives, in every scheme (`scheme/batch.rs` stores no other).
 const SHARE_FIELDS: [Fields; 7] = [MOTION, MOTION, VEL_Z, EY, EY, EY_Z, MOTION];
