@@ -153,6 +153,19 @@ impl Frames {
         Trig::at([&self.sp, &self.cp, &self.st, &self.ct], i)
     }
 
+    /// Node `i`'s frame of the angles `phi`, `theta`: the kept one when it belongs to them bit
+    /// for bit, else [`Trig::new`]'s (the same values either way).
+    #[inline]
+    pub fn trig_of(&self, i: usize, phi: f64, theta: f64) -> Trig {
+        let kept =
+            (self.phi[i].to_bits() == phi.to_bits()) & (self.theta[i].to_bits() == theta.to_bits());
+        if kept {
+            self.trig(i)
+        } else {
+            Trig::new(phi, theta)
+        }
+    }
+
     /// Whether the first `phi.len()` frames belong to the angles `phi`, `theta` bit for bit
     /// (a branch-free sweep).
     pub fn kept(&self, phi: &[f64], theta: &[f64]) -> bool {
@@ -251,7 +264,7 @@ mod tests {
     /// angles beside them (and kept for exactly those angles): angles the line takes, ±0
     /// (θ = ±0 keeps its sign; a planar line, every θ ±0, and one with a few), lengths that leave a remainder after the vector lanes,
     /// and a line with one angle outside the kernel's range or not finite (the
-    /// element-by-element path).
+    /// element-by-element path); `trig_of` gives the same bits from kept frames and from none.
     #[test]
     fn frames_are_trig_new_bit_for_bit_on_every_path() {
         let base: Vec<f64> = (0..203).map(|i| (i as f64 - 101.0) * 0.031_7).collect();
@@ -280,6 +293,12 @@ mod tests {
                         len == 0 || !f.kept(&phi, &theta),
                         "NaN angles: nothing kept"
                     );
+                    // Frames of no angles yet (columns of 7): trig_of evaluates afresh.
+                    let bits = |t: Trig| [t.sp, t.cp, t.st, t.ct].map(f64::to_bits);
+                    for i in 0..len {
+                        let want = bits(Trig::new(phi[i], theta[i]));
+                        assert_eq!(bits(f.trig_of(i, phi[i], theta[i])), want, "{i}");
+                    }
                     f.eval(simd, &phi, &theta);
                     assert!(f.kept(&phi, &theta));
                     for i in 0..len {
@@ -305,6 +324,19 @@ mod tests {
                             0.0
                         };
                         assert!(!f.kept(&phi, &t2));
+                        // trig_of: the kept frames where they belong to the angles, Trig::new's
+                        // of the changed one (its own bits, not the kept frame's).
+                        for i in 0..len {
+                            let want = bits(Trig::new(phi[i], t2[i]));
+                            assert_eq!(bits(f.trig_of(i, phi[i], t2[i])), want, "{i}");
+                        }
+                        // (Every change made here changes sin θ's bits: the kept frame is not the answer.)
+                        let kept = bits(f.trig(len - 1));
+                        assert_ne!(bits(f.trig_of(len - 1, phi[len - 1], t2[len - 1])), kept);
+                        assert!(
+                            bits(f.trig_of(len - 1, phi[len - 1], t2[len - 1])) != kept
+                                || t2[len - 1] == theta[len - 1]
+                        );
                     }
                 }
             }

@@ -430,7 +430,10 @@ impl Simulation {
     pub fn outputs(&self) -> Outputs {
         let s = &self.state;
         let n = self.derived.n;
-        let top = Trig::new(s.phi[n], s.theta[n]).ey();
+        // (The end nodes' frames as kept from the last substep when they belong to the
+        // state's angles: Trig::new's values without its sines and cosines.)
+        let frames = self.stepper.kept_frames();
+        let top = frames.trig_of(n, s.phi[n], s.theta[n]).ey();
         let tl = s.tension[n];
         let tp = s.tow_position;
         let mesh = &self.mesh;
@@ -472,7 +475,9 @@ impl Simulation {
             tow_elevation_angle: s.phi[n],
             tow_lateral_angle: s.theta[n],
             body_position: body,
-            body_velocity: self.node_velocity(0),
+            body_velocity: frames
+                .trig_of(0, s.phi[0], s.theta[0])
+                .to_global([s.u[0], s.v[0], s.w[0]]),
             body_depth: tp[1] - body[1],
             body_layback: libm::hypot(tp[0] - body[0], tp[2] - body[2]),
             body_tension: s.tension[0],

@@ -134,6 +134,12 @@ impl Stepper {
         }
     }
 
+    /// The frames the old level keeps (the last committed level's, with their angles): for
+    /// the outputs, through [`Frames::trig_of`](crate::model::frame::Frames::trig_of).
+    pub(crate) fn kept_frames(&self) -> &crate::model::frame::Frames {
+        &self.old.frames
+    }
+
     /// Heap bytes of the scratch memory (allocated once in [`Stepper::new`]).
     pub fn heap_bytes(&self) -> usize {
         self.old.heap_bytes()
