@@ -36,8 +36,6 @@ pub struct Stepper {
     lin: Locals,
     /// The reduced system.
     band: Staircase,
-    /// One field's learned kink response, before it goes into the state.
-    scratch: Vec<f64>,
     /// The interior nodes' equations by the SIMD kernel, a block at a time.
     batch: Batch,
     /// Whether the planar fast path may be taken (off only to test it against the general path).
@@ -126,7 +124,6 @@ impl Stepper {
             x: std::array::from_fn(|_| vec![0.0; nodes]),
             lin: Locals::new(nodes),
             band: Staircase::new(n),
-            scratch: vec![0.0; nodes],
             batch: Batch::new(nodes),
             planar_fast_path: true,
             planar_substeps: 0,
@@ -146,7 +143,6 @@ impl Stepper {
             + self.x.iter().map(|a| a.capacity() * 8).sum::<usize>()
             + self.lin.heap_bytes()
             + self.band.heap_bytes()
-            + self.scratch.capacity() * 8
             + self.batch.heap_bytes()
     }
 
@@ -334,20 +330,37 @@ impl Stepper {
         } else {
             &AFTER
         };
-        for (k, &f) in fields.iter().enumerate() {
-            let (now, before) = (s.unknowns(), s.previous());
-            let (a, b, j) = (&now[f][..m], &before[f][..m], &s.kink[TAU][..m]);
-            let (x, out) = (&self.x[f][..m], &mut self.scratch[..m]);
-            let jump = if f == TAU { jump } else { 0.0 };
-            for i in 0..m {
-                out[i] = x[i] - (a[i] + om * (a[i] - b[i]) - jump * j[i]);
-            }
-            let store = if pred.kink.is_some() {
+        // The column of the state a field's response goes into.
+        fn column(s: &mut State, kink: bool, f: usize, k: usize) -> &mut Vec<f64> {
+            if kink {
                 &mut s.kink[f]
             } else {
                 &mut s.kink_after[k]
-            };
-            store[..m].copy_from_slice(out);
+            }
+        }
+        let kink = pred.kink.is_some();
+        let response =
+            |x: f64, a: f64, b: f64, jump: f64, j: f64| x - (a + om * (a - b) - jump * j);
+        for (k, &f) in fields.iter().enumerate() {
+            // Written straight into the state's column, taken out of it meanwhile (no
+            // allocation); τ's kink response in place, its j being the column's own old
+            // values (τ comes last: the other fields read τ's old column).
+            let mut store = std::mem::take(column(s, kink, f, k));
+            let (now, before) = (s.unknowns(), s.previous());
+            let (a, b, x) = (&now[f][..m], &before[f][..m], &self.x[f][..m]);
+            let out = &mut store[..m];
+            let jump = if f == TAU { jump } else { 0.0 };
+            if kink && f == TAU {
+                for i in 0..m {
+                    out[i] = response(x[i], a[i], b[i], jump, out[i]);
+                }
+            } else {
+                let j = &s.kink[TAU][..m];
+                for i in 0..m {
+                    out[i] = response(x[i], a[i], b[i], jump, j[i]);
+                }
+            }
+            *column(s, kink, f, k) = store;
         }
         match pred.kink {
             Some(k) => (s.kink_input, s.kink_dt) = (k, dt),
