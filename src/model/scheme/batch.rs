@@ -82,6 +82,21 @@ const fn stored(planar: bool, second: bool) -> [u8; ROWS] {
     m
 }
 
+/// The fields of the derivatives of the share's quantities (u^{n+1} X, Y, Z, e_y^{n+1} X, Y, Z,
+/// g: rows 4 … 10) that the block stores in the scheme (`second`) and plane (`planar`), each a
+/// set of bits `1 << f`: every other derivative of those rows is the constant 0
+/// ([`constant`]), in the block and in `node.rs` alike.
+pub const fn share_fields(planar: bool, second: bool) -> [u8; 7] {
+    let m = stored(planar, second);
+    let mut out = [0; 7];
+    let mut q = 0;
+    while q < 7 {
+        out[q] = m[4 + q] >> 1;
+        q += 1;
+    }
+    out
+}
+
 /// The field of a dual's `k`-th derivative (in the plane the duals are over (U, V, φ, τ)).
 #[inline(always)]
 const fn slot_field(planar: bool, k: usize) -> usize {

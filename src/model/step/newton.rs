@@ -93,14 +93,20 @@ const Y_THETA: usize = 3;
 fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner, fields: Fields) -> Lin {
     let d = &q.d;
     if PLANAR {
-        // Variables (U, V, φ, τ).
+        // Variables (U, V, φ, τ), as the fields (U, V, W, φ, θ, τ) with W's and θ's slots
+        // (never read: no plane's set holds them) U's.
+        let d = [d[0], d[1], d[0], d[2], d[0], d[3]];
+        let (b, v, t) = (&l.base, &l.cv, &l.ct);
+        let [b, c0, c1] = match fields & PLANE {
+            PLANE_MOTION => inner_sums::<f64, PLANE_MOTION>(&d, b, v, t),
+            PLANE_EY => inner_sums::<f64, PLANE_EY>(&d, b, v, t),
+            PAPER_G => inner_sums::<f64, PAPER_G>(&d, b, v, t),
+            _ => inner_sums::<f64, PLANE>(&d, b, v, t),
+        };
         Lin {
             v: q.v,
-            b: d[0] * l.base[Y_U] + d[2] * l.base[Y_PHI],
-            c: [
-                d[0] * l.cv[Y_U] + d[1] + d[2] * l.cv[Y_PHI],
-                d[0] * l.ct[Y_U] + d[2] * l.ct[Y_PHI] + d[3],
-            ],
+            b,
+            c: [c0, c1],
         }
     } else {
         // Variables (U, V, W, φ, θ, τ).
@@ -421,8 +427,9 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                         red.rec[y][1][lane] = l.cv[y];
                         red.rec[y][2][lane] = l.ct[y];
                     }
+                    let sets = share_sets::<true>(SECOND);
                     let reduce = |f: Fields, q: &Dual<4>| reduce_inner::<4, true>(q, &l, f);
-                    let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], reduce);
+                    let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], sets, reduce);
                     red.put_share(lane + 1, &share);
                 }
                 cell_rows::<true>(h, red);
@@ -573,6 +580,50 @@ const EY_Z: Fields = field_set(&[THETA]);
 /// of their possibly nonzero derivatives, in every scheme (`scheme/batch.rs` stores no other).
 const SHARE_FIELDS: [Fields; 7] = [MOTION, MOTION, VEL_Z, EY, EY, EY_Z, MOTION];
 
+/// The fields of the plane's duals.
+const PLANE: Fields = field_set(&[U, V, PHI, TAU]);
+/// u_X, u_Y in the plane (either scheme), SecondOrder's g.
+const PLANE_MOTION: Fields = field_set(&[U, V, PHI]);
+/// e_y,X and e_y,Y in the plane: cos φ, sin φ.
+const PLANE_EY: Fields = field_set(&[PHI]);
+/// Paper's g in the plane: its frozen loads have no ∂/∂U (`scheme/batch.rs`'s stored set).
+const PAPER_G: Fields = field_set(&[V, PHI]);
+
+/// In the plane, each scheme's share fields: those the block stores
+/// ([`batch::share_fields`]), the fields a dual has (no Z component: its reduction is its
+/// value). Each is one of [`reduce_inner`]'s sets.
+const PLANE_SHARE: [[Fields; 7]; 2] = {
+    let sets = [
+        batch::share_fields(true, false),
+        batch::share_fields(true, true),
+    ];
+    let known = [PLANE_MOTION, PLANE_EY, PAPER_G];
+    let mut s = 0;
+    while s < 2 {
+        let mut q = 0;
+        while q < 7 {
+            let f = sets[s][q];
+            // Within the fields of every scheme, and one of the sets the sums are made for.
+            assert!(f & !(SHARE_FIELDS[q] & PLANE) == 0);
+            assert!(q == 2 || q == 5 || f == known[0] || f == known[1] || f == known[2]);
+            q += 1;
+        }
+        s += 1;
+    }
+    sets
+};
+
+/// The share fields of a scheme (`second`: SecondOrder's) in the plane or off it (off the
+/// plane those of every scheme).
+#[inline(always)]
+fn share_sets<const PLANAR: bool>(second: bool) -> [Fields; 7] {
+    if PLANAR {
+        PLANE_SHARE[second as usize]
+    } else {
+        SHARE_FIELDS
+    }
+}
+
 /// The sums of [`reduce_inner`] off the plane (b, c₀, c₁) from a quantity's derivatives `d`
 /// over (U, V, W, φ, θ, τ) and an elimination's columns indexed by `Y_*`, in `f64` or in
 /// vectors of lanes: one source for both, the same order, the terms of the derivatives outside
@@ -626,14 +677,16 @@ fn cell_rows<const PLANAR: bool>(h: f64, red: &mut Reduced) {
     }
 }
 
-/// A node's share of the cell equations: its velocity, tangent and load reduced by `red`,
-/// its τ (whose column among the node's reduced unknowns is `tau_col`). (A value, not
+/// A node's share of the cell equations: its velocity, tangent and load reduced by `red`
+/// (each given its quantity's fields from `sets`, [`share_sets`]), its τ (whose column among
+/// the node's reduced unknowns is `tau_col`). (A value, not
 /// written through a reference: in the block kernel it stays in registers.)
 #[inline(always)]
 fn share_of<const K: usize, const PLANAR: bool>(
     e: &NodeEval<K>,
     tau: f64,
     tau_col: [f64; 2],
+    sets: [Fields; 7],
     red: impl Fn(Fields, &Dual<K>) -> Lin,
 ) -> NodeShare {
     // (In the plane the Z components are constants: their reduction is the value.)
@@ -649,7 +702,7 @@ fn share_of<const K: usize, const PLANAR: bool>(
         };
         [red(f[0], &q[0]), red(f[1], &q[1]), z]
     };
-    let [v0, v1, v2, e0, e1, e2, g] = SHARE_FIELDS;
+    let [v0, v1, v2, e0, e1, e2, g] = sets;
     NodeShare {
         vel: xyz(&e.vel, [v0, v1, v2]),
         ey: xyz(&e.ey, [e0, e1, e2]),
@@ -958,6 +1011,8 @@ impl Stepper {
         // below, node by node.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
+        // The share's fields of the batch's scheme (also those of the nodes it does not hold).
+        let sets = share_sets::<PLANAR>(batch.second());
         let band = &mut self.band;
         let simd = self.simd;
         // What the nodes add to, in node order: the records, the reduced system, the
@@ -991,12 +1046,12 @@ impl Stepper {
                         .ok_or_else(|| singular(i, n, t_new))?;
                     end_record(asm.rec, i, &l);
                     let red = |_: Fields, q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
-                    *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], red);
+                    *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], sets, red);
                 } else {
                     let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
                     set_inner::<PLANAR>(asm.rec, i, &l);
                     let red = |f: Fields, q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l, f);
-                    *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], red);
+                    *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], sets, red);
                 }
                 if i > 0 {
                     let (lo, hi) = (&asm.shares[(i + 1) & 1], &asm.shares[i & 1]);
@@ -1497,7 +1552,8 @@ mod tests {
             &[Y_U, Y_PHI, Y_W, Y_THETA]
         };
         let share = |e: &NodeEval<K>, l: &Inner, node: usize| {
-            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], |f, q| {
+            let sets = share_sets::<PLANAR>(scheme == crate::model::Scheme::SecondOrder);
+            share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], sets, |f, q| {
                 reduce_inner::<K, PLANAR>(q, l, f)
             })
         };
