@@ -97,6 +97,14 @@ pub const fn share_fields(planar: bool, second: bool) -> [u8; 7] {
     out
 }
 
+/// The fields of the derivatives of the characteristic relations (α U, α W, β U, β W: rows
+/// 0 … 3) that the block stores in the scheme and plane, as [`share_fields`]'s: every other
+/// derivative is [`constant`] (0, or Paper's 1).
+pub const fn relation_fields(planar: bool, second: bool) -> [u8; 4] {
+    let m = stored(planar, second);
+    [m[0] >> 1, m[1] >> 1, m[2] >> 1, m[3] >> 1]
+}
+
 /// The field of a dual's `k`-th derivative (in the plane the duals are over (U, V, φ, τ)).
 #[inline(always)]
 const fn slot_field(planar: bool, k: usize) -> usize {

@@ -103,6 +103,13 @@ fn reduce_inner<const K: usize, const PLANAR: bool>(q: &Dual<K>, l: &Inner, fiel
             PAPER_G => inner_sums::<f64, PAPER_G>(&d, b, v, t),
             _ => inner_sums::<f64, PLANE>(&d, b, v, t),
         };
+        // Where the elimination's V column is the constant 0 (CV_ZERO), δV's coefficient is
+        // the quantity's own ∂/∂V alone (the products with that column are zeros).
+        let c0 = match (fields & CV_ZERO != 0, fields & (1 << V) != 0) {
+            (false, _) => c0,
+            (true, true) => d[V],
+            (true, false) => 0.0,
+        };
         Lin {
             v: q.v,
             b,
@@ -320,42 +327,41 @@ fn eliminate<const K: usize, const PLANAR: bool, const M: usize>(
 /// Solves an interior node's characteristic relations for δ(U, φ[, W, θ]) given δ(V, τ):
 /// rows (α U, β U[, α W, β W]) over the columns (U, φ[, W, θ]), right-hand sides the residual
 /// and the V and τ columns; None when singular. In the plane by partial pivoting (the
-/// leading block of the general system, decoupled by exact zeros); off it in the relations'
-/// order where every multiplier is bounded, else by partial pivoting
+/// leading block of the general system, decoupled by exact zeros), without the V column
+/// where the relations are free of V (`v_free`, [`v_free`]: V's coefficients then +0, the
+/// other columns' bits unchanged, as the columns are solved each on its own); off it in the
+/// relations' order where every multiplier is bounded, else by partial pivoting
 /// ([`dense::solve_in_order`], NUMERICS §7.1).
 #[inline(always)]
-fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Option<Inner> {
-    let (a, b) = (e.alpha, e.beta);
-    let mut out = Inner::default();
+fn eliminate_inner<const K: usize, const PLANAR: bool>(
+    e: &NodeEval<K>,
+    v_free: bool,
+) -> Option<Inner> {
     if PLANAR {
         // Variables (U, V, φ, τ).
-        let row = |r: &Dual<K>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
-        let (ma, ra) = row(&a[0]);
-        let (mb, rb) = row(&b[0]);
-        let mut m = [ma, mb];
-        let mut r = [ra, rb];
-        if !dense::solve(&mut m, &mut r) {
-            return None;
-        }
-        for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
-        }
-    } else {
-        let row = |r: &Dual<K>| {
-            (
-                [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
-                [-r.v, -r.d[V], -r.d[TAU]],
-            )
+        let (out, ok) = if v_free {
+            plane_solve::<K, 2, false>(e, [RES, 3])
+        } else {
+            plane_solve::<K, 3, false>(e, [RES, 1, 3])
         };
-        let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
-        let mut ma = rows.map(|r| r.0);
-        let mut mb = rows.map(|r| r.1);
-        if !dense::solve_in_order(&mut ma, &mut mb) {
-            return None;
-        }
-        for (y, x) in mb.into_iter().enumerate() {
-            (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
-        }
+        return ok.then_some(out);
+    }
+    let (a, b) = (e.alpha, e.beta);
+    let mut out = Inner::default();
+    let row = |r: &Dual<K>| {
+        (
+            [r.d[U], r.d[PHI], r.d[W], r.d[THETA]],
+            [-r.v, -r.d[V], -r.d[TAU]],
+        )
+    };
+    let rows = [row(&a[0]), row(&b[0]), row(&a[1]), row(&b[1])];
+    let mut ma = rows.map(|r| r.0);
+    let mut mb = rows.map(|r| r.1);
+    if !dense::solve_in_order(&mut ma, &mut mb) {
+        return None;
+    }
+    for (y, x) in mb.into_iter().enumerate() {
+        (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
     }
     Some(out)
 }
@@ -363,18 +369,41 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(e: &NodeEval<K>) -> Optio
 /// [`eliminate_inner`] in the plane without a branch on the data ([`dense::solve_lanes`]),
 /// for the block kernel: the same bits where that returns Some, and whether it does.
 #[inline(always)]
-fn eliminate_inner_lanes(e: &NodeEval<4>) -> (Inner, bool) {
-    let (a, b) = (e.alpha, e.beta);
+fn eliminate_inner_lanes(e: &NodeEval<4>, v_free: bool) -> (Inner, bool) {
+    if v_free {
+        plane_solve::<4, 2, true>(e, [RES, 3])
+    } else {
+        plane_solve::<4, 3, true>(e, [RES, 1, 3])
+    }
+}
+
+/// A right-hand side of [`plane_solve`] that is the residual (not a dual's column).
+const RES: usize = usize::MAX;
+
+/// An interior node's planar 2×2 (rows α U, β U over the dual variables U, φ) with the
+/// negated right-hand sides `cols` (the residual, [`RES`], then the columns of V unless the
+/// relations are free of it, and of τ), by [`dense::solve_lanes`] (`LANES_FORM`, without a
+/// branch on the data) or [`dense::solve`]: the record (V's coefficients 0 where its column is
+/// left out: the solve's V column was −0 on the right, ±0 after it) and whether the system is
+/// regular (the record unread where not).
+#[inline(always)]
+fn plane_solve<const K: usize, const R: usize, const LANES_FORM: bool>(
+    e: &NodeEval<K>,
+    cols: [usize; R],
+) -> (Inner, bool) {
+    let rhs = |r: &Dual<K>| cols.map(|k| if k == RES { -r.v } else { -r.d[k] });
+    let (a, b) = (&e.alpha[0], &e.beta[0]);
+    let mut m = [[a.d[0], a.d[2]], [b.d[0], b.d[2]]];
+    let mut r = [rhs(a), rhs(b)];
+    let ok = if LANES_FORM {
+        dense::solve_lanes(&mut m, &mut r)
+    } else {
+        dense::solve(&mut m, &mut r)
+    };
     let mut out = Inner::default();
-    // Variables (U, V, φ, τ).
-    let row = |r: &Dual<4>| ([r.d[0], r.d[2]], [-r.v, -r.d[1], -r.d[3]]);
-    let (ma, ra) = row(&a[0]);
-    let (mb, rb) = row(&b[0]);
-    let mut m = [ma, mb];
-    let mut r = [ra, rb];
-    let ok = dense::solve_lanes(&mut m, &mut r);
     for (y, x) in [Y_U, Y_PHI].into_iter().zip(r) {
-        (out.base[y], out.cv[y], out.ct[y]) = (x[0], x[1], x[2]);
+        let cv = if R == 3 { x[1] } else { 0.0 };
+        (out.base[y], out.cv[y], out.ct[y]) = (x[0], cv, x[R - 1]);
     }
     (out, ok)
 }
@@ -419,7 +448,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                 // In the plane the 2×2 eliminations and the shares in one loop.
                 for lane in 0..LANES {
                     let e = batch::lane::<4, true, SECOND>(buf, lane);
-                    let (l, ok) = eliminate_inner_lanes(&e);
+                    let (l, ok) = eliminate_inner_lanes(&e, const { v_free::<true>(SECOND) });
                     red.ok[lane] = ok as u64;
                     red.courant[lane] = e.courant;
                     for y in [Y_U, Y_PHI] {
@@ -427,7 +456,7 @@ fn reduce_block<const K: usize, const PLANAR: bool, const SECOND: bool>(
                         red.rec[y][1][lane] = l.cv[y];
                         red.rec[y][2][lane] = l.ct[y];
                     }
-                    let sets = share_sets::<true>(SECOND);
+                    let sets = const { share_sets::<true>(SECOND) };
                     let reduce = |f: Fields, q: &Dual<4>| reduce_inner::<4, true>(q, &l, f);
                     let share = share_of::<4, true>(&e, tau[lane], [0.0, 1.0], sets, reduce);
                     red.put_share(lane + 1, &share);
@@ -613,12 +642,30 @@ const PLANE_SHARE: [[Fields; 7]; 2] = {
     sets
 };
 
+/// A flag beside the fields of a [`Fields`] set in the plane: the interior elimination's V
+/// column is the constant 0 ([`v_free`]), and [`reduce_inner`] leaves out its products.
+const CV_ZERO: Fields = 1 << 6;
+
+/// Whether an interior node's characteristic relations (the α and β U rows; off the plane
+/// also the W rows, not used there) have no ∂/∂V in the scheme (`second`: SecondOrder's), as
+/// the block stores them ([`batch::relation_fields`]): Paper's frozen coefficients.
+const fn v_free<const PLANAR: bool>(second: bool) -> bool {
+    let r = batch::relation_fields(PLANAR, second);
+    PLANAR && (r[0] | r[2]) & (1 << V) == 0
+}
+
 /// The share fields of a scheme (`second`: SecondOrder's) in the plane or off it (off the
-/// plane those of every scheme).
-#[inline(always)]
-fn share_sets<const PLANAR: bool>(second: bool) -> [Fields; 7] {
+/// plane those of every scheme); in the plane with [`CV_ZERO`] where [`v_free`].
+const fn share_sets<const PLANAR: bool>(second: bool) -> [Fields; 7] {
     if PLANAR {
-        PLANE_SHARE[second as usize]
+        let cv = if v_free::<true>(second) { CV_ZERO } else { 0 };
+        let mut sets = PLANE_SHARE[second as usize];
+        let mut q = 0;
+        while q < 7 {
+            sets[q] |= cv;
+            q += 1;
+        }
+        sets
     } else {
         SHARE_FIELDS
     }
@@ -1011,8 +1058,8 @@ impl Stepper {
         // below, node by node.
         let batch = &mut self.batch;
         batch.start::<PLANAR>(&ctx, &xs);
-        // The share's fields of the batch's scheme (also those of the nodes it does not hold).
-        let sets = share_sets::<PLANAR>(batch.second());
+        // The scheme (SecondOrder?).
+        let second = batch.second();
         let band = &mut self.band;
         let simd = self.simd;
         // What the nodes add to, in node order: the records, the reduced system, the
@@ -1046,12 +1093,26 @@ impl Stepper {
                         .ok_or_else(|| singular(i, n, t_new))?;
                     end_record(asm.rec, i, &l);
                     let red = |_: Fields, q: &Dual<K>| reduce::<K, PLANAR>(q, &l);
-                    *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], sets, red);
+                    *share = share_of::<K, PLANAR>(e, tau, [1.0, 0.0], SHARE_FIELDS, red);
                 } else {
-                    let l = eliminate_inner::<K, PLANAR>(e).ok_or_else(|| singular(i, n, t_new))?;
-                    set_inner::<PLANAR>(asm.rec, i, &l);
-                    let red = |f: Fields, q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l, f);
-                    *share = share_of::<K, PLANAR>(e, tau, [0.0, 1.0], sets, red);
+                    // (Each scheme's constants, for the sums' sets and the elimination's
+                    // form: chosen at run time, the sums took every set's branch.)
+                    macro_rules! interior {
+                        ($second:expr) => {{
+                            let free = const { v_free::<PLANAR>($second) };
+                            let l = eliminate_inner::<K, PLANAR>(e, free)
+                                .ok_or_else(|| singular(i, n, t_new))?;
+                            set_inner::<PLANAR>(asm.rec, i, &l);
+                            let red = |f: Fields, q: &Dual<K>| reduce_inner::<K, PLANAR>(q, &l, f);
+                            let sets = const { share_sets::<PLANAR>($second) };
+                            share_of::<K, PLANAR>(e, tau, [0.0, 1.0], sets, red)
+                        }};
+                    }
+                    *share = if second {
+                        interior!(true)
+                    } else {
+                        interior!(false)
+                    };
                 }
                 if i > 0 {
                     let (lo, hi) = (&asm.shares[(i + 1) & 1], &asm.shares[i & 1]);
@@ -1546,13 +1607,15 @@ mod tests {
         }
         let xs: [&[f64]; 6] = x.each_ref().map(|v| &v[..]);
         let n = d.n;
+        let second = scheme == crate::model::Scheme::SecondOrder;
+        let free = v_free::<PLANAR>(second);
         let ys: &[usize] = if PLANAR {
             &[Y_U, Y_PHI]
         } else {
             &[Y_U, Y_PHI, Y_W, Y_THETA]
         };
         let share = |e: &NodeEval<K>, l: &Inner, node: usize| {
-            let sets = share_sets::<PLANAR>(scheme == crate::model::Scheme::SecondOrder);
+            let sets = share_sets::<PLANAR>(second);
             share_of::<K, PLANAR>(e, xs[TAU][node], [0.0, 1.0], sets, |f, q| {
                 reduce_inner::<K, PLANAR>(q, l, f)
             })
@@ -1569,7 +1632,7 @@ mod tests {
                     1,
                     &super::values(&xs, 1),
                 );
-                share(&e, &eliminate_inner::<K, PLANAR>(&e).unwrap(), 1)
+                share(&e, &eliminate_inner::<K, PLANAR>(&e, free).unwrap(), 1)
             };
             let mut i = 2;
             while i + 2 <= n {
@@ -1590,7 +1653,7 @@ mod tests {
                 for node in i..end {
                     let lane = node - j;
                     let e = batch.get::<K, PLANAR>(node);
-                    let l = eliminate_inner::<K, PLANAR>(&e).expect("regular");
+                    let l = eliminate_inner::<K, PLANAR>(&e, free).expect("regular");
                     assert_eq!(red.ok[lane], 1);
                     assert_eq!(red.courant[lane].to_bits(), e.courant.to_bits());
                     for &y in ys {
@@ -1813,13 +1876,30 @@ mod tests {
                 [random::<6>(&mut seed), random(&mut seed)],
                 [random(&mut seed), random(&mut seed)],
             );
-            let l = eliminate_inner::<6, false>(&node(a, b)).expect("regular");
+            let l = eliminate_inner::<6, false>(&node(a, b), false).expect("regular");
             check(&[a[0], b[0], a[1], b[1]], &[U, PHI, W, THETA], V, TAU, &l);
             // Planar: variables (U, V, φ, τ), rows (α U, β U).
             let (pa, pb) = (random::<4>(&mut seed), random::<4>(&mut seed));
             let z = Dual::cst(0.0);
-            let lp = eliminate_inner::<4, true>(&node([pa, z], [pb, z])).expect("regular");
+            let lp = eliminate_inner::<4, true>(&node([pa, z], [pb, z]), false).expect("regular");
             check(&[pa, pb], &[0, 2], 1, 3, &lp);
+            // Relations free of V (Paper's): without the V column, the other columns' bits
+            // of the full solve, V's coefficients +0 (the block kernel's form as well).
+            let (mut fa, mut fb) = (pa, pb);
+            (fa.d[1], fb.d[1]) = (0.0, 0.0);
+            let e = node([fa, z], [fb, z]);
+            let full = eliminate_inner::<4, true>(&e, false).expect("regular");
+            let free = eliminate_inner::<4, true>(&e, true).expect("regular");
+            let (lanes, ok) = eliminate_inner_lanes(&e, true);
+            assert!(ok);
+            for y in [Y_U, Y_PHI] {
+                assert_eq!(full.cv[y], 0.0);
+                for l in [free, lanes] {
+                    assert_eq!(l.base[y].to_bits(), full.base[y].to_bits());
+                    assert_eq!(l.ct[y].to_bits(), full.ct[y].to_bits());
+                    assert_eq!(l.cv[y].to_bits(), 0.0f64.to_bits());
+                }
+            }
             // The same relations on the general path, decoupled from (W, θ) by exact zeros.
             let lift = |r: Dual<4>| Dual::<6> {
                 v: r.v,
@@ -1833,7 +1913,7 @@ mod tests {
                 r
             };
             let (wa, wb) = (wrow(W), wrow(THETA));
-            let lg = eliminate_inner::<6, false>(&node([lift(pa), wa], [lift(pb), wb]))
+            let lg = eliminate_inner::<6, false>(&node([lift(pa), wa], [lift(pb), wb]), false)
                 .expect("regular");
             // The planar 2×2 pivots; the general elimination keeps the relations' order
             // where that passes (NUMERICS §7.1): the same bits where the 2×2 exchanges no
@@ -1855,12 +1935,12 @@ mod tests {
             // Singular: no relation depends on φ (planar) or on θ (general).
             let (mut sa, mut sb) = (pa, pb);
             (sa.d[2], sb.d[2]) = (0.0, 0.0);
-            assert!(eliminate_inner::<4, true>(&node([sa, z], [sb, z])).is_none());
+            assert!(eliminate_inner::<4, true>(&node([sa, z], [sb, z]), false).is_none());
             let (mut sa, mut sg) = (a, b);
             for r in sa.iter_mut().chain(sg.iter_mut()) {
                 r.d[THETA] = 0.0;
             }
-            assert!(eliminate_inner::<6, false>(&node(sa, sg)).is_none());
+            assert!(eliminate_inner::<6, false>(&node(sa, sg), false).is_none());
         }
         // (Both cases occur.)
         assert!(cases[0] > 10 && cases[1] > 10, "{cases:?}");
