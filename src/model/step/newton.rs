@@ -1108,7 +1108,8 @@ impl Stepper {
                             share_of::<K, PLANAR>(e, tau, [0.0, 1.0], sets, red)
                         }};
                     }
-                    *share = if second {
+                    // (Off the plane the two schemes' are the same: one copy.)
+                    *share = if !PLANAR || second {
                         interior!(true)
                     } else {
                         interior!(false)
