@@ -515,7 +515,32 @@ fn block<
     };
     let vel: [&[f64; W]; 3] = build(no, |m| win(VEL + m));
     let ey: [&[f64; W]; 3] = build(no, |m| if SECOND { win(EY + m) } else { no });
-    let x: [&[f64; L]; 6] = build(&[0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap());
+    // (SecondOrder off the plane, the loop reads the parameters' constants and the iterate
+    // from local copies: the compiler then knows that the stores into `buf` leave them
+    // unchanged, where through the references it checks at run time, every block, that no
+    // column overlaps `buf`. In the plane and for Paper the copies cost more than the checks
+    // they save.)
+    let copy = SECOND && !PLANAR;
+    let (d, local);
+    let ctx = if copy {
+        d = ctx.d.clone();
+        local = Ctx { d: &d, ..*ctx };
+        &local
+    } else {
+        ctx
+    };
+    let xl: [[f64; L]; 6] = if copy {
+        build([0.0; L], |f| x[f][i0..i0 + L].try_into().unwrap())
+    } else {
+        [[0.0; L]; 6]
+    };
+    let x: [&[f64; L]; 6] = build(&[0.0; L], |f| {
+        if copy {
+            &xl[f]
+        } else {
+            x[f][i0..i0 + L].try_into().unwrap()
+        }
+    });
     let m = const { stored(PLANAR, SECOND) };
     for l in 0..L {
         let row = |j: usize| -> [f64; row::LEN] { build(0.0, |f| rows[f][j]) };
