@@ -492,11 +492,18 @@ fn block<
         W == L + 2 * reach && L <= LANES,
         "a window of the scheme's reach"
     );
+    // (One bounds check for all the windows, which start at multiples of `nodes` into
+    // `span`: the compiler leaves out each window's own.)
+    let span = &old[i0 - reach..];
+    assert!(
+        span.len() >= (col::LEN - 1) * nodes + W,
+        "the old level's columns"
+    );
     let win = |c: usize| -> &[f64; W] {
-        let start = c * nodes + i0 - reach;
-        old[start..start + W].try_into().unwrap()
+        let start = c * nodes;
+        span[start..start + W].try_into().unwrap()
     };
-    // (Only the windows the scheme reads, each a bounds check: in the plane the rows' fields
+    // (Only the windows the scheme reads: in the plane the rows' fields
     // of `row::PLANAR`, the others zero as `OldLevel::rows` gathers them for `node::eval`;
     // for Paper none of c♭, ḡⁿ, the drag's change and e_yⁿ.)
     let no = &[0.0; W];
