@@ -29,7 +29,7 @@
 //! `step/newton.rs`, in the plane by `run`, off it by `dispatch`); the reduced system's
 //! partitioned solve, its four chunks in four lanes
 //! ([`Staircase::solve`](super::solver::Staircase::solve)); the Newton update with
-//! the checks' bounds (`apply` in `step/newton.rs`, every iteration); the predictor
+//! the checks' bounds (`apply` in `step/update.rs`, every iteration); the predictor
 //! (`extrapolate` in `step/mod.rs`, once per substep) and the planar path's sweep
 //! (`all_zero` there); the output tension's tangential loads
 //! (`tangential_loads` in `step/output.rs`, once per substep).

@@ -11,6 +11,7 @@
 
 mod newton;
 mod output;
+mod update;
 
 use newton::Locals;
 
