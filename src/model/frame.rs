@@ -194,6 +194,12 @@ impl Frames {
     }
 }
 
+/// Whether a line with these θ lies in the towing plane: every θ ±0 (a NaN is not), by one
+/// branch-free sweep over the bits.
+pub fn flat(theta: &[f64]) -> bool {
+    theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0
+}
+
 /// The frames of the angles `phi`, `theta` (of one length) into the columns `out` = (sin φ,
 /// cos φ, sin θ, cos θ, φ, θ), the values of [`Trig::new`] bit for bit. On the SIMD path
 /// `simd`: one kernel source for both paths, vectorised on each.
@@ -203,7 +209,7 @@ pub fn frames(simd: Simd, phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
     if fastmath::in_range(phi) && fastmath::in_range(theta) {
         // A line in the towing plane (every θ ±0, a branch-free sweep) skips θ's sine
         // and cosine: Trig::new's θ = 0 case at every node.
-        let flat = theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0;
+        let flat = flat(theta);
         simd.run(|| {
             if flat {
                 frames_kernel::<true>(phi, theta, out)

@@ -1,7 +1,7 @@
 //! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
 
 use crate::model::fastmath;
-use crate::model::frame::{kernel_frame, Frames, Trig};
+use crate::model::frame::{flat, kernel_frame, Frames, Trig};
 use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
 use crate::model::simd::Simd;
@@ -318,8 +318,7 @@ impl OldLevel {
         let trig = if second {
             trig::COLUMNS
         } else if fastmath::in_range(phi) && fastmath::in_range(theta) {
-            // (`frame::frames`' test for a line in the towing plane.)
-            if theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0 {
+            if flat(theta) {
                 trig::FLAT
             } else {
                 trig::FAST

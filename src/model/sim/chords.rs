@@ -5,7 +5,7 @@
 //! and the energy.
 
 use super::super::fastmath;
-use super::super::frame::{frames, kernel_frame, Trig};
+use super::super::frame::{flat, frames, kernel_frame, Trig};
 use super::super::simd::Simd;
 use super::super::Derived;
 use super::{Simulation, STATIONS};
@@ -302,10 +302,7 @@ impl Simulation {
 
     /// Whether every θ of the line is a zero (of either sign): a line in the towing plane.
     pub(super) fn is_flat(&self) -> bool {
-        self.state
-            .theta
-            .iter()
-            .fold(true, |flat, &t| flat & (t == 0.0))
+        flat(&self.state.theta)
     }
 
     /// Calls `f(i, chord)` for the cells i = n−1 … 0 in that order and returns the chords of
