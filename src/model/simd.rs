@@ -28,7 +28,7 @@
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
 //! `step/newton.rs`, in the plane by `run`, off it by `dispatch`); the reduced system's
 //! partitioned solve, its four chunks in four lanes
-//! ([`Staircase::solve`](super::solver::Staircase::solve)); the Newton update with
+//! ([`Staircase::solve_split`](super::solver::Staircase::solve_split)); the Newton update with
 //! the checks' bounds (`apply` in `step/update.rs`, every iteration); the predictor
 //! (`extrapolate` in `step/mod.rs`, once per substep) and the planar path's sweep
 //! (`all_zero` there); the output tension's tangential loads

@@ -68,8 +68,8 @@ pub struct Staircase {
     /// the chunks (overwritten by its pivot rows), and its solution in its node order.
     iface: Vec<[Row; 2]>,
     xs: Vec<f64>,
-    /// The solution, in node order (τ₀; V₁, τ₁; …; τ_N) ([`Staircase::solve`]; the serial
-    /// solve's own).
+    /// The solution, in node order (τ₀; V₁, τ₁; …; τ_N): the serial solve's own, and
+    /// `Staircase::solve`'s (the tests' form).
     x: Vec<f64>,
     /// The solution per node ([`Staircase::solve_split`]): each node's δV (0 at the ends)
     /// and δτ.
@@ -255,7 +255,9 @@ impl Staircase {
     }
 
     /// Solves (the rows are destroyed) and returns the solution in node order
-    /// ([`Staircase::solve_split`]'s, interleaved).
+    /// ([`Staircase::solve_split`]'s, interleaved): the form the tests compare with a dense
+    /// LU (the substep reads the split form).
+    #[cfg(test)]
     pub fn solve(&mut self, simd: Simd) -> Result<&[f64], StairError> {
         self.solve_split(simd)?;
         if self.q > 0 {
