@@ -339,12 +339,7 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(
     v_free: bool,
 ) -> Option<Inner> {
     if PLANAR {
-        // Variables (U, V, φ, τ).
-        let (out, ok) = if v_free {
-            plane_solve::<K, 2, false>(e, [RES, 3])
-        } else {
-            plane_solve::<K, 3, false>(e, [RES, 1, 3])
-        };
+        let (out, ok) = plane::<K, false>(e, v_free);
         return ok.then_some(out);
     }
     let (a, b) = (e.alpha, e.beta);
@@ -371,10 +366,17 @@ fn eliminate_inner<const K: usize, const PLANAR: bool>(
 /// for the block kernel: the same bits where that returns Some, and whether it does.
 #[inline(always)]
 fn eliminate_inner_lanes(e: &NodeEval<4>, v_free: bool) -> (Inner, bool) {
+    plane::<4, true>(e, v_free)
+}
+
+/// The planar 2×2 of [`plane_solve`] over the dual variables (U, V, φ, τ): the residual's
+/// and τ's columns, and V's unless the relations are free of it (`v_free`).
+#[inline(always)]
+fn plane<const K: usize, const LANES_FORM: bool>(e: &NodeEval<K>, v_free: bool) -> (Inner, bool) {
     if v_free {
-        plane_solve::<4, 2, true>(e, [RES, 3])
+        plane_solve::<K, 2, LANES_FORM>(e, [RES, 3])
     } else {
-        plane_solve::<4, 3, true>(e, [RES, 1, 3])
+        plane_solve::<K, 3, LANES_FORM>(e, [RES, 1, 3])
     }
 }
 
