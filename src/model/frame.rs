@@ -200,24 +200,44 @@ pub fn flat(theta: &[f64]) -> bool {
     theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0
 }
 
+/// Which of [`frames_kernel`]'s forms the angles `phi`, `theta` (of one length) take, by one
+/// branch-free sweep over both: `None` when some angle is beyond the fast sine-cosine's
+/// reduction or not finite (`!(fastmath::in_range(phi) && fastmath::in_range(theta))`), else
+/// whether the line lies in the towing plane ([`flat`]`(theta)`). Inlined into a dispatched
+/// function, where it vectorises.
+#[inline(always)]
+pub fn angles(phi: &[f64], theta: &[f64]) -> Option<bool> {
+    let n = phi.len();
+    let theta = &theta[..n];
+    let (mut ok, mut bits) = (true, 0u64);
+    for i in 0..n {
+        ok &= fastmath::takes(phi[i]) & fastmath::takes(theta[i]);
+        bits |= theta[i].to_bits() << 1;
+    }
+    ok.then_some(bits == 0)
+}
+
 /// The frames of the angles `phi`, `theta` (of one length) into the columns `out` = (sin φ,
 /// cos φ, sin θ, cos θ, φ, θ), the values of [`Trig::new`] bit for bit. On the SIMD path
-/// `simd`: one kernel source for both paths, vectorised on each.
+/// `simd`: one kernel source for both paths, vectorised on each, with the sweep that chooses
+/// its form ([`angles`]).
 pub fn frames(simd: Simd, phi: &[f64], theta: &[f64], out: [&mut [f64]; 6]) {
     let n = phi.len();
     let theta = &theta[..n];
-    if fastmath::in_range(phi) && fastmath::in_range(theta) {
-        // A line in the towing plane (every θ ±0, a branch-free sweep) skips θ's sine
-        // and cosine: Trig::new's θ = 0 case at every node.
-        let flat = flat(theta);
-        simd.run(|| {
-            if flat {
-                frames_kernel::<true>(phi, theta, out)
-            } else {
-                frames_kernel::<false>(phi, theta, out)
+    // A line in the towing plane (every θ ±0) skips θ's sine and cosine: Trig::new's θ = 0
+    // case at every node.
+    let rest = simd.run(
+        #[inline(always)]
+        || {
+            match angles(phi, theta) {
+                Some(true) => frames_kernel::<true>(phi, theta, out),
+                Some(false) => frames_kernel::<false>(phi, theta, out),
+                None => return Some(out),
             }
-        });
-    } else {
+            None
+        },
+    );
+    if let Some(out) = rest {
         // Some angle beyond the kernel's reduction (or not finite): element by element.
         let [sp, cp, st, ct, ap, at] = out;
         for i in 0..n {
@@ -344,6 +364,46 @@ mod tests {
                                 || t2[len - 1] == theta[len - 1]
                         );
                     }
+                }
+            }
+        }
+    }
+
+    /// The one sweep that chooses the frames' kernel is the three it replaced: both angles
+    /// within the fast sine-cosine's range, then every θ ±0; on every SIMD path, lengths
+    /// that leave a remainder after the vector lanes, each angle in turn out of range, not
+    /// finite, or (θ) a nonzero of a few bits.
+    #[test]
+    fn the_angles_sweep_is_the_range_and_plane_tests() {
+        for len in [1, 3, 4, 5, 81] {
+            let phi: Vec<f64> = (0..len).map(|i| 0.9 - 0.01 * i as f64).collect();
+            let zeros: Vec<f64> = (0..len).map(|i| [0.0, -0.0][i % 2]).collect();
+            let odd = [
+                1e5,
+                -1e5,
+                1.000_000_1e5,
+                f64::NAN,
+                f64::INFINITY,
+                1e-310,
+                -0.2,
+            ];
+            let mut cases = vec![(phi.clone(), zeros.clone())];
+            for (i, x) in odd.into_iter().enumerate() {
+                let at = (3 * i) % len;
+                let (mut p, mut t) = (phi.clone(), zeros.clone());
+                p[at] = x;
+                cases.push((p, zeros.clone()));
+                t[at] = x;
+                cases.push((phi.clone(), t));
+            }
+            for (p, t) in &cases {
+                let want = (fastmath::in_range(p) && fastmath::in_range(t)).then(|| flat(t));
+                for simd in Simd::available() {
+                    let got = simd.run(
+                        #[inline(always)]
+                        || angles(p, t),
+                    );
+                    assert_eq!(got, want, "{:?} {p:?} {t:?}", simd.path());
                 }
             }
         }

@@ -1,7 +1,6 @@
 //! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
 
-use crate::model::fastmath;
-use crate::model::frame::{flat, kernel_frame, Frames, Trig};
+use crate::model::frame::{angles, kernel_frame, Frames, Trig};
 use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
 use crate::model::simd::Simd;
@@ -314,19 +313,8 @@ impl OldLevel {
         // substep keeps. Paper's does not, and Paper reads the frames nowhere but here: its
         // nodes' kernel evaluates them itself, [`frame::kernel_frame`] as `Frames::eval`
         // does (the same values, without their columns), when the fast sine-cosine takes
-        // every angle; else they are evaluated afresh into the columns first.)
-        let trig = if second {
-            trig::COLUMNS
-        } else if fastmath::in_range(phi) && fastmath::in_range(theta) {
-            if flat(theta) {
-                trig::FLAT
-            } else {
-                trig::FAST
-            }
-        } else {
-            self.frames.eval(simd, phi, theta);
-            trig::COLUMNS
-        };
+        // every angle (the sweep [`frame::angles`] in the kernel's dispatched function); else
+        // they are evaluated afresh into the columns, and the kernel runs again on them.)
         let k = Consts {
             half_mu_dt: 0.5 * d.mu / dt,
             ratio: if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 },
@@ -338,10 +326,11 @@ impl OldLevel {
             current: d.current,
             still: d.still_water,
         };
-        // SecondOrder checks the kept frames inside its kernel (on the path's vectors); when
-        // they do not belong to the state's angles, the kernel returns before its sweep, and
-        // runs again on the frames evaluated afresh (one call site: one dispatched function).
-        let mut check = second;
+        // SecondOrder checks the kept frames inside its kernel (on the path's vectors), Paper
+        // whether its own frames take the angles; when not, the kernel returns before its
+        // sweep, and runs again on the frames evaluated afresh (one call site: one dispatched
+        // function).
+        let mut check = true;
         loop {
             let mut cols = self.cols.chunks_exact_mut(m);
             let out = Out {
@@ -357,10 +346,11 @@ impl OldLevel {
             } else {
                 simd.run(
                     #[inline(always)]
-                    || match trig {
-                        trig::FLAT => check_and_sweep::<false, { trig::FLAT }>(false, a),
-                        trig::FAST => check_and_sweep::<false, { trig::FAST }>(false, a),
-                        _ => check_and_sweep::<false, { trig::COLUMNS }>(false, a),
+                    || match check.then(|| angles(phi, theta)) {
+                        Some(Some(true)) => check_and_sweep::<false, { trig::FLAT }>(false, a),
+                        Some(Some(false)) => check_and_sweep::<false, { trig::FAST }>(false, a),
+                        Some(None) => false,
+                        None => check_and_sweep::<false, { trig::COLUMNS }>(false, a),
                     },
                 )
             };
