@@ -444,29 +444,53 @@ struct Extrapolation<'a> {
 
 /// The predictor in one pass per field over the first `m` nodes (a kernel, SIMD-dispatched):
 /// x = a + ω(a − b), for τ less the jump, plus the response where there is one, and τ
-/// extrapolated toward zero (a falling tension) held at half its value. (One loop for every
-/// field, the field's terms chosen by selects: the operations of each element are those of
-/// its field, in their order.)
+/// extrapolated toward zero (a falling tension) held at half its value. (Each field's loop
+/// has only its own terms, [`extrapolate_field`]: the operations of each element are those
+/// of its field, in their order.)
 #[inline(always)]
 fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
-    let (om, jump) = (e.om, e.jump);
     for (f, x) in x.iter_mut().enumerate() {
         let x = &mut x[..m];
         let (a, b) = (&e.now[f][..m], &e.before[f][..m]);
-        let tau = f == TAU;
-        // (A field without a response reads τ's jump in its place, and does not use it.)
-        let (add, r) = match e.response[f] {
-            Some(r) => (true, &r[..m]),
-            None => (false, &e.kink_tau[..m]),
-        };
-        let (scale, j) = (e.scale, &e.kink_tau[..m]);
-        for i in 0..m {
-            let y = a[i] + om * (a[i] - b[i]);
-            let y = if tau { y - jump * j[i] } else { y };
-            let y = if add { y + scale * r[i] } else { y };
-            let h = 0.5 * a[i];
-            x[i] = if tau & !(y >= h) { h } else { y };
+        let j = &e.kink_tau[..m];
+        match (f == TAU, e.response[f]) {
+            (true, Some(r)) => extrapolate_field::<true, true>(x, a, b, j, r, e),
+            (true, None) => extrapolate_field::<true, false>(x, a, b, j, j, e),
+            (false, Some(r)) => extrapolate_field::<false, true>(x, a, b, j, r, e),
+            (false, None) => extrapolate_field::<false, false>(x, a, b, j, j, e),
         }
+    }
+}
+
+/// [`extrapolate`]'s loop over one field into `x` from its levels `a` (n) and `b` (n−1):
+/// `TAU`, τ's jump (`j` its learned response) taken out and τ's hold; `ADD`, the response `r`
+/// added.
+#[inline(always)]
+fn extrapolate_field<const TAU: bool, const ADD: bool>(
+    x: &mut [f64],
+    a: &[f64],
+    b: &[f64],
+    j: &[f64],
+    r: &[f64],
+    e: &Extrapolation,
+) {
+    let m = x.len();
+    let (a, b, j, r) = (&a[..m], &b[..m], &j[..m], &r[..m]);
+    let (om, jump, scale) = (e.om, e.jump, e.scale);
+    for i in 0..m {
+        let y = a[i] + om * (a[i] - b[i]);
+        let y = if TAU { y - jump * j[i] } else { y };
+        let y = if ADD { y + scale * r[i] } else { y };
+        x[i] = if TAU {
+            let h = 0.5 * a[i];
+            if !(y >= h) {
+                h
+            } else {
+                y
+            }
+        } else {
+            y
+        };
     }
 }
 
