@@ -127,6 +127,9 @@ pub struct OldLevel {
     edges: [Edge; 4],
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9): X, Y, Z columns.
     pub hist: [Vec<f64>; 3],
+    /// uⁿ again, a row of three (X, Y, Z) per node: level n−1's velocities of the state
+    /// after this substep, which the commit swaps in ([`OldLevel::swap_velocity_rows`]).
+    vel_rows: Vec<[f64; 3]>,
     /// The body's hydrodynamic force at level n [N].
     pub body_force: [f64; 3],
     /// The output's time-derivative weights.
@@ -146,6 +149,7 @@ impl OldLevel {
             ends: [[0.0; row::LEN]; 8],
             edges: Edge::all(nodes),
             hist: std::array::from_fn(|_| vec![0.0; nodes]),
+            vel_rows: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
             frames: Frames::new(nodes),
@@ -155,7 +159,10 @@ impl OldLevel {
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.cols.capacity() + self.hist.iter().map(Vec::capacity).sum::<usize>()) * f
+        (self.cols.capacity()
+            + self.hist.iter().map(Vec::capacity).sum::<usize>()
+            + self.vel_rows.capacity() * 3)
+            * f
             + self.frames.heap_bytes()
     }
 
@@ -273,17 +280,12 @@ impl OldLevel {
         [self.at(col::DD, i), self.at(col::DD + 1, i)]
     }
 
-    /// Copies uⁿ into `out` (a row of three per node).
-    pub fn copy_velocity(&self, out: &mut [[f64; 3]]) {
-        let n = self.nodes;
-        let (vx, vy, vz) = (
-            self.column(col::VEL),
-            self.column(col::VEL + 1),
-            self.column(col::VEL + 2),
-        );
-        for (i, o) in out[..n].iter_mut().enumerate() {
-            *o = [vx[i], vy[i], vz[i]];
-        }
+    /// Swaps uⁿ's rows ([`OldLevel::prepare_on`] writes them) with `rows` (a row of three per
+    /// node, the node count long): the state's level n−1 velocities become uⁿ, and these
+    /// rows scratch until the next preparation rewrites them.
+    pub fn swap_velocity_rows(&mut self, rows: &mut Vec<[f64; 3]>) {
+        assert_eq!(rows.len(), self.nodes, "the old level's line");
+        std::mem::swap(rows, &mut self.vel_rows);
     }
 
     /// Fills everything from the state `s` for a substep of `dt`, on the baseline SIMD path
@@ -336,6 +338,7 @@ impl OldLevel {
             let out = Out {
                 cols: std::array::from_fn(|_| cols.next().unwrap()),
                 hist: self.hist.each_mut().map(|h| &mut h[..m]),
+                rows: &mut self.vel_rows[..m],
             };
             let a = (&k, s, &self.frames, out);
             let swept = if second {
@@ -505,6 +508,8 @@ struct Consts {
 struct Out<'a> {
     cols: [&'a mut [f64]; col::LEN],
     hist: [&'a mut [f64]; 3],
+    /// uⁿ as rows of three.
+    rows: &'a mut [[f64; 3]],
 }
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
@@ -545,7 +550,11 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
         col(&fr.st),
         col(&fr.ct),
     ];
-    let Out { cols: mut o, hist } = out;
+    let Out {
+        cols: mut o,
+        hist,
+        rows,
+    } = out;
     // (A loop of its own with a previous substep, the common case, and without: Paper
     // reads no drag's change.)
     {
@@ -569,10 +578,15 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
             call!(false);
         }
     }
+    let [.., vx, vy, vz, _, _, _, _, _, _] = o;
     if SECOND {
-        let [.., vx, vy, vz, _, _, _, _, _, _] = o;
         let [hx, hy, hz] = hist;
         history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hx, hy, hz);
+    }
+    // (uⁿ's rows in a loop of their own: in history's, it stays scalar.)
+    let ([vx, vy, vz], rows) = ([vx, vy, vz].map(|c| &c[..m]), &mut rows[..m]);
+    for i in 0..m {
+        rows[i] = [vx[i], vy[i], vz[i]];
     }
 }
 
@@ -743,6 +757,7 @@ mod tests {
             v.extend([o.cflat(i), o.gn(i)]);
             v.extend(o.drag_change(i));
             v.extend(o.history(i));
+            v.extend(o.vel_rows[i]);
             let t = o.frames.trig(i);
             v.extend([t.sp, t.cp, t.st, t.ct, o.frames.phi[i], o.frames.theta[i]]);
         }
@@ -795,6 +810,12 @@ mod tests {
                 assert!(close(r[row::L], -(fz + d.wt * t.sp * t.st) * d.inv_mu));
                 let g = t.to_global([s.u[i], s.v[i], s.w[i]]);
                 assert!((0..3).all(|k| close(want.vel(i)[k], g[k])));
+                for j in 0..s.nodes() {
+                    assert_eq!(
+                        want.vel_rows[j].map(f64::to_bits),
+                        want.vel(j).map(f64::to_bits)
+                    );
+                }
                 if d.scheme == Scheme::SecondOrder {
                     assert!(close(want.cflat(i), (s.tau[i] / d.mu).sqrt()));
                     let b = want.bdf;
@@ -853,10 +874,12 @@ mod tests {
                 let run = |frames: &Frames, trig: u8| -> Vec<u64> {
                     let mut cols = vec![7.0; col::LEN * m];
                     let mut hist: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; m]);
+                    let mut rows = vec![[7.0; 3]; m];
                     let mut it = cols.chunks_exact_mut(m);
                     let out = Out {
                         cols: std::array::from_fn(|_| it.next().unwrap()),
                         hist: hist.each_mut().map(|h| &mut h[..m]),
+                        rows: &mut rows,
                     };
                     let a = (&k, s, frames, out);
                     match trig {
@@ -866,6 +889,7 @@ mod tests {
                     }
                     cols.iter()
                         .chain(hist.iter().flatten())
+                        .chain(rows.as_flattened())
                         .map(|x| x.to_bits())
                         .collect()
                 };

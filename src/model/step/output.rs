@@ -7,7 +7,6 @@ use crate::model::error::{FailureKind, StepError};
 use crate::model::frame::Trig;
 use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
-use crate::model::scheme::old::col;
 use crate::model::state::State;
 use crate::model::{Derived, THETA_LIMIT};
 
@@ -99,8 +98,8 @@ impl Stepper {
     pub(super) fn commit(&mut self, d: &Derived, s: &mut State, dt: f64, tow_vel: [f64; 3]) {
         // Rotations instead of copies: level n → n−1, the iterate → level n + 1, and the
         // scratch takes the old n−1 arrays (rewritten before they are read again: the
-        // predictor fills the iterate); level n's velocities (the old level's columns) become
-        // n−1's with the output tension.
+        // predictor fills the iterate); level n's velocities (the old level's rows of them,
+        // written by its preparation) become n−1's likewise, after the output tension.
         {
             let [p0, p1, p2, p3, p4] = &mut s.prev;
             let fields = [
@@ -117,6 +116,7 @@ impl Stepper {
             }
         }
         self.output_tension(d, s);
+        self.old.swap_velocity_rows(&mut s.prev_velocity);
         for k in 0..3 {
             s.tow_position[k] += 0.5 * dt * (s.tow_velocity[k] + tow_vel[k]);
         }
@@ -126,13 +126,11 @@ impl Stepper {
         s.time += dt;
     }
 
-    /// The output tension T^{n+1} of the new level in `s` (§9), and level n's velocities
-    /// (the old level's columns) into level n−1's. Paper: τ itself. SecondOrder: the body's
+    /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself. SecondOrder: the body's
     /// equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations from the
     /// body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
     fn output_tension(&mut self, d: &Derived, s: &mut State) {
         if d.scheme == Scheme::Paper {
-            self.old.copy_velocity(&mut s.prev_velocity);
             s.tension.copy_from_slice(&s.tau);
             return;
         }
@@ -156,11 +154,9 @@ impl Stepper {
             current: d.current,
             still: d.still_water,
         };
-        let vel = [col::VEL, col::VEL + 1, col::VEL + 2].map(|c| &old.column(c)[..m]);
-        let prev = &mut s.prev_velocity[..m];
         self.simd.run(
             #[inline(always)]
-            || tangential_loads(k, [sp, cp, st, ct], v, hist, tension, (vel, prev)),
+            || tangential_loads(k, [sp, cp, st, ct], v, hist, tension),
         );
         let tr0 = Trig::at([sp, cp, st, ct], 0);
         let vel0 = tr0.to_global([s.u[0], v[0], s.w[0]]);
@@ -191,7 +187,7 @@ struct LoadConsts {
 /// The tangential load g = μ a_y + W_t cos θ sin φ − f_y at every node into `out` (a kernel,
 /// SIMD-dispatched): a_y = a0 V + e_y·h from the BDF2 history h, f_y of the relative
 /// tangential velocity (V itself in still water: a select, the current's part computed and
-/// not used); and level n's velocities `vel` (X, Y, Z columns) into `prev`, rows of three.
+/// not used).
 #[inline(always)]
 fn tangential_loads(
     k: LoadConsts,
@@ -199,10 +195,8 @@ fn tangential_loads(
     v: &[f64],
     [hx, hy, hz]: [&[f64]; 3],
     out: &mut [f64],
-    ([vx, vy, vz], prev): ([&[f64]; 3], &mut [[f64; 3]]),
 ) {
     let m = out.len();
-    let (vx, vy, vz, prev) = (&vx[..m], &vy[..m], &vz[..m], &mut prev[..m]);
     let (sp, cp, st, ct, v) = (&sp[..m], &cp[..m], &st[..m], &ct[..m], &v[..m]);
     let (hx, hy, hz) = (&hx[..m], &hy[..m], &hz[..m]);
     let (a0, mu, wt, cable, current) = (k.a0, k.mu, k.wt, k.cable, k.current);
@@ -214,6 +208,5 @@ fn tangential_loads(
         let moving = v[i] - (ey[0] * current[0] + ey[1] * current[1] + ey[2] * current[2]);
         let vr = if k.still { v[i] } else { moving };
         out[i] = mu * ay + wt * tr.ct * tr.sp - cable.tangential(vr);
-        prev[i] = [vx[i], vy[i], vz[i]];
     }
 }
