@@ -338,7 +338,7 @@ impl OldLevel {
             let out = Out {
                 cols: std::array::from_fn(|_| cols.next().unwrap()),
                 hist: self.hist.each_mut().map(|h| &mut h[..m]),
-                rows: &mut self.vel_rows[..m],
+                vel_rows: &mut self.vel_rows[..m],
             };
             let a = (&k, s, &self.frames, out);
             let swept = if second {
@@ -509,7 +509,7 @@ struct Out<'a> {
     cols: [&'a mut [f64]; col::LEN],
     hist: [&'a mut [f64]; 3],
     /// uⁿ as rows of three.
-    rows: &'a mut [[f64; 3]],
+    vel_rows: &'a mut [[f64; 3]],
 }
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
@@ -553,7 +553,7 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
     let Out {
         cols: mut o,
         hist,
-        rows,
+        vel_rows,
     } = out;
     // (A loop of its own with a previous substep, the common case, and without: Paper
     // reads no drag's change.)
@@ -568,7 +568,7 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
             ($prev:expr) => {
                 nodes::<SECOND, $prev, TRIG>(
                     k, cols, o.0, o.1, o.2, o.3, o.4, o.5, o.6, o.7, o.8, o.9, o.10, o.11, o.12,
-                    o.13, o.14, o.15, o.16, o.17, o.18, o.19,
+                    o.13, o.14, o.15, o.16, o.17, o.18, o.19, vel_rows,
                 )
             };
         }
@@ -583,16 +583,11 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
         let [hx, hy, hz] = hist;
         history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hx, hy, hz);
     }
-    // (uⁿ's rows in a loop of their own: in history's, it stays scalar.)
-    let ([vx, vy, vz], rows) = ([vx, vy, vz].map(|c| &c[..m]), &mut rows[..m]);
-    for i in 0..m {
-        rows[i] = [vx[i], vy[i], vz[i]];
-    }
 }
 
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
-/// U and W, the frames' sin φ, cos φ, sin θ, cos θ); `PREV`: there was a previous substep.
-/// (`PREV` as a constant and the constants by value are what lets the compiler vectorise
+/// U and W, the frames' sin φ, cos φ, sin θ, cos θ) into the columns and uⁿ's rows of three
+/// (`o_rows`); `PREV`: there was a previous substep. (`PREV` as a constant and the constants by value are what lets the compiler vectorise
 /// the loop: with that branch, or the constants loaded inside, it keeps it scalar. Still
 /// water is a select: the current's local components are computed and not used.)
 #[inline(always)]
@@ -620,6 +615,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
     o_gn: &mut [f64],
     o_ddx: &mut [f64],
     o_ddz: &mut [f64],
+    o_rows: &mut [[f64; 3]],
 ) {
     // The constants by value: read through the reference, the compiler would load them
     // again at every node (a store to an output might change them) and leave the loop scalar.
@@ -664,6 +660,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         &mut o_ddx[..m],
         &mut o_ddz[..m],
     );
+    let o_rows = &mut o_rows[..m];
     for i in 0..m {
         let tr = if TRIG == trig::COLUMNS {
             Trig::at([sp, cp, st, ct], i)
@@ -694,6 +691,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
         let g = tr.to_global([u, v, w]);
         (o_vx[i], o_vy[i], o_vz[i]) = (g[0], g[1], g[2]);
+        o_rows[i] = g;
         if !SECOND {
             // (e_yⁿ, the wave speeds, ḡ and the output's history are SecondOrder's alone.)
             continue;
@@ -879,7 +877,7 @@ mod tests {
                     let out = Out {
                         cols: std::array::from_fn(|_| it.next().unwrap()),
                         hist: hist.each_mut().map(|h| &mut h[..m]),
-                        rows: &mut rows,
+                        vel_rows: &mut rows,
                     };
                     let a = (&k, s, frames, out);
                     match trig {
