@@ -31,7 +31,7 @@
 //! ([`Staircase::solve_split`](super::solver::Staircase::solve_split)); the Newton update with
 //! the checks' bounds (`apply` in `step/update.rs`, every iteration); the predictor
 //! (`extrapolate` in `step/mod.rs`, once per substep) and the planar path's sweep
-//! (`all_zero` there); the output tension's tangential loads
+//! (`zeros` there); the output tension's tangential loads
 //! (`tangential_loads` in `step/output.rs`, once per substep).
 
 /// Which code a [`Simd`] runs.

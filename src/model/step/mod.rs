@@ -165,10 +165,11 @@ impl Stepper {
         tow_vel: [f64; 3],
     ) -> Result<SubstepInfo, StepError> {
         let t_new = s.time + dt;
-        let planar = self.planar_fast_path && self.is_planar(d, s, tow_vel);
+        let (planar, held) = self.is_planar(d, s, tow_vel);
+        let planar = self.planar_fast_path && planar;
         self.planar_substeps += planar as u64;
         self.old.prepare_on(self.simd, d, s, dt);
-        let pred = self.predict(d, s, dt, tow_vel, planar);
+        let pred = self.predict(d, s, dt, tow_vel, planar, planar && held);
         let vb = self.old.vel(0);
         let speed = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
         let body_scale = super::boundary::body::force_scale(d, s.tau[0], speed, dt);
@@ -200,13 +201,23 @@ impl Stepper {
     /// the towing plane Z = 0: the line, its previous level and the tow point have θ = W = 0,
     /// and nothing pushes out of the plane (no lateral current, no fairing lift, whose force
     /// is normal to the cross-flow). The out-of-plane relations then have all-zero data and
-    /// an exactly-zero solution, and the planar path skips them with the same values.
-    fn is_planar(&self, d: &Derived, s: &State, tow_vel: [f64; 3]) -> bool {
-        d.current[2] == 0.0
+    /// an exactly-zero solution, and the planar path skips them with the same values. And
+    /// whether W and θ of level n, of level n−1 and of the iterate's scratch are all +0 (the
+    /// predictor's W and θ then already in place, [`Extrapolation::held`]).
+    fn is_planar(&self, d: &Derived, s: &State, tow_vel: [f64; 3]) -> (bool, bool) {
+        let still = d.current[2] == 0.0
             && d.cable.rl == 0.0
             && tow_vel[2] == 0.0
-            && s.tow_velocity[2] == 0.0
-            && all_zero(self.simd, [&s.theta, &s.w, &s.prev[2], &s.prev[4]])
+            && s.tow_velocity[2] == 0.0;
+        if !still {
+            return (false, false);
+        }
+        let (x, p) = (&self.x, &s.prev);
+        zeros(
+            self.simd,
+            [&s.theta, &s.w, &p[2], &p[4]],
+            [&x[W], &x[THETA]],
+        )
     }
 
     /// The predictor (`docs/NUMERICS.md` §7.2): the level and τ extrapolated linearly from the
@@ -228,6 +239,7 @@ impl Stepper {
         dt: f64,
         tow_vel: [f64; 3],
         planar: bool,
+        held: bool,
     ) -> Prediction {
         let om = if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 };
         let mut kink = [0.0; 3];
@@ -298,6 +310,7 @@ impl Stepper {
         }
         let e = Extrapolation {
             om,
+            held: held && om.is_finite() && resp[W].is_none() && resp[THETA].is_none(),
             jump: if s.kink_last && !chain { om } else { 0.0 },
             scale,
             now: s.unknowns(),
@@ -434,6 +447,10 @@ fn remainder_factor((lo, hi): (f64, f64), linear_first: bool) -> f64 {
 /// the learned response of each field that has one.
 struct Extrapolation<'a> {
     om: f64,
+    /// W and θ of both levels and of the iterate are +0, ω is finite and neither has a
+    /// response: their extrapolation +0 + ω(+0 − +0) is +0 (ω(+0) is ±0, and +0 ± 0 is +0),
+    /// the iterate's value already, and their loops are left out.
+    held: bool,
     jump: f64,
     scale: f64,
     now: [&'a [f64]; 6],
@@ -450,6 +467,9 @@ struct Extrapolation<'a> {
 #[inline(always)]
 fn extrapolate(x: &mut [Vec<f64>; 6], e: &Extrapolation, m: usize) {
     for (f, x) in x.iter_mut().enumerate() {
+        if e.held && (f == W || f == THETA) {
+            continue;
+        }
         let x = &mut x[..m];
         let (a, b) = (&e.now[f][..m], &e.before[f][..m]);
         let j = &e.kink_tau[..m];
@@ -494,19 +514,22 @@ fn extrapolate_field<const TAU: bool, const ADD: bool>(
     }
 }
 
-/// Whether every element of the four columns (of one length) is ±0: no bit set but the
-/// sign, in one branch-free sweep (a kernel, SIMD-dispatched).
-fn all_zero(simd: Simd, [a, b, c, d]: [&[f64]; 4]) -> bool {
+/// Whether every element of the columns `pm` (of one length) is ±0, and whether every
+/// element of them and of `plus` is +0: no bit set but the sign, no bit set, in one
+/// branch-free sweep (a kernel, SIMD-dispatched).
+fn zeros(simd: Simd, [a, b, c, d]: [&[f64]; 4], [e, f]: [&[f64]; 2]) -> (bool, bool) {
     let m = a.len();
-    let (b, c, d) = (&b[..m], &c[..m], &d[..m]);
+    let (b, c, d, e, f) = (&b[..m], &c[..m], &d[..m], &e[..m], &f[..m]);
     simd.run(
         #[inline(always)]
         || {
-            let mut bits = 0u64;
+            let (mut pm, mut plus) = (0u64, 0u64);
             for i in 0..m {
-                bits |= (a[i].to_bits() | b[i].to_bits() | c[i].to_bits() | d[i].to_bits()) << 1;
+                let x = a[i].to_bits() | b[i].to_bits() | c[i].to_bits() | d[i].to_bits();
+                pm |= x << 1;
+                plus |= x | e[i].to_bits() | f[i].to_bits();
             }
-            bits == 0
+            (pm == 0, pm == 0 && plus == 0)
         },
     )
 }
@@ -559,21 +582,37 @@ mod tests {
     }
 
     #[test]
-    fn the_plane_sweep_sees_any_bit_but_the_sign() {
+    fn the_plane_sweep_sees_any_bit_but_the_sign_and_the_held_one_any_bit() {
         for m in [1, 5, 81] {
-            let zeros: Vec<f64> = (0..m)
+            let signed: Vec<f64> = (0..m)
                 .map(|i| if i % 3 == 0 { -0.0 } else { 0.0 })
                 .collect();
+            let plus = vec![0.0; m];
             for simd in Simd::available() {
-                let z = &zeros[..];
-                assert!(all_zero(simd, [z, z, z, z]), "{m}");
-                for (c, i) in [(0, 0), (1, m - 1), (2, m / 2), (3, m - 1)] {
-                    for x in [f64::from_bits(1), -1e300, f64::NAN] {
-                        let mut one = zeros.clone();
+                let (z, p) = (&signed[..], &plus[..]);
+                assert_eq!(zeros(simd, [z, z, z, z], [p, p]), (true, false), "{m}");
+                assert_eq!(zeros(simd, [p, p, p, p], [p, p]), (true, true), "{m}");
+                assert_eq!(zeros(simd, [p, p, p, p], [p, z]), (true, false), "{m}");
+                for (c, i) in [
+                    (0, 0),
+                    (1, m - 1),
+                    (2, m / 2),
+                    (3, m - 1),
+                    (4, 0),
+                    (5, m / 2),
+                ] {
+                    for x in [f64::from_bits(1), -1e300, f64::NAN, -0.0] {
+                        let mut one = plus.clone();
                         one[i] = x;
-                        let mut cols = [z; 4];
+                        let mut cols = [p; 6];
                         cols[c] = &one;
-                        assert!(!all_zero(simd, cols), "{m} {c} {i} {x:e}");
+                        let [a, b, c4, d, e, f] = cols;
+                        let want = (c >= 4 || x == 0.0, false);
+                        assert_eq!(
+                            zeros(simd, [a, b, c4, d], [e, f]),
+                            want,
+                            "{m} {c} {i} {x:e}"
+                        );
                     }
                 }
             }
@@ -594,27 +633,34 @@ mod tests {
                 .collect()
         };
         for m in [1, 5, 81] {
-            for case in 0..4 {
-                let zeros = case >= 2;
-                let now: Vec<Vec<f64>> = (0..6)
-                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
-                    .collect();
-                let before: Vec<Vec<f64>> = (0..6)
-                    .map(|f| col(m, [1.0, 1e4][(f == TAU) as usize], zeros))
-                    .collect();
+            // Cases 4 and 5: W and θ +0 in both levels and in the iterate, their loops left
+            // out (held).
+            for case in 0..6 {
+                let (zeros, held) = ((2..4).contains(&case), case >= 4);
+                let mut level = |f: usize| {
+                    let c = col(m, [1.0, 1e4][(f == TAU) as usize], zeros);
+                    if held && (f == W || f == THETA) {
+                        vec![0.0; m]
+                    } else {
+                        c
+                    }
+                };
+                let now: Vec<Vec<f64>> = (0..6).map(&mut level).collect();
+                let before: Vec<Vec<f64>> = (0..6).map(&mut level).collect();
                 let kink: Vec<Vec<f64>> = (0..6).map(|_| col(m, 100.0, zeros)).collect();
                 // Responses for U, V, τ (after a kink) or every field but W (a planar kink).
-                let with: &[usize] = if case % 2 == 0 {
-                    &AFTER
-                } else {
-                    &[U, V, PHI, THETA, TAU]
+                let with: &[usize] = match (case % 2, held) {
+                    (0, _) => &AFTER,
+                    (_, false) => &[U, V, PHI, THETA, TAU],
+                    (_, true) => &[U, V, PHI, TAU],
                 };
                 let mut response = [None; 6];
                 for &f in with {
                     response[f] = Some(&kink[f][..]);
                 }
                 let e = Extrapolation {
-                    om: 0.9,
+                    om: [0.9, 2.5][case / 5],
+                    held,
                     jump: [0.0, 0.9][case % 2],
                     scale: [0.0, -1.3][(case + 1) % 2],
                     now: std::array::from_fn(|f| &now[f][..]),
@@ -625,7 +671,10 @@ mod tests {
                 let mut want: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
                 by_passes(&mut want, &e, m);
                 for simd in Simd::available() {
-                    let mut got: [Vec<f64>; 6] = std::array::from_fn(|_| vec![7.0; m]);
+                    let mut got: [Vec<f64>; 6] = std::array::from_fn(|f| {
+                        let held = held && (f == W || f == THETA);
+                        vec![if held { 0.0 } else { 7.0 }; m]
+                    });
                     extrapolate_on(simd, &mut got, &e, m);
                     for f in 0..6 {
                         let bits = |a: &[f64]| a.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
