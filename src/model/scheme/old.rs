@@ -36,6 +36,9 @@ pub mod row {
     /// The fields a planar node's equations read: the in-plane ones and cos θ (Paper's
     /// frozen coefficient).
     pub const PLANAR: [usize; 5] = [U, PHI, CT, Q, H];
+    /// The fields only the (W, θ) relations read (Paper's old level on the planar path
+    /// leaves them out: [`OldLevel::prepare_for`](super::OldLevel::prepare_for)).
+    pub const OFF_PLANE: [usize; 5] = [W, THETA, V, K, L];
 }
 
 /// The old level's columns, each as long as the line ([`OldLevel::columns`]): the row
@@ -112,7 +115,8 @@ impl Bdf {
 /// change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and 𝓛)
 /// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
 /// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
-/// `docs/NUMERICS.md` §4.2). Paper writes only the rows and uⁿ. The rows the end nodes'
+/// `docs/NUMERICS.md` §4.2). Paper writes only the rows (on the planar path, not
+/// [`row::OFF_PLANE`]) and uⁿ. The rows the end nodes'
 /// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, and what else nodes 0, 1,
 /// N−1 and N read, gathered once per substep ([`OldLevel::edge`]).
 #[derive(Clone, Debug, Default)]
@@ -301,6 +305,15 @@ impl OldLevel {
     /// or afresh into the columns for an angle beyond the fast sine-cosine's range), then the
     /// nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
+        self.prepare_for(simd, d, s, dt, false);
+    }
+
+    /// [`OldLevel::prepare_on`], for a substep on the planar path when `planar`: Paper's
+    /// kernel on a line in the towing plane then leaves the columns of [`row::OFF_PLANE`]
+    /// as they are, which only the (W, θ) relations read (a planar node's equations gather
+    /// [`row::PLANAR`]; an end node's Paper coefficients of those fields go into the (W, θ)
+    /// relations alone). (SecondOrder writes them: its loop without them compiled worse.)
+    pub fn prepare_for(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64, planar: bool) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
             Bdf::new(dt, s.prev_dt)
@@ -327,6 +340,7 @@ impl OldLevel {
             cable: d.cable,
             current: d.current,
             still: d.still_water,
+            planar,
         };
         // SecondOrder checks the kept frames inside its kernel (on the path's vectors), Paper
         // whether its own frames take the angles; when not, the kernel returns before its
@@ -501,6 +515,8 @@ struct Consts {
     cable: CableLoad,
     current: [f64; 3],
     still: bool,
+    /// On the planar path (Paper: [`row::OFF_PLANE`] left out on a line in the plane).
+    planar: bool,
 }
 
 /// The old level's per-node outputs, each the node count long: the columns ([`col`]) and
@@ -565,17 +581,19 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
         // (Each output a parameter of its own: the compiler knows that they do not overlap,
         // and vectorises the loop; in one array it does not.)
         macro_rules! call {
-            ($prev:expr) => {
-                nodes::<SECOND, $prev, TRIG>(
+            ($prev:expr, $planar:expr) => {
+                nodes::<SECOND, $prev, $planar, TRIG>(
                     k, cols, o.0, o.1, o.2, o.3, o.4, o.5, o.6, o.7, o.8, o.9, o.10, o.11, o.12,
                     o.13, o.14, o.15, o.16, o.17, o.18, o.19, vel_rows,
                 )
             };
         }
         if SECOND && k.prev {
-            call!(true);
+            call!(true, false);
+        } else if !SECOND && TRIG == trig::FLAT && k.planar {
+            call!(false, true);
         } else {
-            call!(false);
+            call!(false, false);
         }
     }
     let [.., vx, vy, vz, _, _, _, _, _, _] = o;
@@ -587,12 +605,14 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
 
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
 /// U and W, the frames' sin φ, cos φ, sin θ, cos θ) into the columns and uⁿ's rows of three
-/// (`o_rows`); `PREV`: there was a previous substep. (`PREV` as a constant and the constants by value are what lets the compiler vectorise
-/// the loop: with that branch, or the constants loaded inside, it keeps it scalar. Still
-/// water is a select: the current's local components are computed and not used.)
+/// (`o_rows`); `PREV`: there was a previous substep; `PLANAR`: [`row::OFF_PLANE`]'s columns
+/// left as they are. (`PREV` as a constant and the constants by value are what lets the
+/// compiler vectorise the loop: with that branch, or the constants loaded inside, it keeps
+/// it scalar. Still water is a select: the current's local components are computed and not
+/// used.)
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
+fn nodes<const SECOND: bool, const PREV: bool, const PLANAR: bool, const TRIG: u8>(
     k: &Consts,
     cols: [&[f64]; 12],
     o_u: &mut [f64],
@@ -680,15 +700,17 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         };
         let ([fx, fz], _) = k.cable.normal(u - cur[0], w - cur[2]);
         o_u[i] = u;
-        o_w[i] = w;
         o_phi[i] = phi[i];
-        o_theta[i] = theta[i];
         o_ct[i] = tr.ct;
         o_q[i] = -v * tr.ct + w * tr.st;
-        o_v[i] = v;
-        o_k[i] = -u * tr.st;
         o_h[i] = -(fx + k.wt * tr.cp) * k.inv_mu;
-        o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
+        if !PLANAR {
+            o_w[i] = w;
+            o_theta[i] = theta[i];
+            o_v[i] = v;
+            o_k[i] = -u * tr.st;
+            o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
+        }
         let g = tr.to_global([u, v, w]);
         (o_vx[i], o_vy[i], o_vz[i]) = (g[0], g[1], g[2]);
         o_rows[i] = g;
@@ -868,6 +890,7 @@ mod tests {
                     cable: c.d.cable,
                     current: c.d.current,
                     still: c.d.still_water,
+                    planar: false,
                 };
                 let run = |frames: &Frames, trig: u8| -> Vec<u64> {
                     let mut cols = vec![7.0; col::LEN * m];
@@ -899,6 +922,51 @@ mod tests {
                 if c.planar {
                     assert_eq!(run(&unset, trig::FLAT), want, "{}, flat", c.what);
                 }
+            }
+        }
+    }
+
+    /// Paper's old level for the planar path ([`OldLevel::prepare_for`]) writes every column
+    /// but [`row::OFF_PLANE`]'s as the whole preparation does, bit for bit, and uⁿ's rows, and
+    /// leaves those columns as they were: planar Paper states (still water, a current in the
+    /// plane) on a level prepared from a 3-D state before (whose off-plane columns all
+    /// differ), on every path.
+    #[test]
+    fn papers_planar_preparation_leaves_only_the_off_plane_columns() {
+        let all = samples();
+        let paper = |planar: bool| {
+            all.iter()
+                .filter(move |c| c.d.scheme == Scheme::Paper && c.planar == planar)
+        };
+        let three_d = paper(false).next().unwrap();
+        assert_eq!(paper(true).count(), 2);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for c in paper(true) {
+            assert!(crate::model::frame::flat(&c.s.theta), "{}", c.what);
+            let m = c.s.nodes();
+            for simd in Simd::available() {
+                let mut want = OldLevel::new(m);
+                want.prepare_on(simd, &c.d, &c.s, c.dt);
+                let mut earlier = OldLevel::new(m);
+                earlier.prepare_on(simd, &three_d.d, &three_d.s, three_d.dt);
+                let mut got = earlier.clone();
+                got.prepare_for(simd, &c.d, &c.s, c.dt, true);
+                for f in 0..col::LEN {
+                    let left = row::OFF_PLANE.contains(&f);
+                    let from = if left { &earlier } else { &want };
+                    assert_eq!(bits(got.column(f)), bits(from.column(f)), "{} {f}", c.what);
+                    if left {
+                        assert_ne!(bits(earlier.column(f)), bits(want.column(f)), "{f}");
+                    }
+                }
+                assert_eq!(
+                    bits(got.vel_rows.as_flattened()),
+                    bits(want.vel_rows.as_flattened())
+                );
+                assert_eq!(
+                    got.body_force.map(f64::to_bits),
+                    want.body_force.map(f64::to_bits)
+                );
             }
         }
     }

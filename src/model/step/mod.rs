@@ -168,7 +168,7 @@ impl Stepper {
         let (planar, held) = self.is_planar(d, s, tow_vel);
         let planar = self.planar_fast_path && planar;
         self.planar_substeps += planar as u64;
-        self.old.prepare_on(self.simd, d, s, dt);
+        self.old.prepare_for(self.simd, d, s, dt, planar);
         let pred = self.predict(d, s, dt, tow_vel, planar, planar && held);
         let vb = self.old.vel(0);
         let speed = (vb[0] * vb[0] + vb[1] * vb[1] + vb[2] * vb[2]).sqrt();
