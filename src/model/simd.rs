@@ -22,7 +22,7 @@
 //! `step/output.rs` and, for a 3-D line, the output reconstruction in `sim/chords.rs`); the chords
 //! of a line in the towing plane for the outputs (`Lanes::chords` in `sim/chords.rs`, once per
 //! output evaluation); the old level's fields
-//! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the
+//! ([`OldLevel::prepare_for`](super::scheme::OldLevel::prepare_for), once per substep); the
 //! interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
 //! same block's local eliminations, shares and cell rows (`reduce_block` in

@@ -293,7 +293,7 @@ impl OldLevel {
     }
 
     /// Fills everything from the state `s` for a substep of `dt`, on the baseline SIMD path
-    /// (tests and tools; the stepper runs [`OldLevel::prepare_on`] on its detected path: the
+    /// (tests and tools; the stepper runs [`OldLevel::prepare_for`] on its detected path: the
     /// same bits).
     pub fn prepare(&mut self, d: &Derived, s: &State, dt: f64) {
         self.prepare_on(Simd::baseline(), d, s, dt);
