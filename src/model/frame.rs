@@ -200,7 +200,7 @@ pub fn flat(theta: &[f64]) -> bool {
     theta.iter().fold(0u64, |m, x| m | (x.to_bits() << 1)) == 0
 }
 
-/// Which of [`frames_kernel`]'s forms the angles `phi`, `theta` (of one length) take, by one
+/// Which of `frames_kernel`'s forms the angles `phi`, `theta` (of one length) take, by one
 /// branch-free sweep over both: `None` when some angle is beyond the fast sine-cosine's
 /// reduction or not finite (`!(fastmath::in_range(phi) && fastmath::in_range(theta))`), else
 /// whether the line lies in the towing plane ([`flat`]`(theta)`). Inlined into a dispatched
