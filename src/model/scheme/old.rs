@@ -36,8 +36,8 @@ pub mod row {
     /// The fields a planar node's equations read: the in-plane ones and cos θ (Paper's
     /// frozen coefficient).
     pub const PLANAR: [usize; 5] = [U, PHI, CT, Q, H];
-    /// The fields only the (W, θ) relations read (Paper's old level on the planar path
-    /// leaves them out: [`OldLevel::prepare_for`](super::OldLevel::prepare_for)).
+    /// The fields only the (W, θ) relations read (the old level on the planar path leaves
+    /// them out: [`OldLevel::prepare_for`](super::OldLevel::prepare_for)).
     pub const OFF_PLANE: [usize; 5] = [W, THETA, V, K, L];
 }
 
@@ -115,8 +115,8 @@ impl Bdf {
 /// change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and 𝓛)
 /// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
 /// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
-/// `docs/NUMERICS.md` §4.2). Paper writes only the rows (on the planar path, not
-/// [`row::OFF_PLANE`]) and uⁿ. The rows the end nodes'
+/// `docs/NUMERICS.md` §4.2). Paper writes only the rows and uⁿ (on the planar path,
+/// [`OldLevel::prepare_for`], neither scheme [`row::OFF_PLANE`]). The rows the end nodes'
 /// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, and what else nodes 0, 1,
 /// N−1 and N read, gathered once per substep ([`OldLevel::edge`]).
 #[derive(Clone, Debug, Default)]
@@ -308,11 +308,12 @@ impl OldLevel {
         self.prepare_for(simd, d, s, dt, false);
     }
 
-    /// [`OldLevel::prepare_on`], for a substep on the planar path when `planar`: Paper's
-    /// kernel on a line in the towing plane then leaves the columns of [`row::OFF_PLANE`]
-    /// as they are, which only the (W, θ) relations read (a planar node's equations gather
-    /// [`row::PLANAR`]; an end node's Paper coefficients of those fields go into the (W, θ)
-    /// relations alone). (SecondOrder writes them: its loop without them compiled worse.)
+    /// [`OldLevel::prepare_on`], for a substep on the planar path when `planar`: the kernel
+    /// then leaves as they are the columns that only the (W, θ) relations read, those of
+    /// [`row::OFF_PLANE`] (Paper on a line in the towing plane, SecondOrder with a previous
+    /// substep) and SecondOrder's drag's change in Z: a planar node's equations gather
+    /// [`row::PLANAR`], and an end node's coefficients of those fields and the Z change go
+    /// into the (W, θ) relations alone.
     pub fn prepare_for(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64, planar: bool) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
@@ -515,7 +516,7 @@ struct Consts {
     cable: CableLoad,
     current: [f64; 3],
     still: bool,
-    /// On the planar path (Paper: [`row::OFF_PLANE`] left out on a line in the plane).
+    /// On the planar path ([`row::OFF_PLANE`] and the drag's change in Z left out).
     planar: bool,
 }
 
@@ -588,7 +589,9 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
                 )
             };
         }
-        if SECOND && k.prev {
+        if SECOND && k.prev && k.planar {
+            call!(true, true);
+        } else if SECOND && k.prev {
             call!(true, false);
         } else if !SECOND && TRIG == trig::FLAT && k.planar {
             call!(false, true);
@@ -606,7 +609,7 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
 /// U and W, the frames' sin φ, cos φ, sin θ, cos θ) into the columns and uⁿ's rows of three
 /// (`o_rows`); `PREV`: there was a previous substep; `PLANAR`: [`row::OFF_PLANE`]'s columns
-/// left as they are. (`PREV` as a constant and the constants by value are what lets the
+/// and the drag's change in Z left as they are. (`PREV` as a constant and the constants by value are what lets the
 /// compiler vectorise the loop: with that branch, or the constants loaded inside, it keeps
 /// it scalar. Still water is a select: the current's local components are computed and not
 /// used.)
@@ -725,7 +728,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const PLANAR: bool, const TRIG: u
         o_gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
         // Level n−1's normal drag, relative to the current as level n's frame sees it (the
         // frame's change over a substep changes the correction at O(Δt⁴) only).
-        [o_ddx[i], o_ddz[i]] = if PREV {
+        let [ddx, ddz] = if PREV {
             let ([fxp, fzp], _) = k.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
             [
                 k.ratio * ((fxp - fx) * k.inv_mu),
@@ -734,6 +737,10 @@ fn nodes<const SECOND: bool, const PREV: bool, const PLANAR: bool, const TRIG: u
         } else {
             [0.0; 2]
         };
+        o_ddx[i] = ddx;
+        if !PLANAR {
+            o_ddz[i] = ddz;
+        }
     }
 }
 
@@ -926,47 +933,59 @@ mod tests {
         }
     }
 
-    /// Paper's old level for the planar path ([`OldLevel::prepare_for`]) writes every column
-    /// but [`row::OFF_PLANE`]'s as the whole preparation does, bit for bit, and uⁿ's rows, and
-    /// leaves those columns as they were: planar Paper states (still water, a current in the
-    /// plane) on a level prepared from a 3-D state before (whose off-plane columns all
-    /// differ), on every path.
+    /// The old level for the planar path ([`OldLevel::prepare_for`]) writes every column but
+    /// those it leaves out as the whole preparation does, bit for bit, and uⁿ's rows, the
+    /// output's history and the body force, and leaves those as they were: [`row::OFF_PLANE`]
+    /// and (SecondOrder) the drag's change in Z; planar states of both schemes (still water,
+    /// a current in the plane) on a level prepared from a 3-D state before (whose left
+    /// columns all differ), on every path.
     #[test]
-    fn papers_planar_preparation_leaves_only_the_off_plane_columns() {
+    fn the_planar_preparation_leaves_only_the_off_plane_columns() {
         let all = samples();
-        let paper = |planar: bool| {
-            all.iter()
-                .filter(move |c| c.d.scheme == Scheme::Paper && c.planar == planar)
-        };
-        let three_d = paper(false).next().unwrap();
-        assert_eq!(paper(true).count(), 2);
         let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
-        for c in paper(true) {
-            assert!(crate::model::frame::flat(&c.s.theta), "{}", c.what);
-            let m = c.s.nodes();
-            for simd in Simd::available() {
-                let mut want = OldLevel::new(m);
-                want.prepare_on(simd, &c.d, &c.s, c.dt);
-                let mut earlier = OldLevel::new(m);
-                earlier.prepare_on(simd, &three_d.d, &three_d.s, three_d.dt);
-                let mut got = earlier.clone();
-                got.prepare_for(simd, &c.d, &c.s, c.dt, true);
-                for f in 0..col::LEN {
-                    let left = row::OFF_PLANE.contains(&f);
-                    let from = if left { &earlier } else { &want };
-                    assert_eq!(bits(got.column(f)), bits(from.column(f)), "{} {f}", c.what);
-                    if left {
-                        assert_ne!(bits(earlier.column(f)), bits(want.column(f)), "{f}");
+        for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+            let of = |planar: bool| {
+                all.iter()
+                    .filter(move |c| c.d.scheme == scheme && c.planar == planar)
+            };
+            let three_d = of(false).next().unwrap();
+            assert_eq!(of(true).count(), 2);
+            let mut left = row::OFF_PLANE.to_vec();
+            if scheme == Scheme::SecondOrder {
+                left.push(col::DD + 1);
+            }
+            for c in of(true) {
+                assert!(crate::model::frame::flat(&c.s.theta), "{}", c.what);
+                assert!(c.s.prev_dt > 0.0, "{}", c.what);
+                let m = c.s.nodes();
+                for simd in Simd::available() {
+                    let mut want = OldLevel::new(m);
+                    want.prepare_on(simd, &c.d, &c.s, c.dt);
+                    let mut earlier = OldLevel::new(m);
+                    earlier.prepare_on(simd, &three_d.d, &three_d.s, three_d.dt);
+                    let mut got = earlier.clone();
+                    got.prepare_for(simd, &c.d, &c.s, c.dt, true);
+                    for f in 0..col::LEN {
+                        let left = left.contains(&f);
+                        let from = if left { &earlier } else { &want };
+                        let what = format!("{}, {scheme:?}, column {f}", c.what);
+                        assert_eq!(bits(got.column(f)), bits(from.column(f)), "{what}");
+                        if left {
+                            assert_ne!(bits(earlier.column(f)), bits(want.column(f)), "{what}");
+                        }
                     }
+                    assert_eq!(
+                        bits(got.vel_rows.as_flattened()),
+                        bits(want.vel_rows.as_flattened())
+                    );
+                    for k in 0..3 {
+                        assert_eq!(bits(&got.hist[k]), bits(&want.hist[k]));
+                    }
+                    assert_eq!(
+                        got.body_force.map(f64::to_bits),
+                        want.body_force.map(f64::to_bits)
+                    );
                 }
-                assert_eq!(
-                    bits(got.vel_rows.as_flattened()),
-                    bits(want.vel_rows.as_flattened())
-                );
-                assert_eq!(
-                    got.body_force.map(f64::to_bits),
-                    want.body_force.map(f64::to_bits)
-                );
             }
         }
     }
