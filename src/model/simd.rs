@@ -22,7 +22,7 @@
 //! `step/output.rs` and, for a 3-D line, the output reconstruction in `sim/chords.rs`); the chords
 //! of a line in the towing plane for the outputs (`Lanes::chords` in `sim/chords.rs`, once per
 //! output evaluation); the old level's fields
-//! ([`OldLevel::prepare_on`](super::scheme::OldLevel::prepare_on), once per substep); the
+//! ([`OldLevel::prepare_for`](super::scheme::OldLevel::prepare_for), once per substep); the
 //! interior nodes' equations, a block of 16 nodes at a time
 //! ([`Batch::block`](super::scheme::batch::Batch::block), called from `step/newton.rs`); the
 //! same block's local eliminations, shares and cell rows (`reduce_block` in
@@ -31,7 +31,7 @@
 //! ([`Staircase::solve_split`](super::solver::Staircase::solve_split)); the Newton update with
 //! the checks' bounds (`apply` in `step/update.rs`, every iteration); the predictor
 //! (`extrapolate` in `step/mod.rs`, once per substep) and the planar path's sweep
-//! (`all_zero` there); the output tension's tangential loads
+//! (`zeros` there); the output tension's tangential loads
 //! (`tangential_loads` in `step/output.rs`, once per substep).
 
 /// Which code a [`Simd`] runs.

@@ -1,7 +1,6 @@
 //! The old level n as the new level's equations read it (`docs/NUMERICS.md` §3).
 
-use crate::model::fastmath;
-use crate::model::frame::{flat, kernel_frame, Frames, Trig};
+use crate::model::frame::{angles, kernel_frame, Frames, Trig};
 use crate::model::hydro::CableLoad;
 use crate::model::params::Scheme;
 use crate::model::simd::Simd;
@@ -37,6 +36,9 @@ pub mod row {
     /// The fields a planar node's equations read: the in-plane ones and cos θ (Paper's
     /// frozen coefficient).
     pub const PLANAR: [usize; 5] = [U, PHI, CT, Q, H];
+    /// The fields only the (W, θ) relations read (the old level on the planar path leaves
+    /// them out: [`OldLevel::prepare_for`](super::OldLevel::prepare_for)).
+    pub const OFF_PLANE: [usize; 5] = [W, THETA, V, K, L];
 }
 
 /// The old level's columns, each as long as the line ([`OldLevel::columns`]): the row
@@ -113,7 +115,8 @@ impl Bdf {
 /// change of the normal drag per unit mass (−f_x/μ, −f_z/μ: the drag parts of 𝓗 and 𝓛)
 /// over the last substep, D^n − D^{n−1}, times Δt/Δt_prev, zero without a previous substep
 /// (SecondOrder: the cross term of the drag's quadrature along the characteristics,
-/// `docs/NUMERICS.md` §4.2). Paper writes only the rows and uⁿ. The rows the end nodes'
+/// `docs/NUMERICS.md` §4.2). Paper writes only the rows and uⁿ (on the planar path,
+/// [`OldLevel::prepare_for`], neither scheme [`row::OFF_PLANE`]). The rows the end nodes'
 /// stencils read (0 … 3 and N−3 … N, §4.2) are also kept packed, and what else nodes 0, 1,
 /// N−1 and N read, gathered once per substep ([`OldLevel::edge`]).
 #[derive(Clone, Debug, Default)]
@@ -128,6 +131,9 @@ pub struct OldLevel {
     edges: [Edge; 4],
     /// BDF2 history a1 uⁿ + a2 u^{n−1} of the output tension (§9): X, Y, Z columns.
     pub hist: [Vec<f64>; 3],
+    /// uⁿ again, a row of three (X, Y, Z) per node: level n−1's velocities of the state
+    /// after this substep, which the commit swaps in ([`OldLevel::swap_velocity_rows`]).
+    vel_rows: Vec<[f64; 3]>,
     /// The body's hydrodynamic force at level n [N].
     pub body_force: [f64; 3],
     /// The output's time-derivative weights.
@@ -147,6 +153,7 @@ impl OldLevel {
             ends: [[0.0; row::LEN]; 8],
             edges: Edge::all(nodes),
             hist: std::array::from_fn(|_| vec![0.0; nodes]),
+            vel_rows: vec![[0.0; 3]; nodes],
             body_force: [0.0; 3],
             bdf: Bdf::new(1.0, 0.0),
             frames: Frames::new(nodes),
@@ -156,7 +163,10 @@ impl OldLevel {
     /// Heap bytes held.
     pub fn heap_bytes(&self) -> usize {
         let f = std::mem::size_of::<f64>();
-        (self.cols.capacity() + self.hist.iter().map(Vec::capacity).sum::<usize>()) * f
+        (self.cols.capacity()
+            + self.hist.iter().map(Vec::capacity).sum::<usize>()
+            + self.vel_rows.capacity() * 3)
+            * f
             + self.frames.heap_bytes()
     }
 
@@ -274,21 +284,16 @@ impl OldLevel {
         [self.at(col::DD, i), self.at(col::DD + 1, i)]
     }
 
-    /// Copies uⁿ into `out` (a row of three per node).
-    pub fn copy_velocity(&self, out: &mut [[f64; 3]]) {
-        let n = self.nodes;
-        let (vx, vy, vz) = (
-            self.column(col::VEL),
-            self.column(col::VEL + 1),
-            self.column(col::VEL + 2),
-        );
-        for (i, o) in out[..n].iter_mut().enumerate() {
-            *o = [vx[i], vy[i], vz[i]];
-        }
+    /// Swaps uⁿ's rows ([`OldLevel::prepare_on`] writes them) with `rows` (a row of three per
+    /// node, the node count long): the state's level n−1 velocities become uⁿ, and these
+    /// rows scratch until the next preparation rewrites them.
+    pub fn swap_velocity_rows(&mut self, rows: &mut Vec<[f64; 3]>) {
+        assert_eq!(rows.len(), self.nodes, "the old level's line");
+        std::mem::swap(rows, &mut self.vel_rows);
     }
 
     /// Fills everything from the state `s` for a substep of `dt`, on the baseline SIMD path
-    /// (tests and tools; the stepper runs [`OldLevel::prepare_on`] on its detected path: the
+    /// (tests and tools; the stepper runs [`OldLevel::prepare_for`] on its detected path: the
     /// same bits).
     pub fn prepare(&mut self, d: &Derived, s: &State, dt: f64) {
         self.prepare_on(Simd::baseline(), d, s, dt);
@@ -300,6 +305,16 @@ impl OldLevel {
     /// or afresh into the columns for an angle beyond the fast sine-cosine's range), then the
     /// nodes' fields by one kernel over the nodes, both on the SIMD path `simd`.
     pub fn prepare_on(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64) {
+        self.prepare_for(simd, d, s, dt, false);
+    }
+
+    /// [`OldLevel::prepare_on`], for a substep on the planar path when `planar`: the kernel
+    /// then leaves as they are the columns that only the (W, θ) relations read, those of
+    /// [`row::OFF_PLANE`] (Paper on a line in the towing plane, SecondOrder with a previous
+    /// substep) and SecondOrder's drag's change in Z: a planar node's equations gather
+    /// [`row::PLANAR`], and an end node's coefficients of those fields and the Z change go
+    /// into the (W, θ) relations alone.
+    pub fn prepare_for(&mut self, simd: Simd, d: &Derived, s: &State, dt: f64, planar: bool) {
         let second = d.scheme == Scheme::SecondOrder;
         let bdf = if second {
             Bdf::new(dt, s.prev_dt)
@@ -314,19 +329,8 @@ impl OldLevel {
         // substep keeps. Paper's does not, and Paper reads the frames nowhere but here: its
         // nodes' kernel evaluates them itself, [`frame::kernel_frame`] as `Frames::eval`
         // does (the same values, without their columns), when the fast sine-cosine takes
-        // every angle; else they are evaluated afresh into the columns first.)
-        let trig = if second {
-            trig::COLUMNS
-        } else if fastmath::in_range(phi) && fastmath::in_range(theta) {
-            if flat(theta) {
-                trig::FLAT
-            } else {
-                trig::FAST
-            }
-        } else {
-            self.frames.eval(simd, phi, theta);
-            trig::COLUMNS
-        };
+        // every angle (the sweep [`frame::angles`] in the kernel's dispatched function); else
+        // they are evaluated afresh into the columns, and the kernel runs again on them.)
         let k = Consts {
             half_mu_dt: 0.5 * d.mu / dt,
             ratio: if s.prev_dt > 0.0 { dt / s.prev_dt } else { 0.0 },
@@ -337,16 +341,19 @@ impl OldLevel {
             cable: d.cable,
             current: d.current,
             still: d.still_water,
+            planar,
         };
-        // SecondOrder checks the kept frames inside its kernel (on the path's vectors); when
-        // they do not belong to the state's angles, the kernel returns before its sweep, and
-        // runs again on the frames evaluated afresh (one call site: one dispatched function).
-        let mut check = second;
+        // SecondOrder checks the kept frames inside its kernel (on the path's vectors), Paper
+        // whether its own frames take the angles; when not, the kernel returns before its
+        // sweep, and runs again on the frames evaluated afresh (one call site: one dispatched
+        // function).
+        let mut check = true;
         loop {
             let mut cols = self.cols.chunks_exact_mut(m);
             let out = Out {
                 cols: std::array::from_fn(|_| cols.next().unwrap()),
                 hist: self.hist.each_mut().map(|h| &mut h[..m]),
+                vel_rows: &mut self.vel_rows[..m],
             };
             let a = (&k, s, &self.frames, out);
             let swept = if second {
@@ -357,10 +364,11 @@ impl OldLevel {
             } else {
                 simd.run(
                     #[inline(always)]
-                    || match trig {
-                        trig::FLAT => check_and_sweep::<false, { trig::FLAT }>(false, a),
-                        trig::FAST => check_and_sweep::<false, { trig::FAST }>(false, a),
-                        _ => check_and_sweep::<false, { trig::COLUMNS }>(false, a),
+                    || match check.then(|| angles(phi, theta)) {
+                        Some(Some(true)) => check_and_sweep::<false, { trig::FLAT }>(false, a),
+                        Some(Some(false)) => check_and_sweep::<false, { trig::FAST }>(false, a),
+                        Some(None) => false,
+                        None => check_and_sweep::<false, { trig::COLUMNS }>(false, a),
                     },
                 )
             };
@@ -508,6 +516,8 @@ struct Consts {
     cable: CableLoad,
     current: [f64; 3],
     still: bool,
+    /// On the planar path ([`row::OFF_PLANE`] and the drag's change in Z left out).
+    planar: bool,
 }
 
 /// The old level's per-node outputs, each the node count long: the columns ([`col`]) and
@@ -515,6 +525,8 @@ struct Consts {
 struct Out<'a> {
     cols: [&'a mut [f64]; col::LEN],
     hist: [&'a mut [f64]; 3],
+    /// uⁿ as rows of three.
+    vel_rows: &'a mut [[f64; 3]],
 }
 
 /// A sweep's arguments: the constants, the state, the frames of its angles, the outputs.
@@ -555,7 +567,11 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
         col(&fr.st),
         col(&fr.ct),
     ];
-    let Out { cols: mut o, hist } = out;
+    let Out {
+        cols: mut o,
+        hist,
+        vel_rows,
+    } = out;
     // (A loop of its own with a previous substep, the common case, and without: Paper
     // reads no drag's change.)
     {
@@ -566,34 +582,40 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
         // (Each output a parameter of its own: the compiler knows that they do not overlap,
         // and vectorises the loop; in one array it does not.)
         macro_rules! call {
-            ($prev:expr) => {
-                nodes::<SECOND, $prev, TRIG>(
+            ($prev:expr, $planar:expr) => {
+                nodes::<SECOND, $prev, $planar, TRIG>(
                     k, cols, o.0, o.1, o.2, o.3, o.4, o.5, o.6, o.7, o.8, o.9, o.10, o.11, o.12,
-                    o.13, o.14, o.15, o.16, o.17, o.18, o.19,
+                    o.13, o.14, o.15, o.16, o.17, o.18, o.19, vel_rows,
                 )
             };
         }
-        if SECOND && k.prev {
-            call!(true);
+        if SECOND && k.prev && k.planar {
+            call!(true, true);
+        } else if SECOND && k.prev {
+            call!(true, false);
+        } else if !SECOND && TRIG == trig::FLAT && k.planar {
+            call!(false, true);
         } else {
-            call!(false);
+            call!(false, false);
         }
     }
+    let [.., vx, vy, vz, _, _, _, _, _, _] = o;
     if SECOND {
-        let [.., vx, vy, vz, _, _, _, _, _, _] = o;
         let [hx, hy, hz] = hist;
         history(k.bdf, [vx, vy, vz], &s.prev_velocity[..m], hx, hy, hz);
     }
 }
 
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
-/// U and W, the frames' sin φ, cos φ, sin θ, cos θ); `PREV`: there was a previous substep.
-/// (`PREV` as a constant and the constants by value are what lets the compiler vectorise
-/// the loop: with that branch, or the constants loaded inside, it keeps it scalar. Still
-/// water is a select: the current's local components are computed and not used.)
+/// U and W, the frames' sin φ, cos φ, sin θ, cos θ) into the columns and uⁿ's rows of three
+/// (`o_rows`); `PREV`: there was a previous substep; `PLANAR`: [`row::OFF_PLANE`]'s columns
+/// and the drag's change in Z left as they are. (`PREV` as a constant and the constants by value are what lets the
+/// compiler vectorise the loop: with that branch, or the constants loaded inside, it keeps
+/// it scalar. Still water is a select: the current's local components are computed and not
+/// used.)
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
+fn nodes<const SECOND: bool, const PREV: bool, const PLANAR: bool, const TRIG: u8>(
     k: &Consts,
     cols: [&[f64]; 12],
     o_u: &mut [f64],
@@ -616,6 +638,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
     o_gn: &mut [f64],
     o_ddx: &mut [f64],
     o_ddz: &mut [f64],
+    o_rows: &mut [[f64; 3]],
 ) {
     // The constants by value: read through the reference, the compiler would load them
     // again at every node (a store to an output might change them) and leave the loop scalar.
@@ -660,6 +683,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         &mut o_ddx[..m],
         &mut o_ddz[..m],
     );
+    let o_rows = &mut o_rows[..m];
     for i in 0..m {
         let tr = if TRIG == trig::COLUMNS {
             Trig::at([sp, cp, st, ct], i)
@@ -679,17 +703,20 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         };
         let ([fx, fz], _) = k.cable.normal(u - cur[0], w - cur[2]);
         o_u[i] = u;
-        o_w[i] = w;
         o_phi[i] = phi[i];
-        o_theta[i] = theta[i];
         o_ct[i] = tr.ct;
         o_q[i] = -v * tr.ct + w * tr.st;
-        o_v[i] = v;
-        o_k[i] = -u * tr.st;
         o_h[i] = -(fx + k.wt * tr.cp) * k.inv_mu;
-        o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
+        if !PLANAR {
+            o_w[i] = w;
+            o_theta[i] = theta[i];
+            o_v[i] = v;
+            o_k[i] = -u * tr.st;
+            o_l[i] = -(fz + k.wt * tr.sp * tr.st) * k.inv_mu;
+        }
         let g = tr.to_global([u, v, w]);
         (o_vx[i], o_vy[i], o_vz[i]) = (g[0], g[1], g[2]);
+        o_rows[i] = g;
         if !SECOND {
             // (e_yⁿ, the wave speeds, ḡ and the output's history are SecondOrder's alone.)
             continue;
@@ -701,7 +728,7 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         o_gn[i] = -k.half_mu_dt * v + 0.5 * k.wt * tr.ct * tr.sp - 0.5 * fy;
         // Level n−1's normal drag, relative to the current as level n's frame sees it (the
         // frame's change over a substep changes the correction at O(Δt⁴) only).
-        [o_ddx[i], o_ddz[i]] = if PREV {
+        let [ddx, ddz] = if PREV {
             let ([fxp, fzp], _) = k.cable.normal(u_prev[i] - cur[0], w_prev[i] - cur[2]);
             [
                 k.ratio * ((fxp - fx) * k.inv_mu),
@@ -710,6 +737,10 @@ fn nodes<const SECOND: bool, const PREV: bool, const TRIG: u8>(
         } else {
             [0.0; 2]
         };
+        o_ddx[i] = ddx;
+        if !PLANAR {
+            o_ddz[i] = ddz;
+        }
     }
 }
 
@@ -753,6 +784,7 @@ mod tests {
             v.extend([o.cflat(i), o.gn(i)]);
             v.extend(o.drag_change(i));
             v.extend(o.history(i));
+            v.extend(o.vel_rows[i]);
             let t = o.frames.trig(i);
             v.extend([t.sp, t.cp, t.st, t.ct, o.frames.phi[i], o.frames.theta[i]]);
         }
@@ -805,6 +837,12 @@ mod tests {
                 assert!(close(r[row::L], -(fz + d.wt * t.sp * t.st) * d.inv_mu));
                 let g = t.to_global([s.u[i], s.v[i], s.w[i]]);
                 assert!((0..3).all(|k| close(want.vel(i)[k], g[k])));
+                for j in 0..s.nodes() {
+                    assert_eq!(
+                        want.vel_rows[j].map(f64::to_bits),
+                        want.vel(j).map(f64::to_bits)
+                    );
+                }
                 if d.scheme == Scheme::SecondOrder {
                     assert!(close(want.cflat(i), (s.tau[i] / d.mu).sqrt()));
                     let b = want.bdf;
@@ -859,14 +897,17 @@ mod tests {
                     cable: c.d.cable,
                     current: c.d.current,
                     still: c.d.still_water,
+                    planar: false,
                 };
                 let run = |frames: &Frames, trig: u8| -> Vec<u64> {
                     let mut cols = vec![7.0; col::LEN * m];
                     let mut hist: [Vec<f64>; 3] = std::array::from_fn(|_| vec![7.0; m]);
+                    let mut rows = vec![[7.0; 3]; m];
                     let mut it = cols.chunks_exact_mut(m);
                     let out = Out {
                         cols: std::array::from_fn(|_| it.next().unwrap()),
                         hist: hist.each_mut().map(|h| &mut h[..m]),
+                        vel_rows: &mut rows,
                     };
                     let a = (&k, s, frames, out);
                     match trig {
@@ -876,6 +917,7 @@ mod tests {
                     }
                     cols.iter()
                         .chain(hist.iter().flatten())
+                        .chain(rows.as_flattened())
                         .map(|x| x.to_bits())
                         .collect()
                 };
@@ -886,6 +928,63 @@ mod tests {
                 assert_eq!(run(&unset, trig::FAST), want, "{}", c.what);
                 if c.planar {
                     assert_eq!(run(&unset, trig::FLAT), want, "{}, flat", c.what);
+                }
+            }
+        }
+    }
+
+    /// The old level for the planar path ([`OldLevel::prepare_for`]) writes every column but
+    /// those it leaves out as the whole preparation does, bit for bit, and uⁿ's rows, the
+    /// output's history and the body force, and leaves those as they were: [`row::OFF_PLANE`]
+    /// and (SecondOrder) the drag's change in Z; planar states of both schemes (still water,
+    /// a current in the plane) on a level prepared from a 3-D state before (whose left
+    /// columns all differ), on every path.
+    #[test]
+    fn the_planar_preparation_leaves_only_the_off_plane_columns() {
+        let all = samples();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for scheme in [Scheme::SecondOrder, Scheme::Paper] {
+            let of = |planar: bool| {
+                all.iter()
+                    .filter(move |c| c.d.scheme == scheme && c.planar == planar)
+            };
+            let three_d = of(false).next().unwrap();
+            assert_eq!(of(true).count(), 2);
+            let mut left = row::OFF_PLANE.to_vec();
+            if scheme == Scheme::SecondOrder {
+                left.push(col::DD + 1);
+            }
+            for c in of(true) {
+                assert!(crate::model::frame::flat(&c.s.theta), "{}", c.what);
+                assert!(c.s.prev_dt > 0.0, "{}", c.what);
+                let m = c.s.nodes();
+                for simd in Simd::available() {
+                    let mut want = OldLevel::new(m);
+                    want.prepare_on(simd, &c.d, &c.s, c.dt);
+                    let mut earlier = OldLevel::new(m);
+                    earlier.prepare_on(simd, &three_d.d, &three_d.s, three_d.dt);
+                    let mut got = earlier.clone();
+                    got.prepare_for(simd, &c.d, &c.s, c.dt, true);
+                    for f in 0..col::LEN {
+                        let left = left.contains(&f);
+                        let from = if left { &earlier } else { &want };
+                        let what = format!("{}, {scheme:?}, column {f}", c.what);
+                        assert_eq!(bits(got.column(f)), bits(from.column(f)), "{what}");
+                        if left {
+                            assert_ne!(bits(earlier.column(f)), bits(want.column(f)), "{what}");
+                        }
+                    }
+                    assert_eq!(
+                        bits(got.vel_rows.as_flattened()),
+                        bits(want.vel_rows.as_flattened())
+                    );
+                    for k in 0..3 {
+                        assert_eq!(bits(&got.hist[k]), bits(&want.hist[k]));
+                    }
+                    assert_eq!(
+                        got.body_force.map(f64::to_bits),
+                        want.body_force.map(f64::to_bits)
+                    );
                 }
             }
         }
