@@ -284,7 +284,7 @@ impl OldLevel {
         [self.at(col::DD, i), self.at(col::DD + 1, i)]
     }
 
-    /// Swaps uⁿ's rows ([`OldLevel::prepare_on`] writes them) with `rows` (a row of three per
+    /// Swaps uⁿ's rows ([`OldLevel::prepare_for`] writes them) with `rows` (a row of three per
     /// node, the node count long): the state's level n−1 velocities become uⁿ, and these
     /// rows scratch until the next preparation rewrites them.
     pub fn swap_velocity_rows(&mut self, rows: &mut Vec<[f64; 3]>) {
@@ -609,10 +609,10 @@ fn sweep<'a, const SECOND: bool, const TRIG: u8>((k, s, fr, out): Args<'a>) {
 /// [`sweep`]'s loop over the nodes, from the columns `cols` (U, V, W, τ, φ, θ, level n−1's
 /// U and W, the frames' sin φ, cos φ, sin θ, cos θ) into the columns and uⁿ's rows of three
 /// (`o_rows`); `PREV`: there was a previous substep; `PLANAR`: [`row::OFF_PLANE`]'s columns
-/// and the drag's change in Z left as they are. (`PREV` as a constant and the constants by value are what lets the
-/// compiler vectorise the loop: with that branch, or the constants loaded inside, it keeps
-/// it scalar. Still water is a select: the current's local components are computed and not
-/// used.)
+/// and the drag's change in Z left as they are. (`PREV` as a constant and the constants by
+/// value are what lets the compiler vectorise the loop: with that branch, or the constants
+/// loaded inside, it keeps it scalar. Still water is a select: the current's local
+/// components are computed and not used.)
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn nodes<const SECOND: bool, const PREV: bool, const PLANAR: bool, const TRIG: u8>(

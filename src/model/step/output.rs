@@ -126,9 +126,10 @@ impl Stepper {
         s.time += dt;
     }
 
-    /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself. SecondOrder: the body's
-    /// equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2 accelerations from the
-    /// body up (τ = T^{n+½} is the substep's constraint force; T^{n+1} is not fed back).
+    /// The output tension T^{n+1} of the new level in `s` (§9). Paper: τ itself.
+    /// SecondOrder: the body's equation of motion at n+1 gives T₀, then E_y at n+1 with BDF2
+    /// accelerations from the body up (τ = T^{n+½} is the substep's constraint force; T^{n+1}
+    /// is not fed back).
     fn output_tension(&mut self, d: &Derived, s: &mut State) {
         if d.scheme == Scheme::Paper {
             s.tension.copy_from_slice(&s.tau);
